@@ -3,38 +3,36 @@
 ========================  ==============================================================
 module                    contents
 ========================  ==============================================================
-``baselines.policy``      :class:`Policy` protocol, :class:`PerAgentPolicy` base,
-                          :class:`ZeroPolicy`, :class:`RandomPolicy`, :func:`make_policy`
-``baselines.perception``  scan -> :class:`Neighbors` (Algorithms 1-6, thesis and robust)
-``baselines.gradient``    gradient law, saturation, dead zone (Algorithm 7)
-``baselines.estimator``   mismatch estimator (Section 4.5, Algorithm 8), two variants
-``baselines.thesis``      :class:`ThesisController` composing the three
+``baselines.base``        :class:`Policy` protocol, :class:`PerAgentPolicy` base
+``baselines.trivial``     :class:`ZeroPolicy`, :class:`RandomPolicy`
+``baselines.thesis``      perception, gradient law, estimator, :class:`ThesisController`
 ========================  ==============================================================
 
-Every policy is built from an env with ``from_env(env, **kw)`` or ``make_policy(name, env)``
-and reads only the sensor spec, control period, action bound and each agent's own desired
-distance from it, never positions.
+Every policy is built from an env with ``from_env(env, **kw)``, or by its registered name
+with :func:`formation_env.policies.make_policy` (the one registry: the
+``formation_env.policies`` entry points of this package's ``pyproject.toml``). Policies read
+only the sensor spec, control period, action bound and each agent's own desired distance from
+the env, never positions. ``baselines`` imports ``formation_env``, never the reverse.
 """
 
-from baselines.estimator import (
+from baselines.base import PerAgentPolicy, Policy
+from baselines.thesis import (
     AppendixEstimator,
     CorrectedEstimator,
+    DeadZoneMemory,
     EstimatorOutput,
+    GradientLaw,
+    Neighbors,
+    Perception,
+    ThesisController,
     estimates_neighbor,
+    gradient_velocity,
+    limit,
     make_estimator,
+    perceive,
+    ray_bearings,
 )
-from baselines.gradient import DeadZoneMemory, GradientLaw, gradient_velocity, limit
-from baselines.perception import Neighbors, Perception, perceive, ray_bearings
-from baselines.policy import (
-    PerAgentPolicy,
-    Policy,
-    RandomPolicy,
-    ZeroPolicy,
-    make_policy,
-    policy_names,
-    register_policy,
-)
-from baselines.thesis import ThesisController
+from baselines.trivial import RandomPolicy, ZeroPolicy
 
 __all__ = [
     "AppendixEstimator",
@@ -53,9 +51,6 @@ __all__ = [
     "gradient_velocity",
     "limit",
     "make_estimator",
-    "make_policy",
     "perceive",
-    "policy_names",
     "ray_bearings",
-    "register_policy",
 ]

@@ -11,7 +11,7 @@ import numpy as np
 
 import formation_env
 from benchmarks.timing import interleaved_medians
-from formation_env.lidar import resolve_backend
+from formation_env.sensors.lidar import resolve_backend
 
 
 def make_env(n: int, lean: bool, backend: str = "auto") -> formation_env.FormationParallelEnv:

@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from formation_env.atomic import write_text_atomic
+from formation_env.util.atomic import write_text_atomic
 
 
 def time_per_call(fn: Callable[[], object], *, min_seconds: float = 0.2) -> float:

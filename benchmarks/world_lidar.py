@@ -2,31 +2,18 @@
 
 "World scan" = read the geometry from pymunk, cast every ray of every robot, apply the sensor
 model. "Agent-step" = one robot's share of a world scan plus one control period of physics.
-Kernels: ``numba`` (compiled, :mod:`formation_env.lidar_kernel`), ``numpy`` (vectorised,
-:func:`formation_env.lidar.cast`) and the naive reference that casts each ray with pymunk's
+Kernels: ``numba`` (compiled, :mod:`formation_env.sensors.lidar_kernel`), ``numpy`` (vectorised,
+:func:`formation_env.sensors.lidar.cast`) and the naive reference that casts each ray with pymunk's
 ``Space.segment_query_first`` (7 and 100 robots only: it is slow).
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from benchmarks.timing import interleaved_medians
-from formation_env.lattice import triangular_lattice
-from formation_env.lidar import Lidar, pymunk_cast, to_readings
-from formation_env.lidar_kernel import AVAILABLE as NUMBA
-from formation_env.specs import LidarSpec
-from formation_env.world import World
-
-SPACING = 0.85
-
-
-def lattice_world(n: int) -> World:
-    """A world of ``n`` robots on a compact triangular lattice patch."""
-    world = World()
-    for k, position in enumerate(triangular_lattice(n, SPACING, rotation=np.radians(15))):
-        world.add_robot(f"nexus_{k + 1}", position)
-    return world
+from formation_env.sensors.lidar import Lidar, pymunk_cast, to_readings
+from formation_env.sensors.lidar_kernel import AVAILABLE as NUMBA
+from formation_env.sim.specs import LidarSpec
+from formation_env.sim.world import lattice_world
 
 
 def _kernels() -> tuple[str, ...]:

@@ -1,7 +1,7 @@
 """Command line: ``formation-env`` (also ``python -m formation_env``).
 
 ``formation-env run CONFIG [--policy NAME|PATH] [--seed N] [--set key=value ...] --out DIR``
-    one episode: ``metrics.json``, ``recording.npz`` (see :mod:`formation_env.recording`),
+    one episode: ``metrics.json``, ``recording.npz`` (see :mod:`formation_env.analysis.recording`),
     ``config.yaml`` (the resolved scenario), the figures and an animation in ``DIR``.
 ``formation-env reproduce [--out runs/thesis] [--only NAME ...]``
     every scenario of ``configs/thesis/`` plus the estimator ablation, and ``index.md``.
@@ -19,144 +19,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
 import sys
-import tempfile
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
-import numpy as np
+from formation_env.config import ConfigError, load_config
+from formation_env.experiments.reproduce import reproduce
+from formation_env.experiments.runner import ResultExistsError, run_experiment
+from formation_env.experiments.scan import write_lattice_scan
 
-from formation_env.config import ConfigError, ScenarioConfig, load_config
-
-__all__ = ["build_parser", "main", "run_experiment"]
+__all__ = ["build_parser", "main"]
 
 
 class CliError(Exception):
     """A problem to report in one line (exit status 2)."""
-
-
-@contextmanager
-def atomic_directory(target: Path, *, force: bool) -> Iterator[Path]:
-    """Yield a temporary directory that replaces ``target`` when the block succeeds.
-
-    Raises:
-        CliError: ``target`` exists (and is not empty) and ``force`` is False.
-    """
-    if target.exists() and any(target.iterdir()) and not force:
-        raise CliError(f"{target} exists; use --force to overwrite it")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
-    try:
-        yield tmp
-        old = None
-        if target.exists():
-            old = target.parent / f".{target.name}.old-{os.getpid()}"
-            os.replace(target, old)
-        os.replace(tmp, target)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def _write_json(path: Path, payload: Any) -> None:
-    path.write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
-
-
-def _progress(
-    total_time: float, label: str, enabled: bool
-) -> tuple[Callable[[float], None], Callable[[], None]]:
-    """(update(time), close()) of a progress bar in simulated seconds, if tqdm is there."""
-    if not enabled:
-        return (lambda _t: None), (lambda: None)
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return (lambda _t: None), (lambda: None)
-    # disable=None: no bar when stderr is not a terminal (logs, CI).
-    bar = tqdm(
-        total=round(total_time, 1), desc=label, unit="sim s", leave=False, file=sys.stderr, disable=None
-    )
-
-    def update(t: float) -> None:
-        bar.update(round(min(t, total_time), 1) - bar.n)  # redraws at tqdm's own pace
-
-    return update, bar.close
-
-
-def run_experiment(
-    config: ScenarioConfig,
-    out: Path,
-    *,
-    policy: str | None = None,
-    policy_options: dict[str, Any] | None = None,
-    seed: int | None = None,
-    force: bool = False,
-    animate: bool = True,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Run one scenario with a policy and write everything into ``out`` atomically.
-
-    Args:
-        config: the scenario.
-        out: result directory.
-        policy: registered policy name or model path; None = the scenario's own policy.
-        policy_options: keyword arguments of the policy; None = the scenario's options when
-            the policy is the scenario's, else none.
-        seed: episode seed; None = the scenario's seed.
-        force: overwrite an existing ``out``.
-        animate: also write ``animation.gif``.
-        progress: show a progress bar on stderr.
-
-    Returns:
-        The metrics dict (also in ``out/metrics.json``).
-    """
-    import formation_env
-    from formation_env.metrics import compute_metrics
-    from formation_env.policies import make_policy
-    from formation_env.recorder import run_episode
-
-    name = policy or config.policy.name
-    if policy_options is None:
-        policy_options = dict(config.policy.options) if name == config.policy.name else {}
-    env = formation_env.parallel_env(config)
-    try:
-        agent_policy = make_policy(name, env, **policy_options)
-    except TypeError as exc:
-        raise CliError(f"policy {name!r}: bad options {policy_options}: {exc}") from None
-    with atomic_directory(out, force=force) as tmp:
-        update, close = _progress(config.world.max_time, config.name, progress)
-        try:
-            recording = run_episode(
-                env,
-                agent_policy,
-                seed=seed,
-                meta={"policy": name, "policy_options": policy_options},
-                on_step=update,
-            )
-        finally:
-            close()
-        metrics = compute_metrics(recording)
-        metrics["policy"] = {"name": name, "options": policy_options}
-        metrics["config"] = config.name
-        metrics["reproduces"] = config.reproduces
-        recording.save(tmp / "recording.npz")
-        (tmp / "config.yaml").write_text(config.to_yaml())
-        _write_json(tmp / "metrics.json", metrics)
-        from formation_env.plots import plot_all
-
-        plot_all(recording, tmp)
-        if animate:
-            from formation_env.animation import write_animation, write_mp4
-
-            write_animation(recording, tmp / "animation.gif")
-            write_mp4(recording, tmp / "animation.mp4")  # skipped (None) without ffmpeg
-    return metrics
 
 
 def _parse_seed(text: str | None) -> int | None:
@@ -190,23 +65,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from formation_env.reproduce import reproduce
-
     index = reproduce(Path(args.out), only=args.only, force=args.force, progress=not args.quiet)
     print(f"wrote {index}")
     return 0
 
 
 def _cmd_scan(args: argparse.Namespace) -> int:
-    from formation_env.lattice import triangular_lattice
-    from formation_env.lidar import Lidar
-    from formation_env.scan_plot import plot_scan
-    from formation_env.world import World
-
-    world = World()
-    for k, p in enumerate(triangular_lattice(args.robots, 0.85, rotation=np.radians(15))):
-        world.add_robot(f"nexus_{k + 1}", p)
-    out = plot_scan(world, Lidar(), "nexus_1", Path(args.out))
+    out = write_lattice_scan(args.robots, Path(args.out))
     print(f"wrote {out}")
     return 0
 
@@ -251,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         message = str(exc).replace("\n", "; ")
         print(f"formation-env: error: {message}", file=sys.stderr)
-    except (CliError, ValueError, FileNotFoundError, KeyError) as exc:
+    except (CliError, ResultExistsError, ValueError, FileNotFoundError, KeyError) as exc:
         message = str(exc).strip("'\"").replace("\n", "; ")
         print(f"formation-env: error: {message}", file=sys.stderr)
     except KeyboardInterrupt:

@@ -16,11 +16,11 @@ Manual control        no
 Render modes          ``human`` (pygame window), ``rgb_array`` (H x W x 3 uint8)
 ===================== =============================================================
 
-World. Holonomic Nexus robots in a pymunk 2-D world (:mod:`formation_env.world`), each a
+World. Holonomic Nexus robots in a pymunk 2-D world (:mod:`formation_env.sim.world`), each a
 colliding body circle (0.2 m) with a LIDAR-visible mast (0.05 m); velocities are tracked with a
 bounded force. Optional arena walls and static obstacles.
 
-Observation. Each agent observes only its own scan (:mod:`formation_env.lidar`): ray ``i`` at
+Observation. Each agent observes only its own scan (:mod:`formation_env.sensors.lidar`): ray ``i`` at
 bearing ``-pi + i * 2 pi / rays`` in the robot frame (index 0 straight back), reading the
 distance in m to the first surface, ``no_return`` (0) when nothing is in
 ``[range_min, range_max]``. The sensor model (noise, dropout, quantisation, bearing jitter) is
@@ -37,13 +37,13 @@ Step. One step = one command and one scan, ``world.control_dt`` (0.1 s) of simul
 ``world.physics_substeps`` pymunk steps. Order: commands, physics, due events, scans, scripted
 hand-overs, rewards.
 
-Joining and leaving (:mod:`formation_env.events`). A robot that joins is in ``agents`` and in
+Joining and leaving (:mod:`formation_env.scenario.events`). A robot that joins is in ``agents`` and in
 all five returned dicts in the step it appears. A robot that leaves (despawn, or the hand-over
 to the exit script) is in all five dicts with ``terminated=True`` that step and gone from
 ``agents`` afterwards. Robots under scripted control (approaching, exiting) are not agents but
 are in the world and in every scan. An id is never reused within an episode.
 
-Reward (``task`` section, :mod:`formation_env.rewards`). Task ``formation``:
+Reward (``task`` section, :mod:`formation_env.scenario.tasks`). Task ``formation``:
 ``r_i = -w_e sum_j e_ij^2 - w_u |a_i|^2 - w_c collision_i`` over i's true neighbours.
 
 Termination and truncation. An agent terminates when it leaves; every agent is truncated when
@@ -89,12 +89,12 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
 from formation_env.config import ScenarioConfig, load_config
-from formation_env.events import Changes, EventEngine
-from formation_env.graph import sensing_graph
-from formation_env.lidar import Lidar, pymunk_cast, to_readings
-from formation_env.rewards import REWARDS, StepContext
-from formation_env.specs import LidarSpec
-from formation_env.world import World
+from formation_env.scenario.events import Changes, EventEngine
+from formation_env.scenario.tasks import REWARDS, StepContext
+from formation_env.sensors.lidar import Lidar, pymunk_cast, to_readings
+from formation_env.sim.graph import sensing_graph
+from formation_env.sim.specs import LidarSpec
+from formation_env.sim.world import World
 
 __all__ = ["FormationParallelEnv"]
 
@@ -334,7 +334,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         if self.world is None:
             raise RuntimeError("call reset() before render()")
         if self._renderer is None:
-            from formation_env.render import Renderer
+            from formation_env.viz.render import Renderer
 
             self._renderer = Renderer(self.render_mode, fps=self.metadata["render_fps"])
         scans = np.stack([self._scans[n] for n in self.world.names]) if self.world.names else None
@@ -432,7 +432,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         return self.collisions
 
     def _truth(self, agents: list[str]) -> _Truth:
-        """The true sensing graph now (:mod:`formation_env.graph`) over every robot in the
+        """The true sensing graph now (:mod:`formation_env.sim.graph`) over every robot in the
         world, and per-agent sums over it (rows follow ``agents``)."""
         names = self.world.names
         positions = self._positions  # from this step's scan (re-scanned after removals)

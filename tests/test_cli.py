@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
+from formation_env.analysis.recording import Recording
 from formation_env.cli import main
-from formation_env.recording import Recording
 
 SHORT = ["--set", "world.max_time=3", "--quiet"]
 

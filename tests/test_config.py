@@ -16,12 +16,12 @@ from formation_env.config import (
     RandomEvents,
     ScenarioConfig,
     SpawnEvent,
-    check_placement,
     list_configs,
     load_config,
     schema_reference,
 )
-from formation_env.lattice import free_boundary_slots, triangular_lattice
+from formation_env.sim.geometry import check_placement
+from formation_env.sim.lattice import free_boundary_slots, triangular_lattice
 
 BASIC = {
     "name": "t",
@@ -112,7 +112,7 @@ def test_unknown_name_lists_available() -> None:
 
 
 def test_ambiguous_name_lists_files(tmp_path, monkeypatch) -> None:
-    import formation_env.config as config_module
+    import formation_env.config.loader as config_module
 
     for sub in ("a", "b"):
         (tmp_path / sub).mkdir()
@@ -460,8 +460,8 @@ def test_lattice_agents_and_jitter() -> None:
 
 def test_check_placement() -> None:
     world = load_config(_with(world={"obstacles": [{"type": "circle", "center": [5, 5], "radius": 1}]})).world
-    assert check_placement((0, 0), 0.2, world) is None
-    assert "world.obstacles[0]" in check_placement((5.9, 5), 0.2, world)
+    assert check_placement((0, 0), 0.2, world.arena, world.obstacles) is None
+    assert "world.obstacles[0]" in check_placement((5.9, 5), 0.2, world.arena, world.obstacles)
 
 
 def test_schema_reference_documents_every_section() -> None:

@@ -9,13 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from baselines.estimator import (
+from baselines.thesis.estimator import (
     AppendixEstimator,
     CorrectedEstimator,
     estimates_neighbor,
     make_estimator,
 )
-from baselines.perception import Neighbors
+from baselines.thesis.perception import Neighbors
 
 DT = 0.1
 

@@ -9,14 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from baselines.gradient import (
+from baselines.thesis.gradient import (
     DeadZoneMemory,
     GradientLaw,
     formation_errors,
     gradient_velocity,
     limit,
 )
-from baselines.perception import Neighbors
+from baselines.thesis.perception import Neighbors
 
 
 def nbrs(*pairs: tuple[float, float]) -> Neighbors:

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from formation_env import graph as graph_module
-from formation_env.graph import sensing_graph
+from formation_env.sim import graph as graph_module
+from formation_env.sim.graph import sensing_graph
 
 
 def _brute(positions, desired, mast, rng):

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from formation_env import lidar_kernel
-from formation_env.lidar import Lidar, cast, pymunk_cast, ray_bearings, resolve_backend, to_readings
-from formation_env.specs import (
+from formation_env.sensors import lidar_kernel
+from formation_env.sensors.lidar import Lidar, cast, pymunk_cast, ray_bearings, resolve_backend, to_readings
+from formation_env.sim.specs import (
     Arena,
     CircleObstacle,
     LidarSpec,
@@ -19,7 +19,7 @@ from formation_env.specs import (
     RobotSpec,
     SegmentObstacle,
 )
-from formation_env.world import World
+from formation_env.sim.world import World
 
 MAST = 0.05
 BACKENDS = ("numba", "numpy") if lidar_kernel.AVAILABLE else ("numpy",)

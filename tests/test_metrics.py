@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from formation_env.metrics import (
+from formation_env.analysis.metrics import (
     centroid,
     centroid_drift,
     collision_count,
@@ -24,7 +24,7 @@ from formation_env.metrics import (
     settling_time,
     steady_state,
 )
-from formation_env.recording import Recording
+from formation_env.analysis.recording import Recording
 
 NAN = math.nan
 MAST = 0.05

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from baselines.perception import Neighbors, Perception, perceive, ray_bearings
-from formation_env.specs import LidarSpec
+from baselines.thesis.perception import Neighbors, Perception, perceive, ray_bearings
+from formation_env.sim.specs import LidarSpec
 
 G = 360
 DEG = math.pi / 180.0

@@ -1,4 +1,4 @@
-"""Figures (formation_env.plots) and replays (formation_env.animation) of synthetic recordings."""
+"""Figures (formation_env.viz.plots) and replays (formation_env.viz.animation) of synthetic recordings."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from formation_env import animation, plots
-from formation_env.recording import AgentRow, Recording, RecordingBuilder
+from formation_env.analysis.recording import AgentRow, Recording, RecordingBuilder
+from formation_env.viz import animation, plots
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MAST = 0.05
@@ -253,8 +253,8 @@ def test_figures_need_no_pyplot_and_build_in_threads(rec, tmp_path):
     code = textwrap.dedent(
         f"""
         import sys
-        from formation_env.recording import Recording
-        from formation_env import plots, animation
+        from formation_env.analysis.recording import Recording
+        from formation_env.viz import animation, plots
         rec = Recording.load({str(tmp_path / "r.npz")!r})
         plots.build_velocities_figure(rec)
         assert "matplotlib.pyplot" not in sys.modules

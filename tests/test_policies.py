@@ -15,11 +15,9 @@ from baselines import (
     RandomPolicy,
     ThesisController,
     ZeroPolicy,
-    make_policy,
-    policy_names,
-    register_policy,
 )
-from formation_env.specs import LidarSpec
+from formation_env.policies import make_policy, policy_names
+from formation_env.sim.specs import LidarSpec
 
 G = 360
 
@@ -141,16 +139,16 @@ def test_make_policy_unknown_name():
 
 
 def test_registry_names_and_estimator_choice():
-    assert policy_names()[:4] == ["thesis", "thesis-estimator", "zero", "random"]
+    assert {"thesis", "thesis-estimator", "zero", "random"} <= set(policy_names())
     env = FakeEnv()
     assert make_policy("thesis", env).estimator is None
     assert isinstance(make_policy("thesis-estimator", env).estimator, AppendixEstimator)
     corrected = make_policy("thesis-estimator", env, estimator="corrected", c2=1.0)
     assert isinstance(corrected.estimator, CorrectedEstimator) and corrected.estimator.c2 == 1.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="needs an estimator"):
         make_policy("thesis-estimator", env, estimator=None)
-    with pytest.raises(ValueError, match="already registered"):
-        register_policy("zero", ZeroPolicy.from_env)
+    assert isinstance(make_policy("zero", env), ZeroPolicy)
+    assert isinstance(make_policy("random", env), RandomPolicy)
 
 
 # --------------------------------------------------------------------------- thesis controller

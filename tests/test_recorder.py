@@ -7,7 +7,7 @@ import pytest
 
 import formation_env
 from baselines import ThesisController
-from formation_env.recorder import run_episode
+from formation_env.experiments.rollout import run_episode
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from formation_env.recording import AgentRow, Recording, RecordingBuilder
+from formation_env.analysis.recording import AgentRow, Recording, RecordingBuilder
 
 NAN = math.nan
 
@@ -89,7 +89,7 @@ def test_file_is_plain_npz_without_pickle(tmp_path):
     path = _recording().save(tmp_path / "run.npz")
     with np.load(path, allow_pickle=False) as npz:
         header = json.loads(str(npz["header"]))
-        assert header["format"] == "formation_env.recording"
+        assert header["format"] == "formation_env.analysis.recording"
         assert header["version"] == 1
         assert header["agents"] == ["nexus_1", "nexus_2", "nexus_3"]
         assert npz["positions"].shape == (4, 3, 2)

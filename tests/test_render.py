@@ -1,4 +1,4 @@
-"""Tests of formation_env.render: frame format, pixel placement, colours, rays, walls, modes."""
+"""Tests of formation_env.viz.render: frame format, pixel placement, colours, rays, walls, modes."""
 
 import os
 
@@ -14,8 +14,10 @@ import pytest
 
 pygame = pytest.importorskip("pygame")
 
-from formation_env.lidar import Lidar, ray_bearings  # noqa: E402
-from formation_env.render import (  # noqa: E402
+from formation_env.sensors.lidar import Lidar, ray_bearings  # noqa: E402
+from formation_env.sim.specs import Arena, LidarSpec  # noqa: E402
+from formation_env.sim.world import World  # noqa: E402
+from formation_env.viz.render import (  # noqa: E402
     AGENT_COLOR,
     BACKGROUND,
     HIT_COLOR,
@@ -25,8 +27,6 @@ from formation_env.render import (  # noqa: E402
     Renderer,
     error_color,
 )
-from formation_env.specs import Arena, LidarSpec  # noqa: E402
-from formation_env.world import World  # noqa: E402
 
 SIZE = (400, 300)  # deliberately not square: W != H
 VIEW = (-2.0, 2.0, -1.5, 1.5)  # 100 px/m in both axes for SIZE
@@ -228,5 +228,5 @@ def test_invalid_arguments():
 
 
 def test_importing_the_module_does_not_import_pygame():
-    code = "import sys, formation_env.render; assert 'pygame' not in sys.modules"
+    code = "import sys, formation_env.viz.render; assert 'pygame' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from formation_env.reproduce import ABLATION, reproduce
+from formation_env.experiments.reproduce import ABLATION, reproduce
 
 
 def test_reproduce_runs_once_then_resumes(tmp_path):

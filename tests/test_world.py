@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from formation_env.specs import Arena, CircleObstacle, PolygonObstacle, RobotSpec
-from formation_env.world import World
+from formation_env.sim.specs import Arena, CircleObstacle, PolygonObstacle, RobotSpec
+from formation_env.sim.world import World
 
 
 def test_commanded_velocity_is_reached_at_the_force_bound():

@@ -18,8 +18,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from formation_env.analysis.recording import AgentRow, Recording, RecordingBuilder
 from formation_env.env import FormationParallelEnv
-from formation_env.recording import AgentRow, Recording, RecordingBuilder
 
 __all__ = ["PolicyLike", "run_episode"]
 

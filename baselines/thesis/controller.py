@@ -2,11 +2,11 @@
 
 Per agent and per scan (one env step), :class:`ThesisController` runs
 
-1. :mod:`baselines.perception` on the agent's own scan -> :class:`~baselines.perception.Neighbors`
+1. :mod:`baselines.thesis.perception` on the agent's own scan -> :class:`~baselines.thesis.perception.Neighbors`
    (Algorithms 1-6, Section 5.2.1; ``perception="thesis"`` or ``"robust"``);
-2. :mod:`baselines.gradient`: ``e_k = distance_k - d``, ``u = c * sum_k unit_k * e_k``
+2. :mod:`baselines.thesis.gradient`: ``e_k = distance_k - d``, ``u = c * sum_k unit_k * e_k``
    (Algorithm 7, Section 5.2.2; Section 4.4 ``u = -c1 B D_z D_z~ e``);
-3. optionally :mod:`baselines.estimator`: ``u += -c2 * sum_{k estimated} unit_k * mu_hat_k``
+3. optionally :mod:`baselines.thesis.estimator`: ``u += -c2 * sum_{k estimated} unit_k * mu_hat_k``
    (Section 4.5, Section 5.2.3, Algorithm 8, appendix 12.3), integrated over ``control_dt``;
 4. saturation at ``v_max`` and the anti-shake dead zone ``v_min`` (appendix 12.2/12.3 lines
    "Saturation to reduce agents shaking"), then a clip to the env's action box.
@@ -31,7 +31,7 @@ parameter          default    thesis
 ``estimator``      None       Section 4.5 / Algorithm 8: ``"appendix"`` or ``"corrected"``
 ``c2``             2.9 1/s    estimator gain ``c_2`` (Section 4.5, Section 6.3.4: found by
                               trial), ``2.9`` in code 12.3; with ``"corrected"`` use
-                              ``c2 = c`` (see :mod:`baselines.estimator`)
+                              ``c2 = c`` (see :mod:`baselines.thesis.estimator`)
 ``rate``           2 1/s      ``mu_hat_dot = 2 (e - mu_hat)``, Algorithm 8 lines 5, 9, 14
 ``control_dt``     env        Algorithm 8's ``Delta T`` (wall time in the thesis; here the
                               env's simulated control period)
@@ -51,12 +51,12 @@ from typing import Any
 
 import numpy as np
 
-from baselines.estimator import Estimator, EstimatorOutput, make_estimator
-from baselines.gradient import DeadZoneMemory, GradientLaw
-from baselines.perception import Neighbors, Perception, PerceptionMode
-from baselines.policy import PerAgentPolicy
+from baselines.base import PerAgentPolicy
+from baselines.thesis.estimator import Estimator, EstimatorOutput, make_estimator
+from baselines.thesis.gradient import DeadZoneMemory, GradientLaw
+from baselines.thesis.perception import Neighbors, Perception, PerceptionMode
 
-__all__ = ["ThesisAgentState", "ThesisController"]
+__all__ = ["ThesisAgentState", "ThesisController", "thesis_estimator_factory", "thesis_factory"]
 
 
 @dataclass
@@ -236,3 +236,21 @@ def _distance_lookup(
         return lambda agent_id: table[agent_id]
     value = float(desired)
     return lambda agent_id: value
+
+
+def thesis_factory(env: Any, **options: Any) -> ThesisController:
+    """Registered as ``thesis``: :meth:`ThesisController.from_env` without estimator by default."""
+    return ThesisController.from_env(env, **options)
+
+
+def thesis_estimator_factory(env: Any, **options: Any) -> ThesisController:
+    """Registered as ``thesis-estimator``: the same with the appendix estimator by default
+    (``estimator="corrected"`` for the corrected one).
+
+    Raises:
+        ValueError: ``estimator=None`` (that is the ``thesis`` policy).
+    """
+    options.setdefault("estimator", "appendix")
+    if options["estimator"] is None:
+        raise ValueError("policy 'thesis-estimator' needs an estimator ('appendix' or 'corrected')")
+    return ThesisController.from_env(env, **options)

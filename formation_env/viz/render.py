@@ -1,4 +1,4 @@
-"""Top-down rendering of a :class:`~formation_env.world.World` with pygame: frames and a window.
+"""Top-down rendering of a :class:`~formation_env.sim.world.World` with pygame: frames and a window.
 
 :class:`Renderer` draws one frame of the world as seen from above: the arena walls, the static
 obstacles, every robot, the sensing graph coloured by edge error, optionally one robot's LIDAR
@@ -7,7 +7,7 @@ rays, and a heads-up display (time, title, recent events, legends). It backs the
 
 Usage
 -----
->>> from formation_env.render import Renderer
+>>> from formation_env.viz.render import Renderer
 >>> renderer = Renderer("rgb_array", size=(640, 640))
 >>> frame = renderer.draw(world, edges=[("nexus_1", "nexus_2", 0.05)], events=["spawn nexus_2"])
 >>> frame.shape, frame.dtype                                     # (H, W, 3) uint8, RGB
@@ -110,13 +110,13 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from formation_env.lidar import ray_bearings
-from formation_env.specs import CircleObstacle, PolygonObstacle, SegmentObstacle
+from formation_env.sensors.lidar import ray_bearings
+from formation_env.sim.specs import CircleObstacle, PolygonObstacle, SegmentObstacle
 
 if TYPE_CHECKING:
     import pygame
 
-    from formation_env.world import World
+    from formation_env.sim.world import World
 
 __all__ = ["Renderer", "error_color"]
 
@@ -221,7 +221,7 @@ def import_pygame(*, headless: bool = False) -> ModuleType:
 
 
 class Renderer:
-    """Draws a :class:`~formation_env.world.World` from above (see the module docstring).
+    """Draws a :class:`~formation_env.sim.world.World` from above (see the module docstring).
 
     Args:
         mode: ``"rgb_array"`` (off-screen, :meth:`draw` returns a frame) or ``"human"`` (window).

@@ -6,7 +6,7 @@ robot i, in the thesis's convention: ``e_ij = |p_i - p_j| - mast_radius - d_i``.
 
 Small formations (up to :data:`COMPILED_MAX_ROBOTS`) are computed by one compiled loop when
 numba is installed (a fixed cost of a few microseconds instead of a dozen numpy calls); larger
-ones, or any size without numba, by the grid search of :mod:`formation_env.spatial`. Both give
+ones, or any size without numba, by the grid search of :mod:`formation_env.sim.spatial`. Both give
 the same edges in the same order (source ascending, then target ascending).
 """
 
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formation_env.lidar_kernel import AVAILABLE, njit
-from formation_env.spatial import pairs_within
+from formation_env.sim.compiled import AVAILABLE, maybe_jit
+from formation_env.sim.spatial import pairs_within
 
 __all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "sensing_graph"]
 
@@ -83,7 +83,7 @@ def _dense_graph_impl(positions, desired, mast, reach):  # pragma: no cover - co
     return source[:count], target[:count], distance[:count], error[:count], bounds, squared
 
 
-_dense_graph = njit(cache=True, nogil=True, error_model="numpy")(_dense_graph_impl) if AVAILABLE else None
+_dense_graph = maybe_jit(_dense_graph_impl) if AVAILABLE else None
 
 
 def sensing_graph(

@@ -41,11 +41,11 @@ from formation_env.config import (
     ResolvedAgent,
     ScenarioConfig,
     SpawnEvent,
-    check_placement,
 )
-from formation_env.lattice import free_boundary_slots
-from formation_env.lidar import ray_bearings
-from formation_env.world import World
+from formation_env.sensors.lidar import ray_bearings
+from formation_env.sim.geometry import check_placement
+from formation_env.sim.lattice import free_boundary_slots
+from formation_env.sim.world import World
 
 __all__ = ["Changes", "EventEngine", "ScriptedRobot", "count_seen_robots", "seen_points"]
 
@@ -298,7 +298,8 @@ class EventEngine:
         return [
             s
             for s, _ in slots
-            if not world.blocking(s) and check_placement(s, radius, self.config.world) is None
+            if not world.blocking(s)
+            and check_placement(s, radius, self.config.world.arena, self.config.world.obstacles) is None
         ]
 
     def _random_join(
@@ -322,7 +323,12 @@ class EventEngine:
         outward = slot - centroid
         outward /= max(float(np.linalg.norm(outward)), 1e-12)
         start = slot + block.approach_distance * outward
-        if check_placement(start, self.config.robot.body_radius, self.config.world) is not None:
+        if (
+            check_placement(
+                start, self.config.robot.body_radius, self.config.world.arena, self.config.world.obstacles
+            )
+            is not None
+        ):
             start = slot  # no room outside (walls): appear on the slot itself
         agent = ResolvedAgent(item.name, start, heading, d)
         approach = ApproachConfig(speed=block.approach_speed, toward=(float(slot[0]), float(slot[1])))

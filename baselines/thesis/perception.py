@@ -68,7 +68,7 @@ from typing import Literal
 
 import numpy as np
 
-from formation_env.specs import LidarSpec
+from formation_env.sim.specs import LidarSpec
 
 __all__ = ["Neighbors", "Perception", "PerceptionMode", "perceive", "ray_bearings"]
 

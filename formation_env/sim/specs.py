@@ -1,6 +1,6 @@
 """Typed, validated specifications of the physical world: robots, sensor, arena, obstacles.
 
-These pydantic models are shared by :mod:`formation_env.world`, :mod:`formation_env.lidar` and
+These pydantic models are shared by :mod:`formation_env.sim.world`, :mod:`formation_env.sensors.lidar` and
 the scenario schema in :mod:`formation_env.config`, so every field is defined (with its unit
 and default) exactly once. All lengths are metres, angles radians unless a name says ``_deg``,
 times seconds, masses kilograms. Models are frozen and reject unknown keys.

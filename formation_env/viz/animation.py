@@ -1,6 +1,6 @@
 """Animated replays of a recorded run (GIF, optionally MP4), drawn from the recording alone.
 
-Everything here reads a :class:`~formation_env.recording.Recording` (no live env, no physics):
+Everything here reads a :class:`~formation_env.analysis.recording.Recording` (no live env, no physics):
 positions, the ``controlled`` and ``collisions`` flags, ``desired`` distances, events and the
 geometry in ``rec.meta``. Frames are drawn with pygame on an off-screen 8-bit palettized
 ``Surface`` (no window, no display initialisation), so every pixel is one of a small fixed set of
@@ -8,7 +8,7 @@ flat colours: GIF frames need no colour quantization and compress well.
 
 Usage
 -----
->>> from formation_env.animation import write_animation, write_mp4
+>>> from formation_env.viz.animation import write_animation, write_mp4
 >>> write_animation(rec, "runs/spawn_approach/replay.gif")          # fps=10, stride=2
 PosixPath('runs/spawn_approach/replay.gif')
 >>> write_mp4(rec, "runs/spawn_approach/replay.mp4")                # None without ffmpeg
@@ -27,7 +27,7 @@ layer           appearance
 grid            light grey lines every 0.5, 1, 2 or 5 x 10^k m (at least ~40 px apart), with a
                 scale bar of one step, bottom right
 trails          each robot's path over the last ``trail`` seconds (default 3 s), light grey
-edges           the true sensing graph at that row (:func:`formation_env.metrics.edge_errors`,
+edges           the true sensing graph at that row (:func:`formation_env.analysis.metrics.edge_errors`,
                 ``|p_i - p_j| - mast_radius <= neighbor_range``), 3 px lines; the half next to
                 robot i is coloured by ``|e_ij|`` in 11 flat steps from green (0) through yellow
                 (0.1 m) to red (>= 0.2 m), each robot's own view of the edge
@@ -71,10 +71,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_env.atomic import atomic_path
-from formation_env.metrics import edge_errors
-from formation_env.recording import Recording
-from formation_env.render import error_color, import_pygame, robot_label
+from formation_env.analysis.metrics import edge_errors
+from formation_env.analysis.recording import Recording
+from formation_env.util.atomic import atomic_path
+from formation_env.viz.render import error_color, import_pygame, robot_label
 
 if TYPE_CHECKING:
     import pygame
@@ -385,7 +385,7 @@ def render_frames(
 
 # ---------------------------------------------------------------------- writing
 def _atomic(path: str | os.PathLike[str], write: Callable[[Path], None], suffix: str) -> Path:
-    """Call ``write(tmp)`` on a temporary file that then replaces ``path`` (see :mod:`formation_env.atomic`)."""
+    """Call ``write(tmp)`` on a temporary file that then replaces ``path`` (see :mod:`formation_env.util.atomic`)."""
     with atomic_path(path, suffix) as tmp:
         write(tmp)
     return Path(path)

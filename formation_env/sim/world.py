@@ -39,7 +39,8 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
-from formation_env.specs import (
+from formation_env.sim.lattice import triangular_lattice
+from formation_env.sim.specs import (
     Arena,
     CircleObstacle,
     Obstacle,
@@ -48,7 +49,7 @@ from formation_env.specs import (
     SegmentObstacle,
 )
 
-__all__ = ["Robot", "World", "WorldGeometry"]
+__all__ = ["Robot", "World", "WorldGeometry", "lattice_world"]
 
 # Collision categories (bit masks) for pymunk shape filters.
 CAT_BODY = 0b0001
@@ -512,3 +513,13 @@ class World:
         """The pymunk shape filter a LIDAR ray of robot ``name`` uses (excludes its own shapes)."""
         mask = CAT_MAST | CAT_STATIC | (CAT_BODY if self.robot_spec.body_visible else 0)
         return pymunk.ShapeFilter(group=self.robot(name).group, categories=CAT_QUERY, mask=mask)
+
+
+def lattice_world(n: int, spacing: float = 0.85, rotation_deg: float = 15.0) -> World:
+    """A default :class:`World` of ``n`` robots ``nexus_1..nexus_n`` on the compact
+    triangular-lattice patch of :func:`~formation_env.sim.lattice.triangular_lattice`
+    (centre distance ``spacing`` m, orientation ``rotation_deg`` deg, centred on the origin)."""
+    world = World()
+    for k, position in enumerate(triangular_lattice(n, spacing, rotation=math.radians(rotation_deg))):
+        world.add_robot(f"nexus_{k + 1}", position)
+    return world

@@ -17,7 +17,7 @@ pair in reach (``distance - radius <= range_max``) is rasterised onto the few ra
 angular extent covers (plus one ray of margin each side), and only those rays are intersected;
 results are reduced per ray with ``numpy.minimum.at``. Work thus scales with the number of
 pairs in reach and the rays they cover, not with ``rays x targets``. Candidate pairs come from
-a uniform grid (:mod:`formation_env.spatial`), so robots far apart are never paired.
+a uniform grid (:mod:`formation_env.sim.spatial`), so robots far apart are never paired.
 
 Sensor model (:func:`apply_noise`), in this order, all drawn from a caller's seeded
 ``numpy.random.Generator``: bearing jitter (``bearing_std``, rad, applied to ray directions
@@ -34,10 +34,10 @@ import os
 
 import numpy as np
 
-from formation_env import lidar_kernel
-from formation_env.spatial import pairs_within
-from formation_env.specs import LidarSpec
-from formation_env.world import WorldGeometry
+from formation_env.sensors import lidar_kernel
+from formation_env.sim.spatial import pairs_within
+from formation_env.sim.specs import LidarSpec
+from formation_env.sim.world import WorldGeometry
 
 __all__ = ["Lidar", "cast", "pymunk_cast", "ray_bearings", "resolve_backend", "to_readings"]
 
@@ -129,7 +129,7 @@ def cast(
         geometry: the world's ray-reflecting shapes and the scan origins.
         spec: sensor spec (``rays``, ``range_max`` are used here).
         bearing_jitter: optional (N, rays) perturbation added to each ray's bearing, rad.
-        backend: ``"auto"``, ``"numba"`` (compiled, :mod:`formation_env.lidar_kernel`) or
+        backend: ``"auto"``, ``"numba"`` (compiled, :mod:`formation_env.sensors.lidar_kernel`) or
             ``"numpy"`` (vectorised, below); both compute the same closed-form geometry.
 
     Returns:
@@ -294,7 +294,7 @@ def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:
     oracle of the tests and the naive baseline of ``make bench``.
 
     Args:
-        world: a :class:`formation_env.world.World`.
+        world: a :class:`formation_env.sim.world.World`.
         spec: sensor spec.
     """
     bearings = ray_bearings(spec.rays)

@@ -1,4 +1,4 @@
-"""Formation metrics from a recorded run (:class:`formation_env.recording.Recording`).
+"""Formation metrics from a recorded run (:class:`formation_env.analysis.recording.Recording`).
 
 Pure numpy, ground truth only: every metric here reads positions, velocities, commands and
 flags from the recording, never what the robots perceived (except the ``perceived_*`` entries
@@ -80,7 +80,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from formation_env.recording import Recording
+from formation_env.analysis.recording import Recording
 
 __all__ = [
     "EdgeSeries",

@@ -1,6 +1,6 @@
 """The thesis's gradient formation law with saturation and anti-shake dead zone (Algorithm 7).
 
-For one robot, per scan, with its neighbors ``k`` (from :mod:`baselines.perception`; robot
+For one robot, per scan, with its neighbors ``k`` (from :mod:`baselines.thesis.perception`; robot
 frame, parallel to the world frame):
 
 * error ``e_k = distance_k - d`` (m), ``d`` the robot's own desired distance;
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from baselines.perception import Neighbors
+from baselines.thesis.perception import Neighbors
 
 __all__ = ["DeadZoneMemory", "GradientLaw", "formation_errors", "gradient_velocity", "limit"]
 

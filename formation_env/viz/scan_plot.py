@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_env.lidar import Lidar, ray_bearings
-from formation_env.world import World
+from formation_env.sensors.lidar import Lidar, ray_bearings
+from formation_env.sim.world import World
 
 
 def plot_scan(

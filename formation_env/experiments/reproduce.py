@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from formation_env.atomic import write_text_atomic
 from formation_env.config import CONFIG_DIR, ScenarioConfig, load_config
+from formation_env.experiments.runner import run_experiment
+from formation_env.util.atomic import write_text_atomic
 
 __all__ = ["ABLATION", "Ablation", "reproduce", "thesis_experiments"]
 
@@ -178,8 +179,6 @@ def reproduce(
     out: Path, *, only: list[str] | None = None, force: bool = False, progress: bool = True
 ) -> Path:
     """Run what is missing under ``out`` and (re)write ``out/index.md``; returns its path."""
-    from formation_env.cli import run_experiment
-
     out.mkdir(parents=True, exist_ok=True)
     experiments = []
     configs = thesis_experiments()

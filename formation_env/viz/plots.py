@@ -1,6 +1,6 @@
 """Static figures of a recorded run, after the thesis' figures 11-22 (PNG, matplotlib).
 
-Everything here reads a :class:`~formation_env.recording.Recording` only (no live env), in the
+Everything here reads a :class:`~formation_env.analysis.recording.Recording` only (no live env), in the
 world frame and simulated time. Figures are built with the object-oriented matplotlib API
 (:class:`matplotlib.figure.Figure` on a :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`),
 never through ``pyplot``: no global figure manager, no GUI backend, so plotting is headless and
@@ -8,7 +8,7 @@ safe to call from several threads.
 
 Usage
 -----
->>> from formation_env.plots import plot_all, build_perceived_errors_figure
+>>> from formation_env.viz.plots import plot_all, build_perceived_errors_figure
 >>> paths = plot_all(rec, "runs/spawn_approach")            # {name: Path} of four PNGs
 >>> fig = build_perceived_errors_figure(rec)                # inspect without writing
 >>> [ax.get_title() for ax in fig.axes][:1]
@@ -29,7 +29,7 @@ plot_true_errors      true_errors.png         one subplot per robot i, "True int
                                               distance error of Nexus i": ground-truth
                                               ``e_ij = |p_i - p_j| - mast_radius - d_i`` (m)
                                               for every j within ``neighbor_range``
-                                              (:func:`formation_env.metrics.edge_series`),
+                                              (:func:`formation_env.analysis.metrics.edge_series`),
                                               one line per neighbour, labelled by its id and
                                               coloured by it consistently across subplots
 plot_velocities       velocities.png          one subplot per robot, "Input velocity Nexus
@@ -87,9 +87,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
-from formation_env.atomic import write_bytes_atomic
-from formation_env.metrics import edge_errors, edge_series
-from formation_env.recording import Recording
+from formation_env.analysis.metrics import edge_errors, edge_series
+from formation_env.analysis.recording import Recording
+from formation_env.util.atomic import write_bytes_atomic
 
 __all__ = [
     "DPI",
@@ -380,7 +380,7 @@ def build_true_errors_figure(rec: Recording, *, include_scripted: bool = True) -
 
     Subplot of robot i: one line per robot j that was ever i's true neighbour (ideal LIDAR
     reading ``|p_i - p_j| - mast_radius <= neighbor_range``, geometry from ``rec.meta``),
-    ``e_ij = |p_i - p_j| - mast_radius - d_i`` from :func:`formation_env.metrics.edge_series`,
+    ``e_ij = |p_i - p_j| - mast_radius - d_i`` from :func:`formation_env.analysis.metrics.edge_series`,
     NaN (a gap) where j is not a neighbour. Lines are labelled by j ("Nexus j") and coloured by
     j's column, the same in every subplot. With ``include_scripted=False`` only the edges the
     formation metrics count (both ends policy-controlled) are drawn.

@@ -1,6 +1,6 @@
 """Recorded runs: the :class:`Recording` container, its on-disk format and an incremental builder.
 
-A recording is everything the metrics (:mod:`formation_env.metrics`), the plots and the
+A recording is everything the metrics (:mod:`formation_env.analysis.metrics`), the plots and the
 benchmark need to judge a run after the fact, in the world frame and in simulated time. It holds
 ground truth (positions, velocities, collisions) next to what each robot's own perception
 reported, so that a plot can show both.
@@ -50,7 +50,7 @@ One ``.npz`` file (a zip of ``.npy`` arrays, zlib-compressed, lossless: NaN payl
 bit of every float survive a round trip). It contains the arrays above under their field names
 plus ``header``, a 0-d unicode array holding one JSON object::
 
-    {"format": "formation_env.recording", "version": 1,
+    {"format": "formation_env.analysis.recording", "version": 1,
      "agents": [...], "events": [...], "meta": {...}}
 
 It loads without pickle (``numpy.load(path, allow_pickle=False)``), so it is safe to open files
@@ -87,11 +87,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from formation_env.atomic import atomic_path
+from formation_env.util.atomic import atomic_path
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "AgentRow", "Recording", "RecordingBuilder"]
 
-FORMAT_NAME = "formation_env.recording"
+FORMAT_NAME = "formation_env.analysis.recording"
 FORMAT_VERSION = 1
 
 _ARRAY_FIELDS = (

@@ -10,7 +10,7 @@ settles at a compromise distance while the pair drifts. The estimator adds, for 
 integrated by forward Euler with the control period ``dt`` (simulated seconds, passed in by the
 caller; never wall time). The estimate is updated first and the updated value is used in the
 same step, as in the appendix code. ``unit_k`` is the unit vector towards neighbor ``k`` and
-``e_k`` its error (m), see :mod:`baselines.gradient`.
+``e_k`` its error (m), see :mod:`baselines.thesis.gradient`.
 
 Sign convention. Section 4.5 writes ``u = -c1 B D_z D_z~ e - c2 S1 D_z (mu - mu_hat)`` with
 ``z_k = p_tail - p_head`` (pointing from the neighbor to the estimating robot), so the
@@ -85,7 +85,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from baselines.perception import Neighbors
+from baselines.thesis.perception import Neighbors
 
 __all__ = [
     "AppendixEstimator",

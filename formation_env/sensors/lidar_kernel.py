@@ -1,6 +1,6 @@
-"""Compiled LIDAR kernel (numba): the same closed-form geometry as :func:`formation_env.lidar.cast`.
+"""Compiled LIDAR kernel (numba): the same closed-form geometry as :func:`formation_env.sensors.lidar.cast`.
 
-The numpy kernel in :mod:`formation_env.lidar` is vectorised across all robots at once but
+The numpy kernel in :mod:`formation_env.sensors.lidar` is vectorised across all robots at once but
 pays a fixed cost per numpy call and materialises every (robot, target, ray) triple. This
 kernel loops robot by robot in compiled code: candidate circles come from a uniform grid
 (cells of side ``cell``), each candidate in reach is rasterised onto the rays its angular extent
@@ -17,21 +17,11 @@ import math
 
 import numpy as np
 
-try:  # numba is optional: the numpy kernel is the fallback
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised only without numba
-    njit = None
+from formation_env.sim.compiled import AVAILABLE, maybe_jit
 
 __all__ = ["AVAILABLE", "cast_compiled", "ideal_readings"]
 
-AVAILABLE = njit is not None
-
 _TWO_PI = 2.0 * math.pi
-
-
-def _maybe_jit(fn):
-    """Compile ``fn`` with numba (cached on disk) when numba is installed."""
-    return njit(cache=True, nogil=True, error_model="numpy")(fn) if AVAILABLE else fn
 
 
 #: Largest error of :func:`_fast_atan2` and :func:`_fast_asin` (rad), covered by the caller's
@@ -39,7 +29,7 @@ def _maybe_jit(fn):
 APPROX_ERROR = 1e-7
 
 
-@_maybe_jit
+@maybe_jit
 def _atan_unit(z):  # pragma: no cover - compiled
     """atan(z) for 0 <= z <= 1 (Abramowitz & Stegun 4.4.49 polynomial, error < 2e-8 rad)."""
     z2 = z * z
@@ -54,7 +44,7 @@ def _atan_unit(z):  # pragma: no cover - compiled
     return z * (1.0 + p * z2)
 
 
-@_maybe_jit
+@maybe_jit
 def _fast_atan2(y, x):  # pragma: no cover - compiled
     """atan2(y, x) in (-pi, pi] to within 2e-8 rad."""
     ax = abs(x)
@@ -70,7 +60,7 @@ def _fast_atan2(y, x):  # pragma: no cover - compiled
     return -a if y < 0.0 else a
 
 
-@_maybe_jit
+@maybe_jit
 def _fast_asin(x):  # pragma: no cover - compiled
     """asin(x) for 0 <= x <= 1; a series below 0.3 (error < 5e-8 rad), libm above."""
     if x >= 0.3:
@@ -79,12 +69,7 @@ def _fast_asin(x):  # pragma: no cover - compiled
     return x * (1.0 + x2 * (1.0 / 6.0 + x2 * (3.0 / 40.0 + x2 * (5.0 / 112.0 + x2 * (35.0 / 1152.0)))))
 
 
-def _maybe_inline(fn):
-    """Compile ``fn`` to be inlined into its numba callers, when numba is installed."""
-    return njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn) if AVAILABLE else fn
-
-
-@_maybe_inline
+@maybe_jit(inline=True)
 def _ray_direction(
     k, i, step, h, ch, sh, rotated, has_jitter, jitter, cos_table, sin_table
 ):  # pragma: no cover
@@ -97,7 +82,7 @@ def _ray_direction(
     return cos_table[k], sin_table[k]
 
 
-@_maybe_jit
+@maybe_jit
 def _cast_impl(
     origins,
     headings,
@@ -274,7 +259,7 @@ def _cast_impl(
 _compiled = _cast_impl if AVAILABLE else None
 
 
-@_maybe_jit
+@maybe_jit
 def _ideal_readings_impl(distances, range_min, range_max, no_return):  # pragma: no cover
     out = np.empty(distances.shape, np.float32)
     flat_in = distances.ravel()

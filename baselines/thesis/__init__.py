@@ -1,0 +1,42 @@
+"""The thesis's distributed controller: perception, gradient law, mismatch estimator.
+
+==============================  ==============================================================
+module                          contents
+==============================  ==============================================================
+``baselines.thesis.perception`` scan -> :class:`Neighbors` (Algorithms 1-6, thesis and robust)
+``baselines.thesis.gradient``   gradient law, saturation, dead zone (Algorithm 7)
+``baselines.thesis.estimator``  mismatch estimator (Section 4.5, Algorithm 8), two variants
+``baselines.thesis.controller`` :class:`ThesisController` composing the three, and the
+                                factories registered as ``thesis`` and ``thesis-estimator``
+==============================  ==============================================================
+"""
+
+from baselines.thesis.controller import ThesisController, thesis_estimator_factory, thesis_factory
+from baselines.thesis.estimator import (
+    AppendixEstimator,
+    CorrectedEstimator,
+    EstimatorOutput,
+    estimates_neighbor,
+    make_estimator,
+)
+from baselines.thesis.gradient import DeadZoneMemory, GradientLaw, gradient_velocity, limit
+from baselines.thesis.perception import Neighbors, Perception, perceive, ray_bearings
+
+__all__ = [
+    "AppendixEstimator",
+    "CorrectedEstimator",
+    "DeadZoneMemory",
+    "EstimatorOutput",
+    "GradientLaw",
+    "Neighbors",
+    "Perception",
+    "ThesisController",
+    "estimates_neighbor",
+    "gradient_velocity",
+    "limit",
+    "make_estimator",
+    "perceive",
+    "ray_bearings",
+    "thesis_estimator_factory",
+    "thesis_factory",
+]

@@ -1,0 +1,156 @@
+"""Config errors: :class:`ConfigError` and the translation of pydantic's errors into it.
+
+Every problem is a ``(field_path, message)`` pair, with paths written as in YAML
+(``agents[2].position``, ``events[0].type``). Pydantic's own locations are cleaned of the
+discriminator tags it inserts for unions, unknown keys get a did-you-mean, and cross-field
+checks raise :class:`ConfigProblems` from inside a validator so that their paths survive.
+"""
+
+from __future__ import annotations
+
+import difflib
+import types
+import typing
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Annotated, Any, Union
+
+from pydantic import BaseModel, ValidationError
+
+__all__ = ["ConfigError", "ConfigProblems", "format_loc", "problems_from"]
+
+
+class ConfigError(ValueError):
+    """An invalid scenario config.
+
+    ``str(error)`` names the source file (when there is one) and lists every problem on its
+    own line as ``field.path[i].name: problem``.
+
+    Attributes:
+        problems: ``[(field_path, message), ...]``; ``field_path`` is ``""`` for problems of
+            the file or the call as a whole.
+        source: the file the config came from, or ``None``.
+    """
+
+    def __init__(
+        self,
+        problems: str | Sequence[tuple[str, str]],
+        source: str | Path | None = None,
+    ) -> None:
+        if isinstance(problems, str):
+            problems = [("", problems)]
+        self.problems: list[tuple[str, str]] = list(problems)
+        self.source: str | None = None if source is None else str(source)
+        super().__init__(self._format())
+
+    def _format(self) -> str:
+        lines = [f"{path}: {msg}" if path else msg for path, msg in self.problems]
+        where = f" in {self.source}" if self.source else ""
+        if len(lines) == 1:
+            return f"invalid scenario config{where}: {lines[0]}"
+        head = f"invalid scenario config{where} ({len(lines)} problems):"
+        return "\n".join([head, *(f"  {line}" for line in lines)])
+
+
+class ConfigProblems(ValueError):
+    """Raised by cross-field validation; carries ``(field_path, message)`` pairs."""
+
+    def __init__(self, problems: list[tuple[str, str]]) -> None:
+        self.problems = problems
+        super().__init__("\n".join(f"{p}: {m}" for p, m in problems))
+
+
+_UNION_TAGS = {"spawn", "despawn", "exit", "random", "circle", "segment", "polygon"}
+
+
+def _clean_loc(loc: tuple[int | str, ...]) -> tuple[int | str, ...]:
+    """Drop the discriminator tags pydantic inserts into the locations of union members."""
+    out: list[int | str] = []
+    for k, item in enumerate(loc):
+        if isinstance(item, str):
+            if k > 0 and isinstance(loc[k - 1], int) and item in _UNION_TAGS:
+                continue
+            if k == 1 and loc[0] == "agents" and item in ("list", "lattice"):
+                continue
+        out.append(item)
+    return tuple(out)
+
+
+def format_loc(loc: Sequence[int | str]) -> str:
+    """``("agents", 2, "position")`` -> ``"agents[2].position"``."""
+    text = ""
+    for item in loc:
+        if isinstance(item, int):
+            text += f"[{item}]"
+        else:
+            text += f".{item}" if text else str(item)
+    return text
+
+
+def _expand(annotation: Any) -> list[Any]:
+    """Leaf types of an annotation: Annotated and unions unwrapped."""
+    origin = typing.get_origin(annotation)
+    if origin is Annotated:
+        return _expand(typing.get_args(annotation)[0])
+    if origin is Union or origin is types.UnionType:
+        return [leaf for arg in typing.get_args(annotation) for leaf in _expand(arg)]
+    return [annotation]
+
+
+def _is_model(tp: Any) -> bool:
+    return isinstance(tp, type) and issubclass(tp, BaseModel)
+
+
+def _fields_at(root: type[BaseModel], loc: Sequence[int | str]) -> list[str]:
+    """Field names of the model(s) at ``loc`` (a cleaned location), best effort."""
+    current: list[Any] = [root]
+    for item in loc:
+        nxt: list[Any] = []
+        for ann in current:
+            for leaf in _expand(ann):
+                if isinstance(item, str) and _is_model(leaf) and item in leaf.model_fields:
+                    nxt.append(leaf.model_fields[item].annotation)
+                elif isinstance(item, int) and typing.get_origin(leaf) in (list, tuple):
+                    nxt.extend(typing.get_args(leaf))
+        current = nxt
+    names: list[str] = []
+    for ann in current:
+        for leaf in _expand(ann):
+            if _is_model(leaf):
+                names += [n for n in leaf.model_fields if n not in names]
+    return names
+
+
+def problems_from(exc: ValidationError, root: type[BaseModel]) -> list[tuple[str, str]]:
+    """Pydantic's errors as ``(field_path, message)`` pairs: union tags dropped from paths,
+    unknown keys with a did-you-mean among the fields of ``root`` at that path, and the
+    offending value quoted."""
+    problems: list[tuple[str, str]] = []
+    for err in exc.errors():
+        ctx = err.get("ctx") or {}
+        if isinstance(ctx.get("error"), ConfigProblems):
+            problems += ctx["error"].problems
+            continue
+        loc = _clean_loc(tuple(err["loc"]))
+        kind, msg = err["type"], err["msg"]
+        if kind == "extra_forbidden":
+            msg = "unknown key"
+            close = difflib.get_close_matches(str(loc[-1]), _fields_at(root, loc[:-1]), n=1)
+            if close:
+                msg += f" (did you mean {close[0]!r}?)"
+        elif kind == "missing":
+            msg = "missing required field"
+        elif kind == "union_tag_invalid":
+            loc = (*loc, "type")
+            msg = f"unknown type {ctx.get('tag')!r} (expected one of {ctx.get('expected_tags')})"
+        elif kind == "union_tag_not_found":
+            loc = (*loc, "type")
+            msg = "missing 'type'"
+        else:
+            for prefix in ("Value error, ", "Assertion failed, "):
+                msg = msg.removeprefix(prefix)
+            value = err.get("input")
+            if isinstance(value, (str, int, float, bool)) or value is None:
+                msg += f" (got {value!r})"
+        problems.append((format_loc(loc), msg))
+    return problems

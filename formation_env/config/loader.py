@@ -1,0 +1,248 @@
+"""Loading scenarios: shipped configs by name, YAML files, dicts, section keywords and dotted
+overrides, validated into a :class:`~formation_env.config.scenario.ScenarioConfig`.
+
+``load_config(config=None, /, *, overrides=(), **sections)``: ``config`` is a path to a
+``.yaml``/``.yml`` file, the name of a shipped config (``"basic_4"`` or ``"thesis/basic_4"``,
+see :func:`list_configs`), a dict, or a :class:`ScenarioConfig`; ``None`` means
+:data:`DEFAULT_CONFIG`. Each keyword is a top-level section deep-merged over it; ``overrides``
+are CLI-style ``key=value`` assignments whose values are YAML, applied last.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from formation_env.config.errors import ConfigError, format_loc, problems_from
+from formation_env.config.scenario import ScenarioConfig
+
+__all__ = ["CONFIG_DIR", "DEFAULT_CONFIG", "list_configs", "load_config"]
+
+#: Directory searched for shipped configs by name: the repository's ``configs/``
+#: (``formation_env/_configs`` links to it, and wheels carry a copy there).
+CONFIG_DIR: Path = (Path(__file__).resolve().parent.parent / "_configs").resolve()
+#: Relative config paths are also tried from here (a source checkout's top level).
+_CHECKOUT_ROOT: Path = Path(__file__).resolve().parent.parent.parent
+#: Config used when ``load_config`` gets no ``config``.
+DEFAULT_CONFIG = "basic_4"
+
+
+def list_configs() -> dict[str, Path]:
+    """Shipped configs under :data:`CONFIG_DIR`, by the name :func:`load_config` accepts.
+
+    The name is the file's stem (``basic_4``); when several files share a stem they are listed
+    by their path relative to ``configs/`` without suffix (``thesis/basic_4``), which is always
+    accepted too.
+    """
+    if not CONFIG_DIR.is_dir():
+        return {}
+    files = sorted(p for p in CONFIG_DIR.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
+    stems: dict[str, int] = {}
+    for p in files:
+        stems[p.stem] = stems.get(p.stem, 0) + 1
+    out: dict[str, Path] = {}
+    for p in files:
+        key = p.stem if stems[p.stem] == 1 else p.relative_to(CONFIG_DIR).with_suffix("").as_posix()
+        out[key] = p
+    return out
+
+
+def _resolve_file(config: str | Path) -> Path:
+    path = Path(config).expanduser()
+    is_path = isinstance(config, Path) or path.suffix in (".yaml", ".yml") or path.is_file()
+    if is_path:
+        candidates = [path]
+        if not path.is_absolute():
+            candidates.append(_CHECKOUT_ROOT / path)
+        for candidate in candidates:
+            if candidate.is_file():
+                return candidate
+        if len(path.parts) == 1 and path.stem in list_configs():
+            return list_configs()[path.stem]  # "basic_4.yaml": a shipped config's file name
+        raise ConfigError("file not found", source=config)
+    name = str(config).removesuffix("/")
+    files = (
+        sorted(p for p in CONFIG_DIR.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
+        if CONFIG_DIR.is_dir()
+        else []
+    )
+    matches = [
+        p for p in files if p.stem == name or p.relative_to(CONFIG_DIR).with_suffix("").as_posix() == name
+    ]
+    if len(matches) == 1:
+        return matches[0]
+    if matches:
+        listed = ", ".join(str(p.relative_to(CONFIG_DIR)) for p in matches)
+        raise ConfigError(
+            f"config name {name!r} matches several files in {CONFIG_DIR}: {listed}; "
+            "use the relative name (e.g. 'thesis/basic_4') or a path"
+        )
+    available = ", ".join(sorted(list_configs())) or "none"
+    raise ConfigError(
+        f"unknown config {name!r}: not a file and not a shipped config name (available: {available})"
+    )
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file: {exc.strerror or exc}", source=path) from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        detail = " ".join(str(exc).split())
+        raise ConfigError(f"YAML syntax error: {detail}", source=path) from exc
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"top level must be a mapping of sections, got {type(data).__name__}", source=path)
+    return data
+
+
+def _to_plain(value: Any) -> Any:
+    """Deep copy with pydantic models dumped to dicts."""
+    if isinstance(value, BaseModel):
+        return value.model_dump()
+    if isinstance(value, Mapping):
+        return {k: _to_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_to_plain(v) for v in value]
+    return copy.deepcopy(value)
+
+
+def _deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` merged into a copy of ``base``: mappings recursively, anything else replaced."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _deep_merge(dict(out[key]), value)
+        else:
+            out[key] = _to_plain(value)
+    return out
+
+
+_KEY_RE = re.compile(r"[A-Za-z_]\w*|\[-?\d+\]|\d+")
+_KEY_FULL_RE = re.compile(r"^[A-Za-z_]\w*(\[-?\d+\])*(\.([A-Za-z_]\w*|\d+)(\[-?\d+\])*)*$")
+
+
+def _parse_override(text: str) -> tuple[list[int | str], Any]:
+    """``"agents[0].distance=1.0"`` -> ``(["agents", 0, "distance"], 1.0)``."""
+    if not isinstance(text, str) or "=" not in text:
+        raise ConfigError(f"override {text!r}: expected key=value, e.g. world.max_time=30")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not _KEY_FULL_RE.match(key):
+        raise ConfigError(
+            f"override {text!r}: bad key {key!r} (expected dotted names with optional [index], "
+            "e.g. agents[0].distance)"
+        )
+    tokens: list[int | str] = []
+    for tok in _KEY_RE.findall(key):
+        if tok.startswith("["):
+            tokens.append(int(tok[1:-1]))
+        elif tok.isdigit():
+            tokens.append(int(tok))
+        else:
+            tokens.append(tok)
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        detail = " ".join(str(exc).split())
+        raise ConfigError(f"override {text!r}: value is not valid YAML: {detail}") from exc
+    return tokens, value
+
+
+def _apply_override(data: dict[str, Any], text: str) -> None:
+    tokens, value = _parse_override(text)
+    node: Any = data
+    for depth, tok in enumerate(tokens):
+        last = depth == len(tokens) - 1
+        where = format_loc(tokens[:depth]) or "the config"
+        if isinstance(tok, int):
+            if not isinstance(node, list):
+                raise ConfigError(f"override {text!r}: {where} is not a list")
+            if not -len(node) <= tok < len(node):
+                raise ConfigError(
+                    f"override {text!r}: index {tok} out of range ({where} has {len(node)} entries)"
+                )
+        elif not isinstance(node, dict):
+            raise ConfigError(f"override {text!r}: {where} is not a mapping")
+        if last:
+            node[tok] = value
+            return
+        child = node[tok] if isinstance(tok, int) else node.get(tok)
+        if isinstance(tokens[depth + 1], str) and not isinstance(child, dict):
+            # A key path through a scalar, a list or a missing entry makes a new mapping there
+            # (so agents.lattice.n=7 turns an explicit robot list into a lattice).
+            child = {}
+            node[tok] = child
+        node = child
+
+
+def load_config(
+    config: str | Path | Mapping[str, Any] | ScenarioConfig | None = None,
+    /,
+    *,
+    overrides: Sequence[str] = (),
+    **sections: Any,
+) -> ScenarioConfig:
+    """Load and validate a scenario.
+
+    Args:
+        config: a ``.yaml``/``.yml`` path (relative paths also tried from the repository root),
+            the name of a shipped config (see :func:`list_configs`), a dict, or a
+            :class:`ScenarioConfig`. ``None`` means ``"basic_4"``.
+        overrides: dotted ``key=value`` assignments (values parsed as YAML), applied last:
+            ``"world.max_time=30"``, ``"agents[0].distance=1.0"``, ``"agents.lattice.n=7"``.
+        **sections: top-level sections deep-merged over ``config``
+            (``lidar={"noise_std": 0.01}``); mappings merge key by key, anything else (lists,
+            scalars) replaces.
+
+    Raises:
+        ConfigError: the file is missing or not YAML, a name is unknown or ambiguous, a keyword
+            is not a section, an override is malformed, or the result fails validation (the
+            message lists every problem with its field path).
+    """
+    if isinstance(overrides, str):
+        overrides = (overrides,)
+    unknown = [k for k in sections if k not in ScenarioConfig.model_fields]
+    if unknown:
+        raise ConfigError(
+            [
+                (k, f"not a config section (sections: {', '.join(ScenarioConfig.model_fields)})")
+                for k in unknown
+            ]
+        )
+    if isinstance(config, ScenarioConfig) and not sections and not overrides:
+        return config
+    source: Path | None = None
+    if config is None:
+        config = DEFAULT_CONFIG
+    if isinstance(config, ScenarioConfig):
+        data = config.model_dump()
+    elif isinstance(config, Mapping):
+        data = _to_plain(config)
+    elif isinstance(config, (str, Path)):
+        source = _resolve_file(config)
+        data = _read_yaml(source)
+    else:
+        raise ConfigError(
+            f"config must be a path, a config name, a dict or a ScenarioConfig, got {type(config).__name__}"
+        )
+    data = _deep_merge(data, sections)
+    for text in overrides:
+        try:
+            _apply_override(data, text)
+        except ConfigError as exc:
+            raise ConfigError(exc.problems, source=source) from None
+    try:
+        return ScenarioConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(problems_from(exc, ScenarioConfig), source=source) from None

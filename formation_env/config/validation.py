@@ -1,0 +1,212 @@
+"""Cross-field checks of a scenario, run once when a config is validated.
+
+Each function returns ``[(field_path, message), ...]`` (empty when all is well); the scenario
+model raises them together as one :class:`~formation_env.config.errors.ConfigError`, so a user
+sees every problem of a file at once. Geometry comes from :mod:`formation_env.sim.geometry`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from formation_env.config.sections import (
+    AgentConfig,
+    Event,
+    FormationConfig,
+    LatticeAgents,
+    RandomEvents,
+    ScriptedEvent,
+    SpawnEvent,
+    WorldConfig,
+)
+from formation_env.sim.geometry import check_placement
+from formation_env.sim.specs import LidarSpec, RobotSpec
+
+__all__ = ["check_agents", "check_events", "check_formation", "scripted_events"]
+
+#: ``(field_path, message)``.
+Problem = tuple[str, str]
+
+
+def scripted_events(events: list[Event]) -> list[ScriptedEvent]:
+    """Spawn/despawn/exit events sorted by time (stable: equal times keep list order)."""
+    return sorted((e for e in events if not isinstance(e, RandomEvents)), key=lambda e: e.time)
+
+
+def check_formation(formation: FormationConfig, lidar: LidarSpec) -> list[Problem]:
+    """The desired distance against the sensing range and the LIDAR's reach."""
+    f = formation
+    out = []
+    if f.neighbor_range <= f.distance:
+        out.append(
+            (
+                "formation.neighbor_range",
+                f"{f.neighbor_range:g} m must exceed formation.distance ({f.distance:g} m)",
+            )
+        )
+    if lidar.range_max < f.distance:
+        out.append(
+            (
+                "lidar.range_max",
+                f"{lidar.range_max:g} m is shorter than formation.distance "
+                f"({f.distance:g} m): robots cannot see a neighbour at the desired distance",
+            )
+        )
+    return out
+
+
+def check_agents(
+    agents: list[AgentConfig] | LatticeAgents,
+    names: list[str],
+    positions: np.ndarray,
+    spacing: float,
+    robot: RobotSpec,
+    world: WorldConfig,
+) -> list[Problem]:
+    """Initial robots: unique ids, no overlaps, inside the arena and clear of obstacles.
+
+    Args:
+        agents: the ``agents`` section.
+        names: the initial ids, in config order.
+        positions: their nominal centres (before jitter), shape (n, 2), m.
+        spacing: the lattice spacing, m (used for lattices only).
+        robot: the robot spec (body radius).
+        world: the world section (arena, obstacles).
+    """
+    out: list[Problem] = []
+    body = robot.body_radius
+    if isinstance(agents, LatticeAgents):
+        lat = agents.lattice
+        margin = math.sqrt(2.0) * lat.jitter
+        if spacing < 2 * body:
+            out.append(
+                (
+                    "agents.lattice.spacing",
+                    f"{spacing:g} m is less than 2 * robot.body_radius ({2 * body:g} m): robots overlap",
+                )
+            )
+        elif spacing - 2 * margin < 2 * body:
+            out.append(
+                (
+                    "agents.lattice.jitter",
+                    f"{lat.jitter:g} m can make robots overlap (spacing {spacing:g} m, "
+                    f"2 * body_radius {2 * body:g} m)",
+                )
+            )
+        for k, name in enumerate(names):
+            problem = check_placement(positions[k], body + margin, world.arena, world.obstacles)
+            if problem:
+                out.append(("agents.lattice", f"{name} at {problem}"))
+        return out
+    if not names:
+        out.append(("agents", "at least one initial robot is required"))
+    first: dict[str, int] = {}
+    for k, name in enumerate(names):
+        if name in first:
+            out.append((f"agents[{k}].name", f"duplicate id {name} (also agents[{first[name]}])"))
+        else:
+            first[name] = k
+    for k in range(len(names)):
+        for j in range(k):
+            dist = float(np.hypot(*(positions[k] - positions[j])))
+            if dist < 2 * body:
+                out.append(
+                    (
+                        f"agents[{k}].position",
+                        f"{names[k]} overlaps {names[j]} (agents[{j}]): centre distance "
+                        f"{dist:.3g} m < 2 * robot.body_radius = {2 * body:g} m",
+                    )
+                )
+        problem = check_placement(positions[k], body, world.arena, world.obstacles)
+        if problem:
+            out.append((f"agents[{k}].position", f"{names[k]} at {problem}"))
+    return out
+
+
+def check_events(
+    events: list[Event], initial_names: list[str], world: WorldConfig, robot: RobotSpec, *, lattice: bool
+) -> list[Problem]:
+    """The event timeline: times within the episode, spawns that fit, ids born once and
+    leaving once, at most one ``random`` block (``lattice``: the initial robots are a
+    generated lattice). Problems are sorted by event index."""
+    out: list[Problem] = []
+    max_time = world.max_time
+    index = {id(e): k for k, e in enumerate(events)}
+    random_seen: int | None = None
+    for k, e in enumerate(events):
+        if isinstance(e, RandomEvents):
+            if random_seen is not None:
+                out.append(
+                    (
+                        f"events[{k}]",
+                        f"at most one random event block (also events[{random_seen}])",
+                    )
+                )
+            random_seen = k
+            stop = max_time if e.stop is None else min(e.stop, max_time)
+            if e.start > max_time:
+                out.append(
+                    (
+                        f"events[{k}].start",
+                        f"{e.start:g} s is after world.max_time ({max_time:g} s)",
+                    )
+                )
+            if stop < e.start:
+                out.append((f"events[{k}].stop", f"{stop:g} s is before start ({e.start:g} s)"))
+            continue
+        if e.time > max_time:
+            out.append((f"events[{k}].time", f"{e.time:g} s is after world.max_time ({max_time:g} s)"))
+        if isinstance(e, SpawnEvent):
+            problem = check_placement(e.position, robot.body_radius, world.arena, world.obstacles)
+            if problem:
+                out.append((f"events[{k}].position", f"{e.name} at {problem}"))
+    # Walk the timeline: every id is born once (initially or by a spawn) and leaves once.
+    initial = {}
+    for k, name in enumerate(initial_names):
+        initial.setdefault(name, k)
+    where_initial = "agents.lattice" if lattice else None
+    born: dict[str, str] = {n: (where_initial or f"agents[{k}]") for n, k in initial.items()}
+    spawned_at: dict[str, tuple[int, float]] = {}
+    for e in events:
+        if isinstance(e, SpawnEvent):
+            spawned_at.setdefault(e.name, (index[id(e)], e.time))
+    left: dict[str, str] = {}
+    for e in scripted_events(events):
+        k = index[id(e)]
+        path = f"events[{k}].name"
+        if isinstance(e, SpawnEvent):
+            if e.name in born:
+                out.append(
+                    (
+                        path,
+                        f"{e.name} already exists ({born[e.name]}); ids are never reused within an episode",
+                    )
+                )
+            else:
+                born[e.name] = f"spawned by events[{k}] at t={e.time:g} s"
+            continue
+        if e.name not in born:
+            if e.name in spawned_at:
+                j, t = spawned_at[e.name]
+                out.append(
+                    (
+                        path,
+                        f"{e.name} does not exist yet at t={e.time:g} s "
+                        f"(spawned by events[{j}] at t={t:g} s)",
+                    )
+                )
+            else:
+                out.append(
+                    (
+                        path,
+                        f"unknown robot {e.name}: neither an initial agent nor spawned by an earlier event",
+                    )
+                )
+        elif e.name in left:
+            out.append((path, f"{e.name} already left ({left[e.name]})"))
+        else:
+            left[e.name] = f"{e.type} events[{k}] at t={e.time:g} s"
+    out.sort(key=lambda problem: int(problem[0].split("[", 1)[1].split("]", 1)[0]))
+    return out
