@@ -29,9 +29,11 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run --out benchmarks/results.json
 
+LINTED := formation_env baselines tests benchmarks $(wildcard train.py)
+
 lint: $(STAMP)
-	$(BIN)/ruff check formation_env baselines tests benchmarks train.py
-	$(BIN)/ruff format --check formation_env baselines tests benchmarks train.py
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .hypothesis
