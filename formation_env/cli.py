@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run one scenario and write metrics, recording, figures")
-    run.add_argument("config", help="config path or shipped name (e.g. basic_4)")
+    run.add_argument("config", help="config path or shipped name (e.g. thesis/basic_4)")
     run.add_argument("--policy", help="thesis | thesis-estimator | zero | random | model path")
     run.add_argument("--seed", help="episode seed (default: the config's)")
     run.add_argument(

@@ -100,27 +100,56 @@ def test_default_and_name_resolution() -> None:
     assert load_config("basic_4") == load_config(CONFIG_DIR / "thesis" / "basic_4.yaml")
     assert load_config("configs/thesis/basic_4.yaml").name == "basic_4"
     assert load_config("basic_4.yaml").name == "basic_4"
+    assert load_config("thesis/basic_4.yaml").name == "basic_4"
     names = list_configs()
-    assert names["basic_4"] == CONFIG_DIR / "thesis" / "basic_4.yaml"
-    assert {"lattice_7", "random_churn", "spawn_approach"} <= set(names)
+    assert names["thesis/basic_4"] == CONFIG_DIR / "thesis" / "basic_4.yaml"
+    assert {"examples/lattice_7", "examples/random_churn", "examples/spawn_approach"} <= set(names)
     assert all(path.is_file() for path in names.values())
+    thesis = list_configs("thesis")
+    assert "thesis/basic_4" in thesis and all(name.startswith("thesis/") for name in thesis)
 
 
 def test_unknown_name_lists_available() -> None:
     msg = _error("no_such_scenario")
-    assert "no_such_scenario" in msg and "basic_4" in msg
+    assert "no_such_scenario" in msg and "thesis/basic_4" in msg
 
 
-def test_ambiguous_name_lists_files(tmp_path, monkeypatch) -> None:
-    import formation_env.config.loader as config_module
+_ONE_ROBOT = "agents: [{name: nexus_1, position: [0, 0]}]\n"
 
-    for sub in ("a", "b"):
-        (tmp_path / sub).mkdir()
-        (tmp_path / sub / "same.yaml").write_text("name: same\n")
-    monkeypatch.setattr(config_module, "CONFIG_DIR", tmp_path)
-    msg = _error("same")
-    assert "a/same.yaml" in msg and "b/same.yaml" in msg
-    assert set(config_module.list_configs()) == {"a/same", "b/same"}
+
+@pytest.fixture
+def config_dir(tmp_path, monkeypatch) -> Path:
+    """A CONFIG_DIR with ``a/same``, ``b/same``, ``a/only`` and ``b/alpha``."""
+    import formation_env.config.loader as loader
+
+    for rel in ("a/same", "b/same", "a/only", "b/alpha"):
+        path = tmp_path / f"{rel}.yaml"
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(f"name: {rel.replace('/', '_')}\n" + _ONE_ROBOT)
+    monkeypatch.setattr(loader, "CONFIG_DIR", tmp_path)
+    return tmp_path
+
+
+def test_relative_names_and_unique_stems_load(config_dir: Path) -> None:
+    assert load_config("only").name == "a_only"
+    assert load_config("only.yaml").name == "a_only"
+    assert load_config("a/same").name == "a_same"
+    assert load_config("b/same").name == "b_same"
+    assert load_config("b/same.yaml").name == "b_same"
+
+
+@pytest.mark.parametrize("name", ["same", "same.yaml"])
+def test_shared_stem_is_ambiguous(config_dir: Path, name: str) -> None:
+    msg = _error(name)
+    assert "'same' is ambiguous" in msg and "a/same, b/same" in msg and "use one of" in msg
+
+
+def test_list_configs_groups_by_folder(config_dir: Path) -> None:
+    assert list(list_configs()) == ["a/only", "a/same", "b/alpha", "b/same"]
+    assert list_configs()["b/alpha"] == config_dir / "b" / "alpha.yaml"
+    assert list(list_configs("b")) == ["b/alpha", "b/same"]
+    with pytest.raises(ConfigError, match=r"no config folder 'c' \(folders: a, b\)"):
+        list_configs("c")
 
 
 def test_dict_and_config_object_inputs() -> None:

@@ -67,10 +67,12 @@ Conventions the rest of the package relies on
 Loading
 -------
 ``load_config(config=None, /, *, overrides=(), **sections)``: ``config`` is a path to a
-``.yaml``/``.yml`` file, the name of a shipped config (``"basic_4"``, or ``"thesis/basic_4"``;
-see :func:`list_configs`), a dict, or a :class:`ScenarioConfig`; ``None`` means ``"basic_4"``.
-Each keyword is a top-level section deep-merged over it
-(``load_config("basic_4", lidar={"noise_std": 0.01})``); ``overrides`` are CLI-style dotted
+``.yaml``/``.yml`` file, the name of a shipped config, a dict, or a :class:`ScenarioConfig`;
+``None`` means ``"thesis/basic_4"``. A shipped config's name is its path under ``configs/``
+without suffix (``"thesis/basic_4"``; :func:`list_configs` lists them all, grouped by folder);
+the bare stem (``"basic_4"``) works too while exactly one shipped file has it, otherwise the
+error lists the candidates. Each keyword is a top-level section deep-merged over it
+(``load_config("thesis/basic_4", lidar={"noise_std": 0.01})``); ``overrides`` are CLI-style dotted
 assignments whose values are YAML (``"world.max_time=30"``, ``"agents[0].distance=1.0"``,
 ``"agents.lattice.n=7"``), applied after the sections. ``python -m formation_env.config FILE``
 validates files; without arguments it prints the schema reference below (the source of

@@ -2,10 +2,14 @@
 overrides, validated into a :class:`~formation_env.config.scenario.ScenarioConfig`.
 
 ``load_config(config=None, /, *, overrides=(), **sections)``: ``config`` is a path to a
-``.yaml``/``.yml`` file, the name of a shipped config (``"basic_4"`` or ``"thesis/basic_4"``,
-see :func:`list_configs`), a dict, or a :class:`ScenarioConfig`; ``None`` means
-:data:`DEFAULT_CONFIG`. Each keyword is a top-level section deep-merged over it; ``overrides``
-are CLI-style ``key=value`` assignments whose values are YAML, applied last.
+``.yaml``/``.yml`` file, the name of a shipped config, a dict, or a :class:`ScenarioConfig`;
+``None`` means :data:`DEFAULT_CONFIG`. Each keyword is a top-level section deep-merged over it;
+``overrides`` are CLI-style ``key=value`` assignments whose values are YAML, applied last.
+
+Shipped configs are named by their path under ``configs/`` without suffix
+(``"thesis/basic_4"``, the keys of :func:`list_configs`), which is always accepted; a bare stem
+(``"basic_4"``) or file name (``"basic_4.yaml"``) only while exactly one shipped file has that
+stem, otherwise the :class:`ConfigError` lists every candidate's relative name.
 """
 
 from __future__ import annotations
@@ -30,27 +34,65 @@ CONFIG_DIR: Path = (Path(__file__).resolve().parent.parent / "_configs").resolve
 #: Relative config paths are also tried from here (a source checkout's top level).
 _CHECKOUT_ROOT: Path = Path(__file__).resolve().parent.parent.parent
 #: Config used when ``load_config`` gets no ``config``.
-DEFAULT_CONFIG = "basic_4"
+DEFAULT_CONFIG = "thesis/basic_4"
 
 
-def list_configs() -> dict[str, Path]:
-    """Shipped configs under :data:`CONFIG_DIR`, by the name :func:`load_config` accepts.
+def _relative_name(path: Path) -> str:
+    """A shipped file's name relative to :data:`CONFIG_DIR`, without suffix: ``thesis/basic_4``."""
+    return path.relative_to(CONFIG_DIR).with_suffix("").as_posix()
 
-    The name is the file's stem (``basic_4``); when several files share a stem they are listed
-    by their path relative to ``configs/`` without suffix (``thesis/basic_4``), which is always
-    accepted too.
-    """
+
+def _shipped_files() -> list[Path]:
+    """Every ``.yaml``/``.yml`` file under :data:`CONFIG_DIR`, sorted by folder, then stem."""
     if not CONFIG_DIR.is_dir():
-        return {}
-    files = sorted(p for p in CONFIG_DIR.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
-    stems: dict[str, int] = {}
-    for p in files:
-        stems[p.stem] = stems.get(p.stem, 0) + 1
-    out: dict[str, Path] = {}
-    for p in files:
-        key = p.stem if stems[p.stem] == 1 else p.relative_to(CONFIG_DIR).with_suffix("").as_posix()
-        out[key] = p
-    return out
+        return []
+    files = [p for p in CONFIG_DIR.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file()]
+    return sorted(files, key=lambda p: (p.parent.relative_to(CONFIG_DIR).as_posix(), p.stem, p.suffix))
+
+
+def list_configs(folder: str | None = None) -> dict[str, Path]:
+    """Shipped configs under :data:`CONFIG_DIR` as ``{relative_name: path}``.
+
+    The relative name is the file's path under ``configs/`` without suffix
+    (``thesis/basic_4``); :func:`load_config` always accepts it, and the bare stem
+    (``basic_4``) too while exactly one shipped file has that stem. Entries are grouped by
+    folder: sorted by folder, then stem.
+
+    Args:
+        folder: only the configs under ``configs/<folder>/`` (``"thesis"``); ``None``: all.
+
+    Raises:
+        ConfigError: ``folder`` is not a folder of :data:`CONFIG_DIR`.
+    """
+    files = _shipped_files()
+    if folder is not None:
+        folder = folder.strip("/")
+        if not (CONFIG_DIR / folder).is_dir():
+            known = sorted({p.parent.relative_to(CONFIG_DIR).as_posix() for p in files})
+            raise ConfigError(f"no config folder {folder!r} (folders: {', '.join(known) or 'none'})")
+        files = [p for p in files if (CONFIG_DIR / folder) in p.parents]
+    return {_relative_name(p): p for p in files}
+
+
+def _resolve_name(name: str) -> Path | None:
+    """The shipped file called ``name`` (a relative name, or a stem only one file has).
+
+    Returns ``None`` when no shipped file has that name.
+
+    Raises:
+        ConfigError: a bare stem that several shipped files share (the message lists them).
+    """
+    files = _shipped_files()
+    matches = [p for p in files if _relative_name(p) == name]
+    if not matches and "/" not in name:
+        matches = [p for p in files if p.stem == name]
+    if len(matches) > 1:
+        listed = ", ".join(_relative_name(p) for p in matches)
+        raise ConfigError(
+            f"config name {name!r} is ambiguous: several shipped configs have it ({listed}); "
+            "use one of these relative names"
+        )
+    return matches[0] if matches else None
 
 
 def _resolve_file(config: str | Path) -> Path:
@@ -63,30 +105,18 @@ def _resolve_file(config: str | Path) -> Path:
         for candidate in candidates:
             if candidate.is_file():
                 return candidate
-        if len(path.parts) == 1 and path.stem in list_configs():
-            return list_configs()[path.stem]  # "basic_4.yaml": a shipped config's file name
-        raise ConfigError("file not found", source=config)
-    name = str(config).removesuffix("/")
-    files = (
-        sorted(p for p in CONFIG_DIR.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file())
-        if CONFIG_DIR.is_dir()
-        else []
-    )
-    matches = [
-        p for p in files if p.stem == name or p.relative_to(CONFIG_DIR).with_suffix("").as_posix() == name
-    ]
-    if len(matches) == 1:
-        return matches[0]
-    if matches:
-        listed = ", ".join(str(p.relative_to(CONFIG_DIR)) for p in matches)
+        shipped = None if path.is_absolute() else _resolve_name(path.with_suffix("").as_posix())
+        if shipped is None:  # "basic_4.yaml": a shipped config's file name
+            raise ConfigError("file not found", source=config)
+        return shipped
+    name = str(config).strip("/")
+    shipped = _resolve_name(name)
+    if shipped is None:
+        available = ", ".join(list_configs()) or "none"
         raise ConfigError(
-            f"config name {name!r} matches several files in {CONFIG_DIR}: {listed}; "
-            "use the relative name (e.g. 'thesis/basic_4') or a path"
+            f"unknown config {name!r}: not a file and not a shipped config name (available: {available})"
         )
-    available = ", ".join(sorted(list_configs())) or "none"
-    raise ConfigError(
-        f"unknown config {name!r}: not a file and not a shipped config name (available: {available})"
-    )
+    return shipped
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
@@ -197,8 +227,9 @@ def load_config(
 
     Args:
         config: a ``.yaml``/``.yml`` path (relative paths also tried from the repository root),
-            the name of a shipped config (see :func:`list_configs`), a dict, or a
-            :class:`ScenarioConfig`. ``None`` means ``"basic_4"``.
+            the name of a shipped config (``"thesis/basic_4"``, or the bare stem ``"basic_4"``
+            while no other shipped file has it; see :func:`list_configs`), a dict, or a
+            :class:`ScenarioConfig`. ``None`` means :data:`DEFAULT_CONFIG`.
         overrides: dotted ``key=value`` assignments (values parsed as YAML), applied last:
             ``"world.max_time=30"``, ``"agents[0].distance=1.0"``, ``"agents.lattice.n=7"``.
         **sections: top-level sections deep-merged over ``config``

@@ -131,8 +131,12 @@ configs exercising each feature, `train/` training tasks. Load one by path or by
 
 ```python
 from formation_env.config import load_config
-cfg = load_config("basic_4", lidar={"noise_std": 0.01}, overrides=["world.max_time=30"])
+cfg = load_config("thesis/basic_4", lidar={"noise_std": 0.01}, overrides=["world.max_time=30"])
 ```
+
+A shipped config's name is its path under `configs/` without suffix (`thesis/basic_4`;
+`list_configs()` lists them all, `list_configs("thesis")` one folder). The bare stem
+(`basic_4`) works too while exactly one file has it; otherwise the error lists the candidates.
 
 Each keyword is a top-level section deep-merged over the file; `overrides` (the CLI's `--set`)
 are dotted `key=value` strings with YAML values: `agents[0].distance=1.0`,

@@ -198,7 +198,7 @@ def reproduce(
         if metrics is not None:
             experiments.append((cfg, metrics))
     ablation = []
-    mismatch = load_config("estimator_mismatch")
+    mismatch = load_config("thesis/estimator_mismatch")
     for ab in ABLATION:
         target = out / "ablation" / ab.name
         metrics = None if force and wanted(f"ablation/{ab.name}") else _complete(target)
