@@ -282,10 +282,20 @@ def test_all_errors_reported_one_per_line() -> None:
 
 
 def test_missing_required_field() -> None:
-    msg = _error({"agents": BASIC["agents"]})
-    assert "name: missing required field" in msg
+    msg = _error({"name": "t"})
+    assert "agents: missing required field" in msg
     msg = _error(_with(agents=[{"name": "nexus_1"}]))
     assert "agents[0].position: missing required field" in msg
+
+
+def test_missing_name_defaults_to_file_stem_or_custom(tmp_path) -> None:
+    path = tmp_path / "my_scenario.yaml"
+    path.write_text(_ONE_ROBOT)
+    assert load_config(path).name == "my_scenario"
+    assert load_config(path, name="renamed").name == "renamed"
+    assert load_config({"agents": BASIC["agents"]}).name == "custom"
+    assert ScenarioConfig(agents=BASIC["agents"]).name == "custom"
+    assert "default: the file stem" in ScenarioConfig.model_fields["name"].description
 
 
 def test_overlapping_robots() -> None:

@@ -12,9 +12,10 @@ module                 contents
 =====================  ====================================================================
 
 A scenario is one YAML file (``configs/thesis/basic_4.yaml`` is the reference) with these
-top-level sections; everything except ``name`` and ``agents`` has a default::
+top-level sections; everything except ``agents`` has a default::
 
     name: basic_4                      # identifier, used in run directories and reports
+                                       # (default: the file stem; "custom" for a dict)
     reproduces: "Fig. 10-12"           # which thesis figure it reproduces (free text)
     seed: 0                            # default episode seed
     world:     {control_dt: 0.1, physics_substeps: 5, max_time: 60.0, arena: null,

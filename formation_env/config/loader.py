@@ -9,7 +9,8 @@ overrides, validated into a :class:`~formation_env.config.scenario.ScenarioConfi
 Shipped configs are named by their path under ``configs/`` without suffix
 (``"thesis/basic_4"``, the keys of :func:`list_configs`), which is always accepted; a bare stem
 (``"basic_4"``) or file name (``"basic_4.yaml"``) only while exactly one shipped file has that
-stem, otherwise the :class:`ConfigError` lists every candidate's relative name.
+stem, otherwise the :class:`ConfigError` lists every candidate's relative name. A file without
+``name`` is named after its stem; a dict without one is ``"custom"`` (the schema default).
 """
 
 from __future__ import annotations
@@ -263,6 +264,7 @@ def load_config(
     elif isinstance(config, (str, Path)):
         source = _resolve_file(config)
         data = _read_yaml(source)
+        data.setdefault("name", source.stem)
     else:
         raise ConfigError(
             f"config must be a path, a config name, a dict or a ScenarioConfig, got {type(config).__name__}"

@@ -34,13 +34,21 @@ from formation_env.sim.ids import agent_index
 from formation_env.sim.lattice import triangular_lattice
 from formation_env.sim.specs import LidarSpec, RobotSpec, StrictModel
 
-__all__ = ["ScenarioConfig"]
+__all__ = ["DEFAULT_NAME", "ScenarioConfig"]
+
+#: ``name`` of a scenario given as a dict (or keywords) without one; a file's is its stem.
+DEFAULT_NAME = "custom"
 
 
 class ScenarioConfig(StrictModel):
     """A complete scenario: world, robots, sensor, formation, initial robots, events, task."""
 
-    name: str = Field(min_length=1, description="scenario identifier")
+    name: str = Field(
+        DEFAULT_NAME,
+        min_length=1,
+        description="scenario identifier, used in run directories and reports; "
+        f"default: the file stem for a file, {DEFAULT_NAME!r} for a dict",
+    )
     description: str = Field("", description="free text")
     reproduces: str = Field("", description="which thesis figure/experiment this reproduces")
     seed: int = Field(0, description="default episode seed (reset(seed=None) uses it)")
