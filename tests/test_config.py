@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from formation_env.config import (
     CONFIG_DIR,
@@ -22,6 +23,7 @@ from formation_env.config import (
 )
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.lattice import free_boundary_slots, triangular_lattice
+from formation_env.sim.specs import LidarSpec
 
 BASIC = {
     "name": "t",
@@ -262,6 +264,56 @@ def test_wrong_type_names_path() -> None:
     assert "events[0].type: unknown type 'teleport'" in msg
     msg = _error(_with(agents=[{"name": "robot_1", "position": [0, 0]}]))
     assert "agents[0].name:" in msg
+
+
+_INT = "Input should be a valid integer"
+_BOOL = "Input should be a valid boolean"
+_NUMBER = "Input should be a valid number"
+
+
+@pytest.mark.parametrize(
+    ("sections", "problem"),
+    [
+        ({"lidar": {"rays": True}}, f"lidar.rays: {_INT} (got True)"),
+        ({"lidar": {"rays": 1.5}}, f"lidar.rays: {_INT} (got 1.5)"),
+        ({"lidar": {"rays": 360.0}}, f"lidar.rays: {_INT} (got 360.0)"),
+        ({"world": {"physics_substeps": True}}, f"world.physics_substeps: {_INT} (got True)"),
+        ({"agents": {"lattice": {"n": True}}}, f"agents.lattice.n: {_INT} (got True)"),
+        ({"agents": {"lattice": {"n": 2.5}}}, f"agents.lattice.n: {_INT} (got 2.5)"),
+        ({"events": [{"type": "random", "max_joins": True}]}, f"events[0].max_joins: {_INT} (got True)"),
+        ({"events": [{"type": "random", "max_leaves": 1.5}]}, f"events[0].max_leaves: {_INT} (got 1.5)"),
+        ({"seed": True}, f"seed: {_INT} (got True)"),
+        ({"robot": {"body_visible": 1}}, f"robot.body_visible: {_BOOL} (got 1)"),
+        ({"robot": {"body_visible": "yes"}}, f"robot.body_visible: {_BOOL} (got 'yes')"),
+        ({"world": {"max_time": True}}, f"world.max_time: {_NUMBER} (got True)"),
+        ({"formation": {"distance": True}}, f"formation.distance: {_NUMBER} (got True)"),
+        ({"lidar": {"noise_std": False}}, f"lidar.noise_std: {_NUMBER} (got False)"),
+        (
+            {"agents": [{"name": "nexus_1", "position": [True, 0.0]}]},
+            f"agents[0].position[0]: {_NUMBER} (got True)",
+        ),
+    ],
+)
+def test_strict_counts_flags_and_numbers(sections: dict, problem: str) -> None:
+    assert problem in _error(_with(**sections))
+
+
+def test_numbers_accept_ints_and_numpy_scalars() -> None:
+    cfg = load_config(
+        _with(world={"max_time": 60}, lidar={"rays": np.int64(720)}, robot={"body_visible": np.True_})
+    )
+    assert type(cfg.world.max_time) is float and cfg.world.max_time == 60.0
+    assert type(cfg.lidar.rays) is int and cfg.lidar.rays == 720
+    assert cfg.robot.body_visible is True
+
+
+def test_lidar_rays_upper_bound() -> None:
+    assert LidarSpec(rays=10_000).angle_increment == pytest.approx(math.radians(0.036))
+    with pytest.raises(ValidationError, match="less than or equal to 10000"):
+        LidarSpec(rays=10_001)
+    msg = _error("basic_4", lidar={"rays": 10**7})
+    assert "lidar.rays: Input should be less than or equal to 10000 (got 10000000)" in msg
+    assert "densest real 2-D scanning LIDARs" in LidarSpec.model_fields["rays"].description
 
 
 def test_all_errors_reported_one_per_line() -> None:

@@ -61,7 +61,9 @@ Conventions the rest of the package relies on
   formation's centre at ``speed`` until it is out of every robot's ``neighbor_range`` (or
   ``timeout`` s passed) and then removes it; ``random`` (at most one block) draws joins and
   leaves as Poisson processes from the episode RNG between ``start`` and ``stop``.
-- Validation happens once, at load time: unknown keys, wrong types, overlapping robots, robots
+- Validation happens once, at load time: unknown keys, wrong types (types are strict: counts
+  and ids are integers, flags booleans, and numbers take integers but not booleans or
+  strings), overlapping robots, robots
   in obstacles or outside the arena, events naming unknown or reused ids or lying after
   ``world.max_time`` raise :class:`ConfigError` naming every offending field path.
 

@@ -142,6 +142,9 @@ Each keyword is a top-level section deep-merged over the file; `overrides` (the 
 are dotted `key=value` strings with YAML values: `agents[0].distance=1.0`,
 `agents.lattice.n=7`. Validate files with `python -m formation_env.config FILE...`.
 Errors name every offending field, e.g. `agents[2].position: nexus_3 overlaps nexus_1 ...`.
+Types are strict: an `int` (a count or id) must be an integer (`true`, `1.5` and `1.0` are
+errors), a `bool` must be `true`/`false` (not `1` or `"yes"`), and a `float` takes integers
+(`max_time: 60`) but not booleans or quoted numbers.
 
 Units: m, s, rad, m/s (fields ending in `_deg` are degrees). `formation.distance` is the
 desired LIDAR reading to a neighbour's mast surface, so settled centre distances are

@@ -32,7 +32,7 @@ from formation_env.config.sections import (
 from formation_env.config.validation import check_agents, check_events, check_formation, scripted_events
 from formation_env.sim.ids import agent_index
 from formation_env.sim.lattice import triangular_lattice
-from formation_env.sim.specs import LidarSpec, RobotSpec, StrictModel
+from formation_env.sim.specs import Int, LidarSpec, RobotSpec, StrictModel
 
 __all__ = ["DEFAULT_NAME", "ScenarioConfig"]
 
@@ -51,7 +51,7 @@ class ScenarioConfig(StrictModel):
     )
     description: str = Field("", description="free text")
     reproduces: str = Field("", description="which thesis figure/experiment this reproduces")
-    seed: int = Field(0, description="default episode seed (reset(seed=None) uses it)")
+    seed: Int = Field(0, description="default episode seed (reset(seed=None) uses it)")
     world: WorldConfig = Field(default_factory=WorldConfig, description="timing, walls, obstacles")
     robot: RobotSpec = Field(default_factory=RobotSpec, description="body/mast geometry, dynamics")
     lidar: LidarSpec = Field(default_factory=LidarSpec, description="scanner and sensor model")

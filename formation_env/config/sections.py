@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import Discriminator, Field, Tag
 
 from formation_env.sim.ids import AGENT_NAME_PATTERN
-from formation_env.sim.specs import Arena, FiniteFloat, Obstacle, Point, StrictModel
+from formation_env.sim.specs import Arena, FiniteFloat, Float, Int, Obstacle, Point, StrictModel
 
 __all__ = [
     "AgentConfig",
@@ -46,11 +46,11 @@ AgentName = Annotated[str, Field(pattern=AGENT_NAME_PATTERN)]
 class WorldConfig(StrictModel):
     """Simulation timing, walls and obstacles (YAML section ``world``)."""
 
-    control_dt: float = Field(
+    control_dt: Float = Field(
         0.1, gt=0, description="control period: one env step = one scan and one command, s"
     )
-    physics_substeps: int = Field(5, ge=1, description="pymunk steps per control period")
-    max_time: float = Field(60.0, gt=0, description="episode length (truncation), s")
+    physics_substeps: Int = Field(5, ge=1, description="pymunk steps per control period")
+    max_time: Float = Field(60.0, gt=0, description="episode length (truncation), s")
     arena: Arena | None = Field(None, description="rectangular walls; null = open plane")
     obstacles: list[Obstacle] = Field(
         default_factory=list, description="static circles, segments, convex polygons"
@@ -66,13 +66,13 @@ class WorldConfig(StrictModel):
 class FormationConfig(StrictModel):
     """The desired formation (YAML section ``formation``)."""
 
-    distance: float = Field(
+    distance: Float = Field(
         0.8,
         gt=0,
         description="desired LIDAR reading d to a neighbour's mast surface "
         "(centre distance - mast_radius), m",
     )
-    neighbor_range: float = Field(
+    neighbor_range: Float = Field(
         1.2,
         gt=0,
         description="pairs whose ideal reading is <= this form the ground-truth sensing graph, m",
@@ -85,7 +85,7 @@ class AgentConfig(StrictModel):
     name: AgentName = Field(description="agent id nexus_<k>")
     position: Point = Field(description="initial centre (x, y), world frame, m")
     heading: FiniteFloat | None = Field(None, description="initial heading, rad; null = world.heading")
-    distance: float | None = Field(
+    distance: Float | None = Field(
         None, gt=0, description="this robot's desired distance d, m; null = formation.distance"
     )
 
@@ -97,15 +97,15 @@ class LatticeConfig(StrictModel):
     ``rotation_deg - world.heading + k * 60`` deg in their own frame.
     """
 
-    n: int = Field(ge=1, description="number of robots, named nexus_1..nexus_n in lattice order")
-    spacing: float | None = Field(
+    n: Int = Field(ge=1, description="number of robots, named nexus_1..nexus_n in lattice order")
+    spacing: Float | None = Field(
         None, gt=0, description="centre distance, m; null = formation.distance + mast_radius"
     )
     rotation_deg: FiniteFloat = Field(
         15.0, description="lattice orientation, deg (15 keeps neighbours off straight-behind)"
     )
     origin: Point = Field((0.0, 0.0), description="position of nexus_1, the patch centre, m")
-    jitter: float = Field(
+    jitter: Float = Field(
         0.0, ge=0, description="uniform per-axis start perturbation from the episode RNG, m"
     )
 
@@ -119,14 +119,14 @@ class LatticeAgents(StrictModel):
 class ApproachConfig(StrictModel):
     """Scripted approach of a spawned robot until its scan sees two robots in range."""
 
-    speed: float = Field(0.3, gt=0, description="approach speed, m/s")
+    speed: Float = Field(0.3, gt=0, description="approach speed, m/s")
     toward: Point | None = Field(
         None, description="target point, m; null = centroid of the robots its scan sees"
     )
 
 
 class _EventBase(StrictModel):
-    time: float = Field(ge=0, allow_inf_nan=False, description="simulated time of the event, s")
+    time: Float = Field(ge=0, allow_inf_nan=False, description="simulated time of the event, s")
 
 
 class SpawnEvent(_EventBase):
@@ -136,7 +136,7 @@ class SpawnEvent(_EventBase):
     name: AgentName = Field(description="new agent id (never used before in the episode)")
     position: Point = Field(description="where it appears, world frame, m")
     heading: FiniteFloat | None = Field(None, description="heading, rad; null = world.heading")
-    distance: float | None = Field(
+    distance: Float | None = Field(
         None, gt=0, description="its desired distance, m; null = formation.distance"
     )
     approach: ApproachConfig | None = Field(
@@ -156,8 +156,8 @@ class ExitEvent(_EventBase):
 
     type: Literal["exit"] = "exit"
     name: AgentName = Field(description="agent id that leaves")
-    speed: float = Field(0.4, gt=0, description="exit speed, m/s (faster than the controller's 0.2 m/s)")
-    timeout: float = Field(60.0, gt=0, description="removed at the latest this long after the event, s")
+    speed: Float = Field(0.4, gt=0, description="exit speed, m/s (faster than the controller's 0.2 m/s)")
+    timeout: Float = Field(60.0, gt=0, description="removed at the latest this long after the event, s")
 
 
 class RandomEvents(StrictModel):
@@ -172,12 +172,12 @@ class RandomEvents(StrictModel):
     """
 
     type: Literal["random"] = "random"
-    join_rate: float = Field(0.0, ge=0, allow_inf_nan=False, description="joins per second, 1/s")
-    leave_rate: float = Field(0.0, ge=0, allow_inf_nan=False, description="leaves per second, 1/s")
-    max_joins: int = Field(0, ge=0, description="at most this many joins per episode")
-    max_leaves: int = Field(0, ge=0, description="at most this many leaves per episode")
-    start: float = Field(0.0, ge=0, allow_inf_nan=False, description="first possible event, s")
-    stop: float | None = Field(
+    join_rate: Float = Field(0.0, ge=0, allow_inf_nan=False, description="joins per second, 1/s")
+    leave_rate: Float = Field(0.0, ge=0, allow_inf_nan=False, description="leaves per second, 1/s")
+    max_joins: Int = Field(0, ge=0, description="at most this many joins per episode")
+    max_leaves: Int = Field(0, ge=0, description="at most this many leaves per episode")
+    start: Float = Field(0.0, ge=0, allow_inf_nan=False, description="first possible event, s")
+    stop: Float | None = Field(
         None,
         ge=0,
         allow_inf_nan=False,
@@ -185,12 +185,12 @@ class RandomEvents(StrictModel):
     )
     join_mode: Literal["lattice", "approach"] = Field("lattice", description="how robots join")
     leave_mode: Literal["exit", "despawn"] = Field("exit", description="how robots leave")
-    approach_speed: float = Field(0.3, gt=0, description="approach speed of joins, m/s")
-    approach_distance: float = Field(
+    approach_speed: Float = Field(0.3, gt=0, description="approach speed of joins, m/s")
+    approach_distance: Float = Field(
         2.0, gt=0, description="approach joins appear this far from the nearest robot centre, m"
     )
-    exit_speed: float = Field(0.4, gt=0, description="exit speed of leaves, m/s")
-    exit_timeout: float = Field(60.0, gt=0, description="exit leaves are removed after this, s")
+    exit_speed: Float = Field(0.4, gt=0, description="exit speed of leaves, m/s")
+    exit_timeout: Float = Field(60.0, gt=0, description="exit leaves are removed after this, s")
 
     @property
     def time(self) -> float:
@@ -213,9 +213,9 @@ class TaskConfig(StrictModel):
     """
 
     name: TaskName = Field("formation", description="which reward/termination the env uses")
-    error_weight: float = Field(1.0, ge=0, description="weight of the formation error term")
-    effort_weight: float = Field(0.01, ge=0, description="w_u, weight of the control effort")
-    collision_weight: float = Field(1.0, ge=0, description="w_c, weight of a collision")
+    error_weight: Float = Field(1.0, ge=0, description="weight of the formation error term")
+    effort_weight: Float = Field(0.01, ge=0, description="w_u, weight of the control effort")
+    collision_weight: Float = Field(1.0, ge=0, description="w_c, weight of a collision")
 
 
 class PolicyConfig(StrictModel):

@@ -3,17 +3,21 @@
 These pydantic models are shared by :mod:`formation_env.sim.world`, :mod:`formation_env.sensors.lidar` and
 the scenario schema in :mod:`formation_env.config`, so every field is defined (with its unit
 and default) exactly once. All lengths are metres, angles radians unless a name says ``_deg``,
-times seconds, masses kilograms. Models are frozen and reject unknown keys.
+times seconds, masses kilograms. Models are frozen and reject unknown keys, and their scalar
+types are strict (:data:`Int`, :data:`Float`, :data:`Bool`): a boolean is never a number, a
+fraction never a count, and ``1`` or ``"yes"`` never a flag.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, field_validator, model_validator
 
 __all__ = [
+    "MAX_RAYS",
     "Arena",
     "CircleObstacle",
     "LidarSpec",
@@ -23,8 +27,26 @@ __all__ = [
     "SegmentObstacle",
 ]
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+def _numpy_scalar_as_python(value: Any) -> Any:
+    """A NumPy scalar (``np.int64(3)``, ``np.float32``, ``np.bool_``) as the Python value it
+    holds, so that the strict types below judge the value rather than its NumPy type."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+_FROM_NUMPY = BeforeValidator(_numpy_scalar_as_python)
+
+#: A count or id-like integer: ``true``, ``1.5``, ``1.0`` and ``"3"`` are rejected.
+Int = Annotated[int, Strict(), _FROM_NUMPY]
+#: A real number: ints are accepted (``max_time: 60``), booleans and strings are not.
+Float = Annotated[float, Strict(), _FROM_NUMPY]
+#: A flag: only ``true``/``false``; ``1`` and ``"yes"`` are rejected.
+Bool = Annotated[bool, Strict(), _FROM_NUMPY]
+FiniteFloat = Annotated[Float, Field(allow_inf_nan=False)]
 Point = tuple[FiniteFloat, FiniteFloat]
+
+#: Upper bound of ``LidarSpec.rays`` (a 0.036 deg step), above the densest real 2-D scanners.
+MAX_RAYS = 10_000
 
 
 class StrictModel(BaseModel):
@@ -42,14 +64,14 @@ class RobotSpec(StrictModel):
     (newtons); when it is ``None`` the bound is ``mass * max_accel``.
     """
 
-    body_radius: float = Field(0.2, gt=0, description="collision circle radius, m")
-    mast_radius: float = Field(0.05, gt=0, description="LIDAR mast radius, m")
-    mass: float = Field(6.0, gt=0, description="robot mass, kg")
-    max_speed: float = Field(0.6, gt=0, description="per-component command bound, m/s")
-    max_accel: float = Field(2.0, gt=0, description="acceleration bound used when max_force is None, m/s^2")
-    max_force: float | None = Field(None, gt=0, description="tracking force bound, N")
-    body_visible: bool = Field(False, description="bodies reflect rays too (scan at body height)")
-    friction: float = Field(0.5, ge=0, description="body surface friction coefficient")
+    body_radius: Float = Field(0.2, gt=0, description="collision circle radius, m")
+    mast_radius: Float = Field(0.05, gt=0, description="LIDAR mast radius, m")
+    mass: Float = Field(6.0, gt=0, description="robot mass, kg")
+    max_speed: Float = Field(0.6, gt=0, description="per-component command bound, m/s")
+    max_accel: Float = Field(2.0, gt=0, description="acceleration bound used when max_force is None, m/s^2")
+    max_force: Float | None = Field(None, gt=0, description="tracking force bound, N")
+    body_visible: Bool = Field(False, description="bodies reflect rays too (scan at body height)")
+    friction: Float = Field(0.5, ge=0, description="body surface friction coefficient")
 
     @model_validator(mode="after")
     def _mast_inside_body(self) -> RobotSpec:
@@ -75,15 +97,22 @@ class LidarSpec(StrictModel):
     Gaussian jitter of each ray's bearing (rad).
     """
 
-    rays: int = Field(360, ge=1, description="samples per revolution")
-    range_min: float = Field(0.15, ge=0, description="shortest valid reading, m")
-    range_max: float = Field(12.0, gt=0, description="longest valid reading, m")
-    no_return: float = Field(0.0, description="value reported for no valid return, m")
-    noise_std: float = Field(0.0, ge=0, description="absolute Gaussian range noise sigma, m")
-    noise_rel: float = Field(0.0, ge=0, description="proportional Gaussian range noise sigma, fraction")
-    dropout: float = Field(0.0, ge=0, le=1, description="probability a valid return is lost")
-    resolution: float = Field(0.0, ge=0, description="range quantisation step, m (0 = none)")
-    bearing_std: float = Field(0.0, ge=0, description="Gaussian bearing jitter sigma, rad")
+    rays: Int = Field(
+        360,
+        ge=1,
+        le=MAX_RAYS,
+        description=f"samples per revolution, at most {MAX_RAYS} (a 0.036 deg step): the densest "
+        "real 2-D scanning LIDARs step about 0.1 deg natively and about 0.04 deg interlaced "
+        "(some 9000 samples per revolution), so more rays model no real sensor",
+    )
+    range_min: Float = Field(0.15, ge=0, description="shortest valid reading, m")
+    range_max: Float = Field(12.0, gt=0, description="longest valid reading, m")
+    no_return: Float = Field(0.0, description="value reported for no valid return, m")
+    noise_std: Float = Field(0.0, ge=0, description="absolute Gaussian range noise sigma, m")
+    noise_rel: Float = Field(0.0, ge=0, description="proportional Gaussian range noise sigma, fraction")
+    dropout: Float = Field(0.0, ge=0, le=1, description="probability a valid return is lost")
+    resolution: Float = Field(0.0, ge=0, description="range quantisation step, m (0 = none)")
+    bearing_std: Float = Field(0.0, ge=0, description="Gaussian bearing jitter sigma, rad")
 
     @model_validator(mode="after")
     def _range_order(self) -> LidarSpec:
@@ -105,8 +134,8 @@ class LidarSpec(StrictModel):
 class Arena(StrictModel):
     """Rectangular walls centred on ``center``: four segments that collide and reflect rays."""
 
-    width: float = Field(gt=0, description="inner width along x, m")
-    height: float = Field(gt=0, description="inner height along y, m")
+    width: Float = Field(gt=0, description="inner width along x, m")
+    height: Float = Field(gt=0, description="inner height along y, m")
     center: Point = (0.0, 0.0)
 
     def corners(self) -> list[tuple[float, float]]:
@@ -121,7 +150,7 @@ class CircleObstacle(StrictModel):
 
     type: Literal["circle"] = "circle"
     center: Point
-    radius: float = Field(gt=0, description="m")
+    radius: Float = Field(gt=0, description="m")
 
 
 class SegmentObstacle(StrictModel):
