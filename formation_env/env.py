@@ -26,10 +26,11 @@ distance in m to the first surface, ``no_return`` (0) when nothing is in
 ``[range_min, range_max]``. The sensor model (noise, dropout, quantisation, bearing jitter) is
 set in the ``lidar`` section; its defaults are ideal.
 
-Action. Commanded planar velocity ``(vx, vy)`` in m/s in the robot frame. Out-of-box actions
-are clipped; a non-finite action, an action of the wrong shape, or an action for an id outside
-``possible_agents`` raises ``ValueError`` naming the agent. An agent missing from the action
-dict commands zero. Actions for ids that are possible but not currently agents (an agent that
+Action. Commanded planar velocity ``(vx, vy)`` in m/s in the robot frame. ``step`` takes a
+dict ``{agent: (vx, vy)}`` (any mapping); anything else, ``None`` or a list included, raises
+``ValueError``. Out-of-box actions are clipped; a non-finite action, an action of the wrong
+shape, or an action for an id outside ``possible_agents`` raises ``ValueError`` naming the
+agent. An agent missing from the dict commands zero (an empty dict: every agent does). Actions for ids that are possible but not currently agents (an agent that
 has just left, as the usual ``{a: policy(obs[a]) for a in obs}`` loop sends, or a robot that
 has not joined yet) are ignored.
 
@@ -80,6 +81,7 @@ Version history
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -267,10 +269,17 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             self.render()
         return observations, infos
 
-    def step(self, actions: dict[str, Any]):
+    def step(self, actions: Mapping[str, Any]):
         """Apply body-frame velocity commands and advance one control period.
 
+        Args:
+            actions: ``{agent: (vx, vy)}`` in m/s, robot frame; missing agents command zero.
+
         Returns ``(observations, rewards, terminations, truncations, infos)``.
+
+        Raises:
+            ValueError: ``actions`` is not a mapping, or an action is invalid (see
+                :meth:`_check_actions`).
         """
         if self.world is None:
             raise RuntimeError("call reset() before step()")
@@ -368,12 +377,18 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         return state.ravel()
 
     # ------------------------------------------------------------------ internals
-    def _check_actions(self, actions: dict[str, Any] | None) -> np.ndarray:
+    def _check_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         """Validate and clip; returns (len(agents), 2) float64 body-frame commands, m/s.
 
-        Raises ``ValueError`` naming the agent for an unknown id, a wrong shape or a
-        non-finite value. Ids that are possible but not current agents are ignored.
+        Raises ``ValueError`` when ``actions`` is not a mapping, and naming the agent for an
+        unknown id, a wrong shape or a non-finite value. Ids that are possible but not current
+        agents are ignored.
         """
+        if not isinstance(actions, (dict, Mapping)):  # dict first: the common case, no ABC check
+            raise ValueError(
+                "actions must be a dict {agent: (vx, vy)} of body-frame velocities in m/s "
+                f"(an empty dict commands zero for every agent), got {type(actions).__name__}"
+            )
         commands = np.zeros((len(self.agents), 2))
         if not actions:
             return commands

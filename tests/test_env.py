@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import pickle
+from types import MappingProxyType
 
 import numpy as np
 import pytest
@@ -152,6 +153,24 @@ def test_actions_are_checked_and_clipped():
     assert env.world.robot("nexus_1").command[0] == pytest.approx(0.6)
     assert env.world.robot("nexus_2").command.tolist() == [0.0, 0.0]
     assert env.world.robot("nexus_1").position[0] - before[0] < 0.6 * 2.0 + 1e-6
+
+
+@pytest.mark.parametrize("actions", [None, [], [(0.1, 0.0)], np.zeros((4, 2)), "nexus_1"])
+def test_step_rejects_actions_that_are_not_a_mapping(actions):
+    env = formation_env.parallel_env("thesis/basic_4")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions must be a dict \{agent: \(vx, vy\)\}.*got "):
+        env.step(actions)
+
+
+def test_empty_dict_and_any_mapping_are_actions():
+    env = formation_env.parallel_env("thesis/basic_4")  # heading 0: body frame = world frame
+    env.reset(seed=0)
+    env.step({})
+    assert all(env.world.robot(a).command.tolist() == [0.0, 0.0] for a in env.agents)
+    env.step(MappingProxyType({"nexus_1": (0.1, -0.2)}))
+    assert env.world.robot("nexus_1").command.tolist() == [0.1, -0.2]
+    assert env.world.robot("nexus_2").command.tolist() == [0.0, 0.0]
 
 
 def test_body_frame_actions_are_rotated_by_heading():
