@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from formation_env.config import (
     CONFIG_DIR,
@@ -22,6 +23,7 @@ from formation_env.config import (
 )
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.lattice import free_boundary_slots, triangular_lattice
+from formation_env.sim.specs import LidarSpec
 
 BASIC = {
     "name": "t",
@@ -100,27 +102,56 @@ def test_default_and_name_resolution() -> None:
     assert load_config("basic_4") == load_config(CONFIG_DIR / "thesis" / "basic_4.yaml")
     assert load_config("configs/thesis/basic_4.yaml").name == "basic_4"
     assert load_config("basic_4.yaml").name == "basic_4"
+    assert load_config("thesis/basic_4.yaml").name == "basic_4"
     names = list_configs()
-    assert names["basic_4"] == CONFIG_DIR / "thesis" / "basic_4.yaml"
-    assert {"lattice_7", "random_churn", "spawn_approach"} <= set(names)
+    assert names["thesis/basic_4"] == CONFIG_DIR / "thesis" / "basic_4.yaml"
+    assert {"examples/lattice_7", "examples/random_churn", "examples/spawn_approach"} <= set(names)
     assert all(path.is_file() for path in names.values())
+    thesis = list_configs("thesis")
+    assert "thesis/basic_4" in thesis and all(name.startswith("thesis/") for name in thesis)
 
 
 def test_unknown_name_lists_available() -> None:
     msg = _error("no_such_scenario")
-    assert "no_such_scenario" in msg and "basic_4" in msg
+    assert "no_such_scenario" in msg and "thesis/basic_4" in msg
 
 
-def test_ambiguous_name_lists_files(tmp_path, monkeypatch) -> None:
-    import formation_env.config.loader as config_module
+_ONE_ROBOT = "agents: [{name: nexus_1, position: [0, 0]}]\n"
 
-    for sub in ("a", "b"):
-        (tmp_path / sub).mkdir()
-        (tmp_path / sub / "same.yaml").write_text("name: same\n")
-    monkeypatch.setattr(config_module, "CONFIG_DIR", tmp_path)
-    msg = _error("same")
-    assert "a/same.yaml" in msg and "b/same.yaml" in msg
-    assert set(config_module.list_configs()) == {"a/same", "b/same"}
+
+@pytest.fixture
+def config_dir(tmp_path, monkeypatch) -> Path:
+    """A CONFIG_DIR with ``a/same``, ``b/same``, ``a/only`` and ``b/alpha``."""
+    import formation_env.config.loader as loader
+
+    for rel in ("a/same", "b/same", "a/only", "b/alpha"):
+        path = tmp_path / f"{rel}.yaml"
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(f"name: {rel.replace('/', '_')}\n" + _ONE_ROBOT)
+    monkeypatch.setattr(loader, "CONFIG_DIR", tmp_path)
+    return tmp_path
+
+
+def test_relative_names_and_unique_stems_load(config_dir: Path) -> None:
+    assert load_config("only").name == "a_only"
+    assert load_config("only.yaml").name == "a_only"
+    assert load_config("a/same").name == "a_same"
+    assert load_config("b/same").name == "b_same"
+    assert load_config("b/same.yaml").name == "b_same"
+
+
+@pytest.mark.parametrize("name", ["same", "same.yaml"])
+def test_shared_stem_is_ambiguous(config_dir: Path, name: str) -> None:
+    msg = _error(name)
+    assert "'same' is ambiguous" in msg and "a/same, b/same" in msg and "use one of" in msg
+
+
+def test_list_configs_groups_by_folder(config_dir: Path) -> None:
+    assert list(list_configs()) == ["a/only", "a/same", "b/alpha", "b/same"]
+    assert list_configs()["b/alpha"] == config_dir / "b" / "alpha.yaml"
+    assert list(list_configs("b")) == ["b/alpha", "b/same"]
+    with pytest.raises(ConfigError, match=r"no config folder 'c' \(folders: a, b\)"):
+        list_configs("c")
 
 
 def test_dict_and_config_object_inputs() -> None:
@@ -235,6 +266,56 @@ def test_wrong_type_names_path() -> None:
     assert "agents[0].name:" in msg
 
 
+_INT = "Input should be a valid integer"
+_BOOL = "Input should be a valid boolean"
+_NUMBER = "Input should be a valid number"
+
+
+@pytest.mark.parametrize(
+    ("sections", "problem"),
+    [
+        ({"lidar": {"rays": True}}, f"lidar.rays: {_INT} (got True)"),
+        ({"lidar": {"rays": 1.5}}, f"lidar.rays: {_INT} (got 1.5)"),
+        ({"lidar": {"rays": 360.0}}, f"lidar.rays: {_INT} (got 360.0)"),
+        ({"world": {"physics_substeps": True}}, f"world.physics_substeps: {_INT} (got True)"),
+        ({"agents": {"lattice": {"n": True}}}, f"agents.lattice.n: {_INT} (got True)"),
+        ({"agents": {"lattice": {"n": 2.5}}}, f"agents.lattice.n: {_INT} (got 2.5)"),
+        ({"events": [{"type": "random", "max_joins": True}]}, f"events[0].max_joins: {_INT} (got True)"),
+        ({"events": [{"type": "random", "max_leaves": 1.5}]}, f"events[0].max_leaves: {_INT} (got 1.5)"),
+        ({"seed": True}, f"seed: {_INT} (got True)"),
+        ({"robot": {"body_visible": 1}}, f"robot.body_visible: {_BOOL} (got 1)"),
+        ({"robot": {"body_visible": "yes"}}, f"robot.body_visible: {_BOOL} (got 'yes')"),
+        ({"world": {"max_time": True}}, f"world.max_time: {_NUMBER} (got True)"),
+        ({"formation": {"distance": True}}, f"formation.distance: {_NUMBER} (got True)"),
+        ({"lidar": {"noise_std": False}}, f"lidar.noise_std: {_NUMBER} (got False)"),
+        (
+            {"agents": [{"name": "nexus_1", "position": [True, 0.0]}]},
+            f"agents[0].position[0]: {_NUMBER} (got True)",
+        ),
+    ],
+)
+def test_strict_counts_flags_and_numbers(sections: dict, problem: str) -> None:
+    assert problem in _error(_with(**sections))
+
+
+def test_numbers_accept_ints_and_numpy_scalars() -> None:
+    cfg = load_config(
+        _with(world={"max_time": 60}, lidar={"rays": np.int64(720)}, robot={"body_visible": np.True_})
+    )
+    assert type(cfg.world.max_time) is float and cfg.world.max_time == 60.0
+    assert type(cfg.lidar.rays) is int and cfg.lidar.rays == 720
+    assert cfg.robot.body_visible is True
+
+
+def test_lidar_rays_upper_bound() -> None:
+    assert LidarSpec(rays=10_000).angle_increment == pytest.approx(math.radians(0.036))
+    with pytest.raises(ValidationError, match="less than or equal to 10000"):
+        LidarSpec(rays=10_001)
+    msg = _error("basic_4", lidar={"rays": 10**7})
+    assert "lidar.rays: Input should be less than or equal to 10000 (got 10000000)" in msg
+    assert "densest real 2-D scanning LIDARs" in LidarSpec.model_fields["rays"].description
+
+
 def test_all_errors_reported_one_per_line() -> None:
     msg = _error(
         "basic_4",
@@ -253,10 +334,20 @@ def test_all_errors_reported_one_per_line() -> None:
 
 
 def test_missing_required_field() -> None:
-    msg = _error({"agents": BASIC["agents"]})
-    assert "name: missing required field" in msg
+    msg = _error({"name": "t"})
+    assert "agents: missing required field" in msg
     msg = _error(_with(agents=[{"name": "nexus_1"}]))
     assert "agents[0].position: missing required field" in msg
+
+
+def test_missing_name_defaults_to_file_stem_or_custom(tmp_path) -> None:
+    path = tmp_path / "my_scenario.yaml"
+    path.write_text(_ONE_ROBOT)
+    assert load_config(path).name == "my_scenario"
+    assert load_config(path, name="renamed").name == "renamed"
+    assert load_config({"agents": BASIC["agents"]}).name == "custom"
+    assert ScenarioConfig(agents=BASIC["agents"]).name == "custom"
+    assert "default: the file stem" in ScenarioConfig.model_fields["name"].description
 
 
 def test_overlapping_robots() -> None:

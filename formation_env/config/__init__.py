@@ -12,9 +12,10 @@ module                 contents
 =====================  ====================================================================
 
 A scenario is one YAML file (``configs/thesis/basic_4.yaml`` is the reference) with these
-top-level sections; everything except ``name`` and ``agents`` has a default::
+top-level sections; everything except ``agents`` has a default::
 
     name: basic_4                      # identifier, used in run directories and reports
+                                       # (default: the file stem; "custom" for a dict)
     reproduces: "Fig. 10-12"           # which thesis figure it reproduces (free text)
     seed: 0                            # default episode seed
     world:     {control_dt: 0.1, physics_substeps: 5, max_time: 60.0, arena: null,
@@ -60,17 +61,21 @@ Conventions the rest of the package relies on
   formation's centre at ``speed`` until it is out of every robot's ``neighbor_range`` (or
   ``timeout`` s passed) and then removes it; ``random`` (at most one block) draws joins and
   leaves as Poisson processes from the episode RNG between ``start`` and ``stop``.
-- Validation happens once, at load time: unknown keys, wrong types, overlapping robots, robots
+- Validation happens once, at load time: unknown keys, wrong types (types are strict: counts
+  and ids are integers, flags booleans, and numbers take integers but not booleans or
+  strings), overlapping robots, robots
   in obstacles or outside the arena, events naming unknown or reused ids or lying after
   ``world.max_time`` raise :class:`ConfigError` naming every offending field path.
 
 Loading
 -------
 ``load_config(config=None, /, *, overrides=(), **sections)``: ``config`` is a path to a
-``.yaml``/``.yml`` file, the name of a shipped config (``"basic_4"``, or ``"thesis/basic_4"``;
-see :func:`list_configs`), a dict, or a :class:`ScenarioConfig`; ``None`` means ``"basic_4"``.
-Each keyword is a top-level section deep-merged over it
-(``load_config("basic_4", lidar={"noise_std": 0.01})``); ``overrides`` are CLI-style dotted
+``.yaml``/``.yml`` file, the name of a shipped config, a dict, or a :class:`ScenarioConfig`;
+``None`` means ``"thesis/basic_4"``. A shipped config's name is its path under ``configs/``
+without suffix (``"thesis/basic_4"``; :func:`list_configs` lists them all, grouped by folder);
+the bare stem (``"basic_4"``) works too while exactly one shipped file has it, otherwise the
+error lists the candidates. Each keyword is a top-level section deep-merged over it
+(``load_config("thesis/basic_4", lidar={"noise_std": 0.01})``); ``overrides`` are CLI-style dotted
 assignments whose values are YAML (``"world.max_time=30"``, ``"agents[0].distance=1.0"``,
 ``"agents.lattice.n=7"``), applied after the sections. ``python -m formation_env.config FILE``
 validates files; without arguments it prints the schema reference below (the source of

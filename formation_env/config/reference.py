@@ -131,13 +131,20 @@ configs exercising each feature, `train/` training tasks. Load one by path or by
 
 ```python
 from formation_env.config import load_config
-cfg = load_config("basic_4", lidar={"noise_std": 0.01}, overrides=["world.max_time=30"])
+cfg = load_config("thesis/basic_4", lidar={"noise_std": 0.01}, overrides=["world.max_time=30"])
 ```
+
+A shipped config's name is its path under `configs/` without suffix (`thesis/basic_4`;
+`list_configs()` lists them all, `list_configs("thesis")` one folder). The bare stem
+(`basic_4`) works too while exactly one file has it; otherwise the error lists the candidates.
 
 Each keyword is a top-level section deep-merged over the file; `overrides` (the CLI's `--set`)
 are dotted `key=value` strings with YAML values: `agents[0].distance=1.0`,
 `agents.lattice.n=7`. Validate files with `python -m formation_env.config FILE...`.
 Errors name every offending field, e.g. `agents[2].position: nexus_3 overlaps nexus_1 ...`.
+Types are strict: an `int` (a count or id) must be an integer (`true`, `1.5` and `1.0` are
+errors), a `bool` must be `true`/`false` (not `1` or `"yes"`), and a `float` takes integers
+(`max_time: 60`) but not booleans or quoted numbers.
 
 Units: m, s, rad, m/s (fields ending in `_deg` are degrees). `formation.distance` is the
 desired LIDAR reading to a neighbour's mast surface, so settled centre distances are
