@@ -1,6 +1,10 @@
 """``make bench``: every benchmark, printed as tables and written to JSON atomically.
 
 Usage: ``python -m benchmarks.run [--out benchmarks/results.json] [--quick]``
+
+Shared machines drift in speed from hour to hour, so besides raw throughputs the
+``*_at_reference`` columns rescale each throughput by this run's own naive-pymunk scan cost to
+a reference machine on which that naive scan costs 0.6 ms per robot (:data:`REFERENCE_NAIVE_US`).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import numpy as np
 from benchmarks import env_step, world_lidar
 from benchmarks.timing import write_json_atomic
 
-#: Naive pymunk scan cost per robot (us) on the machine DESIGN.md's targets were measured on.
+#: Naive pymunk scan cost per robot (us) on the reference machine ``*_at_reference`` scales to.
 REFERENCE_NAIVE_US = 600.0
 
 
@@ -53,9 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     print(_table(results["world_lidar"]))
     print("\n## env.step (one core)")
     results["env_step"] = env_step.run(quick=args.quick)
-    # The machines are shared and their speed drifts; DESIGN.md's targets were set where the
-    # naive pymunk scan costs REFERENCE_NAIVE_US per robot. Scale throughputs by the naive
-    # scan measured in this same run to compare with them.
+    # Scale to the reference machine by the naive scan measured in this same run (module docstring).
     naive7 = next(r for r in results["world_lidar"] if r["robots"] == 7 and "naive_scan_ms" in r)
     factor = naive7["naive_scan_ms"] * 1e3 / 7 / REFERENCE_NAIVE_US
     results["speed_factor"] = {"naive_us_per_robot": naive7["naive_scan_ms"] * 1e3 / 7, "factor": factor}

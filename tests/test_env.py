@@ -1,4 +1,4 @@
-"""The formation ParallelEnv against PettingZoo's own checkers, plus the contracts of DESIGN.md."""
+"""The formation ParallelEnv against PettingZoo's own checkers, plus the contracts of docs/conventions.md."""
 
 from __future__ import annotations
 

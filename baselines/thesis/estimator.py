@@ -16,7 +16,7 @@ Sign convention. Section 4.5 writes ``u = -c1 B D_z D_z~ e - c2 S1 D_z (mu - mu_
 ``z_k = p_tail - p_head`` (pointing from the neighbor to the estimating robot), so the
 ``mu_hat`` term is ``+c2 z_k mu_hat_k = -c2 |z_k| unit_k mu_hat_k``. The appendix code
 (``U = c*BbDz.Dzt.Ed - 2.9*S1bDz.mu_hat`` with ``S1bDz`` the rows ``(x_k, y_k)/distance_k``)
-has the same sign but normalised by the distance. We follow the appendix, as ``THESIS.md``
+has the same sign but normalised by the distance. We follow the appendix, as ``docs/thesis.md``
 does: the compensation is ``-c2 * unit_k * mu_hat_k``, pushing a robot *away* from a
 neighbor it keeps finding too far (``mu_hat_k > 0``), which cancels the attraction the
 mismatch causes.
@@ -75,7 +75,7 @@ formation apart with ``c2 >= 1.5``, including the thesis's 2.9. Use ``c2 = c`` w
 corrected variant.
 
 The gain-independent estimator that the thesis recommends (de Marina) is not implemented: its
-equations are not in the reference.
+equations are not in the thesis (``docs/thesis.md``).
 """
 
 from __future__ import annotations

@@ -3,11 +3,11 @@
 A scan is a ``float32`` array of shape ``(G,)`` (``G`` rays, default 360). Ray ``i`` points at
 bearing ``theta_i = -pi + i * 2 pi / G`` (rad) in the robot frame, counter-clockwise from
 straight back; a ray that hits nothing reads ``no_return`` (0 m). Robots share one heading, so
-the robot frame is parallel to the world frame. See ``THESIS.md`` ("Data processing node").
+the robot frame is parallel to the world frame. See ``docs/thesis.md`` ("Perception").
 
 Modes
 -----
-``mode="thesis"`` (Algorithms 1-6 of Section 5.2.1, exactly as ``THESIS.md`` states them):
+``mode="thesis"`` (Algorithms 1-6 of Section 5.2.1, as ``docs/thesis.md`` states them):
 
 1. keep readings ``r`` with ``min_range <= r <= max_range`` (0.25 m and 1.2 m, both ends kept);
 2. take the indices of the kept readings in ascending order;
