@@ -287,7 +287,7 @@ class Lidar:
 
 
 def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:
-    """Reference implementation: one ``Space.segment_query_first`` per ray (slow, ~1.7 us/ray).
+    """Reference implementation: one ``Space.segment_query_first`` per ray (slow: one Python call per ray).
 
     Same contract as :func:`cast` (float64 (N, rays), ``inf`` for no hit within
     ``range_max``), computed by pymunk's own ray queries on the world's shapes. It is the

@@ -5,9 +5,9 @@ Directed edge ``(i, j)`` exists when robot j's mast is within range of robot i's
 robot i, in the thesis's convention: ``e_ij = |p_i - p_j| - mast_radius - d_i``.
 
 Small formations (up to :data:`COMPILED_MAX_ROBOTS`) are computed by one compiled loop when
-numba is installed (a fixed cost of a few microseconds instead of a dozen numpy calls); larger
-ones, or any size without numba, by the grid search of :mod:`formation_env.sim.spatial`. Both give
-the same edges in the same order (source ascending, then target ascending).
+numba is installed (one call instead of a dozen numpy calls); larger ones, or any size without
+numba, by the grid search of :mod:`formation_env.sim.spatial`. Both give the same edges in the
+same order (source ascending, then target ascending).
 """
 
 from __future__ import annotations

@@ -52,10 +52,10 @@ frames to ffmpeg (H.264, yuv420p; odd sizes are padded to even) through ``imagei
 installed, else an ``ffmpeg`` executable on ``PATH``; it returns ``None`` when neither exists.
 Both write atomically: to a temporary file in the target directory, then ``os.replace``.
 
-Cost (one core): ~0.5-1 ms to draw a 7-robot 480 x 480 frame, about as much to encode it; a 60 s
-run at 10 Hz with ``stride=2`` (300 frames) takes well under a second and gives a GIF of
-~0.3 MB for a formation that settles in place, ~1.2 MB for one that drifts across the view for
-the whole run (the encoder stores only the box that changed between frames).
+Size: a 60 s run at 10 Hz with ``stride=2`` (300 frames) gives a GIF of about 0.3 MB for a
+formation that settles in place and about 1.2 MB for one that drifts across the view for the
+whole run (the encoder stores only the box that changed between frames). Measured drawing and
+encoding times are in the README's Performance section.
 """
 
 from __future__ import annotations

@@ -88,11 +88,9 @@ Performance
 -----------
 Static layers (grid, arena, obstacles, scale bar) are drawn once per view into a cached
 background; text surfaces (labels, events) and fonts are cached; the frame is drawn on a 24-bit
-RGB surface whose pixel buffer is copied straight into the returned array (0.2 ms at 640 x 640,
-against ~4 ms for ``surfarray.array3d`` + transpose). Measured on one core at 640 x 640: a
-7-robot frame with 26 edges and a 360-ray scan takes ~1.2 ms (~800 frames/s, so 600 frames of a
-60 s scenario at 10 Hz take under a second); 100 robots with 684 edges ~3-6 ms (~160-340
-frames/s).
+RGB surface whose pixel buffer is copied straight into the returned array (one copy, instead
+of ``surfarray.array3d`` and a transpose). Measured frame times are in the README's
+Performance section.
 
 Version history
 ---------------
