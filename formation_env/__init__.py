@@ -3,7 +3,23 @@
 ``parallel_env(config="basic_4", render_mode=None, lean_infos=False, **sections)`` returns the
 :class:`~formation_env.env.FormationParallelEnv` (its module docstring is the reference page);
 ``env(...)`` the AEC version. ``load_config`` reads and validates scenario YAML;
-``ConfigError`` is what bad configs raise.
+``ConfigError`` is what bad configs raise. Conventions (frames, units, scan indexing, ids,
+edge errors, joining and leaving) are in ``docs/conventions.md``.
+
+>>> import formation_env
+>>> env = formation_env.parallel_env("basic_4", lidar={"noise_std": 0.01})  # name + overrides
+>>> observations, infos = env.reset(seed=0)
+>>> env.agents
+['nexus_1', 'nexus_2', 'nexus_3', 'nexus_4']
+>>> observations["nexus_1"].shape                  # own LIDAR scan, float32, m
+(360,)
+>>> actions = {agent: env.action_space(agent).sample() for agent in env.agents}  # (vx, vy), m/s
+>>> observations, rewards, terminations, truncations, infos = env.step(actions)
+>>> round(env.time, 3)                              # one step = 0.1 s of simulated time
+0.1
+>>> formation_env.parallel_env("basic_4", lidar={"noise": 0.01})
+Traceback (most recent call last):
+formation_env.config.errors.ConfigError: invalid scenario config in ...basic_4.yaml: lidar.noise: unknown key (did you mean 'noise_std'?)
 """
 
 from __future__ import annotations

@@ -77,7 +77,13 @@ def _clean_loc(loc: tuple[int | str, ...]) -> tuple[int | str, ...]:
 
 
 def format_loc(loc: Sequence[int | str]) -> str:
-    """``("agents", 2, "position")`` -> ``"agents[2].position"``."""
+    """A pydantic location as a YAML field path: list indices in brackets, keys joined by dots.
+
+    >>> format_loc(("agents", 2, "position"))
+    'agents[2].position'
+    >>> format_loc(("world", "arena", "width"))
+    'world.arena.width'
+    """
     text = ""
     for item in loc:
         if isinstance(item, int):

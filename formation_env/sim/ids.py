@@ -18,6 +18,14 @@ _ID = re.compile(AGENT_NAME_PATTERN)
 def agent_index(name: str) -> int:
     """The number ``k`` of an agent id ``nexus_k``.
 
+    >>> agent_index("nexus_12")
+    12
+    >>> sorted(["nexus_10", "nexus_2", "nexus_1"], key=agent_index)   # numeric, not text order
+    ['nexus_1', 'nexus_2', 'nexus_10']
+    >>> agent_index("nexus_01")
+    Traceback (most recent call last):
+    ValueError: not an agent id: 'nexus_01' (expected nexus_1, nexus_2, ...)
+
     Raises:
         ValueError: ``name`` is not an agent id.
     """

@@ -51,6 +51,16 @@ def triangular_lattice(
         in ``[0, 2 pi)``, so the order is the same for every ``rotation`` and the patch is
         compact: ``n = 7`` gives the centre followed by a hexagon, ``n = 3`` a triangle,
         ``n = 4`` a rhombus of two triangles.
+
+    >>> points = triangular_lattice(7, spacing=0.85)
+    >>> points.shape
+    (7, 2)
+    >>> np.round(np.hypot(points[:, 0], points[:, 1]), 3)          # centre, then a hexagon
+    array([0.  , 0.85, 0.85, 0.85, 0.85, 0.85, 0.85])
+    >>> np.round(triangular_lattice(3, spacing=0.85), 3)             # a triangle
+    array([[0.   , 0.   ],
+           [0.85 , 0.   ],
+           [0.425, 0.736]])
     """
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")

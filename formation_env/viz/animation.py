@@ -8,10 +8,15 @@ flat colours: GIF frames need no colour quantization and compress well.
 
 Usage
 -----
+>>> import formation_env
+>>> from formation_env.experiments.rollout import run_episode
+>>> from formation_env.policies import make_policy
+>>> env = formation_env.parallel_env("basic_4", world={"max_time": 2.0})
+>>> rec = run_episode(env, make_policy("thesis", env), seed=0)  # or Recording.load(path)
 >>> from formation_env.viz.animation import write_animation, write_mp4
->>> write_animation(rec, "runs/spawn_approach/replay.gif")          # fps=10, stride=2
-PosixPath('runs/spawn_approach/replay.gif')
->>> write_mp4(rec, "runs/spawn_approach/replay.mp4")                # None without ffmpeg
+>>> write_animation(rec, "runs/basic_4/replay.gif").name            # fps=10, stride=2
+'replay.gif'
+>>> mp4 = write_mp4(rec, "runs/basic_4/replay.mp4")                 # None without ffmpeg
 
 Frames
 ------

@@ -8,8 +8,13 @@ safe to call from several threads.
 
 Usage
 -----
+>>> import formation_env
+>>> from formation_env.experiments.rollout import run_episode
+>>> from formation_env.policies import make_policy
+>>> env = formation_env.parallel_env("basic_4", world={"max_time": 2.0})
+>>> rec = run_episode(env, make_policy("thesis", env), seed=0)  # or Recording.load(path)
 >>> from formation_env.viz.plots import plot_all, build_perceived_errors_figure
->>> paths = plot_all(rec, "runs/spawn_approach")            # {name: Path} of four PNGs
+>>> paths = plot_all(rec, "runs/basic_4")                   # {name: Path} of four PNGs
 >>> fig = build_perceived_errors_figure(rec)                # inspect without writing
 >>> [ax.get_title() for ax in fig.axes][:1]
 ['Inter-agent distance error measured by Nexus 1']

@@ -7,7 +7,9 @@ rays, and a heads-up display (time, title, recent events, legends). It backs the
 
 Usage
 -----
+>>> from formation_env.sim.world import lattice_world
 >>> from formation_env.viz.render import Renderer
+>>> world = lattice_world(2)                                     # nexus_1, nexus_2
 >>> renderer = Renderer("rgb_array", size=(640, 640))
 >>> frame = renderer.draw(world, edges=[("nexus_1", "nexus_2", 0.05)], events=["spawn nexus_2"])
 >>> frame.shape, frame.dtype                                     # (H, W, 3) uint8, RGB

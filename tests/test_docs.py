@@ -1,0 +1,165 @@
+"""Every example in the docs runs: the ```python blocks of the Markdown pages and the ``>>>``
+doctests of every module of ``formation_env`` and ``baselines``.
+
+Each block runs in a fresh namespace with the working directory set to a temporary directory
+in which ``configs/`` points at the repository's scenarios, so examples may name configs
+either way (``"basic_4"`` or ``"configs/thesis/basic_4.yaml"``) and write files freely.
+"""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import importlib.util
+import pkgutil
+import re
+from pathlib import Path
+
+import pytest
+
+import baselines
+import formation_env
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md", ROOT / "configs" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+_FENCE = re.compile(r"^```python[ \t]*\n(.*?)^```[ \t]*$", re.MULTILINE | re.DOTALL)
+
+#: Optional dependencies of the viz modules; their doctests are skipped when one is missing.
+_VIZ_DEPENDENCIES = ("pygame", "matplotlib", "PIL")
+
+
+def python_blocks(text: str) -> list[tuple[int, str]]:
+    """The ```python blocks of a Markdown text as ``(first line number, source)`` pairs."""
+    return [(text.count("\n", 0, match.start(1)) + 1, match.group(1)) for match in _FENCE.finditer(text)]
+
+
+def _block_cases() -> list:
+    cases = []
+    for page in PAGES:
+        for line, source in python_blocks(page.read_text(encoding="utf-8")):
+            name = f"{page.relative_to(ROOT)}:{line}"
+            cases.append(pytest.param(name, source, id=name))
+    return cases
+
+
+def run_block(name: str, source: str) -> dict:
+    """Execute one block in a fresh namespace (its tracebacks name ``name``)."""
+    namespace: dict = {"__name__": "__docs__"}
+    exec(compile(source, name, "exec"), namespace)
+    return namespace
+
+
+@pytest.fixture
+def docs_cwd(tmp_path, monkeypatch) -> Path:
+    """A temporary working directory in which ``configs/`` is the repository's."""
+    (tmp_path / "configs").symlink_to(ROOT / "configs", target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize(("name", "source"), _block_cases())
+def test_markdown_python_block_runs(name: str, source: str, docs_cwd: Path) -> None:
+    run_block(name, source)
+
+
+def test_every_page_has_its_examples() -> None:
+    counts = {
+        str(page.relative_to(ROOT)): len(python_blocks(page.read_text(encoding="utf-8"))) for page in PAGES
+    }
+    assert counts["README.md"] >= 1 and counts["configs/README.md"] >= 1
+    assert counts["docs/conventions.md"] >= 2 and counts["docs/thesis.md"] >= 3
+
+
+_LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def heading_anchors(text: str) -> set[str]:
+    """GitHub's anchors of the Markdown headings in ``text`` (lower case, punctuation dropped,
+    spaces to hyphens)."""
+    headings = re.findall(r"^#+[ \t]+(.+?)[ \t]*$", text, re.MULTILINE)
+    return {re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-") for heading in headings}
+
+
+def test_heading_anchors_follow_github() -> None:
+    assert heading_anchors("# Title\n## Perception (Algorithms 1-6)\n") == {
+        "title",
+        "perception-algorithms-1-6",
+    }
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda page: str(page.relative_to(ROOT)))
+def test_relative_links_resolve(page: Path) -> None:
+    """Links between the pages point at files of the repository (and at headings that exist)."""
+    for target in _LINK.findall(page.read_text(encoding="utf-8")):
+        if re.match(r"^[a-z]+:", target):
+            continue  # an external address
+        path, _, anchor = target.partition("#")
+        linked = (page.parent / path).resolve() if path else page
+        assert linked.exists(), f"{page.name}: link to a missing file {target}"
+        if anchor:
+            assert anchor in heading_anchors(linked.read_text(encoding="utf-8")), (
+                f"{page.name}: no heading #{anchor}"
+            )
+
+
+def test_block_extraction_finds_only_python_fences() -> None:
+    text = "intro\n```bash\nmake demo\n```\n\n```python\nx = 1\ny = 2\n```\ntail\n```python\nz = 3\n```\n"
+    assert python_blocks(text) == [(7, "x = 1\ny = 2\n"), (12, "z = 3\n")]
+
+
+def test_a_broken_block_fails(docs_cwd: Path) -> None:
+    source = 'import formation_env\nformation_env.parallel_env("no_such_scenario")\n'
+    with pytest.raises(formation_env.ConfigError, match="no_such_scenario"):
+        run_block("README.md:1", source)
+    with pytest.raises(AssertionError, match="broken example") as info:
+        run_block("README.md:2", 'assert 1 + 1 == 3, "broken example"\n')
+    assert info.traceback[-1].frame.code.raw.co_filename == "README.md:2"  # names page and line
+
+
+# --------------------------------------------------------------------------- doctests
+
+
+def _modules() -> list[str]:
+    names = []
+    for package in (formation_env, baselines):
+        names.append(package.__name__)
+        for info in pkgutil.walk_packages(package.__path__, prefix=f"{package.__name__}."):
+            if info.name.rsplit(".", 1)[-1] != "__main__":
+                names.append(info.name)
+    return sorted(names)
+
+
+MODULES = _modules()
+
+
+def _examples(module_name: str) -> list[doctest.DocTest]:
+    module = importlib.import_module(module_name)
+    tests = doctest.DocTestFinder(exclude_empty=True).find(module, module_name)
+    return [test for test in tests if test.examples]
+
+
+@pytest.mark.parametrize("module_name", MODULES)
+def test_module_doctests_run(module_name: str, docs_cwd: Path) -> None:
+    if module_name.startswith("formation_env.viz"):
+        for dependency in _VIZ_DEPENDENCIES:
+            if importlib.util.find_spec(dependency) is None:
+                pytest.skip(f"{module_name} needs {dependency} (the render extra)")
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    for test in _examples(module_name):
+        runner.run(test)
+    result = runner.summarize(verbose=False)
+    assert result.failed == 0, (
+        f"{result.failed} of {result.attempted} doctest examples failed in {module_name}"
+    )
+
+
+def test_doctests_cover_the_teaching_examples() -> None:
+    with_examples = {name for name in MODULES if _examples(name)}
+    assert {
+        "formation_env",
+        "formation_env.sim.ids",
+        "formation_env.sim.lattice",
+        "formation_env.config.errors",
+        "formation_env.analysis.recording",
+    } <= with_examples
