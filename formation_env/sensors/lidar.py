@@ -1,7 +1,7 @@
 """Vectorised 2-D LIDAR: every ray of every robot cast at once, plus the sensor model.
 
-Scan convention (binding, see DESIGN.md and THESIS.md)
-------------------------------------------------------
+Scan convention (binding, see ``docs/conventions.md``)
+-----------------------------------------------------
 A scan has ``G = LidarSpec.rays`` samples. Ray ``i`` points at bearing
 ``theta_i = -pi + i * 2 pi / G`` in the robot frame, counter-clockwise: index 0 straight back
 (-x), ``G/4`` to the right (-y), ``G/2`` ahead (+x), ``3G/4`` to the left (+y). A reading is the
@@ -287,7 +287,7 @@ class Lidar:
 
 
 def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:
-    """Reference implementation: one ``Space.segment_query_first`` per ray (slow, ~1.7 us/ray).
+    """Reference implementation: one ``Space.segment_query_first`` per ray (slow: one Python call per ray).
 
     Same contract as :func:`cast` (float64 (N, rays), ``inf`` for no hit within
     ``range_max``), computed by pymunk's own ray queries on the world's shapes. It is the

@@ -8,10 +8,15 @@ flat colours: GIF frames need no colour quantization and compress well.
 
 Usage
 -----
+>>> import formation_env
+>>> from formation_env.experiments.rollout import run_episode
+>>> from formation_env.policies import make_policy
+>>> env = formation_env.parallel_env("basic_4", world={"max_time": 2.0})
+>>> rec = run_episode(env, make_policy("thesis", env), seed=0)  # or Recording.load(path)
 >>> from formation_env.viz.animation import write_animation, write_mp4
->>> write_animation(rec, "runs/spawn_approach/replay.gif")          # fps=10, stride=2
-PosixPath('runs/spawn_approach/replay.gif')
->>> write_mp4(rec, "runs/spawn_approach/replay.mp4")                # None without ffmpeg
+>>> write_animation(rec, "runs/basic_4/replay.gif").name            # fps=10, stride=2
+'replay.gif'
+>>> mp4 = write_mp4(rec, "runs/basic_4/replay.mp4")                 # None without ffmpeg
 
 Frames
 ------
@@ -52,10 +57,10 @@ frames to ffmpeg (H.264, yuv420p; odd sizes are padded to even) through ``imagei
 installed, else an ``ffmpeg`` executable on ``PATH``; it returns ``None`` when neither exists.
 Both write atomically: to a temporary file in the target directory, then ``os.replace``.
 
-Cost (one core): ~0.5-1 ms to draw a 7-robot 480 x 480 frame, about as much to encode it; a 60 s
-run at 10 Hz with ``stride=2`` (300 frames) takes well under a second and gives a GIF of
-~0.3 MB for a formation that settles in place, ~1.2 MB for one that drifts across the view for
-the whole run (the encoder stores only the box that changed between frames).
+Size: a 60 s run at 10 Hz with ``stride=2`` (300 frames) gives a GIF of about 0.3 MB for a
+formation that settles in place and about 1.2 MB for one that drifts across the view for the
+whole run (the encoder stores only the box that changed between frames). Measured drawing and
+encoding times are in the README's Performance section.
 """
 
 from __future__ import annotations
