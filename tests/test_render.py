@@ -17,14 +17,14 @@ pygame = pytest.importorskip("pygame")
 from formation_env.sensors.lidar import Lidar, ray_bearings  # noqa: E402
 from formation_env.sim.specs import Arena, LidarSpec  # noqa: E402
 from formation_env.sim.world import World  # noqa: E402
-from formation_env.viz.render import (  # noqa: E402
+from formation_env.viz.render import Renderer  # noqa: E402
+from formation_env.viz.style import (  # noqa: E402
     AGENT_COLOR,
     BACKGROUND,
     HIT_COLOR,
     SCRIPTED_COLOR,
     UNKNOWN_EDGE_COLOR,
     WALL_COLOR,
-    Renderer,
     error_color,
 )
 
@@ -230,3 +230,4 @@ def test_invalid_arguments():
 def test_importing_the_module_does_not_import_pygame():
     code = "import sys, formation_env.viz.render; assert 'pygame' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+

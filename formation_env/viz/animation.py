@@ -24,13 +24,14 @@ margin of one body radius and 0.3 m, with one scale (px/m) for both axes (world 
 =============== ================================================================================
 layer           appearance
 =============== ================================================================================
-grid            light grey lines every 0.5, 1, 2 or 5 x 10^k m (at least ~40 px apart), with a
-                scale bar of one step, bottom right
+grid            light grey lines every 1, 2 or 5 x 10^k m (at least ~40 px apart), with a
+                scale bar of one step, bottom right. Colours: :mod:`formation_env.viz.style`
 trails          each robot's path over the last ``trail`` seconds (default 3 s), light grey
 edges           the true sensing graph at that row (:func:`formation_env.analysis.metrics.edge_errors`,
                 ``|p_i - p_j| - mast_radius <= neighbor_range``), 3 px lines; the half next to
                 robot i is coloured by ``|e_ij|`` in 11 flat steps from green (0) through yellow
                 (0.1 m) to red (>= 0.2 m), each robot's own view of the edge
+                (:func:`~formation_env.viz.style.stepped_error_ramp`; the renderer's is continuous)
 robots          body circle to scale (``meta["body_radius"]``): blue if policy-controlled,
                 orange if present but scripted (approaching / exiting); dark outline, red and
                 thicker while the collision flag is set; dark mast dot (``mast_radius``, at
@@ -73,14 +74,35 @@ from numpy.typing import NDArray
 
 from formation_env.analysis.metrics import edge_errors
 from formation_env.analysis.recording import Recording
+from formation_env.sim.ids import robot_label
 from formation_env.util.atomic import atomic_path
-from formation_env.viz.render import error_color, import_pygame, robot_label
+from formation_env.viz.pygame_support import TextCache, import_pygame
+from formation_env.viz.style import (
+    AGENT_COLOR,
+    BACKGROUND,
+    COLLISION_COLOR,
+    DIM_TEXT_COLOR,
+    ERROR_SCALE,
+    GRID_COLOR,
+    GRID_MIN_PX,
+    MAST_COLOR,
+    OUTLINE_COLOR,
+    REPLAY_ERROR_STEPS,
+    SCRIPTED_COLOR,
+    TEXT_COLOR,
+    TRAIL_COLOR,
+    UNKNOWN_EDGE_COLOR,
+    Color,
+    event_label,
+    nice_step,
+    stepped_error_index,
+    stepped_error_ramp,
+)
 
 if TYPE_CHECKING:
     import pygame
 
 __all__ = [
-    "ERROR_SCALE",
     "PALETTE",
     "Replay",
     "ffmpeg_available",
@@ -90,44 +112,20 @@ __all__ = [
     "write_mp4",
 ]
 
-Color = tuple[int, int, int]
-
-#: |e| (m) at which edges are fully red.
-ERROR_SCALE = 0.2
-_EDGE_STEPS = 11  # flat colours from green (0) to red (ERROR_SCALE)
-
-_BACKGROUND: Color = (255, 255, 255)
-_GRID: Color = (232, 232, 232)
-_TRAIL: Color = (185, 185, 185)
-_TEXT: Color = (20, 20, 20)
-_DIM_TEXT: Color = (110, 110, 110)
-_AGENT: Color = (66, 133, 244)
-_SCRIPTED: Color = (255, 152, 0)
-_OUTLINE: Color = (40, 40, 40)
-_COLLISION: Color = (200, 0, 0)
-_MAST: Color = (25, 25, 25)
-_UNKNOWN_EDGE: Color = (150, 150, 150)
-
-
-def _ramp(steps: int) -> list[Color]:
-    """``steps`` flat colours green -> yellow -> red for |e| = 0 .. ERROR_SCALE."""
-    return [error_color(k / (steps - 1) * ERROR_SCALE, ERROR_SCALE) for k in range(steps)]
-
-
-_EDGE_COLORS: list[Color] = _ramp(_EDGE_STEPS)
+_EDGE_COLORS: list[Color] = stepped_error_ramp(REPLAY_ERROR_STEPS, ERROR_SCALE)
 #: Every colour a frame can contain (index = GIF palette index).
 PALETTE: list[Color] = [
-    _BACKGROUND,
-    _GRID,
-    _TRAIL,
-    _TEXT,
-    _DIM_TEXT,
-    _AGENT,
-    _SCRIPTED,
-    _OUTLINE,
-    _COLLISION,
-    _MAST,
-    _UNKNOWN_EDGE,
+    BACKGROUND,
+    GRID_COLOR,
+    TRAIL_COLOR,
+    TEXT_COLOR,
+    DIM_TEXT_COLOR,
+    AGENT_COLOR,
+    SCRIPTED_COLOR,
+    OUTLINE_COLOR,
+    COLLISION_COLOR,
+    MAST_COLOR,
+    UNKNOWN_EDGE_COLOR,
     *_EDGE_COLORS,
 ]
 
@@ -136,6 +134,7 @@ _FOOTER_PX = 58  # bottom band for event lines and legends
 _MARGIN_M = 0.3
 _EDGE_WIDTH_PX = 3
 _MAX_EVENT_LINES = 4
+_TEXT_CACHE_SIZE = 1024
 
 
 def frame_rows(rec: Recording, stride: int = 2) -> NDArray[np.intp]:
@@ -143,15 +142,6 @@ def frame_rows(rec: Recording, stride: int = 2) -> NDArray[np.intp]:
     if int(stride) < 1:
         raise ValueError(f"stride: must be >= 1, got {stride!r}")
     return np.arange(0, rec.n_steps, int(stride), dtype=np.intp)
-
-
-def _nice_step(min_m: float) -> float:
-    """Smallest of 1, 2, 5 x 10^k (m) that is at least ``min_m``."""
-    exponent = math.floor(math.log10(min_m))
-    for mantissa in (1.0, 2.0, 5.0, 10.0):
-        if mantissa * 10.0**exponent >= min_m * (1 - 1e-9):
-            return mantissa * 10.0**exponent
-    return 10.0 ** (exponent + 1)  # pragma: no cover
 
 
 class Replay:
@@ -188,9 +178,7 @@ class Replay:
         self._trail_rows = round(trail / float(np.median(dt))) if dt.size and trail > 0 else 0
         self.event_hold = float(event_hold)
         self._events = sorted(rec.events, key=lambda e: e["time"])
-        self._font = self.pg.font.Font(None, 18)
-        self._small = self.pg.font.Font(None, 15)
-        self._text_cache: dict[tuple[str, Color, bool], pygame.Surface] = {}
+        self._text = TextCache(self.pg, antialias=False, max_size=_TEXT_CACHE_SIZE)
         self._fit_view()
         self._pix = self._to_pixel(rec.positions)
         self._background = self._draw_background()
@@ -226,59 +214,49 @@ class Replay:
         surf.set_palette([*PALETTE, *[(0, 0, 0)] * (256 - len(PALETTE))])
         return surf
 
-    def _text(self, text: str, color: Color = _TEXT, small: bool = False) -> pygame.Surface:
-        key = (text, color, small)
-        surf = self._text_cache.get(key)
-        if surf is None:
-            if len(self._text_cache) > 1024:
-                self._text_cache.clear()
-            surf = (self._small if small else self._font).render(text, False, color)
-            self._text_cache[key] = surf
-        return surf
-
     def _draw_background(self) -> pygame.Surface:
         pg = self.pg
         surf = self._new_surface()
-        surf.fill(_BACKGROUND)
+        surf.fill(BACKGROUND)
         width, height = self.size
-        step = _nice_step(40.0 / self.scale)
+        step = nice_step(GRID_MIN_PX / self.scale)
         top, bottom = _HEADER_PX, height - _FOOTER_PX
         x0 = -self._origin[0] / self.scale
         x1 = (width - self._origin[0]) / self.scale
         for k in range(math.ceil(x0 / step), math.floor(x1 / step) + 1):
             x = round(self._origin[0] + k * step * self.scale)
-            pg.draw.line(surf, _GRID, (x, top), (x, bottom))
+            pg.draw.line(surf, GRID_COLOR, (x, top), (x, bottom))
         y_hi = (self._origin[1] - top) / self.scale
         y_lo = (self._origin[1] - bottom) / self.scale
         for k in range(math.ceil(y_lo / step), math.floor(y_hi / step) + 1):
             y = round(self._origin[1] - k * step * self.scale)
-            pg.draw.line(surf, _GRID, (0, y), (width, y))
+            pg.draw.line(surf, GRID_COLOR, (0, y), (width, y))
         # Scale bar (bottom right of the map).
         bar = round(step * self.scale)
         bx, by = width - 10 - bar, bottom - 8
-        pg.draw.line(surf, _TEXT, (bx, by), (bx + bar, by), 2)
-        label = self._text(f"{step:g} m", _TEXT, small=True)
+        pg.draw.line(surf, TEXT_COLOR, (bx, by), (bx + bar, by), 2)
+        label = self._text(f"{step:g} m", TEXT_COLOR, small=True)
         surf.blit(label, (bx + (bar - label.get_width()) // 2, by - label.get_height() - 2))
         # Title (top left).
         meta = self.rec.meta
         title = " | ".join(str(meta[k]) for k in ("config", "policy") if meta.get(k))
         if title:
-            surf.blit(self._text(title, _DIM_TEXT, small=True), (6, 4))
+            surf.blit(self._text(title, DIM_TEXT_COLOR, small=True), (6, 4))
         # Colour scale (top right): 11 swatches, 0 .. 0.2 m.
         sw = 8
-        x = width - 8 - sw * _EDGE_STEPS
+        x = width - 8 - sw * REPLAY_ERROR_STEPS
         for k, c in enumerate(_EDGE_COLORS):
             pg.draw.rect(surf, c, (x + k * sw, 6, sw, 8))
-        lab0, lab1 = self._text("0", _TEXT, True), self._text(f"{ERROR_SCALE:g} m", _TEXT, True)
-        cap = self._text("|e|", _TEXT, True)
+        lab0, lab1 = self._text("0", TEXT_COLOR, True), self._text(f"{ERROR_SCALE:g} m", TEXT_COLOR, True)
+        cap = self._text("|e|", TEXT_COLOR, True)
         surf.blit(cap, (x - cap.get_width() - 4, 5))
         surf.blit(lab0, (x, 16))
         surf.blit(lab1, (width - 8 - lab1.get_width(), 16))
         # Robot legend (bottom right).
         y = height - 16
         x = width - 8
-        for text, color in (("scripted", _SCRIPTED), ("controlled", _AGENT)):
-            lab = self._text(text, _TEXT, True)
+        for text, color in (("scripted", SCRIPTED_COLOR), ("controlled", AGENT_COLOR)):
+            lab = self._text(text, TEXT_COLOR, True)
             x -= lab.get_width()
             surf.blit(lab, (x, y))
             x -= 12
@@ -288,7 +266,7 @@ class Replay:
 
     def _recent_events(self, t: float) -> list[str]:
         lines = [
-            f"{ev['time']:.1f} s  {ev['agent'] + ' ' if ev.get('agent') else ''}{ev['type']}"
+            f"{ev['time']:.1f} s  {event_label(ev)}"
             for ev in self._events
             if t - self.event_hold < ev["time"] <= t + 1e-6
         ]
@@ -314,7 +292,7 @@ class Replay:
                     runs = [r for r, m in zip(np.split(seg, cuts), np.split(ok, cuts), strict=True) if m[0]]
                 for r in runs:
                     if len(r) >= 2:
-                        pg.draw.lines(surf, _TRAIL, False, r.tolist(), 1)
+                        pg.draw.lines(surf, TRAIL_COLOR, False, r.tolist(), 1)
         # Sensing graph edges, half per direction.
         if self.neighbor_range is not None:
             i, j, e = edge_errors(
@@ -323,11 +301,9 @@ class Replay:
             p = pix[row]
             for a, b, err in zip(i.tolist(), j.tolist(), e.tolist(), strict=True):
                 if math.isfinite(err):
-                    color = _EDGE_COLORS[
-                        min(round(abs(err) / ERROR_SCALE * (_EDGE_STEPS - 1)), _EDGE_STEPS - 1)
-                    ]
+                    color = _EDGE_COLORS[stepped_error_index(err, REPLAY_ERROR_STEPS, ERROR_SCALE)]
                 else:
-                    color = _UNKNOWN_EDGE
+                    color = UNKNOWN_EDGE_COLOR
                 start = p[a]
                 mid = 0.5 * (p[a] + p[b])
                 pg.draw.line(surf, color, start.tolist(), mid.tolist(), _EDGE_WIDTH_PX)
@@ -336,13 +312,13 @@ class Replay:
         mast_px = max(round(self.mast_radius * self.scale), 2)
         for col in np.flatnonzero(present):
             c = (round(pix[row, col, 0]), round(pix[row, col, 1]))
-            fill = _AGENT if self.controlled[row, col] else _SCRIPTED
+            fill = AGENT_COLOR if self.controlled[row, col] else SCRIPTED_COLOR
             pg.draw.circle(surf, fill, c, body_px)
             if rec.collisions[row, col]:
-                pg.draw.circle(surf, _COLLISION, c, body_px, 3)
+                pg.draw.circle(surf, COLLISION_COLOR, c, body_px, 3)
             else:
-                pg.draw.circle(surf, _OUTLINE, c, body_px, 1)
-            pg.draw.circle(surf, _MAST, c, mast_px)
+                pg.draw.circle(surf, OUTLINE_COLOR, c, body_px, 1)
+            pg.draw.circle(surf, MAST_COLOR, c, mast_px)
             label = self._text(robot_label(rec.agents[col]))
             off = round(body_px * 0.72)
             surf.blit(label, (c[0] + off, c[1] - off - label.get_height() + 2))
@@ -352,7 +328,7 @@ class Replay:
         lines = self._recent_events(t)
         y = self.size[1] - 6 - 13 * len(lines)
         for line in lines:
-            surf.blit(self._text(line, _TEXT, small=True), (6, y))
+            surf.blit(self._text(line, TEXT_COLOR, small=True), (6, y))
             y += 13
         return surf
 

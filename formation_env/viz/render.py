@@ -37,22 +37,24 @@ What is drawn (bottom layer first)
 layer               appearance
 =================== ===========================================================================
 grid, scale bar     light grey lines every ``grid step`` metres (1, 2 or 5 x 10^k m, at least
-                    ~40 px apart); a bar of one step, labelled in m, bottom right
+                    ~40 px apart); a bar of one step, labelled in m, bottom right. Colours:
+                    :mod:`formation_env.viz.style`
 arena               the four walls of :attr:`World.arena`, dark grey, 3 px
 obstacles           circles and convex polygons filled mid grey; segments as dark grey lines
 rays                for ``scan_agent``: a thin lavender line from its centre to every return
 edges               ``(name_i, name_j, error_m)`` as a 3 px line between the robot centres,
-                    coloured by ``|error_m|``: green at 0, yellow at half ``error_scale``,
-                    red at ``error_scale`` (0.2 m) and beyond, grey if not finite. When both
+                    coloured by ``|error_m|`` (:func:`~formation_env.viz.style.error_color`,
+                    continuous): green at 0, yellow at half ``error_scale``, red at
+                    ``error_scale`` (0.2 m) and beyond, grey if not finite. When both
                     ``(i, j)`` and ``(j, i)`` are given, the half of the line next to robot ``i``
                     shows ``e_ij`` (each robot's own view of the edge); otherwise the whole
                     line shows the one error. A colour bar (top right, shown when an edge
                     is drawn) gives the scale.
 robots              body circle (``body_radius``): blue if policy-controlled, orange if not in
-                    ``controlled`` (scripted: approaching / exiting); a dark outline; a dark
-                    mast dot (``mast_radius``, at least 1 px); a short tick from the centre
-                    along the robot's fixed heading; the id number ``k`` of ``nexus_k`` (other
-                    names verbatim) above right of the body
+                    ``controlled`` (scripted: approaching / exiting); an outline at half the
+                    fill's brightness; a dark mast dot (``mast_radius``, at least 1 px); a
+                    short tick from the centre along the robot's fixed heading; the id number
+                    ``k`` of ``nexus_k`` (other names verbatim) above right of the body
 hits                for ``scan_agent``: a purple dot at every return
 text                top left: ``title`` (if any) then ``t = 12.3 s``; bottom left: the last
                     ``max_events`` lines of ``events``; bottom right: robot colour legend
@@ -61,13 +63,11 @@ text                top left: ``title`` (if any) then ``t = 12.3 s``; bottom lef
 
 View (world to pixels)
 ----------------------
-The world frame is x right, y up, metres; pixels are x right, y down, so y is flipped. One
-scale (px/m) serves both axes; the view box is centred in the frame and the longer pixel axis
-shows more world. With ``view=(xmin, xmax, ymin, ymax)`` (m) the box is fixed. With
-``view=None`` the first frame fits the arena (if any), the obstacles and every robot body with a
-margin; afterwards the box only grows, with a generous step, when a robot body would leave it,
-so it is stable over an episode. :meth:`Renderer.reset_view` forgets the fitted box so that the
-next frame fits afresh (call it on ``env.reset``). :meth:`Renderer.world_to_pixel` exposes the
+World x right, y up (m) to pixels x right, y down, one scale for both axes
+(:class:`~formation_env.viz.view.ViewBox`). With ``view=(xmin, xmax, ymin, ymax)`` (m) the box is
+fixed; with ``view=None`` the first frame fits the arena, the obstacles and the robots, and
+afterwards the box only grows, so it is stable over an episode. :meth:`Renderer.reset_view`
+forgets the fitted box (call it on ``env.reset``); :meth:`Renderer.world_to_pixel` exposes the
 current mapping.
 
 Arguments
@@ -94,6 +94,13 @@ against ~4 ms for ``surfarray.array3d`` + transpose). Measured on one core at 64
 60 s scenario at 10 Hz take under a second); 100 robots with 684 edges ~3-6 ms (~160-340
 frames/s).
 
+Scope
+-----
+This module is the :class:`Renderer` class alone: its layers share one canvas, view and text
+cache, so they stay together. The view is :mod:`formation_env.viz.view`, the colours
+:mod:`formation_env.viz.style`, the pygame import and text cache
+:mod:`formation_env.viz.pygame_support`.
+
 Version history
 ---------------
 * 0.1.0: first version.
@@ -102,122 +109,43 @@ Version history
 from __future__ import annotations
 
 import math
-import os
-import re
 from collections.abc import Iterable, Sequence
-from types import ModuleType
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from formation_env.sensors.lidar import ray_bearings
+from formation_env.sim.ids import robot_label
 from formation_env.sim.specs import CircleObstacle, PolygonObstacle, SegmentObstacle
+from formation_env.viz.pygame_support import TextCache, import_pygame
+from formation_env.viz.style import (
+    AGENT_COLOR,
+    BACKGROUND,
+    ERROR_SCALE,
+    GRID_COLOR,
+    HIT_COLOR,
+    MAST_COLOR,
+    OBSTACLE_COLOR,
+    RAY_COLOR,
+    SCRIPTED_COLOR,
+    TEXT_COLOR,
+    UNKNOWN_EDGE_COLOR,
+    WALL_COLOR,
+    body_outline,
+    error_colors,
+)
+from formation_env.viz.view import View, ViewBox, check_view
 
 if TYPE_CHECKING:
     import pygame
 
     from formation_env.sim.world import World
 
-__all__ = ["Renderer", "error_color"]
-
-Color = tuple[int, int, int]
-View = tuple[float, float, float, float]
-
-#: Frame background.
-BACKGROUND: Color = (255, 255, 255)
-#: Metric grid lines.
-GRID_COLOR: Color = (232, 232, 232)
-#: Arena walls and segment obstacles.
-WALL_COLOR: Color = (60, 60, 60)
-#: Fill of circle and polygon obstacles.
-OBSTACLE_COLOR: Color = (160, 160, 160)
-#: Body fill of a policy-controlled robot.
-AGENT_COLOR: Color = (66, 133, 244)
-#: Body fill of a robot under scripted control (not in ``controlled``).
-SCRIPTED_COLOR: Color = (255, 152, 0)
-#: Mast dot and heading tick.
-MAST_COLOR: Color = (25, 25, 25)
-#: Thin lines of the ``scan_agent``'s rays.
-RAY_COLOR: Color = (200, 185, 240)
-#: Dots at the ``scan_agent``'s returns.
-HIT_COLOR: Color = (120, 40, 200)
-#: Text.
-TEXT_COLOR: Color = (20, 20, 20)
-#: Edges whose error is not finite.
-UNKNOWN_EDGE_COLOR: Color = (150, 150, 150)
-
-_GREEN: Color = (0, 180, 0)
-_YELLOW: Color = (235, 200, 0)
-_RED: Color = (220, 0, 0)
+__all__ = ["Renderer"]
 
 _EDGE_WIDTH_PX = 3
 _WALL_WIDTH_PX = 3
-_MIN_VIEW_SPAN_M = 2.0
 _TEXT_CACHE_SIZE = 512
-_NEXUS_ID = re.compile(r"^nexus_(\d+)$")
-
-
-def _error_colors(errors: np.ndarray, scale: float) -> np.ndarray:
-    """RGB colours (uint8, shape (..., 3)) for edge errors in m: green -> yellow -> red at ``scale``."""
-    green, yellow, red = (np.array(c, dtype=np.float64) for c in (_GREEN, _YELLOW, _RED))
-    t = np.clip(np.abs(np.asarray(errors, dtype=np.float64)) / scale, 0.0, 1.0)[..., None]
-    low = green + (yellow - green) * np.minimum(2.0 * t, 1.0)
-    high = yellow + (red - yellow) * np.clip(2.0 * t - 1.0, 0.0, 1.0)
-    return np.rint(np.where(t <= 0.5, low, high)).astype(np.uint8)
-
-
-def error_color(error_m: float, scale: float = 0.2) -> Color:
-    """Colour of an edge with error ``error_m`` (m): green at 0, yellow at ``scale/2``, red at ``scale``.
-
-    ``|error_m|`` is used, so under- and over-distance look alike; a non-finite error is grey.
-    """
-    if not math.isfinite(error_m):
-        return UNKNOWN_EDGE_COLOR
-    # Scalar twin of _error_colors, numpy-free.
-    t = min(abs(error_m) / scale, 1.0)
-    if t <= 0.5:
-        a, b, u = _GREEN, _YELLOW, 2.0 * t
-    else:
-        a, b, u = _YELLOW, _RED, 2.0 * t - 1.0
-    return (
-        round(a[0] + (b[0] - a[0]) * u),
-        round(a[1] + (b[1] - a[1]) * u),
-        round(a[2] + (b[2] - a[2]) * u),
-    )
-
-
-def _nice_step(min_m: float) -> float:
-    """Smallest of 1, 2, 5 x 10^k that is at least ``min_m`` (m)."""
-    exponent = math.floor(math.log10(min_m))
-    for mantissa in (1.0, 2.0, 5.0, 10.0):
-        step = mantissa * 10.0**exponent
-        if step >= min_m * (1 - 1e-9):
-            return step
-    return 10.0 ** (exponent + 1)  # pragma: no cover - the loop always returns
-
-
-def robot_label(name: str) -> str:
-    """The id number ``k`` of ``nexus_k``; other names verbatim."""
-    match = _NEXUS_ID.match(name)
-    return match.group(1) if match else name
-
-
-def import_pygame(*, headless: bool = False) -> ModuleType:
-    """Import pygame quietly (``headless``: with SDL's dummy video driver and fonts ready), or
-    explain how to install it."""
-    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-    if headless:
-        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    try:
-        import pygame
-        import pygame.gfxdraw
-    except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise ImportError(
-            "drawing needs pygame: pip install 'formation-env[render]' (or pip install pygame)"
-        ) from exc
-    if headless and not pygame.font.get_init():
-        pygame.font.init()
-    return pygame
 
 
 class Renderer:
@@ -246,7 +174,7 @@ class Renderer:
         fps: float = 10,
         view: View | None = None,
         *,
-        error_scale: float = 0.2,
+        error_scale: float = ERROR_SCALE,
         grid: bool = True,
         max_events: int = 6,
     ) -> None:
@@ -259,7 +187,7 @@ class Renderer:
             raise ValueError(f"fps: must be a finite number >= 0 frames/s, got {fps}")
         if not (math.isfinite(error_scale) and error_scale > 0):
             raise ValueError(f"error_scale: must be a positive number of metres, got {error_scale}")
-        self._fixed_view = self._check_view(view) if view is not None else None
+        fixed_view = check_view(view) if view is not None else None
         self.mode = mode
         self.size = (width, height)
         self.fps = float(fps)
@@ -269,52 +197,31 @@ class Renderer:
 
         self._pg = pg = import_pygame()
         pg.font.init()
-        self._font = pg.font.Font(None, 18)
-        self._small_font = pg.font.Font(None, 15)
+        self._text = TextCache(pg, antialias=True, max_size=_TEXT_CACHE_SIZE)
         # 24-bit surface with R, G, B byte order: its buffer is the frame, no channel shuffle.
         self._canvas = pg.Surface(self.size, 0, 24, (0xFF, 0xFF00, 0xFF0000, 0))
         self._background: pygame.Surface | None = None
         self._background_key: tuple | None = None
-        self._text_cache: dict[tuple[str, Color, bool], pygame.Surface] = {}
         self._colorbar = self._make_colorbar()
-        self._view: View | None = self._fixed_view
-        self._scale = 1.0  # px/m
-        self._center = (0.0, 0.0)  # world point at the frame centre, m
-        self._grid_step = 1.0  # m
+        self._view = ViewBox(self.size, fixed_view)
         self._window: pygame.Surface | None = None
         self._clock: pygame.time.Clock | None = None
         self.window_closed = False
-        if self._view is not None:
-            self._set_mapping(self._view)
 
     # ------------------------------------------------------------------ view
-    @staticmethod
-    def _check_view(view: Sequence[float]) -> View:
-        xmin, xmax, ymin, ymax = (float(v) for v in view)
-        if not all(math.isfinite(v) for v in (xmin, xmax, ymin, ymax)) or xmin >= xmax or ymin >= ymax:
-            raise ValueError(f"view: expected finite (xmin, xmax, ymin, ymax) with min < max, m; got {view}")
-        return xmin, xmax, ymin, ymax
-
     @property
     def view(self) -> View | None:
         """The world box ``(xmin, xmax, ymin, ymax)`` kept in the frame, m (``None`` before fitting)."""
-        return self._view
+        return self._view.box
 
     @property
     def scale(self) -> float:
         """Current scale, px/m."""
-        return self._scale
+        return self._view.scale
 
     def reset_view(self) -> None:
         """Forget the fitted view so the next :meth:`draw` fits afresh (no effect on a fixed view)."""
-        self._view = self._fixed_view
-
-    def _set_mapping(self, view: View) -> None:
-        xmin, xmax, ymin, ymax = view
-        width, height = self.size
-        self._scale = min(width / (xmax - xmin), height / (ymax - ymin))
-        self._center = ((xmin + xmax) / 2, (ymin + ymax) / 2)
-        self._grid_step = _nice_step(40.0 / self._scale)
+        self._view.reset()
 
     def world_to_pixel(self, points: np.ndarray | Sequence[float]) -> np.ndarray:
         """Map world points (m, shape (..., 2)) to pixel ``(column, row)`` (int, same shape).
@@ -322,90 +229,13 @@ class Renderer:
         Row 0 is the top of the frame (world y is flipped). Uses the current view, i.e. the one
         of the last :meth:`draw` (or the fixed ``view``).
         """
-        pts = np.asarray(points, dtype=np.float64)
-        width, height = self.size
-        out = np.empty(pts.shape, dtype=np.float64)
-        out[..., 0] = width / 2 + (pts[..., 0] - self._center[0]) * self._scale
-        out[..., 1] = height / 2 - (pts[..., 1] - self._center[1]) * self._scale
-        # Clip far-away points so pygame never sees huge coordinates.
-        return np.rint(np.clip(out, -1e5, 1e5)).astype(np.int64)
-
-    @staticmethod
-    def _extent(world: World, positions: np.ndarray) -> tuple[float, float, float, float] | None:
-        """Bounding box of robot bodies (m), or ``None`` without robots."""
-        if not len(positions):
-            return None
-        r = world.robot_spec.body_radius
-        lo, hi = positions.min(axis=0) - r, positions.max(axis=0) + r
-        return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
-
-    @staticmethod
-    def _static_points(world: World) -> list[tuple[float, float]]:
-        """Points bounding the arena and the obstacles (m)."""
-        points: list[tuple[float, float]] = []
-        if world.arena is not None:
-            points.extend(world.arena.corners())
-        for obstacle in world.obstacles:
-            if isinstance(obstacle, CircleObstacle):
-                (cx, cy), r = obstacle.center, obstacle.radius
-                points.extend([(cx - r, cy - r), (cx + r, cy + r)])
-            elif isinstance(obstacle, SegmentObstacle):
-                points.extend([obstacle.a, obstacle.b])
-            elif isinstance(obstacle, PolygonObstacle):
-                points.extend(obstacle.vertices)
-        return points
-
-    def _update_view(self, world: World, positions: np.ndarray) -> None:
-        """Fit the view at the first frame, then grow it when a robot body would leave it."""
-        if self._fixed_view is not None:
-            return
-        bodies = self._extent(world, positions)
-        if self._view is None:
-            boxes = [bodies] if bodies is not None else []
-            statics = self._static_points(world)
-            if statics:
-                xs, ys = zip(*statics, strict=True)
-                boxes.append((min(xs), max(xs), min(ys), max(ys)))
-            if not boxes:
-                boxes.append((-1.0, 1.0, -1.0, 1.0))
-            xmin, xmax = min(b[0] for b in boxes), max(b[1] for b in boxes)
-            ymin, ymax = min(b[2] for b in boxes), max(b[3] for b in boxes)
-            span = max(xmax - xmin, ymax - ymin, _MIN_VIEW_SPAN_M)
-            # Free robots get a wide margin (they move); an arena only needs room for its walls.
-            margin = 0.1 * span if world.arena is not None else max(0.5, 0.15 * span)
-            self._view = (xmin - margin, xmax + margin, ymin - margin, ymax + margin)
-        elif bodies is not None:
-            xmin, xmax, ymin, ymax = self._view
-            bx0, bx1, by0, by1 = bodies
-            if bx0 < xmin or bx1 > xmax or by0 < ymin or by1 > ymax:
-                # Grow by a generous step so the view changes rarely.
-                step = 0.25 * max(xmax - xmin, ymax - ymin)
-                self._view = (
-                    min(xmin, bx0 - step),
-                    max(xmax, bx1 + step),
-                    min(ymin, by0 - step),
-                    max(ymax, by1 + step),
-                )
-        assert self._view is not None
-        self._set_mapping(self._view)
+        return self._view.world_to_pixel(points)
 
     # ------------------------------------------------------------------ cached pieces
-    def _text(self, text: str, color: Color = TEXT_COLOR, small: bool = False) -> pygame.Surface:
-        """Rendered (anti-aliased) text, cached by content."""
-        key = (text, color, small)
-        surface = self._text_cache.get(key)
-        if surface is None:
-            if len(self._text_cache) >= _TEXT_CACHE_SIZE:
-                self._text_cache.clear()
-            font = self._small_font if small else self._font
-            surface = font.render(text, True, color)
-            self._text_cache[key] = surface
-        return surface
-
     def _make_colorbar(self) -> pygame.Surface:
         """The edge-error colour bar, 100 x 8 px, 0 m left to ``error_scale`` right."""
         width, height = 100, 8
-        colors = _error_colors(np.linspace(0.0, self.error_scale, width), self.error_scale)
+        colors = error_colors(np.linspace(0.0, self.error_scale, width), self.error_scale)
         pixels = np.repeat(colors[:, None, :], height, axis=1)  # (width, height, 3) for surfarray
         return self._pg.surfarray.make_surface(pixels)
 
@@ -421,7 +251,7 @@ class Renderer:
                 obstacles.append(("segment", tuple(obstacle.a), tuple(obstacle.b)))
             elif isinstance(obstacle, PolygonObstacle):
                 obstacles.append(("polygon", tuple(map(tuple, obstacle.vertices))))
-        return (self._view, self.size, self.grid, arena_key, tuple(obstacles))
+        return (self._view.box, self.size, self.grid, arena_key, tuple(obstacles))
 
     def _draw_background(self, world: World) -> pygame.Surface:
         """Grid, scale bar, walls and obstacles for the current view (cached)."""
@@ -433,10 +263,11 @@ class Renderer:
         surface.fill(BACKGROUND)
         width, height = self.size
         if self.grid:
-            step = self._grid_step
+            view = self._view
+            step = view.grid_step
             # World box covered by the whole frame.
-            half_w, half_h = width / (2 * self._scale), height / (2 * self._scale)
-            cx, cy = self._center
+            half_w, half_h = width / (2 * view.scale), height / (2 * view.scale)
+            cx, cy = view.center
             for k in range(math.ceil((cx - half_w) / step), math.floor((cx + half_w) / step) + 1):
                 col = int(self.world_to_pixel((k * step, cy))[0])
                 pg.draw.line(surface, GRID_COLOR, (col, 0), (col, height - 1))
@@ -444,7 +275,7 @@ class Renderer:
                 row = int(self.world_to_pixel((cx, k * step))[1])
                 pg.draw.line(surface, GRID_COLOR, (0, row), (width - 1, row))
             # Scale bar of one grid step, bottom right.
-            bar = round(step * self._scale)
+            bar = round(step * view.scale)
             x1, y = width - 12, height - 12
             pg.draw.line(surface, TEXT_COLOR, (x1 - bar, y), (x1, y), 2)
             pg.draw.line(surface, TEXT_COLOR, (x1 - bar, y - 4), (x1 - bar, y + 4))
@@ -454,7 +285,7 @@ class Renderer:
         for obstacle in world.obstacles:
             if isinstance(obstacle, CircleObstacle):
                 center = self.world_to_pixel(obstacle.center).tolist()
-                radius = max(1, round(obstacle.radius * self._scale))
+                radius = max(1, round(obstacle.radius * self._view.scale))
                 pg.draw.circle(surface, OBSTACLE_COLOR, center, radius)
                 pg.draw.circle(surface, WALL_COLOR, center, radius, 1)
             elif isinstance(obstacle, SegmentObstacle):
@@ -511,7 +342,7 @@ class Renderer:
         pg = self._pg
         names = world.names
         positions = world.positions()
-        self._update_view(world, positions)
+        self._view.fit(world, positions)
         canvas = self._canvas
         canvas.blit(self._draw_background(world), (0, 0))
 
@@ -581,7 +412,7 @@ class Renderer:
         if not errors:
             return 0
         values = np.fromiter(errors.values(), dtype=np.float64, count=len(errors))
-        colors = _error_colors(np.nan_to_num(values, nan=0.0, posinf=0.0, neginf=0.0), self.error_scale)
+        colors = error_colors(np.nan_to_num(values, nan=0.0, posinf=0.0, neginf=0.0), self.error_scale)
         colors[~np.isfinite(values)] = UNKNOWN_EDGE_COLOR
         line = self._pg.draw.line
         canvas = self._canvas
@@ -604,17 +435,16 @@ class Renderer:
         gfx = pg.gfxdraw
         canvas = self._canvas
         spec = world.robot_spec
-        body_px = max(2, round(spec.body_radius * self._scale))
-        mast_px = max(1, round(spec.mast_radius * self._scale))
+        body_px = max(2, round(spec.body_radius * self._view.scale))
+        mast_px = max(1, round(spec.mast_radius * self._view.scale))
         tick_px = body_px - 1
         scripted = set() if controlled is None else set(names) - set(controlled)
         headings = world.headings()
         cos_h, sin_h = np.cos(headings).tolist(), np.sin(headings).tolist()
         for k, (name, (x, y)) in enumerate(zip(names, pixels, strict=True)):
             fill = SCRIPTED_COLOR if name in scripted else AGENT_COLOR
-            outline = (fill[0] // 2, fill[1] // 2, fill[2] // 2)
             gfx.filled_circle(canvas, x, y, body_px, fill)
-            gfx.aacircle(canvas, x, y, body_px, outline)
+            gfx.aacircle(canvas, x, y, body_px, body_outline(fill))
             end = (x + round(tick_px * cos_h[k]), y - round(tick_px * sin_h[k]))
             pg.draw.line(canvas, MAST_COLOR, (x, y), end, 2)
             pg.draw.circle(canvas, MAST_COLOR, (x, y), mast_px)
@@ -640,10 +470,10 @@ class Renderer:
             canvas.blit(surface, (8, y))
             y += surface.get_height() + 2
         t = world.time if time is None else float(time)
-        canvas.blit(self._font.render(f"t = {t:.1f} s", True, TEXT_COLOR), (8, y))
+        canvas.blit(self._text.font.render(f"t = {t:.1f} s", True, TEXT_COLOR), (8, y))
 
         lines = [str(e) for e in events][-self.max_events :] if self.max_events > 0 else []
-        line_h = self._font.get_linesize()
+        line_h = self._text.font.get_linesize()
         y = height - 8 - line_h * len(lines)
         for text in lines:
             canvas.blit(self._text(text), (8, y))

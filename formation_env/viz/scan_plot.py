@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from formation_env.sensors.lidar import Lidar, ray_bearings
+from formation_env.sim.ids import robot_label
 from formation_env.sim.world import World
 
 
@@ -36,7 +37,7 @@ def plot_scan(
         p = world.robot(other).position
         top.add_patch(plt.Circle(p, spec.body_radius, fc="khaki", ec="k", lw=0.8))
         top.add_patch(plt.Circle(p, spec.mast_radius, fc="k"))
-        top.annotate(other.replace("nexus_", ""), p + 0.22, fontsize=9)
+        top.annotate(robot_label(other), p + 0.22, fontsize=9)
     top.set_aspect("equal")
     top.autoscale_view()
     top.set_title(f"{name}: {int(hit.sum())} of {lidar.spec.rays} rays return")
