@@ -1,4 +1,4 @@
-"""Figures (formation_env.viz.plots) and replays (formation_env.viz.animation) of synthetic recordings."""
+"""Figures (formation_env.viz.plots, viz.trajectories) and replays (viz.animation) of synthetic recordings."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from formation_env.analysis.recording import AgentRow, Recording, RecordingBuilder
-from formation_env.viz import animation, plots
+from formation_env.viz import animation, plots, trajectories
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MAST = 0.05
@@ -193,7 +193,7 @@ def test_velocities_are_commands(rec):
 
 
 def test_trajectories_figure(rec):
-    fig = plots.build_trajectories_figure(rec)
+    fig = trajectories.build_trajectories_figure(rec)
     (ax,) = fig.axes
     paths = data_lines(ax)
     assert [ln.get_label() for ln in paths] == ["Nexus 1", "Nexus 2", "Nexus 3", "Nexus 4"]
@@ -218,10 +218,10 @@ def test_trajectories_figure(rec):
 
 
 def test_event_location(rec):
-    spawn = plots.event_location(rec, {"time": 2.0, "type": "approach", "agent": "nexus_4"})
+    spawn = trajectories.event_location(rec, {"time": 2.0, "type": "approach", "agent": "nexus_4"})
     np.testing.assert_allclose(spawn, rec.positions[20, 3])
-    assert plots.event_location(rec, {"time": 1.0, "type": "note", "agent": None}) is None
-    assert plots.event_location(rec, {"time": 1.0, "type": "spawn", "agent": "nexus_9"}) is None
+    assert trajectories.event_location(rec, {"time": 1.0, "type": "note", "agent": None}) is None
+    assert trajectories.event_location(rec, {"time": 1.0, "type": "spawn", "agent": "nexus_9"}) is None
 
 
 def test_robot_without_data_still_gets_a_subplot(rec):
@@ -246,7 +246,7 @@ def test_robot_without_data_still_gets_a_subplot(rec):
         assert len(fig.axes) == n + 1, name
         assert fig.axes[-1].get_title().endswith("scout")
         assert "no data" in {t.get_text() for t in fig.axes[-1].texts}
-    plots.build_trajectories_figure(ghost)  # does not fail on a never-present robot
+    trajectories.build_trajectories_figure(ghost)  # does not fail on a never-present robot
 
 
 def test_figures_need_no_pyplot_and_build_in_threads(rec, tmp_path):
@@ -302,7 +302,12 @@ def test_plot_all_writes_small_pngs_atomically(rec, tmp_path):
 
 @pytest.mark.parametrize(
     "func",
-    [plots.plot_perceived_errors, plots.plot_true_errors, plots.plot_velocities, plots.plot_trajectories],
+    [
+        plots.plot_perceived_errors,
+        plots.plot_true_errors,
+        plots.plot_velocities,
+        trajectories.plot_trajectories,
+    ],
 )
 def test_each_plot_function_returns_its_path(rec, tmp_path, func):
     path = func(rec, tmp_path / "x.png")

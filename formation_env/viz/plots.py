@@ -1,6 +1,7 @@
 """Static figures of a recorded run, after the thesis' figures 11-22 (PNG, matplotlib).
 
-Everything here reads a :class:`~formation_env.analysis.recording.Recording` only (no live env), in the
+This module holds the per-robot time-series figures and :func:`plot_all`, which writes them
+together with the trajectories figure of :mod:`formation_env.viz.trajectories`. Everything here reads a :class:`~formation_env.analysis.recording.Recording` only (no live env), in the
 world frame and simulated time. Figures are built with the object-oriented matplotlib API
 (:class:`matplotlib.figure.Figure` on a :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`),
 never through ``pyplot``: no global figure manager, no GUI backend, so plotting is headless and
@@ -36,7 +37,7 @@ plot_velocities       velocities.png          one subplot per robot, "Input velo
                                               i": commanded ``v_x``, ``v_y`` (world frame,
                                               m/s) vs s (thesis figures 11, 15, 17, 20, 22)
 plot_trajectories     trajectories.png        world frame from above, equal aspect: each
-                                              robot's path (solid while policy-controlled,
+(viz.trajectories)                            robot's path (solid while policy-controlled,
                                               dotted while scripted), start ``o``, end
                                               ``s``, id label, body circle at its last
                                               position to scale (dashed if it left before
@@ -50,7 +51,9 @@ Common conventions: every robot of the recording gets a subplot (including ones 
 late or left early, or never reported anything: "no data"); all time subplots share one x range,
 the whole run; every event is a vertical dashed line labelled e.g. ``nexus_2 spawn`` (events at
 the same time share one line and one label), coloured by type; a thin grey line marks 0.
-Robot ids ``nexus_k`` are shown as "Nexus k", other names verbatim.
+Robot ids ``nexus_k`` are shown as "Nexus k", other names verbatim
+(:func:`formation_env.sim.ids.agent_title`); colours, line widths and font sizes come from
+:mod:`formation_env.viz.style`.
 
 Each time-series figure has one :class:`~matplotlib.axes.Axes` per robot, in the recording's
 column order, with ``ax.get_label()`` = the robot id. Data lines carry their legend label
@@ -60,20 +63,18 @@ starting with ``_`` so they stay out of legends and are easy to filter.
 Output
 ------
 ``build_*_figure(rec) -> Figure`` builds a figure (fixed margins, no layout engine, so it is
-drawn once); ``plot_*(rec, path) -> Path`` builds and writes it with :func:`save_figure`: one Agg
-draw at 90 dpi, reduced to a 128-colour adaptive palette (median cut, no dithering: lines look
-the same, files are ~3x smaller than RGB), PNG with PIL ``optimize=True``, written atomically (a
-temporary file in the target directory, fsync, then ``os.replace``), parent directories
-created. Typical sizes 10-20 KB per figure for 4-7 robots, ~45 KB for 9 robots over 90 s;
+drawn once); ``plot_*(rec, path) -> Path`` builds and writes it with
+:func:`formation_env.viz.figure_io.save_figure`: one Agg draw at 90 dpi, reduced to a
+128-colour adaptive palette (median cut, no dithering: lines look the same, files are ~3x
+smaller than RGB), PNG with PIL ``optimize=True``, written atomically (a temporary file in the
+target directory, fsync, then ``os.replace``), parent directories created. Typical sizes 10-20 KB per figure for 4-7 robots, ~45 KB for 9 robots over 90 s;
 ~0.3-0.6 s per figure on one core. :func:`plot_all` writes the four with stable names.
 """
 
 from __future__ import annotations
 
-import io
 import math
 import os
-import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -81,39 +82,38 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.patches import Circle
-from numpy.typing import NDArray
 
-from formation_env.analysis.metrics import edge_errors, edge_series
+from formation_env.analysis.metrics import edge_series
 from formation_env.analysis.recording import Recording
-from formation_env.util.atomic import write_bytes_atomic
+from formation_env.sim.ids import agent_title
+from formation_env.viz.figure_io import DPI, save_figure
+from formation_env.viz.style import (
+    EVENT_COLORS,
+    EVENT_DEFAULT_COLOR,
+    EVENT_TEXT_SIZE,
+    LEGEND_SIZE,
+    LINE_WIDTH,
+    ROBOT_PALETTE,
+    TICK_SIZE,
+    TITLE_SIZE,
+    event_label,
+    robot_color,
+    robot_linestyle,
+)
+from formation_env.viz.trajectories import plot_trajectories
 
 __all__ = [
-    "DPI",
     "FIGURE_FILES",
-    "PNG_COLORS",
-    "agent_title",
     "build_perceived_errors_figure",
-    "build_trajectories_figure",
     "build_true_errors_figure",
     "build_velocities_figure",
-    "event_location",
-    "figure_png_bytes",
     "plot_all",
     "plot_perceived_errors",
-    "plot_trajectories",
     "plot_true_errors",
     "plot_velocities",
-    "save_figure",
 ]
 
-#: Resolution of the written PNGs, dots per inch.
-DPI = 90
-#: Palette size of the written PNGs (None: full RGB).
-PNG_COLORS: int | None = 128
 #: ``plot_all`` keys and the file names they are written to.
 FIGURE_FILES: dict[str, str] = {
     "perceived_errors": "perceived_errors.png",
@@ -122,72 +122,8 @@ FIGURE_FILES: dict[str, str] = {
     "trajectories": "trajectories.png",
 }
 
-_NEXUS_ID = re.compile(r"^nexus_(\d+)$")
-_TIME_EPS = 1e-9  # s
-_LINE_WIDTH = 0.9
-_TITLE_SIZE = 8.0
-_TICK_SIZE = 6.5
-_LEGEND_SIZE = 6.0
-_EVENT_TEXT_SIZE = 5.5
-_PALETTE = (
-    "#1f77b4",
-    "#ff7f0e",
-    "#2ca02c",
-    "#d62728",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#7f7f7f",
-    "#bcbd22",
-    "#17becf",
-)
-_EVENT_COLORS: dict[str, str] = {
-    "spawn": "#2ca02c",
-    "approach": "#17a2b8",
-    "join": "#1f4fb4",
-    "exit": "#ff7f0e",
-    "exit_done": "#9467bd",
-    "despawn": "#d62728",
-}
-_EVENT_DEFAULT_COLOR = "#555555"
-#: Trajectory markers of event locations: (marker, legend text).
-_EVENT_MARKERS: dict[str, tuple[str, str]] = {
-    "spawn": ("*", "spawn / approach start"),
-    "approach": ("*", "spawn / approach start"),
-    "join": ("D", "join (handover)"),
-    "exit": ("^", "exit start"),
-    "exit_done": ("X", "removed"),
-    "despawn": ("X", "removed"),
-}
-_APPEARING = frozenset({"spawn", "approach"})
-_REMOVING = frozenset({"despawn", "exit_done"})
 
-
-# ---------------------------------------------------------------------- labels and colours
-def _short(name: str) -> str:
-    """``"3"`` for ``nexus_3``; other names verbatim."""
-    match = _NEXUS_ID.match(name)
-    return match.group(1) if match else name
-
-
-def agent_title(name: str) -> str:
-    """Display name of a robot id: ``"Nexus 3"`` for ``nexus_3``, other names verbatim."""
-    match = _NEXUS_ID.match(name)
-    return f"Nexus {match.group(1)}" if match else name
-
-
-def _color(k: int) -> str:
-    return _PALETTE[k % len(_PALETTE)]
-
-
-def _linestyle(k: int) -> str:
-    return ("-", "--", ":", "-.")[(k // len(_PALETTE)) % 4]
-
-
-def _event_label(ev: dict[str, Any]) -> str:
-    return ev["type"] if ev.get("agent") is None else f"{ev['agent']} {ev['type']}"
-
-
+# ---------------------------------------------------------------------- events
 def _event_groups(rec: Recording) -> list[tuple[float, str, str]]:
     """Events merged by time: ``(time s, "a spawn; b exit", colour of the first)``."""
     groups: list[tuple[float, list[dict[str, Any]]]] = []
@@ -199,8 +135,8 @@ def _event_groups(rec: Recording) -> list[tuple[float, str, str]]:
     return [
         (
             t,
-            "; ".join(_event_label(e) for e in evs),
-            _EVENT_COLORS.get(evs[0]["type"], _EVENT_DEFAULT_COLOR),
+            "; ".join(event_label(e) for e in evs),
+            EVENT_COLORS.get(evs[0]["type"], EVENT_DEFAULT_COLOR),
         )
         for t, evs in groups
     ]
@@ -262,7 +198,7 @@ def _event_marks(ax: Axes, groups: list[tuple[float, str, str]], span: float) ->
             rotation=90,
             ha="right",
             va="top" if level == 0 else "bottom",
-            fontsize=_EVENT_TEXT_SIZE,
+            fontsize=EVENT_TEXT_SIZE,
             color=color,
             clip_on=True,
         )
@@ -305,7 +241,7 @@ def _per_robot_figure(
         else:
             ax.legend(
                 loc="upper right",
-                fontsize=_LEGEND_SIZE,
+                fontsize=LEGEND_SIZE,
                 ncol=min(drawn, 6),
                 frameon=True,
                 framealpha=0.7,
@@ -318,14 +254,14 @@ def _per_robot_figure(
             if hi - lo < min_span:
                 mid = 0.5 * (hi + lo)
                 ax.set_ylim(mid - 0.5 * min_span, mid + 0.5 * min_span)
-        ax.set_title(title(name), fontsize=_TITLE_SIZE, pad=3)
-        ax.set_ylabel(ylabel, fontsize=_TICK_SIZE, labelpad=2)
-        ax.tick_params(labelsize=_TICK_SIZE, length=2.5, pad=1.5)
+        ax.set_title(title(name), fontsize=TITLE_SIZE, pad=3)
+        ax.set_ylabel(ylabel, fontsize=TICK_SIZE, labelpad=2)
+        ax.tick_params(labelsize=TICK_SIZE, length=2.5, pad=1.5)
         ax.grid(True, lw=0.3, color="0.88")
         bottom = col + cols >= n  # lowest subplot of its grid column
         ax.tick_params(axis="x", labelbottom=bottom)
         if bottom:
-            ax.set_xlabel("time (s)", fontsize=_TICK_SIZE, labelpad=1)
+            ax.set_xlabel("time (s)", fontsize=TICK_SIZE, labelpad=1)
     if xlim is not None and first is not None:
         first.set_xlim(*xlim)
     return fig
@@ -348,7 +284,9 @@ def build_perceived_errors_figure(rec: Recording) -> Figure:
             y = rec.perceived_error[:, col, k]
             if not np.isfinite(y).any():
                 continue
-            ax.plot(t, y, color=_color(k), ls=_linestyle(k), lw=_LINE_WIDTH, label=f"$e_{{{k + 1}}}$")
+            ax.plot(
+                t, y, color=robot_color(k), ls=robot_linestyle(k), lw=LINE_WIDTH, label=f"$e_{{{k + 1}}}$"
+            )
             drawn += 1
         return drawn
 
@@ -391,7 +329,14 @@ def build_true_errors_figure(rec: Recording, *, include_scripted: bool = True) -
     def draw(ax: Axes, col: int) -> int:
         lines = table.get(col, [])
         for j, y in lines:
-            ax.plot(t, y, color=_color(j), ls=_linestyle(j), lw=_LINE_WIDTH, label=agent_title(rec.agents[j]))
+            ax.plot(
+                t,
+                y,
+                color=robot_color(j),
+                ls=robot_linestyle(j),
+                lw=LINE_WIDTH,
+                label=agent_title(rec.agents[j]),
+            )
         return len(lines)
 
     return _per_robot_figure(
@@ -411,212 +356,14 @@ def build_velocities_figure(rec: Recording) -> Figure:
         u = rec.commands[:, col]
         if not np.isfinite(u).any():
             return 0
-        ax.plot(t, u[:, 0], color=_PALETTE[0], lw=_LINE_WIDTH, label="$v_x$")
-        ax.plot(t, u[:, 1], color=_PALETTE[1], lw=_LINE_WIDTH, label="$v_y$")
+        ax.plot(t, u[:, 0], color=ROBOT_PALETTE[0], lw=LINE_WIDTH, label="$v_x$")
+        ax.plot(t, u[:, 1], color=ROBOT_PALETTE[1], lw=LINE_WIDTH, label="$v_y$")
         return 2
 
     return _per_robot_figure(rec, lambda a: f"Input velocity {agent_title(a)}", "velocity (m/s)", draw, 0.05)
 
 
-def event_location(rec: Recording, event: dict[str, Any]) -> NDArray[np.float64] | None:
-    """World position (2,) m of ``event``'s robot when it happened, or None.
-
-    Appearing events (``spawn``, ``approach``) use the robot's first present row at or after
-    the event time; removals (``despawn``, ``exit_done``) its last present row at or before it;
-    others (``join``, ``exit``, ...) the row at the event time, else the nearest present row
-    before, else after. None if the event has no robot or the robot is never present.
-    """
-    agent = event.get("agent")
-    if agent is None or agent not in rec.agents:
-        return None
-    col = rec.index(agent)
-    rows = np.flatnonzero(rec.present[:, col])
-    if rows.size == 0:
-        return None
-    t = float(event["time"])
-    after = rows[rec.times[rows] >= t - _TIME_EPS]
-    before = rows[rec.times[rows] <= t + _TIME_EPS]
-    if event["type"] in _APPEARING:
-        order = (after[:1], before[-1:])
-    elif event["type"] in _REMOVING:
-        order = (before[-1:], after[:1])
-    else:
-        at = rows[np.abs(rec.times[rows] - t) <= _TIME_EPS]
-        order = (at[:1], before[-1:], after[:1])
-    for cand in order:
-        if cand.size:
-            return rec.positions[int(cand[0]), col].copy()
-    return None  # pragma: no cover - rows is not empty
-
-
-def _dilate(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Grow a (T,) mask by one row each way (so adjacent path segments join up)."""
-    out = mask.copy()
-    out[1:] |= mask[:-1]
-    out[:-1] |= mask[1:]
-    return out
-
-
-def build_trajectories_figure(rec: Recording) -> Figure:
-    """Paths of every robot in the world frame (x right, y up, m), equal aspect.
-
-    Per robot (colour by column): the path, solid while policy-controlled and dotted while
-    present but scripted; a circle at its first and a square at its last present position; its
-    id number next to the end; its body circle (``meta["body_radius"]``, default 0.2 m) at the
-    last position, drawn to scale, dashed if the robot was gone before the final row. Thin grey
-    lines: the true sensing graph at the final row (metrics geometry from ``rec.meta``).
-    Black markers: where events happened (:func:`event_location`).
-    """
-    fig = Figure(figsize=(5.6, 5.6), dpi=DPI)
-    FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.1, 0.08, 0.87, 0.86), label="trajectories")
-    ax.set_aspect("equal", adjustable="box")
-    body = float(rec.meta.get("body_radius") or 0.2)
-    present = rec.present
-    title = "Trajectories"
-    if rec.meta.get("config"):
-        title += f" ({rec.meta['config']})"
-    ax.set_title(title, fontsize=_TITLE_SIZE + 1, pad=4)
-    if rec.n_agents == 0 or rec.n_steps == 0 or not present.any():
-        ax.text(0.5, 0.5, "no robots in the recording", ha="center", va="center", transform=ax.transAxes)
-        return fig
-
-    # Final sensing graph.
-    last = rec.n_steps - 1
-    if "mast_radius" in rec.meta and "neighbor_range" in rec.meta:
-        i, j, _ = edge_errors(
-            rec.positions[last],
-            rec.desired,
-            float(rec.meta["mast_radius"]),
-            float(rec.meta["neighbor_range"]),
-            present[last],
-        )
-        keep = i < j
-        segs = np.stack([rec.positions[last, i[keep]], rec.positions[last, j[keep]]], axis=1)
-        if len(segs):
-            ax.add_collection(LineCollection(segs, colors="0.6", linewidths=0.6, zorder=1, label="_graph"))
-
-    for col, name in enumerate(rec.agents):
-        rows = np.flatnonzero(present[:, col])
-        if rows.size == 0:
-            continue
-        color = _color(col)
-        p = rec.positions[:, col]
-        scripted = present[:, col] & ~rec.controlled[:, col]
-        solid = np.where((~scripted)[:, None], p, np.nan)
-        dotted = np.where(_dilate(scripted)[:, None] & present[:, col, None], p, np.nan)
-        ax.plot(solid[:, 0], solid[:, 1], color=color, lw=_LINE_WIDTH, zorder=2, label=agent_title(name))
-        if scripted.any():
-            ax.plot(
-                dotted[:, 0], dotted[:, 1], color=color, lw=_LINE_WIDTH, ls=":", zorder=2, label="_scripted"
-            )
-        start, end = p[rows[0]], p[rows[-1]]
-        ax.plot(*start, "o", ms=4, mfc="white", mec=color, mew=1.0, zorder=4, label="_start")
-        ax.plot(*end, "s", ms=4, color=color, zorder=4, label="_end")
-        gone = rows[-1] < last
-        ax.add_patch(
-            Circle(end, body, fc=color, ec=color, alpha=0.18 if not gone else 0.08, lw=0.8, zorder=3)
-        )
-        ax.add_patch(Circle(end, body, fill=False, ec=color, lw=0.8, ls="--" if gone else "-", zorder=3))
-        ax.annotate(
-            _short(name),
-            end,
-            xytext=(5, 5),
-            textcoords="offset points",
-            fontsize=8,
-            color=color,
-            fontweight="bold",
-            zorder=5,
-        )
-
-    seen: dict[str, Line2D] = {}
-    for ev in rec.events:
-        where = event_location(rec, ev)
-        marker = _EVENT_MARKERS.get(ev["type"])
-        if where is None or marker is None:
-            continue
-        symbol, text = marker
-        (h,) = ax.plot(
-            *where,
-            symbol,
-            ms=8 if symbol == "*" else 6,
-            color="black",
-            mfc="none" if symbol != "*" else "black",
-            zorder=6,
-            label="_event",
-        )
-        seen.setdefault(text, h)
-
-    handles = [
-        Line2D([], [], ls="none", marker="o", ms=4, mfc="white", mec="0.2", label="start"),
-        Line2D([], [], ls="none", marker="s", ms=4, color="0.2", label="end"),
-        Line2D([], [], color="0.2", lw=_LINE_WIDTH, ls=":", label="scripted"),
-        Line2D([], [], color="0.6", lw=0.6, label="final sensing graph"),
-    ]
-    for text, h in seen.items():
-        handles.append(
-            Line2D(
-                [],
-                [],
-                ls="none",
-                marker=h.get_marker(),
-                ms=h.get_markersize(),
-                mfc=h.get_markerfacecolor(),
-                mec="black",
-                label=text,
-            )
-        )
-    ax.legend(handles=handles, loc="best", fontsize=_LEGEND_SIZE + 0.5, framealpha=0.7)
-    ax.set_xlabel("x (m)", fontsize=_TICK_SIZE + 0.5)
-    ax.set_ylabel("y (m)", fontsize=_TICK_SIZE + 0.5)
-    ax.tick_params(labelsize=_TICK_SIZE + 0.5)
-    ax.grid(True, lw=0.3, color="0.88")
-    # Fit paths and bodies.
-    pts = rec.positions[present]
-    lo, hi = pts.min(axis=0) - body * 1.6, pts.max(axis=0) + body * 1.6
-    mid, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))  # square box: equal aspect fills it
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    return fig
-
-
 # ---------------------------------------------------------------------- writing
-
-
-def figure_png_bytes(fig: Figure, *, dpi: int = DPI, colors: int | None = PNG_COLORS) -> bytes:
-    """Render ``fig`` (one Agg draw at ``dpi``) and encode it as PNG bytes.
-
-    With ``colors`` (default :data:`PNG_COLORS`) the RGB image is reduced to an adaptive
-    palette of that many colours (median cut, no dithering): line plots look the same and the
-    file is ~3x smaller. ``colors=None`` keeps 24-bit RGB. PIL ``optimize=True`` either way.
-    """
-    from PIL import Image  # matplotlib depends on Pillow
-
-    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
-    if fig.dpi != dpi:
-        fig.set_dpi(dpi)
-    canvas.draw()
-    rgba = np.asarray(canvas.buffer_rgba())
-    image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]))
-    if colors is not None:
-        image = image.quantize(colors=int(colors), method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-    buf = io.BytesIO()
-    image.save(buf, format="png", optimize=True, dpi=(dpi, dpi))
-    return buf.getvalue()
-
-
-def save_figure(
-    fig: Figure, path: str | os.PathLike[str], *, dpi: int = DPI, colors: int | None = PNG_COLORS
-) -> Path:
-    """Write ``fig`` as a PNG to ``path`` atomically (see :func:`figure_png_bytes`); return the path.
-
-    The PNG is encoded in memory, written to a temporary file in the target directory, fsync'ed
-    and renamed over ``path`` (``os.replace``); parent directories are created. On any error the
-    temporary file is removed and ``path`` is untouched.
-    """
-    return write_bytes_atomic(Path(path), figure_png_bytes(fig, dpi=dpi, colors=colors))
-
-
 def plot_perceived_errors(rec: Recording, path: str | os.PathLike[str]) -> Path:
     """Write :func:`build_perceived_errors_figure` to the PNG ``path``; return the path."""
     return save_figure(build_perceived_errors_figure(rec), path)
@@ -630,11 +377,6 @@ def plot_true_errors(rec: Recording, path: str | os.PathLike[str], *, include_sc
 def plot_velocities(rec: Recording, path: str | os.PathLike[str]) -> Path:
     """Write :func:`build_velocities_figure` to the PNG ``path``; return the path."""
     return save_figure(build_velocities_figure(rec), path)
-
-
-def plot_trajectories(rec: Recording, path: str | os.PathLike[str]) -> Path:
-    """Write :func:`build_trajectories_figure` to the PNG ``path``; return the path."""
-    return save_figure(build_trajectories_figure(rec), path)
 
 
 _PLOTTERS: dict[str, Callable[[Recording, str | os.PathLike[str]], Path]] = {
