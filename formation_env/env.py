@@ -113,6 +113,15 @@ class _Truth:
     squared_error: np.ndarray
     neighbor_count: np.ndarray
 
+    def pair_errors(self) -> list[tuple[str, str, float]]:
+        """Each neighbouring pair once: ``(name_i, name_j, e_ij m)`` with row i < row j."""
+        source = np.repeat(np.arange(len(self.names)), np.diff(self.bounds))
+        return [
+            (self.names[i], self.names[j], float(e))
+            for i, j, e in zip(source.tolist(), self.neighbor.tolist(), self.error, strict=True)
+            if i < j
+        ]
+
 
 class FormationParallelEnv(ParallelEnv, EzPickle):
     """The formation environment (see the module docstring for the reference)."""
@@ -167,7 +176,8 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self._renderer = None
         self._last_obs: dict[str, np.ndarray] = {}
         self._scans: dict[str, np.ndarray] = {}
-        self._last_edges: list[tuple[str, str, float]] = []
+        #: The true sensing graph of the last reset/step (what ``render`` draws as edges).
+        self._last_truth: _Truth | None = None
         self._steps = 0
         #: Whether each robot in the world touched anything at the end of the last reset/step.
         self.collisions: dict[str, bool] = {}
@@ -260,7 +270,9 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self._agent_row = {a: k for k, a in enumerate(self.agents)}
         observations = {a: self._scans[a] for a in self.agents}
         self._last_obs = dict(observations)
-        infos = self._infos(self.agents, self._collisions(), changes, self._truth(self.agents))
+        collisions = self._collisions()
+        self._last_truth = self._truth(self.agents)
+        infos = self._infos(self.agents, collisions, changes, self._last_truth)
         if self._renderer is not None:
             self._renderer.reset_view()
         if self.render_mode == "human":
@@ -303,7 +315,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             observations[agent] = obs if obs is not None else self._last_obs[agent]
         self._last_obs.update(observations)
         collisions = self._collisions()
-        truth = self._truth(stepped)
+        truth = self._last_truth = self._truth(stepped)
         infos = self._infos(stepped, collisions, changes, truth)
         acted = np.zeros((len(stepped), 2))
         acted[: len(acting)] = commands
@@ -341,7 +353,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         recent = [f"{e['type']} {e['agent']}" for e in self.event_log if e["time"] > self.world.time - 3.0]
         return self._renderer.draw(
             self.world,
-            edges=self._last_edges,
+            edges=self._last_truth.pair_errors() if self._last_truth is not None else (),
             scans=scans,
             scan_agent=self.render_rays_of if self.render_rays_of in self.world else None,
             controlled=set(self.agents),
@@ -474,13 +486,6 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
     ) -> dict[str, dict]:
         names, positions, row, bounds = truth.names, truth.positions, truth.row, truth.bounds
         tj, dist, errors = truth.neighbor, truth.distance, truth.error
-        if self.render_mode is not None:
-            qi = np.repeat(np.arange(len(names)), np.diff(bounds))
-            self._last_edges = [
-                (names[i], names[j], float(e))
-                for i, j, e in zip(qi.tolist(), tj.tolist(), errors, strict=True)
-                if i < j
-            ]
         if self.lean_infos:
             return {a: {"collision": collisions.get(a, False)} for a in agents}
         velocities = self.world.velocities()

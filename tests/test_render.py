@@ -231,3 +231,33 @@ def test_importing_the_module_does_not_import_pygame():
     code = "import sys, formation_env.viz.render; assert 'pygame' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
 
+
+def test_env_frame_after_a_step_draws_each_true_edge_between_its_robots():
+    import formation_env
+
+    env = formation_env.parallel_env("basic_4", render_mode="rgb_array")
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step({a: np.zeros(2) for a in env.agents})
+    frame = env.render()
+    to_pixel = env._renderer.world_to_pixel
+    clear_m = env.config.robot.body_radius + 0.05
+    positions = np.array([infos[a]["position"] for a in infos])
+    pairs = {tuple(sorted((a, b))) for a in infos for b in infos[a]["neighbors"]}
+    assert len(pairs) >= 3
+    for a, b in sorted(pairs):
+        # The line is coloured by one of the two robots' own (ground-truth) errors of the edge.
+        colors = {
+            error_color(infos[a]["neighbors"][b]["error"]),
+            error_color(infos[b]["neighbors"][a]["error"]),
+        }
+        p, q = infos[a]["position"], infos[b]["position"]
+        found = 0
+        for frac in np.linspace(0.3, 0.7, 9):
+            point = p + frac * (q - p)
+            if np.linalg.norm(positions - point, axis=1).min() < clear_m:
+                continue  # under a robot body
+            col, row = to_pixel(point).tolist()
+            near = frame[row - 1 : row + 2, col - 1 : col + 2].reshape(-1, 3)
+            found += any(tuple(int(v) for v in rgb) in colors for rgb in near)
+        assert found >= 3, (a, b)
+    env.close()
