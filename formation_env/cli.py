@@ -90,7 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--out", required=True, help="result directory")
     run.add_argument("--force", action="store_true", help="overwrite an existing --out")
-    run.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    run.add_argument(
+        "--no-animation",
+        action="store_true",
+        help="write no replay (neither animation.gif nor animation.mp4)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
 

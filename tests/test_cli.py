@@ -33,6 +33,7 @@ def test_run_writes_metrics_recording_and_figures(tmp_path):
 def test_existing_out_is_not_overwritten_without_force(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["run", "basic_4", "--out", str(out), "--no-animation", *SHORT]) == 0
+    assert not list(out.glob("animation.*"))  # neither the GIF nor the MP4
     before = (out / "metrics.json").read_text()
     assert main(["run", "basic_4", "--out", str(out), "--policy", "zero", *SHORT]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -43,6 +44,13 @@ def test_existing_out_is_not_overwritten_without_force(tmp_path, capsys):
         == 0
     )
     assert json.loads((out / "metrics.json").read_text())["policy"]["name"] == "zero"
+
+
+def test_no_animation_help_names_both_replays(capsys):
+    with pytest.raises(SystemExit, match="0"):
+        main(["run", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "--no-animation write no replay (neither animation.gif nor animation.mp4)" in help_text
 
 
 @pytest.mark.parametrize(

@@ -104,7 +104,7 @@ def run_experiment(
             the policy is the scenario's, else none.
         seed: episode seed; None = the scenario's seed.
         force: overwrite an existing ``out``.
-        animate: also write ``animation.gif``.
+        animate: also write the replays ``animation.gif`` and (with ffmpeg) ``animation.mp4``.
         progress: show a progress bar on stderr.
 
     Returns:
