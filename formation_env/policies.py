@@ -4,7 +4,7 @@ The environment package never imports a policy package: policies register themse
 their own ``pyproject.toml``::
 
     [project.entry-points."formation_env.policies"]
-    thesis = "baselines.base:thesis_factory"
+    thesis = "baselines.thesis.controller:thesis_factory"
 
 Each entry is a factory ``factory(env, **options) -> policy`` where the policy has
 ``reset(seed)`` and ``act(observations) -> actions``. The shipped ``baselines`` package
