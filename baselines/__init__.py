@@ -30,7 +30,7 @@ from baselines.thesis import (
     limit,
     make_estimator,
     perceive,
-    ray_bearings,
+    thesis_index_bearing,
 )
 from baselines.trivial import RandomPolicy, ZeroPolicy
 
@@ -52,5 +52,5 @@ __all__ = [
     "limit",
     "make_estimator",
     "perceive",
-    "ray_bearings",
+    "thesis_index_bearing",
 ]

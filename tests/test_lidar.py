@@ -10,7 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from formation_env.sensors import lidar_kernel
-from formation_env.sensors.lidar import Lidar, cast, pymunk_cast, ray_bearings, resolve_backend, to_readings
+from formation_env.sensors.lidar import Lidar, cast, pymunk_cast, resolve_backend, to_readings
+from formation_env.sensors.scan import ray_bearings
 from formation_env.sim.specs import (
     Arena,
     CircleObstacle,

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from baselines.thesis.perception import Neighbors, Perception, perceive, ray_bearings
+from baselines.thesis.perception import Neighbors, Perception, perceive, thesis_index_bearing
 from formation_env.sim.specs import LidarSpec
 
 G = 360
@@ -322,7 +322,7 @@ def test_robust_stays_sane_on_arbitrary_returns(idx, data):
 def test_bearings_match_the_thesis_expression_bit_for_bit():
     # Algorithm 5: theta = (index - 180) * 2 * pi / 360 (Algorithm 8 branches on its signs)
     expected = (np.arange(G) - 180) * 2 * np.pi / 360
-    np.testing.assert_array_equal(ray_bearings(G), expected)
+    np.testing.assert_array_equal(thesis_index_bearing(np.arange(G), G), expected)
     scan = hand_scan({89: 0.5, 90: 0.5, 91: 0.5, 269: 0.6, 270: 0.6, 271: 0.6})
     nb = perceive(scan, "thesis")
     np.testing.assert_array_equal(nb.bearing, expected[[90, 270]])

@@ -14,7 +14,8 @@ import pytest
 
 pygame = pytest.importorskip("pygame")
 
-from formation_env.sensors.lidar import Lidar, ray_bearings  # noqa: E402
+from formation_env.sensors.lidar import Lidar  # noqa: E402
+from formation_env.sensors.scan import ray_bearings  # noqa: E402
 from formation_env.sim.specs import Arena, LidarSpec  # noqa: E402
 from formation_env.sim.world import World  # noqa: E402
 from formation_env.viz.render import (  # noqa: E402

@@ -20,7 +20,7 @@ from baselines.thesis.estimator import (
     make_estimator,
 )
 from baselines.thesis.gradient import DeadZoneMemory, GradientLaw, gradient_velocity, limit
-from baselines.thesis.perception import Neighbors, Perception, perceive, ray_bearings
+from baselines.thesis.perception import Neighbors, Perception, perceive, thesis_index_bearing
 
 __all__ = [
     "AppendixEstimator",
@@ -36,7 +36,7 @@ __all__ = [
     "limit",
     "make_estimator",
     "perceive",
-    "ray_bearings",
     "thesis_estimator_factory",
     "thesis_factory",
+    "thesis_index_bearing",
 ]

@@ -68,25 +68,26 @@ from typing import Literal
 
 import numpy as np
 
+from formation_env.sensors.scan import THESIS_GAP, cluster_starts, hit_clusters
 from formation_env.sim.specs import LidarSpec
 
-__all__ = ["Neighbors", "Perception", "PerceptionMode", "perceive", "ray_bearings"]
+__all__ = ["Neighbors", "Perception", "PerceptionMode", "perceive", "thesis_index_bearing"]
 
 PerceptionMode = Literal["thesis", "robust"]
 
 
-def ray_bearings(rays: int) -> np.ndarray:
-    """Bearings ``-pi + i * 2 pi / rays`` of the rays, rad, shape ``(rays,)`` (robot frame).
+def thesis_index_bearing(index: np.ndarray | float, rays: int) -> np.ndarray:
+    """Bearing (rad, robot frame) of a ray index, computed in the thesis code's order.
 
-    Computed as ``(i - rays / 2) * 2 pi / rays``, the thesis's ``(index - 180) * 2 pi / 360``,
-    so the signs of ``cos`` and ``sin`` at the axis rays match the thesis code bit for bit
-    (Algorithm 8 branches on them).
+    ``index`` may be fractional or unwrapped (negative, or ``>= rays``). The value is
+    ``(index - rays / 2) * 2 * pi / rays`` evaluated left to right, the thesis's
+    ``(index - 180) * 2 pi / 360``, so the signs of ``cos`` and ``sin`` at the axis rays match
+    the thesis code bit for bit (Algorithm 8 branches on them). The simulated sensor casts
+    ray ``i`` at :func:`formation_env.sensors.scan.ray_bearings` (``-pi + i * (2 pi / rays)``),
+    the same angle up to rounding: the two differ by up to 8.9e-16 rad on about 60 % of the
+    indices at 360 rays. Perception keeps this order on purpose: computing it the sensor's way
+    changes the controller's commands in the last bits, and the reproduced metrics with them.
     """
-    return _index_bearing(np.arange(rays), rays)
-
-
-def _index_bearing(index: np.ndarray | float, rays: int) -> np.ndarray:
-    """Bearing of a (possibly fractional or unwrapped) ray index, rad."""
     return (np.asarray(index, dtype=np.float64) - rays / 2) * 2 * math.pi / rays  # thesis order
 
 
@@ -143,14 +144,6 @@ class Neighbors:
             indices=np.asarray(indices, dtype=np.int64),
             clusters=tuple(clusters),
         )
-
-
-def _split_clusters(kept: np.ndarray, gap: int) -> list[np.ndarray]:
-    """Algorithm 3: split ascending indices where consecutive ones differ by more than ``gap``."""
-    if kept.size == 0:
-        return []
-    cuts = np.flatnonzero(np.diff(kept) > gap) + 1
-    return np.split(kept, cuts)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -217,9 +210,9 @@ def _fit_masts(
         idx[j, k.size :] = k[-1]
         valid[j, : k.size] = True
         first[j], last[j] = k[0], k[-1]
-    theta = _index_bearing(idx, rays)
+    theta = thesis_index_bearing(idx, rays)
     r = ranges[idx % rays]
-    phi0 = _index_bearing(0.5 * (first + last), rays)
+    phi0 = thesis_index_bearing(0.5 * (first + last), rays)
     delta = theta - phi0[:, None]
     s = r * np.sin(delta)
     centre_d = r * np.cos(delta) + np.sqrt(np.clip(radius * radius - s * s, 0.0, None))
@@ -239,8 +232,8 @@ def _fit_masts(
 
     distance = np.hypot(c[:, 0], c[:, 1]) - radius
     phi = phi0 + np.remainder(np.arctan2(c[:, 1], c[:, 0]) - phi0 + math.pi, 2 * math.pi) - math.pi
-    lo = _index_bearing(first - 1, rays)
-    hi = _index_bearing(last + 1, rays)
+    lo = thesis_index_bearing(first - 1, rays)
+    hi = thesis_index_bearing(last + 1, rays)
     r_min = np.where(valid, r, np.inf).min(1)
     r_max = np.where(valid, r, -np.inf).max(1)
     accept = ok & (phi >= lo) & (phi <= hi) & np.isfinite(distance)
@@ -256,7 +249,7 @@ def perceive(
     *,
     min_range: float = 0.25,
     max_range: float = 1.2,
-    gap: int = 10,
+    gap: int = THESIS_GAP,
     mast_radius: float = 0.05,
     min_cluster_size: int | None = None,
     outlier_tol: float = 0.05,
@@ -299,7 +292,7 @@ def perceive(
         min_cluster_size = 1 if mode == "thesis" else 2
 
     if mode == "thesis":
-        starts = np.concatenate([[0], np.flatnonzero(np.diff(kept) > gap) + 1])
+        starts = cluster_starts(kept, gap)  # Algorithm 3
         sizes = np.diff(np.append(starts, kept.size))
         mean = np.add.reduceat(kept, starts) / sizes
         idx = np.round(mean).astype(np.int64)  # round half to even, as numpy.round
@@ -309,14 +302,10 @@ def perceive(
         if not big.all():
             idx, dist = idx[big], dist[big]
             clusters = tuple(k for k, b in zip(clusters, big, strict=True) if b)
-        return Neighbors.from_polar(dist, _index_bearing(idx, rays), idx, clusters)
+        return Neighbors.from_polar(dist, thesis_index_bearing(idx, rays), idx, clusters)
 
-    clusters = _split_clusters(kept, gap)
-
-    # Robust: merge a cluster straddling index 0 (its unwrapped indices start negative).
-    if len(clusters) >= 2 and clusters[0][0] + rays - clusters[-1][-1] <= gap:
-        clusters = [np.concatenate([clusters[-1] - rays, clusters[0]]), *clusters[1:-1]]
-    clusters = [k for k in clusters if k.size >= min_cluster_size]
+    # Robust: a cluster straddling index 0 is merged (its unwrapped indices start negative).
+    clusters = [k for k in hit_clusters(keep, gap) if k.size >= min_cluster_size]
     if not clusters:
         return Neighbors.empty()
     distance, bearing = _fit_masts(clusters, ranges, mast_radius, outlier_tol)
@@ -337,7 +326,7 @@ class Perception:
     mode: PerceptionMode = "thesis"
     min_range: float = 0.25
     max_range: float = 1.2
-    gap: int = 10
+    gap: int = THESIS_GAP
     mast_radius: float = 0.05
     min_cluster_size: int | None = None
     outlier_tol: float = 0.05

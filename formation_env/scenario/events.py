@@ -6,12 +6,13 @@ Event kinds (configured in the scenario's ``events`` list, times in simulated se
 spawn    a robot appears at ``position``. Without ``approach`` it is under policy control
          at once. With ``approach`` it is *scripted*: driven at ``approach.speed`` towards
          ``approach.toward`` (or the centroid of what its own scan sees) until its own scan
-         sees two robots within ``formation.neighbor_range``; then the policy takes over.
+         shows two objects (robots, walls, obstacles) within ``formation.neighbor_range``;
+         then the policy takes over.
          A spawn onto occupied space waits until the space is free; the wait is logged.
 despawn  the robot leaves the world at once.
 exit     the thesis's extraction: the robot is handed from the policy to a script that
          drives it at ``speed`` away from the centroid of what its own scan sees, until its
-         scan sees no robot within ``neighbor_range`` (or ``timeout`` passed); then it is
+         scan shows no object within ``neighbor_range`` (or ``timeout`` passed); then it is
          removed from the world.
 random   Poisson joins and leaves (rates per simulated second, bounded counts) drawn from the
          episode RNG. A join takes a free triangular-lattice slot next to two adjacent
@@ -21,6 +22,7 @@ random   Poisson joins and leaves (rates per simulated second, bounded counts) d
 ======== ===============================================================================
 
 Scripted robots are in the world and in everyone's scans, but not in the env's ``agents``.
+They read their scans with :mod:`formation_env.sensors.scan` (objects = hit clusters).
 :class:`EventEngine` owns the queue and the scripted robots; the env calls it once per step
 and turns the :class:`Changes` it reports into PettingZoo's join/leave semantics.
 Everything random is drawn from the generator passed to :meth:`EventEngine.reset`, so the same
@@ -42,54 +44,17 @@ from formation_env.config import (
     ScenarioConfig,
     SpawnEvent,
 )
-from formation_env.sensors.lidar import ray_bearings
+from formation_env.sensors.scan import count_objects, object_offsets
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.lattice import free_boundary_slots
 from formation_env.sim.world import World
 
-__all__ = ["Changes", "EventEngine", "ScriptedRobot", "count_seen_robots", "seen_points"]
+__all__ = ["Changes", "EventEngine", "ScriptedRobot"]
 
 #: Events whose time is within this of the current time are due (s).
 _TIME_EPS = 1e-9
 #: Distance at which an approaching robot counts as arrived at its ``toward`` point (m).
 _ARRIVED = 0.05
-
-
-def _clusters(hit: np.ndarray, gap: int) -> list[np.ndarray]:
-    """Groups of hit ray indices, split where consecutive hits are more than ``gap`` apart,
-    merged across index 0 (rays wrap around)."""
-    idx = np.flatnonzero(hit)
-    if len(idx) == 0:
-        return []
-    splits = np.flatnonzero(np.diff(idx) > gap) + 1
-    groups = np.split(idx, splits)
-    if len(groups) > 1 and (idx[0] + len(hit) - idx[-1]) <= gap:
-        groups[0] = np.concatenate([groups[-1], groups[0]])
-        groups.pop()
-    return groups
-
-
-def _cluster_gap(rays: int) -> int:
-    """The thesis's 10-index cluster gap, scaled to ``rays`` per revolution."""
-    return max(1, round(10 * rays / 360))
-
-
-def count_seen_robots(scan: np.ndarray, max_range: float, no_return: float = 0.0) -> int:
-    """How many separate objects a scan shows within ``max_range`` (m) of the robot."""
-    hit = (scan != no_return) & (scan <= max_range)
-    return len(_clusters(hit, _cluster_gap(len(scan))))
-
-
-def seen_points(scan: np.ndarray, heading: float, no_return: float = 0.0) -> np.ndarray:
-    """One point per object the scan shows (mean of its hit points), world-frame offsets from
-    the robot centre, m, shape (k, 2)."""
-    hit = scan != no_return
-    groups = _clusters(hit, _cluster_gap(len(scan)))
-    if not groups:
-        return np.zeros((0, 2))
-    angles = ray_bearings(len(scan)) + heading
-    pts = np.stack([scan * np.cos(angles), scan * np.sin(angles)], axis=1)
-    return np.array([pts[g].mean(axis=0) for g in groups])
 
 
 @dataclass
@@ -354,7 +319,7 @@ class EventEngine:
         for name, bot in self.scripted.items():
             robot = world.robot(name)
             scan = scans.get(name)
-            seen = seen_points(scan, robot.heading, no_return) if scan is not None else np.zeros((0, 2))
+            seen = object_offsets(scan, robot.heading, no_return) if scan is not None else np.zeros((0, 2))
             if bot.mode == "approach":
                 if bot.toward is not None and np.linalg.norm(bot.toward - robot.position) > _ARRIVED:
                     direction = bot.toward - robot.position
@@ -377,7 +342,7 @@ class EventEngine:
         no_return = self.config.lidar.no_return
         for name in list(self.scripted):
             bot = self.scripted[name]
-            seen = count_seen_robots(scans[name], reach, no_return)
+            seen = count_objects(scans[name], reach, no_return)
             if bot.mode == "approach" and seen >= 2:
                 del self.scripted[name]
                 changes.joined.append(name)

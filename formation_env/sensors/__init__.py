@@ -1,11 +1,12 @@
-"""The simulated LIDAR: closed-form ray casting, the sensor model, scan helpers.
+"""The simulated LIDAR: closed-form ray casting, the sensor model, reading a scan.
 
-======================  =====================================================================
-module                  contents
-======================  =====================================================================
-``sensors.lidar``       :class:`Lidar`: world scan (numpy or compiled kernel) + sensor noise
-``sensors.lidar_kernel`` the compiled (numba) kernel behind ``Lidar(backend="numba")``
-======================  =====================================================================
+========================  ===================================================================
+module                    contents
+========================  ===================================================================
+``sensors.lidar``         :class:`Lidar`: world scan (numpy or compiled kernel) + sensor noise
+``sensors.lidar_kernel``  the compiled (numba) kernel behind ``Lidar(backend="numba")``
+``sensors.scan``          ray bearings, hit clusters, counting and locating the objects seen
+========================  ===================================================================
 
 Imports :mod:`formation_env.sim` only.
 """

@@ -35,11 +35,12 @@ import os
 import numpy as np
 
 from formation_env.sensors import lidar_kernel
+from formation_env.sensors.scan import ray_bearings
 from formation_env.sim.spatial import pairs_within
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import WorldGeometry
 
-__all__ = ["Lidar", "cast", "pymunk_cast", "ray_bearings", "resolve_backend", "to_readings"]
+__all__ = ["Lidar", "cast", "pymunk_cast", "resolve_backend", "to_readings"]
 
 #: Candidate pairs are kept up to this much beyond reach (m); the exact test decides.
 _REACH_PAD = 1e-6
@@ -47,11 +48,6 @@ _REACH_PAD = 1e-6
 #: Widening of each target's angular extent, in rays, so float round-off in the bearing and
 #: half-width never drops a ray that grazes the target (the exact test then decides).
 _MARGIN_RAYS = 1e-6
-
-
-def ray_bearings(rays: int) -> np.ndarray:
-    """Bearings of the rays in the robot frame, rad, shape (rays,): ``-pi + i * 2 pi / rays``."""
-    return -math.pi + np.arange(rays, dtype=np.float64) * (2.0 * math.pi / rays)
 
 
 def _expand(robot_idx: np.ndarray, first_ray: np.ndarray, count: np.ndarray, rays: int):
@@ -84,7 +80,7 @@ def _ray_directions(geometry: WorldGeometry, robot_idx, ray_idx, bearings, jitte
 
 @functools.lru_cache(maxsize=8)
 def _bearing_table(rays: int) -> np.ndarray:
-    """Read-only cached :func:`ray_bearings`."""
+    """Read-only cached :func:`formation_env.sensors.scan.ray_bearings`."""
     bearings = ray_bearings(rays)
     bearings.flags.writeable = False
     return bearings
@@ -270,7 +266,6 @@ class Lidar:
     def __init__(self, spec: LidarSpec | None = None, backend: str = "auto") -> None:
         self.spec = spec if spec is not None else LidarSpec()
         self.backend = resolve_backend(backend)
-        self.bearings = ray_bearings(self.spec.rays)
 
     def distances(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Exact float64 (N, rays) distances, ``inf`` for no hit; bearing jitter drawn from ``rng``."""

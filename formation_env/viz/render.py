@@ -110,7 +110,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from formation_env.sensors.lidar import ray_bearings
+from formation_env.sensors.scan import ray_bearings
 from formation_env.sim.specs import CircleObstacle, PolygonObstacle, SegmentObstacle
 
 if TYPE_CHECKING:

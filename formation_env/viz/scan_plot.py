@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_env.sensors.lidar import Lidar, ray_bearings
+from formation_env.sensors.lidar import Lidar
+from formation_env.sensors.scan import ray_bearings
 from formation_env.sim.world import World
 
 
