@@ -230,3 +230,39 @@ def test_backend_selection(monkeypatch):
     assert resolve_backend("auto") == ("numba" if lidar_kernel.AVAILABLE else "numpy")
     with pytest.raises(ValueError, match="backend"):
         resolve_backend("cuda")
+
+
+def _forbid_compiled(monkeypatch) -> None:
+    """Make every compiled LIDAR entry point raise, as if numba's functions were unavailable."""
+
+    def unavailable(*_args, **_kwargs):
+        raise RuntimeError("compiled LIDAR code ran")
+
+    for name in ("cast_compiled", "ideal_readings", "_compiled", "_ideal_readings_impl"):
+        monkeypatch.setattr(lidar_kernel, name, unavailable)
+
+
+@pytest.mark.parametrize("select", ["argument", "environment"])
+def test_numpy_backend_runs_nothing_compiled(monkeypatch, select):
+    world = _random_world(3, 12, walls=True, obstacles=True, body_visible=False, range_max=4.0)
+    spec = LidarSpec(range_max=4.0)  # ideal: the readings path the compiled kernel also serves
+    oracle = to_readings(pymunk_cast(world, spec), spec, backend="numpy")
+    _forbid_compiled(monkeypatch)
+    if select == "environment":
+        monkeypatch.setenv("FORMATION_ENV_LIDAR", "numpy")
+    lidar = Lidar(spec, backend="numpy" if select == "argument" else "auto")
+    scan = lidar.scan(world.geometry())
+    assert scan.dtype == np.float32 and scan.shape == (len(world), spec.rays)
+    np.testing.assert_array_equal(scan != spec.no_return, oracle != spec.no_return)
+    hit = oracle != spec.no_return
+    assert np.max(np.abs(scan[hit] - oracle[hit]), initial=0.0) <= 1e-6
+
+
+@pytest.mark.skipif(not lidar_kernel.AVAILABLE, reason="needs numba for the compiled side")
+def test_numpy_and_compiled_backends_give_identical_ideal_readings(monkeypatch):
+    world = _random_world(5, 20, walls=True, obstacles=False, body_visible=True, range_max=4.0)
+    spec = LidarSpec(range_max=4.0, range_min=0.3)
+    distances = cast(world.geometry(), spec, backend="numpy")
+    compiled = to_readings(distances, spec, backend="numba")
+    _forbid_compiled(monkeypatch)
+    np.testing.assert_array_equal(to_readings(distances, spec, backend="numpy"), compiled)

@@ -220,7 +220,12 @@ def cast(
     return out.reshape(n, rays)
 
 
-def to_readings(distances: np.ndarray, spec: LidarSpec, rng: np.random.Generator | None = None) -> np.ndarray:
+def to_readings(
+    distances: np.ndarray,
+    spec: LidarSpec,
+    rng: np.random.Generator | None = None,
+    backend: str = "auto",
+) -> np.ndarray:
     """Turn exact distances (``inf`` = no hit) into sensor readings.
 
     Applies range noise, quantisation, the range limits and dropout (see the module docstring);
@@ -230,12 +235,14 @@ def to_readings(distances: np.ndarray, spec: LidarSpec, rng: np.random.Generator
         distances: float64 (N, rays) from :func:`cast`.
         spec: sensor spec.
         rng: seeded generator for the noise draws.
+        backend: as for :func:`cast`; an ideal sensor's readings come from the compiled
+            kernel only when it resolves to ``"numba"`` (both give the same float32 values).
 
     Returns:
         float32 (N, rays) readings in ``[0, range_max]``, ``no_return`` where nothing valid.
     """
     if spec.is_ideal:  # inf (no hit) fails the range test too
-        if lidar_kernel.AVAILABLE:
+        if resolve_backend(backend) == "numba":
             return lidar_kernel.ideal_readings(distances, spec.range_min, spec.range_max, spec.no_return)
         valid = (distances >= spec.range_min) & (distances <= spec.range_max)
         return np.where(valid, distances, spec.no_return).astype(np.float32)
@@ -260,7 +267,8 @@ class Lidar:
 
     Args:
         spec: sensor spec shared by all robots.
-        backend: geometry kernel, see :func:`cast` (``"auto"``: numba when installed).
+        backend: kernel of :func:`cast` and :func:`to_readings` (``"auto"``: numba when
+            installed; ``"numpy"`` runs nothing compiled).
     """
 
     def __init__(self, spec: LidarSpec | None = None, backend: str = "auto") -> None:
@@ -278,7 +286,7 @@ class Lidar:
 
     def scan(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Readings of every robot, float32 (N, rays), rows in ``geometry.origins`` order."""
-        return to_readings(self.distances(geometry, rng), self.spec, rng)
+        return to_readings(self.distances(geometry, rng), self.spec, rng, self.backend)
 
 
 def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:
