@@ -338,6 +338,9 @@ def test_event_after_max_time() -> None:
     # A random block may run "until the end": a stop past max_time is clipped, not an error.
     cfg = load_config(_with(events=[{"type": "random", "start": 10, "stop": 70}]))
     assert cfg.random_events.stop == 70
+    assert cfg.random_events.effective_stop(60.0) == 60.0  # clipped to world.max_time
+    assert RandomEvents(stop=20.0).effective_stop(60.0) == 20.0
+    assert RandomEvents().effective_stop(60.0) == 60.0  # no stop: until the end
     msg = _error(_with(events=[{"type": "random", "start": 10, "stop": 5}]))
     assert "events[0].stop: 5 s is before start" in msg
     msg = _error(_with(events=[{"type": "despawn", "time": -1, "name": "nexus_1"}]))

@@ -197,6 +197,10 @@ class RandomEvents(StrictModel):
         """Alias of ``start`` so every event has a ``time``, s."""
         return self.start
 
+    def effective_stop(self, max_time: float) -> float:
+        """Last possible event time, s: ``stop`` capped at the episode's ``max_time`` (s)."""
+        return max_time if self.stop is None else min(self.stop, max_time)
+
 
 Event = Annotated[SpawnEvent | DespawnEvent | ExitEvent | RandomEvents, Field(discriminator="type")]
 ScriptedEvent = SpawnEvent | DespawnEvent | ExitEvent

@@ -145,7 +145,7 @@ def check_events(
                     )
                 )
             random_seen = k
-            stop = max_time if e.stop is None else min(e.stop, max_time)
+            stop = e.effective_stop(max_time)
             if e.start > max_time:
                 out.append(
                     (

@@ -138,11 +138,7 @@ class EventEngine:
         queue = [_Pending(e.time, k, event=e) for k, e in enumerate(self.config.scripted_events)]
         block = self.config.random_events
         if block is not None:
-            stop = (
-                self.config.world.max_time
-                if block.stop is None
-                else min(block.stop, self.config.world.max_time)
-            )
+            stop = block.effective_stop(self.config.world.max_time)
             join_names = iter(self.config.random_join_names())
             for kind, rate, limit in (
                 ("join", block.join_rate, block.max_joins),
