@@ -242,13 +242,12 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             arena=cfg.world.arena,
             obstacles=cfg.world.obstacles,
         )
-        self.events = EventEngine(cfg)
+        self.events.reset(np.random.default_rng(events_seq))
         self.event_log = []
         for agent in cfg.initial_agents(np.random.default_rng(layout_seq)):
             self.world.add_robot(agent.name, agent.position, agent.heading)
             self.events.desired[agent.name] = agent.distance
         self.agents = cfg.initial_names()
-        self.events.reset(np.random.default_rng(events_seq))
         self._steps = 0
         changes = self.events.apply_due(self.world, 0.0, self.agents)
         self._scan()

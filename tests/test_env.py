@@ -423,3 +423,22 @@ def test_episode_is_identical_across_processes():
         outputs.append(result.stdout.strip())
     assert outputs[0] == outputs[1]
     assert int(outputs[0].split()[1]) > 0  # the episode had events
+
+
+def test_reset_reinitialises_the_one_event_engine():
+    spawn = {"type": "spawn", "time": 0.5, "name": "nexus_4", "position": [0.4, 2.5]}
+    spawn["approach"] = {"speed": 0.3, "toward": None}
+    env = formation_env.parallel_env("spawn_approach", world={"max_time": 2.0}, events=[spawn])
+    engine = env.events
+    env.reset(seed=1)
+    while env.agents:
+        env.step({a: np.zeros(2) for a in env.agents})
+    assert set(engine.scripted) == {"nexus_4"}  # still approaching when the episode ends
+    assert set(engine.desired) == {"nexus_1", "nexus_2", "nexus_3", "nexus_4"}
+    env.reset(seed=1)
+    assert env.events is engine
+    assert engine.scripted == {}
+    assert set(engine.desired) == {"nexus_1", "nexus_2", "nexus_3"}  # the spawn is pending again
+    for _ in range(5):
+        env.step({a: np.zeros(2) for a in env.agents})
+    assert set(engine.scripted) == {"nexus_4"}

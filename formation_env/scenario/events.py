@@ -119,8 +119,15 @@ class _Pending:
 class EventEngine:
     """Runs a scenario's event timeline on a :class:`World`.
 
+    Built once per env; :meth:`reset` starts each episode afresh.
+
     Args:
         config: the validated scenario.
+
+    Attributes:
+        scripted: the robots under a script now, by id.
+        desired: desired reading (m) of every robot of the episode, by id: the env enters
+            the initial robots after :meth:`reset`, spawns and joins add themselves.
     """
 
     def __init__(self, config: ScenarioConfig) -> None:
@@ -132,9 +139,11 @@ class EventEngine:
 
     # ------------------------------------------------------------------ schedule
     def reset(self, rng: np.random.Generator) -> None:
-        """Schedule the episode: scripted events, and random ones drawn from ``rng``."""
+        """Start an episode: forget the last one's robots (scripted drivers, desired distances)
+        and schedule the scripted events and random ones drawn from ``rng``."""
         self._rng = rng
         self.scripted = {}
+        self.desired = {}
         queue = [_Pending(e.time, k, event=e) for k, e in enumerate(self.config.scripted_events)]
         block = self.config.random_events
         if block is not None:
