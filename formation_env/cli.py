@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 from formation_env.config import ConfigError, load_config
-from formation_env.experiments.reproduce import reproduce
+from formation_env.experiments.reproduce import UnknownExperimentError, reproduce
 from formation_env.experiments.runner import ResultExistsError, run_experiment
 from formation_env.experiments.scan import write_lattice_scan
 
@@ -45,15 +45,18 @@ def _parse_seed(text: str | None) -> int | None:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     config = load_config(args.config, overrides=args.set or ())
-    metrics = run_experiment(
-        config,
-        Path(args.out),
-        policy=args.policy,
-        seed=_parse_seed(args.seed),
-        force=args.force,
-        animate=not args.no_animation,
-        progress=not args.quiet,
-    )
+    try:
+        metrics = run_experiment(
+            config,
+            Path(args.out),
+            policy=args.policy,
+            seed=_parse_seed(args.seed),
+            force=args.force,
+            animate=not args.no_animation,
+            progress=not args.quiet,
+        )
+    except ResultExistsError as exc:
+        raise CliError(f"{exc.path} exists; use --force to overwrite it") from None
     summary = {
         "settling_time": metrics.get("settling_time"),
         "steady_rms_error": metrics.get("steady_state", {}).get("rms_error"),
@@ -65,7 +68,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    index = reproduce(Path(args.out), only=args.only, force=args.force, progress=not args.quiet)
+    try:
+        index = reproduce(Path(args.out), only=args.only, force=args.force, progress=not args.quiet)
+    except UnknownExperimentError as exc:
+        unknown, known = ", ".join(exc.unknown), ", ".join(exc.known)
+        raise CliError(f"--only: unknown experiments {unknown}; choose from {known}") from None
     print(f"wrote {index}")
     return 0
 

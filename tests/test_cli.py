@@ -11,6 +11,8 @@ import pytest
 
 from formation_env.analysis.recording import Recording
 from formation_env.cli import main
+from formation_env.config import load_config
+from formation_env.experiments.runner import ResultExistsError, run_experiment
 
 SHORT = ["--set", "world.max_time=3", "--quiet"]
 
@@ -45,6 +47,14 @@ def test_existing_out_is_not_overwritten_without_force(tmp_path, capsys):
     assert json.loads((out / "metrics.json").read_text())["policy"]["name"] == "zero"
 
 
+def test_run_experiment_words_its_error_for_python_callers(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")
+    with pytest.raises(ResultExistsError, match=r"run exists; pass force=True to overwrite it"):
+        run_experiment(load_config("basic_4"), out, progress=False)
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
@@ -53,6 +63,7 @@ def test_existing_out_is_not_overwritten_without_force(tmp_path, capsys):
         (["run", "basic_4", "--set", "lidar.nosie_std=1"], "lidar.nosie_std"),
         (["run", "basic_4", "--set", "world.max_time"], "world.max_time"),
         (["run", "basic_4", "--seed", "x"], "--seed"),
+        (["reproduce", "--only", "nope"], "--only: unknown experiments nope; choose from "),
     ],
 )
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, needle):

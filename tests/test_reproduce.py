@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from formation_env.experiments.reproduce import ABLATION, reproduce
+from formation_env.experiments.reproduce import ABLATION, UnknownExperimentError, reproduce
 
 
 def test_reproduce_runs_once_then_resumes(tmp_path):
@@ -24,8 +24,12 @@ def test_reproduce_runs_once_then_resumes(tmp_path):
 
 
 def test_unknown_experiment_is_named(tmp_path):
-    with pytest.raises(ValueError, match="nope"):
-        reproduce(tmp_path, only=["nope"], progress=False)
+    out = tmp_path / "thesis"
+    with pytest.raises(UnknownExperimentError, match=r"^only: unknown experiment names \['nope'\]") as info:
+        reproduce(out, only=["nope", "basic_4"], progress=False)
+    assert info.value.unknown == ["nope"]
+    assert {"basic_4", "ablation", "ablation/none_deadzone"} <= set(info.value.known)
+    assert not out.exists()  # checked before anything is created
 
 
 def test_ablation_separates_estimator_and_dead_zone():

@@ -23,7 +23,21 @@ from formation_env.config import CONFIG_DIR, ScenarioConfig, load_config
 from formation_env.experiments.runner import run_experiment
 from formation_env.util.atomic import write_text_atomic
 
-__all__ = ["ABLATION", "Ablation", "reproduce", "thesis_experiments"]
+__all__ = ["ABLATION", "Ablation", "UnknownExperimentError", "reproduce", "thesis_experiments"]
+
+
+class UnknownExperimentError(ValueError):
+    """``only`` names experiments that do not exist.
+
+    Attributes:
+        unknown: the names that are not experiments, sorted.
+        known: every name ``only`` accepts, sorted (``"ablation"`` selects the whole ablation).
+    """
+
+    def __init__(self, unknown: list[str], known: list[str]) -> None:
+        self.unknown = unknown
+        self.known = known
+        super().__init__(f"only: unknown experiment names {unknown}; known: {known}")
 
 
 @dataclass(frozen=True)
@@ -126,9 +140,7 @@ def _resettling(metrics: dict[str, Any]) -> str:
     return ", ".join(parts) or "-"
 
 
-def _index(
-    out: Path, experiments: list[tuple[ScenarioConfig, dict]], ablation: list[tuple[Ablation, dict]]
-) -> str:
+def _index(experiments: list[tuple[ScenarioConfig, dict]], ablation: list[tuple[Ablation, dict]]) -> str:
     lines = [
         "# Thesis reproduction",
         "",
@@ -178,14 +190,27 @@ def _index(
 def reproduce(
     out: Path, *, only: list[str] | None = None, force: bool = False, progress: bool = True
 ) -> Path:
-    """Run what is missing under ``out`` and (re)write ``out/index.md``; returns its path."""
+    """Run what is missing under ``out`` and (re)write ``out/index.md``; returns its path.
+
+    Args:
+        out: result directory (created if missing).
+        only: run just these experiments: scenario names of ``configs/thesis/``,
+            ``ablation/<row>`` or ``ablation`` (every row); None = all. The index lists the
+            complete results under ``out`` whether they ran now or before.
+        force: re-run the selected experiments even where a complete result exists.
+        progress: show progress bars on stderr.
+
+    Raises:
+        UnknownExperimentError: ``only`` names an experiment that does not exist (nothing is
+            created or run).
+    """
+    configs = thesis_experiments()
+    names = {c.name for c in configs} | {f"ablation/{a.name}" for a in ABLATION} | {"ablation"}
+    unknown = sorted(set(only or ()) - names)
+    if unknown:
+        raise UnknownExperimentError(unknown, sorted(names))
     out.mkdir(parents=True, exist_ok=True)
     experiments = []
-    configs = thesis_experiments()
-    names = {c.name for c in configs} | {f"ablation/{a.name}" for a in ABLATION}
-    unknown = sorted(set(only or ()) - names - {"ablation"})
-    if unknown:
-        raise ValueError(f"--only: unknown experiments {unknown}; known: {sorted(names)}")
 
     def wanted(name: str) -> bool:
         return not only or name in only or (name.startswith("ablation/") and "ablation" in only)
@@ -215,5 +240,5 @@ def reproduce(
         if metrics is not None:
             ablation.append((ab, metrics))
     index = out / "index.md"
-    write_text_atomic(index, _index(out, experiments, ablation))
+    write_text_atomic(index, _index(experiments, ablation))
     return index

@@ -30,7 +30,15 @@ __all__ = ["ResultExistsError", "atomic_directory", "run_experiment"]
 
 
 class ResultExistsError(FileExistsError):
-    """A result directory exists and ``force`` was not given."""
+    """A result directory exists and ``force`` was not given.
+
+    Attributes:
+        path: the existing directory.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        super().__init__(f"{path} exists; pass force=True to overwrite it")
 
 
 @contextmanager
@@ -41,7 +49,7 @@ def atomic_directory(target: Path, *, force: bool) -> Iterator[Path]:
         ResultExistsError: ``target`` exists (and is not empty) and ``force`` is False.
     """
     if target.exists() and any(target.iterdir()) and not force:
-        raise ResultExistsError(f"{target} exists; use --force to overwrite it")
+        raise ResultExistsError(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
     try:
@@ -109,6 +117,9 @@ def run_experiment(
 
     Returns:
         The metrics dict (also in ``out/metrics.json``).
+
+    Raises:
+        ResultExistsError: ``out`` exists, is not empty and ``force`` is False.
     """
     name = policy or config.policy.name
     if policy_options is None:
