@@ -1,9 +1,15 @@
-"""Per-task rewards. A task is one function registered under its ``task.name``.
+"""Per-task rewards: one reward function per ``task.name``, in :data:`REWARDS`.
 
 Every reward function receives a :class:`StepContext` (ground truth of the step just taken)
 and the :class:`formation_env.config.TaskConfig`, and returns ``{agent: reward}`` for the
-agents it is given. Adding a task = writing one function and decorating it with
-``@register_task("name")`` (and adding the name to ``config.TaskName``).
+agents it is given. Adding a task takes two edits:
+
+1. here, a reward function decorated with ``@register_task("name")``;
+2. in :mod:`formation_env.config.sections`, ``"name"`` added to the ``TaskName`` Literal, so
+   that configs may select it (plus any weights it needs as ``TaskConfig`` fields).
+
+The two name sets must be equal (a test checks it): a name only in ``TaskName`` would pass
+config validation and then fail in the env, a name only here could never be selected.
 
 ``formation`` (default)::
 
