@@ -25,6 +25,7 @@ from formation_env.analysis.metrics import (
     steady_state,
 )
 from formation_env.analysis.recording import Recording
+from formation_env.sim.graph import sensing_graph
 
 NAN = math.nan
 MAST = 0.05
@@ -85,6 +86,18 @@ def test_edge_range_is_inclusive_on_the_reading():
     p = np.array([[0.0, 0.0], [1.25, 0.0]])  # reading 1.25 - 0.25 = 1.0 exactly
     assert edge_errors(p, [0.5, 0.5], 0.25, 1.0)[0].size == 2
     assert edge_errors(p, [0.5, 0.5], 0.25, 0.999)[0].size == 0
+
+
+def test_edges_just_beyond_range_are_not_neighbors_as_in_the_env():
+    # (0.75, 1) is 1.25 m away (3-4-5): the reading 1.25 - 0.05 is exactly the 1.2 m range.
+    exact = np.array([[0.0, 0.0], [0.75, 1.0]])
+    assert edge_errors(exact, [1.0, 1.0], MAST, 1.2)[0].size == 2
+    # One ulp farther in x: x^2 + 1 > 1.5625 = 1.25^2, so the reading exceeds 1.2 m. The env's
+    # sensing graph drops the pair; the metrics must not count it either.
+    beyond = np.array([[0.0, 0.0], [np.nextafter(0.75, 1.0), 1.0]])
+    assert edge_errors(beyond, [1.0, 1.0], MAST, 1.2)[0].size == 0
+    assert rigidity(beyond, MAST, 1.2)["edges"] == 0
+    assert sensing_graph(beyond, np.ones(2), MAST, 1.2).source.size == 0
 
 
 def test_scripted_robot_edges_do_not_count():

@@ -81,6 +81,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from formation_env.analysis.recording import Recording
+from formation_env.sim.graph import sensing_graph
 
 __all__ = [
     "EdgeSeries",
@@ -172,18 +173,24 @@ def edge_errors(
 def _sensing_pairs(
     positions: ArrayLike, mast_radius: float, neighbor_range: float, present: ArrayLike | None
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
-    """Ordered neighbor pairs (i, j) and their centre distances (m); see :func:`edge_errors`."""
+    """Ordered neighbor pairs (i, j) and their centre distances (m); see :func:`edge_errors`.
+
+    The pairs are those of :func:`formation_env.sim.graph.sensing_graph`, the graph behind the
+    env's rewards and infos, so metrics and env agree on who neighbors whom by construction.
+    The distances are ``numpy.hypot`` of the offsets, as the metrics have always computed
+    them: they may differ from the graph's ``sqrt(dx^2 + dy^2)`` in the last bit, and
+    recorded metrics stay bit for bit what they were.
+    """
     p = np.asarray(positions, dtype=np.float64)
     mask = np.isfinite(p).all(axis=1)
     if present is not None:
         mask &= np.asarray(present, dtype=bool)
     idx = np.flatnonzero(mask)
     q = p[idx]
-    dist = np.hypot(q[:, None, 0] - q[None, :, 0], q[:, None, 1] - q[None, :, 1])
-    near = dist - mast_radius <= neighbor_range
-    np.fill_diagonal(near, False)
-    a, b = np.nonzero(near)
-    return idx[a], idx[b], dist[a, b]
+    graph = sensing_graph(q, np.zeros(idx.size), mast_radius, neighbor_range)
+    order = np.lexsort((graph.target, graph.source))  # i then j (the graph groups by i only)
+    a, b = graph.source[order], graph.target[order]
+    return idx[a], idx[b], np.hypot(q[a, 0] - q[b, 0], q[a, 1] - q[b, 1])
 
 
 @dataclass(frozen=True)
