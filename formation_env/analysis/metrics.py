@@ -226,11 +226,11 @@ def edge_series(
 ) -> EdgeSeries:
     """Compute :class:`EdgeSeries` for every row of ``rec`` (geometry from ``rec.meta``)."""
     mast = _meta_float(rec, "mast_radius", mast_radius)
-    rng = _meta_float(rec, "neighbor_range", neighbor_range)
+    sensing_range = _meta_float(rec, "neighbor_range", neighbor_range)
     present = rec.present
     parts: list[tuple[np.ndarray, ...]] = []
     for t in range(rec.n_steps):
-        i, j, dist = _sensing_pairs(rec.positions[t], mast, rng, present[t])
+        i, j, dist = _sensing_pairs(rec.positions[t], mast, sensing_range, present[t])
         ctrl = rec.controlled[t, i] & rec.controlled[t, j]
         e = dist - mast - rec.desired[i]
         parts.append((np.full(i.shape, t, dtype=np.intp), i, j, dist, e, ctrl))
@@ -446,8 +446,8 @@ def event_metrics(
     moves").
     """
     mast = _meta_float(rec, "mast_radius", mast_radius)
-    rng = _meta_float(rec, "neighbor_range", neighbor_range)
-    es = edges if edges is not None else edge_series(rec, mast_radius=mast, neighbor_range=rng)
+    sensing_range = _meta_float(rec, "neighbor_range", neighbor_range)
+    es = edges if edges is not None else edge_series(rec, mast_radius=mast, neighbor_range=sensing_range)
     counted = es.counted(include_scripted)
     series = es.row_max_abs(counted)
     nodes = rec.present if include_scripted else rec.controlled
@@ -494,7 +494,7 @@ def event_metrics(
                 "peak_error_agent": _nanmax(absval[sel & own]),
                 "resettling_time": settling_time(rec.times, series, tol, t_ev, t_next),
                 "rigidity": (
-                    rigidity(rec.positions[rows[-1]], mast, rng, nodes[rows[-1]], rank_rtol)
+                    rigidity(rec.positions[rows[-1]], mast, sensing_range, nodes[rows[-1]], rank_rtol)
                     if rows.size
                     else None
                 ),
@@ -645,8 +645,8 @@ def compute_metrics(
     ``rigidity`` (:func:`rigidity` at the last row, ``None`` for an empty recording).
     """
     mast = _meta_float(rec, "mast_radius", mast_radius)
-    rng = _meta_float(rec, "neighbor_range", neighbor_range)
-    es = edge_series(rec, mast_radius=mast, neighbor_range=rng)
+    sensing_range = _meta_float(rec, "neighbor_range", neighbor_range)
+    es = edge_series(rec, mast_radius=mast, neighbor_range=sensing_range)
     series = es.row_max_abs(es.counted(include_scripted))
     t_start = float(rec.times[0]) if rec.n_steps else math.nan
     later = [ev["time"] for ev in rec.events if ev["time"] > t_start + _TIME_EPS]
@@ -670,13 +670,15 @@ def compute_metrics(
             include_scripted=include_scripted,
             edges=es,
             mast_radius=mast,
-            neighbor_range=rng,
+            neighbor_range=sensing_range,
             rank_rtol=rank_rtol,
         ),
         "centroid": centroid_drift(rec, window, include_scripted=include_scripted),
         "separation": min_separation(rec, body_radius=body_radius),
         "collisions": collision_count(rec),
         "effort": control_effort(rec, control_dt=control_dt),
-        "rigidity": (rigidity(rec.positions[-1], mast, rng, nodes[-1], rank_rtol) if rec.n_steps else None),
+        "rigidity": (
+            rigidity(rec.positions[-1], mast, sensing_range, nodes[-1], rank_rtol) if rec.n_steps else None
+        ),
     }
     return _jsonify(result)
