@@ -8,19 +8,15 @@ import math
 import numpy as np
 import pytest
 
+from formation_env.analysis.edges import edge_errors, edge_series, max_abs_error, rigidity, rigidity_matrix
 from formation_env.analysis.metrics import (
     centroid,
     centroid_drift,
     collision_count,
     compute_metrics,
     control_effort,
-    edge_errors,
-    edge_series,
     event_metrics,
-    max_abs_error,
     min_separation,
-    rigidity,
-    rigidity_matrix,
     settling_time,
     steady_state,
 )
@@ -98,6 +94,16 @@ def test_edges_just_beyond_range_are_not_neighbors_as_in_the_env():
     assert edge_errors(beyond, [1.0, 1.0], MAST, 1.2)[0].size == 0
     assert rigidity(beyond, MAST, 1.2)["edges"] == 0
     assert sensing_graph(beyond, np.ones(2), MAST, 1.2).source.size == 0
+
+
+def test_edges_of_a_large_crowd_are_sorted_and_complete():
+    # 700 robots: beyond the sizes the env's graph handles with its compiled or dense loops.
+    p = np.random.default_rng(4).uniform(0.0, 25.0, (700, 2))
+    i, j, e = edge_errors(p, np.full(700, 1.0), MAST, 1.2)
+    assert np.all((np.diff(i) > 0) | ((np.diff(i) == 0) & (np.diff(j) > 0)))  # i, then j
+    brute = {(a, b) for a in range(700) for b in range(700) if a != b and math.dist(p[a], p[b]) <= 1.25}
+    assert set(zip(i.tolist(), j.tolist(), strict=True)) == brute
+    np.testing.assert_allclose(e, [math.dist(p[a], p[b]) - MAST - 1.0 for a, b in zip(i, j, strict=True)])
 
 
 def test_scripted_robot_edges_do_not_count():

@@ -71,7 +71,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_env.analysis.metrics import edge_errors
+from formation_env.analysis.edges import edge_errors
 from formation_env.analysis.recording import Recording
 from formation_env.util.atomic import atomic_path
 from formation_env.viz.render import error_color, import_pygame, robot_label

@@ -87,7 +87,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
-from formation_env.analysis.metrics import edge_errors, edge_series
+from formation_env.analysis.edges import edge_errors, edge_series
 from formation_env.analysis.recording import Recording
 from formation_env.util.atomic import write_bytes_atomic
 
