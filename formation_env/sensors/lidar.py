@@ -50,10 +50,11 @@ _REACH_PAD = 1e-6
 _MARGIN_RAYS = 1e-6
 
 
-def _expand(robot_idx: np.ndarray, first_ray: np.ndarray, count: np.ndarray, rays: int):
+def _expand(first_ray: np.ndarray, count: np.ndarray, rays: int) -> tuple[np.ndarray, np.ndarray]:
     """Repeat each pair over its ``count`` consecutive ray indices starting at ``first_ray``.
 
-    Returns ``(pair_idx, ray_idx)``, ray indices wrapped into ``[0, rays)``.
+    ``first_ray`` and ``count`` have shape (P,), one entry per pair. Returns ``(pair_idx,
+    ray_idx)``, each of shape (sum of counts,), ray indices wrapped into ``[0, rays)``.
     """
     count = np.maximum(count, 0)
     ends = np.cumsum(count)
@@ -176,7 +177,7 @@ def cast(
         half = np.arcsin(np.minimum(r / np.sqrt(d2), 1.0))
         first = np.ceil((center_bearing - half) * (1.0 / step) - margin).astype(np.int64)
         last = np.floor((center_bearing + half) * (1.0 / step) + margin).astype(np.int64)
-        pair, ray = _expand(ri, first, np.minimum(last - first + 1, rays), rays)
+        pair, ray = _expand(first, np.minimum(last - first + 1, rays), rays)
         robot = ri[pair]
         ux, uy = _ray_directions(geometry, robot, ray, bearings, bearing_jitter)
         pdx, pdy, rp = dx[pair], dy[pair], r[pair]
@@ -207,7 +208,7 @@ def cast(
             first = np.ceil((start + math.pi) / step - margin).astype(np.int64)
             last = np.floor((start + np.abs(delta) + math.pi) / step + margin).astype(np.int64)
             count = np.minimum(last - first + 1, rays)
-            pair, ray = _expand(si, first, count, rays)
+            pair, ray = _expand(first, count, rays)
             robot = si[pair]
             ux, uy = _ray_directions(geometry, robot, ray, bearings, bearing_jitter)
             ea, eab = pa[pair], (pb - pa)[pair]
