@@ -35,11 +35,12 @@ import os
 import numpy as np
 
 from formation_env.sensors import lidar_kernel
+from formation_env.sensors.scan import ray_bearings
 from formation_env.sim.spatial import pairs_within
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import WorldGeometry
 
-__all__ = ["Lidar", "cast", "pymunk_cast", "ray_bearings", "resolve_backend", "to_readings"]
+__all__ = ["Lidar", "cast", "pymunk_cast", "resolve_backend", "to_readings"]
 
 #: Candidate pairs are kept up to this much beyond reach (m); the exact test decides.
 _REACH_PAD = 1e-6
@@ -49,15 +50,11 @@ _REACH_PAD = 1e-6
 _MARGIN_RAYS = 1e-6
 
 
-def ray_bearings(rays: int) -> np.ndarray:
-    """Bearings of the rays in the robot frame, rad, shape (rays,): ``-pi + i * 2 pi / rays``."""
-    return -math.pi + np.arange(rays, dtype=np.float64) * (2.0 * math.pi / rays)
-
-
-def _expand(robot_idx: np.ndarray, first_ray: np.ndarray, count: np.ndarray, rays: int):
+def _expand(first_ray: np.ndarray, count: np.ndarray, rays: int) -> tuple[np.ndarray, np.ndarray]:
     """Repeat each pair over its ``count`` consecutive ray indices starting at ``first_ray``.
 
-    Returns ``(pair_idx, ray_idx)``, ray indices wrapped into ``[0, rays)``.
+    ``first_ray`` and ``count`` have shape (P,), one entry per pair. Returns ``(pair_idx,
+    ray_idx)``, each of shape (sum of counts,), ray indices wrapped into ``[0, rays)``.
     """
     count = np.maximum(count, 0)
     ends = np.cumsum(count)
@@ -84,7 +81,7 @@ def _ray_directions(geometry: WorldGeometry, robot_idx, ray_idx, bearings, jitte
 
 @functools.lru_cache(maxsize=8)
 def _bearing_table(rays: int) -> np.ndarray:
-    """Read-only cached :func:`ray_bearings`."""
+    """Read-only cached :func:`formation_env.sensors.scan.ray_bearings`."""
     bearings = ray_bearings(rays)
     bearings.flags.writeable = False
     return bearings
@@ -180,7 +177,7 @@ def cast(
         half = np.arcsin(np.minimum(r / np.sqrt(d2), 1.0))
         first = np.ceil((center_bearing - half) * (1.0 / step) - margin).astype(np.int64)
         last = np.floor((center_bearing + half) * (1.0 / step) + margin).astype(np.int64)
-        pair, ray = _expand(ri, first, np.minimum(last - first + 1, rays), rays)
+        pair, ray = _expand(first, np.minimum(last - first + 1, rays), rays)
         robot = ri[pair]
         ux, uy = _ray_directions(geometry, robot, ray, bearings, bearing_jitter)
         pdx, pdy, rp = dx[pair], dy[pair], r[pair]
@@ -211,7 +208,7 @@ def cast(
             first = np.ceil((start + math.pi) / step - margin).astype(np.int64)
             last = np.floor((start + np.abs(delta) + math.pi) / step + margin).astype(np.int64)
             count = np.minimum(last - first + 1, rays)
-            pair, ray = _expand(si, first, count, rays)
+            pair, ray = _expand(first, count, rays)
             robot = si[pair]
             ux, uy = _ray_directions(geometry, robot, ray, bearings, bearing_jitter)
             ea, eab = pa[pair], (pb - pa)[pair]
@@ -224,7 +221,12 @@ def cast(
     return out.reshape(n, rays)
 
 
-def to_readings(distances: np.ndarray, spec: LidarSpec, rng: np.random.Generator | None = None) -> np.ndarray:
+def to_readings(
+    distances: np.ndarray,
+    spec: LidarSpec,
+    rng: np.random.Generator | None = None,
+    backend: str = "auto",
+) -> np.ndarray:
     """Turn exact distances (``inf`` = no hit) into sensor readings.
 
     Applies range noise, quantisation, the range limits and dropout (see the module docstring);
@@ -234,12 +236,14 @@ def to_readings(distances: np.ndarray, spec: LidarSpec, rng: np.random.Generator
         distances: float64 (N, rays) from :func:`cast`.
         spec: sensor spec.
         rng: seeded generator for the noise draws.
+        backend: as for :func:`cast`; an ideal sensor's readings come from the compiled
+            kernel only when it resolves to ``"numba"`` (both give the same float32 values).
 
     Returns:
         float32 (N, rays) readings in ``[0, range_max]``, ``no_return`` where nothing valid.
     """
     if spec.is_ideal:  # inf (no hit) fails the range test too
-        if lidar_kernel.AVAILABLE:
+        if resolve_backend(backend) == "numba":
             return lidar_kernel.ideal_readings(distances, spec.range_min, spec.range_max, spec.no_return)
         valid = (distances >= spec.range_min) & (distances <= spec.range_max)
         return np.where(valid, distances, spec.no_return).astype(np.float32)
@@ -264,13 +268,13 @@ class Lidar:
 
     Args:
         spec: sensor spec shared by all robots.
-        backend: geometry kernel, see :func:`cast` (``"auto"``: numba when installed).
+        backend: kernel of :func:`cast` and :func:`to_readings` (``"auto"``: numba when
+            installed; ``"numpy"`` runs nothing compiled).
     """
 
     def __init__(self, spec: LidarSpec | None = None, backend: str = "auto") -> None:
         self.spec = spec if spec is not None else LidarSpec()
         self.backend = resolve_backend(backend)
-        self.bearings = ray_bearings(self.spec.rays)
 
     def distances(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Exact float64 (N, rays) distances, ``inf`` for no hit; bearing jitter drawn from ``rng``."""
@@ -283,7 +287,7 @@ class Lidar:
 
     def scan(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Readings of every robot, float32 (N, rays), rows in ``geometry.origins`` order."""
-        return to_readings(self.distances(geometry, rng), self.spec, rng)
+        return to_readings(self.distances(geometry, rng), self.spec, rng, self.backend)
 
 
 def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:

@@ -89,7 +89,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from formation_env.analysis.metrics import edge_series
+from formation_env.analysis.edges import edge_series
 from formation_env.analysis.recording import Recording
 from formation_env.sim.ids import agent_title
 from formation_env.viz.figure_io import DPI, save_figure

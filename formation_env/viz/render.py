@@ -114,7 +114,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from formation_env.sensors.lidar import ray_bearings
+from formation_env.sensors.scan import ray_bearings
 from formation_env.sim.ids import robot_label
 from formation_env.sim.specs import CircleObstacle, PolygonObstacle, SegmentObstacle
 from formation_env.viz.pygame_support import TextCache, import_pygame

@@ -38,7 +38,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
-from formation_env.analysis.metrics import edge_errors
+from formation_env.analysis.edges import edge_errors
 from formation_env.analysis.recording import Recording
 from formation_env.sim.ids import agent_title, robot_label
 from formation_env.viz.figure_io import DPI, save_figure
