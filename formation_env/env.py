@@ -75,6 +75,9 @@ included: ``reset(seed)`` derives independent generators for the layout, the sen
 event timeline from one ``SeedSequence``. ``reset(seed=None)`` uses the config's ``seed`` on
 the first reset and continues the generator afterwards.
 
+Scope: this module is the env's reference page (above) and its step loop; it runs a little
+over ~500 lines because the docstring is the documentation users read with ``help()``.
+
 Version history
 * v0: initial release.
 """
@@ -446,7 +449,8 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         world = self.world
         geometry = world.geometry()
         if self.lidar is None:
-            rows = to_readings(pymunk_cast(world, self.config.lidar), self.config.lidar, self._sensor_rng)
+            distances = pymunk_cast(world, self.config.lidar)
+            rows = to_readings(distances, self.config.lidar, self._sensor_rng, backend="numpy")
         else:
             rows = self.lidar.scan(geometry, self._sensor_rng)
         self._scans = dict(zip(world.names, rows, strict=True))

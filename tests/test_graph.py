@@ -55,3 +55,15 @@ def test_two_robots_hand_worked():
     assert g.source.tolist() == [0, 1] and g.target.tolist() == [1, 0]
     assert g.error.tolist() == pytest.approx([0.15, -0.05])
     assert g.neighbor_count.tolist() == [1, 1]
+
+
+def test_large_crowd_on_the_grid_path_keeps_source_then_target_order():
+    # Above spatial.DENSE_PAIRS candidate pairs the neighbour search runs on a grid, whose
+    # output is grouped by cell; the graph must still list edges by source, then target.
+    rng = np.random.default_rng(3)
+    positions = rng.uniform(-12, 12, (700, 2))
+    desired = np.full(700, 0.8)
+    g = sensing_graph(positions, desired, 0.05, 1.2)
+    expected = [(i, j) for i, j, *_ in _brute(positions, desired, 0.05, 1.2)]
+    assert list(zip(g.source.tolist(), g.target.tolist(), strict=True)) == expected
+    np.testing.assert_array_equal(g.bounds, np.searchsorted(g.source, np.arange(701)))

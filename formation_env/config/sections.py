@@ -205,15 +205,17 @@ class RandomEvents(StrictModel):
 Event = Annotated[SpawnEvent | DespawnEvent | ExitEvent | RandomEvents, Field(discriminator="type")]
 ScriptedEvent = SpawnEvent | DespawnEvent | ExitEvent
 
-#: Task names; other tasks extend this Literal (and add their own fields to TaskConfig).
+#: Task names, one per reward function registered in formation_env.scenario.tasks.
 TaskName = Literal["formation"]
 
 
 class TaskConfig(StrictModel):
     """What the env rewards (YAML section ``task``): the task name and the weights of its terms.
 
-    The terms themselves (formation error, control effort, collisions) are defined by the env
-    for each task; add a task by extending ``TaskName`` (and fields here, if it needs them).
+    The terms themselves (formation error, control effort, collisions) are reward functions in
+    :mod:`formation_env.scenario.tasks`. Adding a task takes two edits: its name in ``TaskName``
+    (validated here) and its reward function registered under that name there (plus fields
+    here, if it needs them); a test checks that the two sets of names agree.
     """
 
     name: TaskName = Field("formation", description="which reward/termination the env uses")

@@ -100,6 +100,8 @@ def sensing_graph(
         )
         return SensingGraph(source, target, distance, error, bounds, squared)
     source, target, _, _, d2 = pairs_within(positions, positions, reach, np.arange(n))
+    order = np.lexsort((target, source))  # the grid search groups by cell, not by robot
+    source, target, d2 = source[order], target[order], d2[order]
     distance = np.sqrt(d2)
     error = distance - mast_radius - desired[source]
     return SensingGraph(

@@ -26,6 +26,10 @@ LIDAR queries see masts and statics (and bodies when visible), never their own r
 Robots can be added and removed while the world runs (``add_robot`` / ``remove_robot``); the
 space is never rebuilt. Anything non-finite is refused with a ``ValueError`` before it can
 reach pymunk.
+
+Scope: one module over ~500 lines on purpose. :class:`World` owns the pymunk space, and every
+method here reads or writes it (bodies, batch state, contacts, placement queries); splitting
+it would hand the space around between modules.
 """
 
 from __future__ import annotations

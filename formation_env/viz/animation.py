@@ -62,6 +62,9 @@ Size: a 60 s run at 10 Hz with ``stride=2`` (300 frames) gives a GIF of about 0.
 formation that settles in place and about 1.2 MB for one that drifts across the view for the
 whole run (the encoder stores only the box that changed between frames). Measured drawing and
 encoding times are in the README's Performance section.
+
+Scope: one module (a little over ~500 lines): :class:`Replay` draws a frame and the writers
+encode the frames it draws; they share the palette-indexed canvas.
 """
 
 from __future__ import annotations
