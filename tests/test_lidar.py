@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import formation_env
 from formation_env.sensors import lidar_kernel
 from formation_env.sensors.lidar import Lidar, cast, pymunk_cast, resolve_backend, to_readings
 from formation_env.sensors.scan import ray_bearings
@@ -266,3 +267,101 @@ def test_numpy_and_compiled_backends_give_identical_ideal_readings(monkeypatch):
     compiled = to_readings(distances, spec, backend="numba")
     _forbid_compiled(monkeypatch)
     np.testing.assert_array_equal(to_readings(distances, spec, backend="numpy"), compiled)
+
+
+def _hand_worked_world() -> World:
+    """nexus_1 at the origin (heading 0) in a 9 m x 8 m arena, with one obstacle of each kind on
+    rays whose readings are known by hand, and nexus_2 off the axes."""
+    obstacles = [
+        CircleObstacle(center=(0.0, -2.0), radius=0.5),  # ray 90 (-y): 2.0 - 0.5
+        SegmentObstacle(a=(-3.0, -1.0), b=(-3.0, 1.0)),  # ray 0 (-x): 3.0
+        PolygonObstacle(vertices=[(2.0, 1.5), (3.0, 1.5), (3.0, 3.5), (2.0, 3.5)]),  # ray 225: 2 sqrt 2
+    ]
+    world = World(arena=Arena(width=9.0, height=8.0), obstacles=obstacles)
+    world.add_robot("nexus_1", (0.0, 0.0))
+    world.add_robot("nexus_2", (-1.5, 2.5), heading=0.7)
+    return world
+
+
+#: nexus_1's hand-worked readings (m) by ray index: walls at x = 4.5 (ray 180) and y = 4 (ray 270).
+_HAND_WORKED = {0: 3.0, 90: 1.5, 180: 4.5, 225: 2.0 * math.sqrt(2.0), 270: 4.0}
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_each_kernel_matches_pymunk_ray_by_ray_with_walls_and_obstacles(backend):
+    """Noise off, walls and all three obstacle kinds present: every ray of both robots agrees with
+    pymunk's ``Space.segment_query_first`` (same hit/no-hit, 1e-9 m), and the rays whose
+    readings are known by hand read them. The numpy kernel runs even when numba is installed."""
+    if backend == "numba" and not lidar_kernel.AVAILABLE:
+        pytest.skip("numba is not installed")
+    world = _hand_worked_world()
+    spec = LidarSpec()
+    oracle = pymunk_cast(world, spec)
+    ours = cast(world.geometry(), spec, backend=backend)
+    np.testing.assert_array_equal(np.isfinite(ours), np.isfinite(oracle))
+    hit = np.isfinite(oracle)
+    assert hit.sum() > 500  # the walls close every ray of both robots but those to a mast
+    assert np.max(np.abs(ours[hit] - oracle[hit])) <= 1e-9
+    scan = Lidar(spec, backend=backend).scan(world.geometry())
+    for ray, reading in _HAND_WORKED.items():
+        assert ours[0, ray] == pytest.approx(reading, abs=1e-9), ray
+        assert oracle[0, ray] == pytest.approx(reading, abs=1e-9), ray
+        assert scan[0, ray] == pytest.approx(reading, abs=1e-6), ray
+
+
+def test_env_numpy_backend_runs_nothing_compiled_when_forced(monkeypatch):
+    monkeypatch.setenv("FORMATION_ENV_LIDAR", "numpy")
+    env = formation_env.parallel_env("arena_obstacles")
+    assert env.lidar.backend == "numpy"
+    _forbid_compiled(monkeypatch)
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = env.step({a: np.full(2, 0.1) for a in env.agents})
+    assert all(np.count_nonzero(o) > 10 for o in obs.values())
+
+
+def test_pymunk_backend_refuses_bearing_jitter():
+    with pytest.raises(ValueError, match="bearing jitter"):
+        formation_env.parallel_env("basic_4", lidar_backend="pymunk", lidar={"bearing_std": 0.01})
+
+
+@pytest.mark.skipif(not lidar_kernel.AVAILABLE, reason="needs numba for the compiled side")
+def test_env_numpy_and_numba_backends_give_the_same_observations_on_churn(monkeypatch):
+    """Random joins and leaves, noise and bearing jitter, the thesis controller in the loop: the
+    two kernels' observations agree within 1e-9 m at every step, for every agent."""
+    from baselines import ThesisController
+
+    sections = {
+        "world": {"max_time": 12.0},
+        "lidar": {"noise_std": 0.01, "dropout": 0.05, "bearing_std": 0.002},
+        "events": [
+            {
+                "type": "random",
+                "join_rate": 0.5,
+                "leave_rate": 0.3,
+                "max_joins": 3,
+                "max_leaves": 2,
+                "start": 1.0,
+            }
+        ],
+    }
+    traces = {}
+    for backend in ("numba", "numpy"):
+        if backend == "numpy":
+            _forbid_compiled(monkeypatch)  # the numpy side must not borrow the compiled kernel
+        env = formation_env.parallel_env("random_churn", lidar_backend=backend, **sections)
+        policy = ThesisController.from_env(env)
+        obs, _ = env.reset(seed=4)
+        policy.reset(4)
+        trace = [obs]
+        while env.agents:
+            obs, *_ = env.step(policy.act(obs))
+            trace.append(obs)
+        traces[backend] = (trace, [(e["time"], e["type"], e["agent"]) for e in env.event_log])
+    (a, events_a), (b, events_b) = traces["numba"], traces["numpy"]
+    assert events_a == events_b and len(events_a) >= 3
+    assert len(a) == len(b) == 121
+    for step_a, step_b in zip(a, b, strict=True):
+        assert step_a.keys() == step_b.keys()
+        for agent in step_a:
+            assert np.max(np.abs(step_a[agent].astype(np.float64) - step_b[agent])) <= 1e-9, agent
