@@ -99,3 +99,37 @@ def test_missing_config_file_via_subprocess(tmp_path):
     )
     assert result.returncode == 2
     assert "missing.yaml" in result.stderr and "Traceback" not in result.stderr
+
+
+#: The options configs/thesis/estimator_mismatch.yaml gives its policy (thesis-estimator).
+MISMATCH_OPTIONS = {"estimator": "appendix", "c2": 2.9, "v_min": 0.02}
+
+
+def _run_mismatch(tmp_path, name: str, *args: str) -> tuple[dict, Recording]:
+    """20 s of estimator_mismatch through the command line; (metrics.json, recording)."""
+    out = tmp_path / name
+    argv = ["run", "thesis/estimator_mismatch", "--out", str(out), "--set", "world.max_time=20"]
+    assert main([*argv, "--quiet", "--no-animation", *args]) == 0
+    return json.loads((out / "metrics.json").read_text()), Recording.load(out / "recording.npz")
+
+
+def test_scenario_policy_options_reach_the_controller(tmp_path):
+    """Robot 4 wants 1.0 m, its neighbours 0.9 m. The thesis: without the mismatch estimator the
+    formation drifts; with it (c2 = 2.9, dead zone on) it stops. Drift is measured over the last
+    10 s: about 0.022 m/s with ``--policy thesis``, 0 with the config's own policy and options,
+    and 0.005 m/s once ``--set policy.options.v_min=0`` turns the dead zone off (README's
+    ablation: the dead zone is what stops it)."""
+    own, own_rec = _run_mismatch(tmp_path, "config")
+    assert own["policy"] == {"name": "thesis-estimator", "options": MISMATCH_OPTIONS}
+    assert own["centroid"]["drift_speed"] < 1e-9
+    # The last ten commands (the final row commands nothing): the dead zone holds every robot still.
+    np.testing.assert_array_equal(own_rec.commands[-11:-1], 0.0)
+
+    plain, _ = _run_mismatch(tmp_path, "thesis", "--policy", "thesis")
+    assert plain["policy"] == {"name": "thesis", "options": {}}
+    assert 0.018 < plain["centroid"]["drift_speed"] < 0.026
+
+    off, off_rec = _run_mismatch(tmp_path, "no_dead_zone", "--set", "policy.options.v_min=0")
+    assert off["policy"] == {"name": "thesis-estimator", "options": {**MISMATCH_OPTIONS, "v_min": 0}}
+    assert 1e-3 < off["centroid"]["drift_speed"] < plain["centroid"]["drift_speed"]
+    assert np.abs(off_rec.commands[-11:-1]).max() > 1e-4  # nothing zeroes the commands: still moving
