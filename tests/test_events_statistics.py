@@ -236,11 +236,9 @@ def test_exit_that_cannot_get_out_of_range_is_removed_at_the_timeout(timeout, re
     assert gone == pytest.approx(removed_at, abs=1e-9)
 
 
-def test_exit_out_of_range_is_removed_on_the_next_step_not_the_same_one():
-    """nexus_3 starts 4 m from the others: its scan shows nothing within range when its exit
-    starts at 1.0 s. It is still in the world (and in every scan) in that step, and removed in
-    the next, not timed out."""
-    env = formation_env.parallel_env(
+def _far_exit(exit_time: float):
+    """nexus_3 starts 4 m from the other two and exits at ``exit_time`` (s)."""
+    return formation_env.parallel_env(
         {
             "name": "far_exit",
             "world": {"max_time": 2.0},
@@ -249,17 +247,43 @@ def test_exit_out_of_range_is_removed_on_the_next_step_not_the_same_one():
                 {"name": "nexus_2", "position": [0.85, 0.0]},
                 {"name": "nexus_3", "position": [0.0, 4.0]},
             ],
-            "events": [{"type": "exit", "time": 1.0, "name": "nexus_3", "timeout": 5.0}],
+            "events": [{"type": "exit", "time": exit_time, "name": "nexus_3", "timeout": 5.0}],
         }
     )
+
+
+@pytest.mark.parametrize("exit_time", [0.0, 1.0])
+def test_exit_out_of_range_is_removed_on_the_next_step_not_the_same_one(exit_time):
+    """nexus_3's scan shows nothing within range when its exit starts (at reset, or in a step).
+    It is still in the world (and in every scan) then, and removed one step later, not timed out."""
+    env = _far_exit(exit_time)
     env.reset(seed=0)
-    presence = {}
+    presence = {0.0: "nexus_3" in env.world}
     while env.agents:
         env.step({})
         presence[round(env.time, 6)] = "nexus_3" in env.world
-    assert presence[1.0] and not presence[1.1]
+    assert presence[exit_time] and not presence[round(exit_time + DT, 6)]
     done = [e for e in env.event_log if e["type"] == "exit_done"]
-    assert len(done) == 1 and done[0]["time"] == pytest.approx(1.1) and done[0]["timed_out"] is False
+    assert len(done) == 1 and done[0]["time"] == pytest.approx(exit_time + DT)
+    assert done[0]["timed_out"] is False
+
+
+def test_despawned_robot_reports_its_last_scan_in_its_leave_step():
+    """A despawn takes the robot out before this step's scan: its observation in the leave step
+    (terminated) is the scan it saw the step before, a valid (rays,) float32 array."""
+    env = formation_env.parallel_env(
+        "basic_4", world={"max_time": 1.0}, events=[{"type": "despawn", "time": 0.5, "name": "nexus_2"}]
+    )
+    obs, _ = env.reset(seed=0)
+    while env.agents:
+        previous = obs["nexus_2"].copy() if "nexus_2" in obs else None
+        obs, _, terminations, _, _ = env.step({})
+        if env.time == pytest.approx(0.5):
+            assert terminations["nexus_2"] and obs["nexus_2"].dtype == np.float32
+            np.testing.assert_array_equal(obs["nexus_2"], previous)
+            assert np.count_nonzero(previous) > 0
+            assert env.observation_space("nexus_2").contains(obs["nexus_2"])
+    assert "nexus_2" not in obs
 
 
 def test_random_exit_uses_the_blocks_exit_timeout():
@@ -336,6 +360,42 @@ def test_random_leave_never_picks_an_approaching_robot():
         picked.add(despawned[0])
         assert "nexus_4" in env.events.scripted  # still approaching
     assert picked == {"nexus_1", "nexus_2", "nexus_3"}
+
+
+@pytest.mark.parametrize("mode", ["lattice", "approach"])
+def test_random_join_next_to_two_robots_takes_one_of_the_two_apex_slots(mode):
+    """Two robots 0.85 m apart (the lattice spacing d + mast_radius): the free lattice slots
+    next to both are the apexes of the two equilateral triangles, (0.425, +-0.736) m. A
+    ``lattice`` join appears on one; an ``approach`` join appears ``approach_distance`` (1.5 m)
+    further out from the robots' centroid (0.425, 0) and is scripted towards the slot at
+    ``approach_speed``. Over 200 seeds each slot is taken (P(one side only) = 2^-199)."""
+    random = {"join_rate": 1.0, "max_joins": 1, "join_mode": mode, "approach_distance": 1.5}
+    config = _config({**random, "approach_speed": 0.25}, max_time=100.0)
+    world = World(config.robot)
+    world.add_robot("nexus_1", (0.0, 0.0))
+    world.add_robot("nexus_2", (0.85, 0.0))
+    engine = EventEngine(config)
+    height = 0.85 * math.sqrt(3) / 2
+    slots = np.array([[0.425, height], [0.425, -height]])
+    starts = slots if mode == "lattice" else np.array([[0.425, height + 1.5], [0.425, -height - 1.5]])
+    taken = np.zeros(2, dtype=int)
+    for seed in range(200):
+        engine.reset(np.random.default_rng(seed))
+        changes = engine.apply_due(world, 100.0, ["nexus_1", "nexus_2"])  # P(no join) = e^-100
+        (record,) = changes.log
+        name = record["agent"]
+        hit = np.flatnonzero(np.linalg.norm(starts - world.robot(name).position, axis=1) < 1e-9)
+        assert len(hit) == 1, world.robot(name).position
+        taken[hit[0]] += 1
+        if mode == "lattice":
+            assert record["type"] == "spawn" and changes.joined == [name] and not engine.scripted
+        else:
+            assert record["type"] == "approach" and changes.joined == []
+            bot = engine.scripted[name]
+            assert bot.mode == "approach" and bot.speed == 0.25
+            np.testing.assert_allclose(bot.toward, slots[hit[0]], atol=1e-12)
+        world.remove_robot(name)
+    assert taken.min() > 0
 
 
 # ---------------------------------------------------------------------------------- ids

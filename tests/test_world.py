@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from formation_env.sim.specs import Arena, CircleObstacle, PolygonObstacle, RobotSpec
-from formation_env.sim.world import World
+from formation_env.sensors.lidar import pymunk_cast
+from formation_env.sim.specs import Arena, CircleObstacle, LidarSpec, PolygonObstacle, RobotSpec
+from formation_env.sim.world import World, lattice_world
 
 
 def test_commanded_velocity_is_reached_at_the_force_bound():
@@ -132,3 +133,40 @@ def test_duplicate_name_and_bad_specs():
         World(control_dt=0.0)
     with pytest.raises(ValueError, match="physics_substeps"):
         World(physics_substeps=0)
+
+
+@pytest.mark.parametrize("n", [5, 40])  # 40: at and above 32 commands go in one pymunk.batch write
+def test_set_commands_drives_each_named_robot_and_no_other(n):
+    world = lattice_world(n)
+    names = world.names
+    chosen = names[::-1][: max(n - 5, 3)]  # reversed, a subset: rows are looked up by name
+    commands = np.array([[0.01 * (k % 7) - 0.03, 0.02 - 0.005 * (k % 5)] for k in range(len(chosen))])
+    start = world.positions().copy()
+    world.set_commands(chosen, commands)
+    for _ in range(10):  # 1 s: at 2 m/s^2 every command (< 0.05 m/s) is reached after 0.03 s
+        world.step()
+    velocity = dict(zip(names, world.velocities(), strict=True))
+    for name, command in zip(chosen, commands, strict=True):
+        np.testing.assert_allclose(velocity[name], command, atol=1e-9, err_msg=name)
+    for name in set(names) - set(chosen):
+        np.testing.assert_array_equal(velocity[name], 0.0, err_msg=name)
+    moved = dict(zip(names, world.positions() - start, strict=True))
+    # 1 s at the command, less the ramp: 0.03 s at half speed (0.015 s of the command).
+    for name, command in zip(chosen, commands, strict=True):
+        np.testing.assert_allclose(moved[name], command * (1.0 - 0.0125), atol=2e-3, err_msg=name)
+
+
+def test_a_removed_robot_neither_collides_nor_reflects_rays():
+    world = World()
+    world.add_robot("nexus_1", (0.0, 0.0))
+    world.add_robot("nexus_2", (1.0, 0.0))
+    spec = LidarSpec()
+    assert np.isfinite(pymunk_cast(world, spec)[0, 180])  # nexus_2's mast straight ahead
+    world.remove_robot("nexus_2")
+    assert "nexus_2" not in world and world.names == ["nexus_1"]
+    assert not np.isfinite(pymunk_cast(world, spec)[0, 180])  # pymunk's own query: mast gone
+    world.set_command("nexus_1", (0.3, 0.0))
+    for _ in range(50):  # 5 s at 0.3 m/s: through where nexus_2's body was
+        world.step()
+        assert not world.in_contact()["nexus_1"]
+    assert world.positions()[0, 0] > 1.2  # past its centre; bodies would have met at 0.6
