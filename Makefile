@@ -9,7 +9,7 @@ export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 export PYTHONHASHSEED ?= 0
 
-.PHONY: setup demo test bench lint clean
+.PHONY: setup demo test bench lint mutate clean
 
 setup: $(STAMP)
 
@@ -35,5 +35,21 @@ lint: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/ruff format --check $(LINTED)
 
+# Mutation testing of sim/, scenario/, config/, sensors/ and env.py ([tool.mutmut] in
+# pyproject.toml): not part of `make test`. Starts afresh; writes the mutants that were not
+# killed to mutants/survivors.txt (`mutmut show NAME` shows one) and prints the score per
+# package. Killed counts timeouts and crashes; "no tests" mutants count as not killed.
+MUTMUT_SCORE := awk -F'[.:]' '{p = ($$2 == "env") ? "env.py" : $$2; s = $$NF; sub(/^ +/, "", s); \
+	n[p]++; N++; if (s ~ /^(killed|timeout|segfault)$$/) {k[p]++; K++}} \
+	END {for (p in n) printf "%-9s %5d / %5d killed (%.0f%%)\n", p, k[p], n[p], 100 * k[p] / n[p]; \
+	printf "%-9s %5d / %5d killed (%.0f%%)\n", "total", K, N, 100 * K / N}'
+
+mutate: $(STAMP)
+	rm -rf mutants
+	NUMBA_DISABLE_JIT=1 FORMATION_ENV_LIDAR=numpy HYPOTHESIS_PROFILE=mutate \
+		$(BIN)/mutmut run --max-children 2 > mutants.log 2>&1 || (tail -50 mutants.log; exit 1)
+	$(BIN)/mutmut results > mutants/survivors.txt
+	$(BIN)/mutmut results --all true | $(MUTMUT_SCORE)
+
 clean:
-	rm -rf $(VENV) runs .pytest_cache .hypothesis
+	rm -rf $(VENV) runs mutants mutants.log .pytest_cache .hypothesis
