@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import formation_env
-from formation_env.config import load_config
+from formation_env.config import ConfigError, load_config
 from formation_env.scenario.events import EventEngine
 from formation_env.sim.world import World
 
@@ -426,3 +426,70 @@ def test_join_ids_follow_the_largest_explicit_index():
     spawned = [e["agent"] for e in env.event_log if e["type"] == "spawn"]
     assert spawned == ["nexus_7", *new]
     assert seen == set(env.possible_agents)
+
+
+# ---------------------------------------------------------------------------------- timeline checks
+
+
+def _timeline(events: list[dict], **world) -> dict:
+    """basic_4-sized scenario dict (60 s) with these events; lattice ids nexus_1..nexus_4."""
+    return {
+        "name": "timeline",
+        "world": {"max_time": 60.0, **world},
+        "agents": {"lattice": {"n": 4}},
+        "events": events,
+    }
+
+
+def test_events_at_the_bounds_of_the_episode_are_accepted():
+    """An event at exactly max_time, a random block starting at max_time, and a window with
+    stop == start are all inside the episode."""
+    config = load_config(
+        _timeline(
+            [
+                {"type": "despawn", "time": 60.0, "name": "nexus_2"},
+                {"type": "random", "start": 60.0, "stop": 60.0, "join_rate": 1.0, "max_joins": 1},
+            ]
+        )
+    )
+    assert config.random_events.effective_stop(60.0) == 60.0
+    window = load_config(_timeline([{"type": "random", "start": 20.0, "stop": 20.0}]))
+    assert window.random_events.effective_stop(60.0) == 20.0
+
+
+@pytest.mark.parametrize(
+    ("events", "world", "problem"),
+    [
+        (
+            [{"type": "despawn", "time": 60.01, "name": "nexus_2"}],
+            {},
+            r"events\[0\]\.time: 60\.01 s is after",
+        ),
+        ([{"type": "random", "start": 60.5}], {}, r"events\[0\]\.start: 60\.5 s is after world\.max_time"),
+        (
+            [{"type": "random", "start": 20.0, "stop": 19.9}],
+            {},
+            r"events\[0\]\.stop: 19\.9 s is before start",
+        ),
+        (
+            [{"type": "spawn", "time": 1.0, "name": "nexus_5", "position": [2.9, 0.0]}],
+            {"arena": {"width": 6.0, "height": 6.0}},
+            r"events\[0\]\.position: nexus_5 at \(2\.9, 0\) is not inside world\.arena",
+        ),
+        (
+            [{"type": "spawn", "time": 1.0, "name": "nexus_3", "position": [5.0, 5.0]}],
+            {},
+            r"events\[0\]\.name: nexus_3 already exists \(agents\.lattice\)",
+        ),
+    ],
+    ids=[
+        "time-after-max-time",
+        "start-after-max-time",
+        "stop-before-start",
+        "spawn-outside-arena",
+        "lattice-id",
+    ],
+)
+def test_events_outside_the_episode_or_the_arena_name_the_field(events, world, problem):
+    with pytest.raises(ConfigError, match=problem):
+        load_config(_timeline(events, **world))
