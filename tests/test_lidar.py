@@ -365,3 +365,57 @@ def test_env_numpy_and_numba_backends_give_the_same_observations_on_churn(monkey
         assert step_a.keys() == step_b.keys()
         for agent in step_a:
             assert np.max(np.abs(step_a[agent].astype(np.float64) - step_b[agent])) <= 1e-9, agent
+
+
+@pytest.mark.parametrize(
+    ("noise_std", "noise_rel"), [(0.01, 0.0), (0.0, 0.02)], ids=["absolute-only", "proportional-only"]
+)
+def test_each_range_noise_term_alone_has_its_sigma(noise_std, noise_rel):
+    """sigma = noise_std + noise_rel * r with only one term set: the z-scores of 144k samples
+    have mean 0 and standard deviation 1 (standard errors 0.003 and 0.002; bounds 0.02)."""
+    world = _noise_world()
+    exact = cast(world.geometry(), LidarSpec())
+    spec = LidarSpec(noise_std=noise_std, noise_rel=noise_rel)
+    rng = np.random.default_rng(5)
+    samples = np.stack([to_readings(exact, spec, rng)[0] for _ in range(400)]).astype(np.float64)
+    z = (samples - exact[0]) / (noise_std + noise_rel * exact[0])
+    assert abs(z.mean()) < 0.02
+    assert z.std() == pytest.approx(1.0, abs=0.02)
+
+
+def test_noisy_readings_outside_the_range_limits_report_no_return():
+    """A wall 0.5 m ahead and range limits [0.5, 1.0] m: with 0.05 m noise half the readings fall
+    below range_min and must read no_return (-1), the others stay within the limits."""
+    world = World(obstacles=[SegmentObstacle(a=(0.5, -3.0), b=(0.5, 3.0))])
+    world.add_robot("nexus_1", (0.0, 0.0))
+    spec = LidarSpec(noise_std=0.05, range_min=0.5, range_max=1.0, no_return=-1.0)
+    rng = np.random.default_rng(6)
+    ahead = np.array([to_readings(cast(world.geometry(), spec), spec, rng)[0, 180] for _ in range(400)])
+    lost = ahead == -1.0
+    assert 0.4 < lost.mean() < 0.6  # P(below 0.5 m) = 1/2; 400 draws: 4 standard errors
+    assert ((ahead[~lost] >= 0.5) & (ahead[~lost] <= 1.0)).all()
+
+
+@pytest.mark.parametrize(
+    "fields", [{"noise_std": 0.01}, {"noise_rel": 0.01}, {"dropout": 0.1}, {"bearing_std": 0.01}]
+)
+def test_any_random_term_needs_a_generator(fields):
+    world = _noise_world()
+    with pytest.raises(ValueError, match=r"needs a numpy Generator \(rng\)"):
+        Lidar(LidarSpec(**fields)).scan(world.geometry())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_bearing_jitter_is_applied_in_the_robot_frame(backend):
+    """The same jitter draws give the same hits for a robot facing +y with its neighbour 1 m
+    ahead as for one facing +x with its neighbour 1 m ahead."""
+    spec = LidarSpec(bearing_std=0.01)
+    rows = []
+    for heading, other in ((0.0, (1.0, 0.0)), (math.pi / 2, (0.0, 1.0))):
+        world = World()
+        world.add_robot("nexus_1", (0.0, 0.0), heading=heading)
+        world.add_robot("nexus_2", other, heading=heading)
+        rows.append(Lidar(spec, backend=backend).distances(world.geometry(), np.random.default_rng(3))[0])
+    np.testing.assert_array_equal(np.isfinite(rows[0]), np.isfinite(rows[1]))
+    assert np.isfinite(rows[0]).sum() >= 3
+    np.testing.assert_allclose(rows[0][np.isfinite(rows[0])], rows[1][np.isfinite(rows[1])], atol=1e-9)
