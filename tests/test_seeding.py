@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import subprocess
 import sys
 
@@ -235,11 +236,18 @@ def test_equal_seeds_give_equal_episodes_across_processes_on_every_backend():
     assert all(events > 0 for _, events in outputs[0].values())  # the episodes had events
     namespace: dict = {}
     exec(compile(_DIGEST_SCRIPT, "digest", "exec"), namespace)
-    np.random.default_rng(123).random(1000)  # disturb any global state: nothing may depend on it
-    for backend in _BACKENDS:
-        if backend != "pymunk":
-            assert namespace["digest"](backend, 9) == outputs[0][backend], backend
-    assert namespace["digest"]("numpy", 10) != outputs[0]["numpy"]
+    # The legacy global generators, on purpose: the env must not draw from them.
+    saved = np.random.get_state(), random.getstate()  # noqa: NPY002
+    np.random.seed(123)  # noqa: NPY002
+    random.seed(456)
+    try:
+        for backend in _BACKENDS:
+            if backend != "pymunk":
+                assert namespace["digest"](backend, 9) == outputs[0][backend], backend
+        assert namespace["digest"]("numpy", 10) != outputs[0]["numpy"]
+    finally:
+        np.random.set_state(saved[0])  # noqa: NPY002
+        random.setstate(saved[1])
 
 
 @pytest.mark.parametrize("backend", _BACKENDS)
