@@ -286,6 +286,68 @@ def test_despawned_robot_reports_its_last_scan_in_its_leave_step():
     assert "nexus_2" not in obs
 
 
+def test_exit_drives_away_at_its_speed_until_nothing_is_in_range():
+    """nexus_2 exits at 1.0 s at 0.35 m/s from its only neighbour 1.0 m away (ideal reading
+    0.95 m): it drives straight away from it, commanded at exactly 0.35 m/s, and is removed on
+    the first step whose ideal reading exceeds neighbor_range (1.2 m), not before."""
+    env = formation_env.parallel_env(
+        {
+            "name": "lone_exit",
+            "world": {"max_time": 4.0},
+            "agents": [
+                {"name": "nexus_1", "position": [0.0, 0.0]},
+                {"name": "nexus_2", "position": [1.0, 0.0]},
+            ],
+            "events": [{"type": "exit", "time": 1.0, "name": "nexus_2", "speed": 0.35, "timeout": 30.0}],
+        }
+    )
+    env.reset(seed=0)
+    readings = {}
+    while env.agents:
+        env.step({})
+        if "nexus_2" in env.world and env.time > 1.0 + 1e-9:
+            np.testing.assert_allclose(env.last_commands["nexus_2"], [0.35, 0.0], atol=1e-12)
+        if "nexus_2" in env.world:
+            p1, p2 = env.world.robot("nexus_1").position, env.world.robot("nexus_2").position
+            readings[round(env.time, 6)] = float(np.linalg.norm(p2 - p1)) - 0.05
+    (done,) = [e for e in env.event_log if e["type"] == "exit_done"]
+    gone = round(done["time"], 6)
+    assert done["timed_out"] is False and gone > 1.5  # 0.25 m to go at 0.35 m/s
+    before = round(gone - DT, 6)
+    assert readings[before] <= 1.2  # still in range at the step before: its scan saw nexus_1
+    # It was driven one more step before that scan showed nothing: the reading then is past 1.2 m.
+    assert readings[before] + 0.35 * DT > 1.2
+
+
+def test_approach_heads_for_its_toward_point_not_for_what_it_sees():
+    """nexus_3 spawns at (3, 0) approaching (3, 3) at 0.3 m/s while the other two robots are
+    behind it (-x): its command is (0, 0.3) m/s until it arrives."""
+    env = formation_env.parallel_env(
+        {
+            "name": "approach_toward",
+            "world": {"max_time": 1.0},
+            "agents": [
+                {"name": "nexus_1", "position": [0.0, 0.0]},
+                {"name": "nexus_2", "position": [0.85, 0.0]},
+            ],
+            "events": [
+                {
+                    "type": "spawn",
+                    "time": 0.0,
+                    "name": "nexus_3",
+                    "position": [3.0, 0.0],
+                    "approach": {"speed": 0.3, "toward": [3.0, 3.0]},
+                }
+            ],
+        }
+    )
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step({})
+        assert "nexus_3" not in env.agents
+        np.testing.assert_allclose(env.last_commands["nexus_3"], [0.0, 0.3], atol=1e-9)
+
+
 def test_random_exit_uses_the_blocks_exit_timeout():
     """A random leave (``leave_mode: exit``) is removed ``exit_timeout`` after it starts."""
     random = {"leave_rate": 10.0, "max_leaves": 1, "start": 0.5, "exit_timeout": 1.3, "exit_speed": 0.3}
