@@ -456,8 +456,45 @@ def test_random_join_next_to_two_robots_takes_one_of_the_two_apex_slots(mode):
             bot = engine.scripted[name]
             assert bot.mode == "approach" and bot.speed == 0.25
             np.testing.assert_allclose(bot.toward, slots[hit[0]], atol=1e-12)
+        assert engine.desired[name] == config.formation.distance  # a join wants the formation's d
         world.remove_robot(name)
     assert taken.min() > 0
+
+
+def test_random_join_waits_for_a_free_slot():
+    """With one robot there is no slot next to two: the join stays queued (not dropped) and
+    happens once a second robot is there."""
+    config = _config({"join_rate": 1.0, "max_joins": 1}, max_time=100.0)
+    world = World(config.robot)
+    world.add_robot("nexus_1", (0.0, 0.0))
+    engine = EventEngine(config)
+    engine.reset(np.random.default_rng(0))
+    assert engine.apply_due(world, 100.0, ["nexus_1"]).joined == []
+    world.add_robot("nexus_2", (0.85, 0.0))
+    (name,) = engine.apply_due(world, 100.0, ["nexus_1", "nexus_2"]).joined
+    assert name == "nexus_5"  # after the lattice's nexus_1..nexus_4
+
+
+def test_approach_join_without_room_outside_the_arena_appears_on_its_slot():
+    """Arena 3 m x 2.4 m around the pair: 1.5 m beyond either apex slot is outside the walls,
+    so the newcomer appears on the slot itself (still scripted towards it)."""
+    random = {"join_rate": 1.0, "max_joins": 1, "join_mode": "approach", "approach_distance": 1.5}
+    config = _config(
+        random, max_time=100.0, world={"arena": {"width": 3.0, "height": 2.4, "center": [0.425, 0.0]}}
+    )
+    world = World(config.robot, arena=config.world.arena)
+    world.add_robot("nexus_1", (0.0, 0.0))
+    world.add_robot("nexus_2", (0.85, 0.0))
+    engine = EventEngine(config)
+    height = 0.85 * math.sqrt(3) / 2
+    for seed in range(10):
+        engine.reset(np.random.default_rng(seed))
+        (record,) = engine.apply_due(world, 100.0, ["nexus_1", "nexus_2"]).log
+        position = world.robot(record["agent"]).position
+        assert record["type"] == "approach"
+        assert abs(position[0] - 0.425) < 1e-9 and abs(abs(position[1]) - height) < 1e-9, position
+        np.testing.assert_allclose(engine.scripted[record["agent"]].toward, position, atol=1e-12)
+        world.remove_robot(record["agent"])
 
 
 # ---------------------------------------------------------------------------------- ids

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+import formation_env
 from formation_env.sensors.lidar import pymunk_cast
 from formation_env.sim.specs import Arena, CircleObstacle, LidarSpec, PolygonObstacle, RobotSpec
 from formation_env.sim.world import World, lattice_world
@@ -148,6 +149,7 @@ def test_set_commands_drives_each_named_robot_and_no_other(n):
     velocity = dict(zip(names, world.velocities(), strict=True))
     for name, command in zip(chosen, commands, strict=True):
         np.testing.assert_allclose(velocity[name], command, atol=1e-9, err_msg=name)
+        np.testing.assert_array_equal(world.robot(name).command, command, err_msg=name)
     for name in set(names) - set(chosen):
         np.testing.assert_array_equal(velocity[name], 0.0, err_msg=name)
     moved = dict(zip(names, world.positions() - start, strict=True))
@@ -170,3 +172,32 @@ def test_a_removed_robot_neither_collides_nor_reflects_rays():
         world.step()
         assert not world.in_contact()["nexus_1"]
     assert world.positions()[0, 0] > 1.2  # past its centre; bodies would have met at 0.6
+
+
+def test_the_env_builds_its_world_from_the_config():
+    """Control period, robot spec, arena and obstacles of the config, each visible by hand:
+    one 0.05 s step at a 1 m/s^2 force bound (2 N on 2 kg) reaches 0.05 m/s; pymunk's body circle
+    has the config's radius; ray 180 reads the obstacle disc at 2.0 - 0.3 m, ray 0 the wall at 4 m."""
+    env = formation_env.parallel_env(
+        {
+            "name": "built",
+            "world": {
+                "control_dt": 0.05,
+                "max_time": 1.0,
+                "arena": {"width": 8.0, "height": 8.0},
+                "obstacles": [{"type": "circle", "center": [2.0, 0.0], "radius": 0.3}],
+            },
+            "robot": {"mass": 2.0, "max_accel": 1.0, "body_radius": 0.25},
+            "agents": [
+                {"name": "nexus_1", "position": [0.0, 0.0]},
+                {"name": "nexus_2", "position": [0.0, 1.5]},
+            ],
+        }
+    )
+    env.reset(seed=0)
+    obs, *_ = env.step({"nexus_1": (0.3, 0.0)})
+    assert env.time == pytest.approx(0.05)
+    assert env.world.velocities()[0, 0] == pytest.approx(0.05, abs=2e-3)
+    assert env.world.robot("nexus_1").body_shape.radius == 0.25
+    assert obs["nexus_1"][180] == pytest.approx(1.7, abs=5e-3)  # it moved ~1 mm towards it
+    assert obs["nexus_1"][0] == pytest.approx(4.0, abs=5e-3)
