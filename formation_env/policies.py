@@ -43,7 +43,8 @@ def make_policy(name: str, env: Any, **options: Any) -> Any:
         return entry.load()(env, **options)
     if Path(name).exists():
         raise ValueError(
-            f"policy {name!r}: loading a trained model needs a model loader registered under "
-            f"{ENTRY_POINT_GROUP!r}; none is installed yet"
+            f"policy {name!r}: loading a trained model is provided by baselines.learned "
+            "(install formation-env with the 'train' extra), which this version does not ship yet; "
+            f"registered policies: {', '.join(policy_names())}"
         )
     raise ValueError(f"unknown policy {name!r}; known policies: {', '.join(policy_names())}")

@@ -247,3 +247,10 @@ def test_thesis_controller_reads_desired_distance_when_first_seen():
     np.testing.assert_allclose(out["nexus_7"], [0.0, 0.05], atol=1e-7)
     assert policy.states["nexus_7"].d == 0.9
     assert math.isclose(policy.states["nexus_1"].d, 0.8)
+
+
+def test_a_model_path_names_the_package_that_will_load_it(tmp_path):
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"PK")
+    with pytest.raises(ValueError, match=r"model\.zip'.*baselines\.learned.*'train' extra"):
+        make_policy(str(model), FakeEnv())
