@@ -19,7 +19,7 @@ edge errors, joining and leaving) are in ``docs/conventions.md``.
 0.1
 >>> formation_env.parallel_env("basic_4", lidar={"noise": 0.01})
 Traceback (most recent call last):
-formation_env.config.errors.ConfigError: invalid scenario config in ...basic_4.yaml: lidar.noise: unknown key (did you mean 'noise_std'?)
+formation_env.config.errors.ConfigError: invalid scenario config (...basic_4.yaml with overrides): keyword lidar: lidar.noise: unknown key (did you mean 'noise_std'?)
 """
 
 from __future__ import annotations

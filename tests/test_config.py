@@ -220,7 +220,7 @@ def test_dotted_overrides() -> None:
 )
 def test_bad_override_syntax(override: str) -> None:
     msg = _error("basic_4", overrides=[override])
-    assert repr(override) in msg
+    assert f"override {override}: " in msg and "with overrides" in msg  # the file is not blamed
 
 
 def test_override_index_errors() -> None:
@@ -324,9 +324,9 @@ def test_all_errors_reported_one_per_line() -> None:
     )
     lines = msg.splitlines()
     assert "basic_4.yaml" in lines[0] and "3 problems" in lines[0]
-    assert any(line.strip().startswith("lidar.nosie_std: unknown key") for line in lines)
-    assert any(line.strip().startswith("world.max_time:") for line in lines)
-    assert any(line.strip().startswith("world.control_dt:") for line in lines)
+    assert any(line.strip().startswith("keyword lidar: lidar.nosie_std: unknown key") for line in lines)
+    assert any(line.strip().startswith("keyword world: world.max_time:") for line in lines)
+    assert any(line.strip().startswith("keyword world: world.control_dt:") for line in lines)
     with pytest.raises(ConfigError) as info:
         load_config("basic_4", lidar={"nosie_std": 0.01})
     assert info.value.problems[0][0] == "lidar.nosie_std"

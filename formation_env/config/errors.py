@@ -11,24 +11,35 @@ from __future__ import annotations
 import difflib
 import types
 import typing
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Union
 
 from pydantic import BaseModel, ValidationError
 
-__all__ = ["ConfigError", "ConfigProblems", "format_loc", "problems_from"]
+__all__ = ["ConfigError", "ConfigProblems", "Origin", "format_loc", "problems_from"]
+
+
+#: Where a problem came from: ``("override", "lidar.rays=abc")`` (a dotted ``key=value``
+#: override, the CLI's ``--set``) or ``("keyword", "lidar")`` (a section keyword argument).
+Origin = tuple[str, str]
 
 
 class ConfigError(ValueError):
     """An invalid scenario config.
 
     ``str(error)`` names the source file (when there is one) and lists every problem on its
-    own line as ``field.path[i].name: problem``.
+    own line as ``field.path[i].name: problem``. A problem that lies under a value an override
+    or a section keyword set is prefixed with that override, and then the file is not called
+    wrong::
+
+        invalid scenario config (.../basic_4.yaml with overrides): override lidar.rays=abc: lidar.rays: ...
 
     Attributes:
         problems: ``[(field_path, message), ...]``; ``field_path`` is ``""`` for problems of
             the file or the call as a whole.
+        origins: one tuple per problem of the :data:`Origin` s it is attributed to; empty for
+            a problem of the base config (the file, dict or object).
         source: the file the config came from, or ``None``.
     """
 
@@ -36,16 +47,36 @@ class ConfigError(ValueError):
         self,
         problems: str | Sequence[tuple[str, str]],
         source: str | Path | None = None,
+        origins: Sequence[Sequence[Origin]] | None = None,
     ) -> None:
         if isinstance(problems, str):
             problems = [("", problems)]
         self.problems: list[tuple[str, str]] = list(problems)
+        self.origins: list[tuple[Origin, ...]] = (
+            [tuple(o) for o in origins] if origins is not None else [()] * len(self.problems)
+        )
+        if len(self.origins) != len(self.problems):
+            raise ValueError(f"origins: {len(self.origins)} entries for {len(self.problems)} problems")
         self.source: str | None = None if source is None else str(source)
-        super().__init__(self._format())
+        super().__init__(self.format())
 
-    def _format(self) -> str:
-        lines = [f"{path}: {msg}" if path else msg for path, msg in self.problems]
-        where = f" in {self.source}" if self.source else ""
+    def format(self, labels: Mapping[str, str] | None = None) -> str:
+        """The message; ``labels`` renames origin kinds (the CLI shows ``override`` as ``--set``).
+
+        One problem: one line. Several: a header line, then one indented line per problem.
+        """
+        labels = labels or {}
+        lines = []
+        for (path, msg), origins in zip(self.problems, self.origins, strict=True):
+            line = f"{path}: {msg}" if path else msg
+            named = ", ".join(f"{labels.get(kind, kind)} {text}" for kind, text in origins)
+            lines.append(f"{named}: {line}" if named else line)
+        if not self.source:
+            where = ""
+        elif all(self.origins):  # nothing wrong with the file itself
+            where = f" ({self.source} with overrides)"
+        else:
+            where = f" in {self.source}"
         if len(lines) == 1:
             return f"invalid scenario config{where}: {lines[0]}"
         head = f"invalid scenario config{where} ({len(lines)} problems):"

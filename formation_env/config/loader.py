@@ -11,6 +11,13 @@ Shipped configs are named by their path under ``configs/`` without suffix
 (``"basic_4"``) or file name (``"basic_4.yaml"``) only while exactly one shipped file has that
 stem, otherwise the :class:`ConfigError` lists every candidate's relative name. A file without
 ``name`` is named after its stem; a dict without one is ``"custom"`` (the schema default).
+
+Errors name their origin: a problem at, inside or around a value that a keyword section or an
+override set is prefixed with it (``override lidar.rays=abc: lidar.rays: Input should be a
+valid integer ...``, ``keyword lidar: lidar.noise: unknown key ...``), and when every problem
+has such an origin the file is mentioned as the base (``(basic_4.yaml with overrides)``), not
+as the culprit. Malformed overrides (no ``=``, a bad key, invalid YAML, an index out of range)
+are reported the same way.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from formation_env.config.errors import ConfigError, format_loc, problems_from
+from formation_env.config.errors import ConfigError, Origin, format_loc, problems_from
 from formation_env.config.scenario import ScenarioConfig
 
 __all__ = ["CONFIG_DIR", "DEFAULT_CONFIG", "list_configs", "load_config"]
@@ -163,16 +170,21 @@ _KEY_RE = re.compile(r"[A-Za-z_]\w*|\[-?\d+\]|\d+")
 _KEY_FULL_RE = re.compile(r"^[A-Za-z_]\w*(\[-?\d+\])*(\.([A-Za-z_]\w*|\d+)(\[-?\d+\])*)*$")
 
 
+def _override_error(text: str, message: str) -> ConfigError:
+    """A problem of override ``text`` itself (its syntax, or a path the config does not have)."""
+    return ConfigError([("", message)], origins=[[("override", text)]])
+
+
 def _parse_override(text: str) -> tuple[list[int | str], Any]:
     """``"agents[0].distance=1.0"`` -> ``(["agents", 0, "distance"], 1.0)``."""
     if not isinstance(text, str) or "=" not in text:
-        raise ConfigError(f"override {text!r}: expected key=value, e.g. world.max_time=30")
+        raise _override_error(str(text), "expected key=value, e.g. world.max_time=30")
     key, raw = text.split("=", 1)
     key = key.strip()
     if not _KEY_FULL_RE.match(key):
-        raise ConfigError(
-            f"override {text!r}: bad key {key!r} (expected dotted names with optional [index], "
-            "e.g. agents[0].distance)"
+        raise _override_error(
+            text,
+            f"bad key {key!r} (expected dotted names with optional [index], e.g. agents[0].distance)",
         )
     tokens: list[int | str] = []
     for tok in _KEY_RE.findall(key):
@@ -186,35 +198,85 @@ def _parse_override(text: str) -> tuple[list[int | str], Any]:
         value = yaml.safe_load(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
         detail = " ".join(str(exc).split())
-        raise ConfigError(f"override {text!r}: value is not valid YAML: {detail}") from exc
+        raise _override_error(text, f"value {raw.strip()!r} is not valid YAML: {detail}") from exc
     return tokens, value
 
 
-def _apply_override(data: dict[str, Any], text: str) -> None:
+def _apply_override(data: dict[str, Any], text: str) -> list[int | str]:
+    """Apply override ``text`` to ``data`` in place; returns the path it replaced.
+
+    That is the assigned key's path (negative indices made positive), or the shallowest
+    mapping it had to create on the way (``agents.lattice.n=7`` over a robot list: ``agents``).
+    """
     tokens, value = _parse_override(text)
     node: Any = data
+    replaced: list[int | str] | None = None
     for depth, tok in enumerate(tokens):
         last = depth == len(tokens) - 1
         where = format_loc(tokens[:depth]) or "the config"
         if isinstance(tok, int):
             if not isinstance(node, list):
-                raise ConfigError(f"override {text!r}: {where} is not a list")
+                raise _override_error(text, f"{where} is not a list")
             if not -len(node) <= tok < len(node):
-                raise ConfigError(
-                    f"override {text!r}: index {tok} out of range ({where} has {len(node)} entries)"
-                )
+                raise _override_error(text, f"index {tok} out of range ({where} has {len(node)} entries)")
+            tok = tokens[depth] = tok % len(node)
         elif not isinstance(node, dict):
-            raise ConfigError(f"override {text!r}: {where} is not a mapping")
+            raise _override_error(text, f"{where} is not a mapping")
         if last:
             node[tok] = value
-            return
+            return replaced if replaced is not None else list(tokens)
         child = node[tok] if isinstance(tok, int) else node.get(tok)
         if isinstance(tokens[depth + 1], str) and not isinstance(child, dict):
             # A key path through a scalar, a list or a missing entry makes a new mapping there
             # (so agents.lattice.n=7 turns an explicit robot list into a lattice).
             child = {}
             node[tok] = child
+            if replaced is None:
+                replaced = list(tokens[: depth + 1])
         node = child
+    raise AssertionError("unreachable: an override has at least one key")
+
+
+def _merged_paths(base: Mapping[str, Any], over: Mapping[str, Any], prefix: list[int | str]) -> list[str]:
+    """The paths whose values ``_deep_merge(base, over)`` takes from ``over``."""
+    paths = []
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping):
+            paths += _merged_paths(base[key], value, [*prefix, key])
+        else:
+            paths.append(format_loc([*prefix, key]))
+    return paths
+
+
+def _within(path: str, other: str) -> bool:
+    """Whether field path ``path`` is ``other`` or lies inside it (``lidar.rays`` in ``lidar``)."""
+    return path == other or path.startswith((f"{other}.", f"{other}["))
+
+
+class _Provenance:
+    """Which override or section keyword set each path of the merged config.
+
+    Later assignments take over the paths under them; a problem at a path is attributed to
+    every origin that set that path, a value inside it, or a value containing it.
+    """
+
+    def __init__(self) -> None:
+        self._owned: list[tuple[str, Origin]] = []
+
+    def assign(self, path: str, origin: Origin) -> None:
+        """``origin`` replaced the value at ``path``."""
+        self._owned = [(p, o) for p, o in self._owned if not _within(p, path)]
+        self._owned.append((path, origin))
+
+    def origins(self, problem_path: str) -> tuple[Origin, ...]:
+        """The origins a problem at ``problem_path`` is attributed to (none: the base config)."""
+        if not problem_path:
+            return ()
+        found: list[Origin] = []
+        for path, origin in self._owned:
+            if (_within(problem_path, path) or _within(path, problem_path)) and origin not in found:
+                found.append(origin)
+        return tuple(found)
 
 
 def load_config(
@@ -269,13 +331,20 @@ def load_config(
         raise ConfigError(
             f"config must be a path, a config name, a dict or a ScenarioConfig, got {type(config).__name__}"
         )
+    provenance = _Provenance()
+    for name, value in sections.items():
+        for path in _merged_paths(data, {name: value}, []):
+            provenance.assign(path, ("keyword", name))
     data = _deep_merge(data, sections)
     for text in overrides:
         try:
-            _apply_override(data, text)
+            replaced = _apply_override(data, text)
         except ConfigError as exc:
-            raise ConfigError(exc.problems, source=source) from None
+            raise ConfigError(exc.problems, source=source, origins=exc.origins) from None
+        provenance.assign(format_loc(replaced), ("override", text))
     try:
         return ScenarioConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(problems_from(exc, ScenarioConfig), source=source) from None
+        problems = problems_from(exc, ScenarioConfig)
+        origins = [provenance.origins(path) for path, _ in problems]
+        raise ConfigError(problems, source=source, origins=origins) from None
