@@ -68,6 +68,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from formation_env.analysis.edges import EdgeSeries, edge_series, meta_float, rigidity
 from formation_env.analysis.recording import Recording
+from formation_env.sim.clock import elapsed
 
 __all__ = [
     "centroid",
@@ -127,7 +128,7 @@ def settling_time(
 
     The window is the rows with ``start <= t < end`` (``start`` default ``times[0]``; ``end``
     default: through the last row, inclusive). NaN errors impose no constraint. Returns
-    ``times[k] - start`` for the first finite-error row k after the last row above ``tol``
+    ``times[k] - start`` (rounded to 1 ns) for the first finite-error row k after the last row above ``tol``
     (the first finite row if none is above), or NaN if the last finite row is above ``tol``
     or no row is finite.
     """
@@ -149,7 +150,7 @@ def settling_time(
     after = finite if above.size == 0 else finite[finite > above[-1]]
     if after.size == 0:
         return math.nan
-    return float(t[after[0]] - t0)
+    return elapsed(float(t[after[0]]), float(t0))  # no 1.5000000000000002
 
 
 def steady_state(

@@ -45,6 +45,7 @@ from formation_env.config import (
     SpawnEvent,
 )
 from formation_env.sensors.scan import count_objects, object_offsets
+from formation_env.sim.clock import elapsed
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.lattice import free_boundary_slots
 from formation_env.sim.world import World
@@ -89,7 +90,9 @@ class Changes:
         left: ids that left policy control (despawned, or handed to the exit script).
         removed: ids taken out of the world.
         log: event records ``{"time", "type", "agent", ...}``; types ``spawn``, ``approach``,
-            ``join`` (approach handover), ``despawn``, ``exit``, ``exit_done``.
+            ``join`` (approach handover), ``despawn``, ``exit``, ``exit_done``. ``time`` is the
+            world's clock (on the control grid); ``delay`` and ``waited`` (s) are rounded to
+            :data:`~formation_env.sim.clock.TIME_DECIMALS`.
     """
 
     joined: list[str] = field(default_factory=list)
@@ -218,7 +221,7 @@ class EventEngine:
             return False
         world.add_robot(agent.name, agent.position, agent.heading)
         self.desired[agent.name] = agent.distance
-        record = {"time": time, "type": "spawn", "agent": agent.name, "delay": time - scheduled}
+        record = {"time": time, "type": "spawn", "agent": agent.name, "delay": elapsed(time, scheduled)}
         if approach is None:
             changes.joined.append(agent.name)
             active.append(agent.name)
@@ -351,7 +354,9 @@ class EventEngine:
             if bot.mode == "approach" and seen >= 2:
                 del self.scripted[name]
                 changes.joined.append(name)
-                changes.log.append({"time": time, "type": "join", "agent": name, "waited": time - bot.since})
+                changes.log.append(
+                    {"time": time, "type": "join", "agent": name, "waited": elapsed(time, bot.since)}
+                )
             elif bot.mode == "exit" and time > bot.since + _TIME_EPS:
                 timed_out = bot.deadline is not None and time >= bot.deadline - _TIME_EPS
                 if seen == 0 or timed_out:

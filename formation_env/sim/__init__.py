@@ -5,6 +5,7 @@ module                  contents
 ======================  =====================================================================
 ``sim.specs``           pydantic specs of robots, LIDAR, arena and obstacles (units in fields)
 ``sim.world``           :class:`World`: holonomic robots in a pymunk space, contacts, commands
+``sim.clock``           simulated time from step counts, on the control grid (no float drift)
 ``sim.geometry``        distances to obstacles, whether a robot's disc fits (placement)
 ``sim.lattice``         compact triangular-lattice patches and free boundary slots
 ``sim.spatial``         grid neighbour search: pairs of points within a reach

@@ -5,7 +5,8 @@ Frames and units
 World frame: x right, y up, metres; angles counter-clockwise in radians. Every robot keeps its
 heading for the whole episode (rotation is locked, as the thesis's robots never turn), so a
 robot's frame is the world frame rotated by its ``heading``. Velocities are m/s, forces N,
-time is simulated seconds (never wall time).
+time is simulated seconds (never wall time), counted in steps: ``World.time`` is
+``steps * control_dt`` on the control grid (:mod:`formation_env.sim.clock`), never a drifting sum.
 
 Robots
 ------
@@ -43,6 +44,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
+from formation_env.sim.clock import grid_decimals, grid_time
 from formation_env.sim.lattice import triangular_lattice
 from formation_env.sim.specs import (
     Arena,
@@ -187,7 +189,10 @@ class World:
         self.robot_spec = robot if robot is not None else RobotSpec()
         self.control_dt = float(control_dt)
         self.physics_substeps = int(physics_substeps)
+        #: Simulated time, s: ``steps * control_dt`` on the control grid (:mod:`~formation_env.sim.clock`).
         self.time = 0.0
+        self.steps = 0
+        self._time_decimals = grid_decimals(self.control_dt)
 
         self.space = pymunk.Space()
         self.space.gravity = (0.0, 0.0)
@@ -404,7 +409,8 @@ class World:
         dt = self.control_dt / self.physics_substeps
         for _ in range(self.physics_substeps):
             self.space.step(dt)
-        self.time += self.control_dt
+        self.steps += 1
+        self.time = grid_time(self.steps, self.control_dt, self._time_decimals)
 
     # ------------------------------------------------------------------ state
     def _rows(self) -> _BatchRows:
