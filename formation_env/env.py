@@ -62,10 +62,12 @@ State. ``state()`` is, for every possible agent in order, ``[present, x, y, vx, 
 frame), zeros for robots not in the world; for centralised critics.
 
 Arguments. ``parallel_env(config="basic_4", render_mode=None, lean_infos=False,
-lidar_backend="auto", render_rays_of=None, **sections)``; ``render_rays_of`` names a robot whose
-rays and hits the renderer draws; ``lidar_backend`` picks the scan kernel (``"auto"``:
-compiled with numba when installed, else ``"numpy"``; ``"pymunk"``: one pymunk ray query per
-ray, the slow reference the benchmarks compare against):
+lidar_backend="auto", render_rays_of=None, **sections)``; ``render_rays_of`` names a robot of
+``possible_agents`` whose rays and hits the renderer draws (drawn while it is in the world);
+``lidar_backend`` picks the scan kernel (``"auto"``: compiled with numba when installed, else
+``"numpy"``; ``"numba"``, ``"numpy"``; ``"pymunk"``: one pymunk ray query per ray, the slow
+reference the benchmarks compare against); any other value of either raises ``ValueError``
+at construction, naming the argument and listing the accepted values:
 ``config`` is a path, a shipped config name, a dict or a config object; each keyword is a
 top-level config section deep-merged over it, e.g. ``parallel_env("basic_4",
 lidar={"noise_std": 0.01})``. Bad configs raise :class:`formation_env.ConfigError`.
@@ -102,6 +104,9 @@ from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import World
 
 __all__ = ["FormationParallelEnv"]
+
+#: Accepted values of ``lidar_backend``: the scan kernels, plus the per-ray pymunk reference.
+_LIDAR_BACKENDS: tuple[str, ...] = ("auto", "numba", "numpy", "pymunk")
 
 
 @dataclass(frozen=True)
@@ -158,6 +163,15 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self.metadata = dict(self.metadata, render_fps=round(1.0 / cfg.world.control_dt))
         self.possible_agents = cfg.possible_agents()
         self._possible = set(self.possible_agents)
+        if render_rays_of is not None and render_rays_of not in self._possible:
+            raise ValueError(
+                f"render_rays_of: {render_rays_of!r} is not a robot of this scenario "
+                f"(possible agents: {', '.join(self.possible_agents)})"
+            )
+        if lidar_backend not in _LIDAR_BACKENDS:
+            raise ValueError(
+                f"lidar_backend: {lidar_backend!r} is not one of {', '.join(map(repr, _LIDAR_BACKENDS))}"
+            )
         if lidar_backend == "pymunk":
             if cfg.lidar.bearing_std > 0:
                 raise ValueError("lidar_backend 'pymunk' (the reference) does not model bearing jitter")

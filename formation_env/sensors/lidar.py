@@ -97,20 +97,33 @@ def _direction_table(rays: int) -> tuple[np.ndarray, np.ndarray]:
     return cos_b, sin_b
 
 
+#: The kernels :func:`cast` runs; it also accepts ``"auto"``, and the env's ``lidar_backend``
+#: ``"pymunk"`` (the slow per-ray reference, :func:`pymunk_cast`).
+_KERNELS = ("numba", "numpy")
+_ACCEPTED = "'auto', 'numba', 'numpy' (or 'pymunk', the per-ray reference, as the env's lidar_backend)"
+
+
 def resolve_backend(backend: str = "auto") -> str:
     """``"numba"`` or ``"numpy"``: the kernel :func:`cast` runs for ``backend``.
 
     ``"auto"`` picks numba when it is installed, unless the environment variable
-    ``FORMATION_ENV_LIDAR`` says ``numpy``.
+    ``FORMATION_ENV_LIDAR`` names a kernel (``numpy``, ``numba``; ``auto`` or unset: the
+    default choice).
+
+    Raises:
+        ValueError: ``backend`` (or ``FORMATION_ENV_LIDAR``) is not an accepted value (the
+            message lists them), or names numba while numba is not installed.
     """
+    origin = "lidar backend"
     if backend == "auto":
-        if os.environ.get("FORMATION_ENV_LIDAR", "").lower() == "numpy" or not lidar_kernel.AVAILABLE:
-            return "numpy"
-        return "numba"
+        forced = os.environ.get("FORMATION_ENV_LIDAR", "").strip().lower()
+        if forced in ("", "auto"):
+            return "numba" if lidar_kernel.AVAILABLE else "numpy"
+        origin, backend = "FORMATION_ENV_LIDAR", forced
+    if backend not in _KERNELS:
+        raise ValueError(f"{origin}: {backend!r} is not one of {_ACCEPTED}")
     if backend == "numba" and not lidar_kernel.AVAILABLE:
-        raise ValueError("lidar backend 'numba' requested but numba is not installed")
-    if backend not in ("numba", "numpy"):
-        raise ValueError(f"lidar backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
+        raise ValueError(f"{origin}: 'numba' requested but numba is not installed")
     return backend
 
 
