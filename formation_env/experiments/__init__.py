@@ -5,6 +5,7 @@ module                    contents
 ========================  ===================================================================
 ``experiments.rollout``   :func:`run_episode`: one episode of a policy, as a Recording
 ``experiments.runner``    :func:`run_experiment`: metrics, recording, figures, atomically
+``experiments.progress``  :class:`RunProgress`: the simulation and file bars of one run
 ``experiments.reproduce`` every thesis scenario plus the estimator ablation, ``index.md``
 ``experiments.scan``      the ``formation-env scan`` picture
 ========================  ===================================================================

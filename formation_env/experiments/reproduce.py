@@ -21,7 +21,7 @@ from typing import Any
 
 from formation_env.config import CONFIG_DIR, ScenarioConfig, load_config
 from formation_env.experiments.runner import run_experiment
-from formation_env.util.atomic import write_text_atomic
+from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = ["ABLATION", "Ablation", "UnknownExperimentError", "reproduce", "thesis_experiments"]
 
@@ -203,13 +203,14 @@ def reproduce(
     Raises:
         UnknownExperimentError: ``only`` names an experiment that does not exist (nothing is
             created or run).
+        WriteError: ``out`` cannot be written.
     """
     configs = thesis_experiments()
     names = {c.name for c in configs} | {f"ablation/{a.name}" for a in ABLATION} | {"ablation"}
     unknown = sorted(set(only or ()) - names)
     if unknown:
         raise UnknownExperimentError(unknown, sorted(names))
-    out.mkdir(parents=True, exist_ok=True)
+    make_directories(out)
     experiments = []
 
     def wanted(name: str) -> bool:

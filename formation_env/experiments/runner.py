@@ -6,6 +6,12 @@ call: it builds the env and the policy, records one episode
 ``metrics.json``, ``recording.npz``, ``config.yaml``, the figures and the animation into a
 temporary sibling of ``out`` that is renamed into place when everything is written, so an
 interrupted run leaves either the complete old result or none.
+
+An ``out`` that cannot be written (part of its path is a regular file, permission denied)
+raises :class:`~formation_env.util.atomic.WriteError` before the episode runs. The result
+directory and its files get the permissions of the process's umask (``drwxr-xr-x`` and
+``rw-r--r--`` under umask 022), like any directory made with ``mkdir``. Progress (the
+simulation, then each file) is drawn by :class:`~formation_env.experiments.progress.RunProgress`.
 """
 
 from __future__ import annotations
@@ -13,18 +19,21 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from formation_env.analysis.metrics import compute_metrics
+from formation_env.analysis.recording import Recording
 from formation_env.config import ScenarioConfig
 from formation_env.env import FormationParallelEnv
+from formation_env.experiments.progress import RunProgress
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy
+from formation_env.util.atomic import WriteError, make_directories, new_directory_mode, write_error
 
 __all__ = ["ResultExistsError", "atomic_directory", "run_experiment"]
 
@@ -45,14 +54,24 @@ class ResultExistsError(FileExistsError):
 def atomic_directory(target: Path, *, force: bool) -> Iterator[Path]:
     """Yield a temporary directory that replaces ``target`` when the block succeeds.
 
+    The new directory's permissions are ``0o777 & ~umask``.
+
     Raises:
         ResultExistsError: ``target`` exists (and is not empty) and ``force`` is False.
+        WriteError: ``target`` is an existing file, or it cannot be created (a part of its
+            path is a regular file, permission denied, ...).
     """
+    if target.exists() and not target.is_dir():
+        raise WriteError(target, "it exists and is not a directory")
     if target.exists() and any(target.iterdir()) and not force:
         raise ResultExistsError(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    make_directories(target.parent, target)
     try:
+        tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    except OSError as exc:
+        raise write_error(exc, target, target.parent) from None
+    try:
+        os.chmod(tmp, new_directory_mode())  # mkdtemp makes it private (0o700)
         yield tmp
         old = None
         if target.exists():
@@ -70,25 +89,36 @@ def _write_json(path: Path, payload: Any) -> None:
     path.write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
 
 
-def _progress(
-    total_time: float, label: str, enabled: bool
-) -> tuple[Callable[[float], None], Callable[[], None]]:
-    """(update(time), close()) of a progress bar in simulated seconds, if tqdm is there."""
-    if not enabled:
-        return (lambda _t: None), (lambda: None)
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return (lambda _t: None), (lambda: None)
-    # disable=None: no bar when stderr is not a terminal (logs, CI).
-    bar = tqdm(
-        total=round(total_time, 1), desc=label, unit="sim s", leave=False, file=sys.stderr, disable=None
-    )
+def _write_files(
+    recording: Recording,
+    config: ScenarioConfig,
+    metrics: dict[str, Any],
+    directory: Path,
+    animate: bool,
+    bars: RunProgress,
+) -> None:
+    """Write the recording, the resolved config, the metrics, the figures and (``animate``) the
+    replays into ``directory``, one file at a time on the progress bar."""
+    from formation_env.viz.plots import FIGURE_FILES, plot_all  # matplotlib: the optional 'render' extra
 
-    def update(t: float) -> None:
-        bar.update(round(min(t, total_time), 1) - bar.n)  # redraws at tqdm's own pace
+    files: list[tuple[str, Callable[[], Any]]] = [
+        ("recording.npz", partial(recording.save, directory / "recording.npz")),
+        ("config.yaml", partial((directory / "config.yaml").write_text, config.to_yaml())),
+        ("metrics.json", partial(_write_json, directory / "metrics.json", metrics)),
+    ]
+    files += [
+        (name, partial(plot_all, recording, directory, only=[key])) for key, name in FIGURE_FILES.items()
+    ]
+    if animate:
+        from formation_env.viz.animation import write_animation, write_mp4  # pygame, optional
 
-    return update, bar.close
+        files.append(("animation.gif", partial(write_animation, recording, directory / "animation.gif")))
+        # animation.mp4 is skipped (None) without ffmpeg.
+        files.append(("animation.mp4", partial(write_mp4, recording, directory / "animation.mp4")))
+    bars.start_files(len(files))
+    for name, write in files:
+        with bars.writing(name):
+            write()
 
 
 def run_experiment(
@@ -113,13 +143,15 @@ def run_experiment(
         seed: episode seed; None = the scenario's seed.
         force: overwrite an existing ``out``.
         animate: also write the replays ``animation.gif`` and (with ffmpeg) ``animation.mp4``.
-        progress: show a progress bar on stderr.
+        progress: show progress bars on stderr (the simulation, then each file; only when
+            stderr is a terminal).
 
     Returns:
         The metrics dict (also in ``out/metrics.json``).
 
     Raises:
         ResultExistsError: ``out`` exists, is not empty and ``force`` is False.
+        WriteError: ``out`` cannot be written (raised before the episode runs).
     """
     name = policy or config.policy.name
     if policy_options is None:
@@ -130,30 +162,20 @@ def run_experiment(
     except TypeError as exc:
         raise ValueError(f"policy {name!r}: bad options {policy_options}: {exc}") from None
     with atomic_directory(out, force=force) as tmp:
-        update, close = _progress(config.world.max_time, config.name, progress)
+        bars = RunProgress(config.name, config.world.max_time, enabled=progress)
         try:
             recording = run_episode(
                 env,
                 agent_policy,
                 seed=seed,
                 meta={"policy": name, "policy_options": policy_options},
-                on_step=update,
+                on_step=bars.simulated,
             )
+            metrics = compute_metrics(recording)
+            metrics["policy"] = {"name": name, "options": policy_options}
+            metrics["config"] = config.name
+            metrics["reproduces"] = config.reproduces
+            _write_files(recording, config, metrics, tmp, animate, bars)
         finally:
-            close()
-        metrics = compute_metrics(recording)
-        metrics["policy"] = {"name": name, "options": policy_options}
-        metrics["config"] = config.name
-        metrics["reproduces"] = config.reproduces
-        recording.save(tmp / "recording.npz")
-        (tmp / "config.yaml").write_text(config.to_yaml())
-        _write_json(tmp / "metrics.json", metrics)
-        from formation_env.viz.plots import plot_all  # matplotlib: the optional 'render' extra
-
-        plot_all(recording, tmp)
-        if animate:
-            from formation_env.viz.animation import write_animation, write_mp4  # pygame, optional
-
-            write_animation(recording, tmp / "animation.gif")
-            write_mp4(recording, tmp / "animation.mp4")  # skipped (None) without ffmpeg
+            bars.close()
     return metrics
