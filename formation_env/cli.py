@@ -5,14 +5,18 @@
     ``config.yaml`` (the resolved scenario), the figures and an animation in ``DIR``.
 ``formation-env reproduce [--out runs/thesis] [--only NAME ...]``
     every scenario of ``configs/thesis/`` plus the estimator ablation, and ``index.md``.
-``formation-env scan [--robots N] --out FILE.png``
+``formation-env scan [--robots N] [--out FILE.png]``
     one robot's scan of a small lattice.
 
-Every result directory is written to a temporary sibling and renamed into place, so an
-interrupted run leaves either the complete old result or none; ``reproduce`` skips
-experiments whose results are complete (resume) unless ``--force``. An existing ``--out`` of
-``run`` is never overwritten without ``--force``. Problems (bad config, unknown policy, bad
-``--set``) exit with status 2 and one line naming them.
+``formation-env COMMAND --help`` describes every option. Every result directory is written to
+a temporary sibling and renamed into place, so an interrupted run leaves either the complete
+old result or none; ``reproduce`` skips experiments whose results are complete (resume) unless
+``--force``. An existing ``--out`` of ``run`` is never overwritten without ``--force``.
+
+Problems exit with status 2 and a message on stderr, never a traceback: a bad config, an
+unknown policy, a bad ``--set`` (the message names the ``--set`` it comes from), an ``--out``
+that cannot be written. A single problem takes one line; a config with several takes a header
+line and one line per problem.
 """
 
 from __future__ import annotations
@@ -26,8 +30,12 @@ from formation_env.config import ConfigError, load_config
 from formation_env.experiments.reproduce import UnknownExperimentError, reproduce
 from formation_env.experiments.runner import ResultExistsError, run_experiment
 from formation_env.experiments.scan import write_lattice_scan
+from formation_env.util.atomic import WriteError, make_directories
 
 __all__ = ["build_parser", "main"]
+
+#: How the CLI names the origins of config problems: an override is a ``--set``.
+_ORIGIN_LABELS = {"override": "--set"}
 
 
 class CliError(Exception):
@@ -41,6 +49,17 @@ def _parse_seed(text: str | None) -> int | None:
         return int(text)
     except ValueError:
         raise CliError(f"--seed: expected an integer, got {text!r}") from None
+
+
+def _robot_count(text: str) -> int:
+    """``--robots``: an integer >= 1."""
+    try:
+        count = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if count < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {count}")
+    return count
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -78,22 +97,33 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_scan(args: argparse.Namespace) -> int:
+    make_directories(Path(args.out).parent, args.out)  # a WriteError before any drawing
     out = write_lattice_scan(args.robots, Path(args.out))
     print(f"wrote {out}")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``formation-env``."""
+    """The argument parser of ``formation-env`` (every option has a help text)."""
     parser = argparse.ArgumentParser(prog="formation-env", description="LIDAR-only Nexus robot formations.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    run = sub.add_parser("run", help="run one scenario and write metrics, recording, figures")
+    run = sub.add_parser(
+        "run",
+        help="run one scenario and write metrics, recording, figures",
+        description="Run one scenario and write metrics.json, recording.npz, config.yaml, the "
+        "figures and the replays into --out (atomically).",
+    )
     run.add_argument("config", help="config path or shipped name (e.g. thesis/basic_4)")
-    run.add_argument("--policy", help="thesis | thesis-estimator | zero | random | model path")
+    run.add_argument(
+        "--policy", help="thesis | thesis-estimator | zero | random | model path (default: the config's)"
+    )
     run.add_argument("--seed", help="episode seed (default: the config's)")
     run.add_argument(
-        "--set", action="append", metavar="KEY=VALUE", help="override, e.g. lidar.noise_std=0.01"
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a config field (value as YAML), e.g. lidar.noise_std=0.01; repeatable",
     )
     run.add_argument("--out", required=True, help="result directory")
     run.add_argument("--force", action="store_true", help="overwrite an existing --out")
@@ -102,21 +132,50 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write no replay (neither animation.gif nor animation.mp4)",
     )
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--quiet", action="store_true", help="no progress bars")
     run.set_defaults(func=_cmd_run)
 
-    rep = sub.add_parser("reproduce", help="run every thesis experiment and write an index page")
+    rep = sub.add_parser(
+        "reproduce",
+        help="run every thesis experiment and write an index page",
+        description="Run every scenario of configs/thesis/ and the estimator ablation, skipping "
+        "complete results, and write index.md.",
+    )
     rep.add_argument("--out", default="runs/thesis", help="result directory (default runs/thesis)")
-    rep.add_argument("--only", nargs="*", help="only these experiments")
+    rep.add_argument(
+        "--only", nargs="*", metavar="NAME", help="only these experiments (e.g. basic_4 ablation)"
+    )
     rep.add_argument("--force", action="store_true", help="re-run experiments that are complete")
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_reproduce)
 
-    scan = sub.add_parser("scan", help="draw one robot's LIDAR scan of a small lattice to a PNG")
-    scan.add_argument("--robots", type=int, default=4)
-    scan.add_argument("--out", default="runs/scan.png")
+    scan = sub.add_parser(
+        "scan",
+        help="draw one robot's LIDAR scan of a small lattice to a PNG",
+        description="Draw nexus_1's ideal LIDAR scan of a small triangular lattice (0.85 m "
+        "spacing) to a PNG.",
+    )
+    scan.add_argument(
+        "--robots", type=_robot_count, default=4, help="robots in the lattice, at least 1 (default 4)"
+    )
+    scan.add_argument("--out", default="runs/scan.png", help="PNG file to write (default runs/scan.png)")
     scan.set_defaults(func=_cmd_scan)
     return parser
+
+
+def _error_lines(exc: BaseException) -> list[str]:
+    """What to print for ``exc``: one line, or a header and one line per config problem."""
+    if isinstance(exc, ConfigError):
+        return exc.format(_ORIGIN_LABELS).splitlines()
+    if isinstance(exc, WriteError):
+        return [f"--out: {exc}"]
+    if isinstance(exc, KeyError) and exc.args:
+        message = str(exc.args[0])  # str(KeyError) would add quotes around the message
+    elif isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        message = f"{exc.filename}: {exc.strerror}"
+    else:
+        message = str(exc)
+    return [message.replace("\n", "; ")]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -124,12 +183,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ConfigError as exc:
-        message = str(exc).replace("\n", "; ")
-        print(f"formation-env: error: {message}", file=sys.stderr)
-    except (CliError, ResultExistsError, ValueError, FileNotFoundError, KeyError) as exc:
-        message = str(exc).strip("'\"").replace("\n", "; ")
-        print(f"formation-env: error: {message}", file=sys.stderr)
+    except (CliError, ConfigError, ValueError, KeyError, OSError) as exc:
+        first, *rest = _error_lines(exc)
+        print(f"formation-env: error: {first}", file=sys.stderr)
+        for line in rest:
+            print(line, file=sys.stderr)
     except KeyboardInterrupt:
         print("formation-env: interrupted; completed results are kept", file=sys.stderr)
         return 130
