@@ -1,10 +1,23 @@
 """formation_env: LIDAR-only Nexus robot formations as a PettingZoo environment.
 
 ``parallel_env(config="basic_4", render_mode=None, lean_infos=False, **sections)`` returns the
-:class:`~formation_env.env.FormationParallelEnv` (its module docstring is the reference page);
-``env(...)`` the AEC version. ``load_config`` reads and validates scenario YAML;
-``ConfigError`` is what bad configs raise. Conventions (frames, units, scan indexing, ids,
-edge errors, joining and leaving) are in ``docs/conventions.md``.
+:class:`~formation_env.env.FormationParallelEnv`; ``env(...)`` the AEC version. The
+environment's reference page (agents, spaces, rewards, infos, arguments) is the docstring of
+``formation_env/env.py``, and it is also the docstring of both factories and of the class, so
+``help(formation_env.parallel_env)``, ``help(formation_env.env)`` and
+``help(formation_env.FormationParallelEnv)`` all show it. ``load_config`` reads and validates
+scenario YAML; ``ConfigError`` is what bad configs raise. Conventions (frames, units, scan
+indexing, ids, edge errors, joining and leaving) are in ``docs/conventions.md``.
+
+Registries. Importing this package registers ``formation_env/Formation-v0`` with PettingZoo
+(``parallel`` and ``aec``), so ``pettingzoo.make("parallel", "formation_env/Formation-v0")``
+works after ``import formation_env``, and only then: PettingZoo 1.28 neither imports a module
+named in the id nor loads registrations from entry points. Gymnasium ids (single-agent envs)
+follow one rule: they are registered here, under the namespace ``formation_env/``, so
+``gymnasium.make("formation_env:formation_env/NAME-vN")`` works without importing this package
+first (Gymnasium imports the module named before the colon), and
+``gymnasium.make("formation_env/NAME-vN")`` after ``import formation_env``. No Gymnasium env
+is registered yet.
 
 >>> import formation_env
 >>> env = formation_env.parallel_env("basic_4", lidar={"noise_std": 0.01})  # name + overrides
@@ -26,6 +39,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import formation_env.env as _env_module  # bound before ``def env`` below takes the name
 from formation_env.config import ConfigError, ScenarioConfig, list_configs, load_config
 from formation_env.env import FormationParallelEnv
 
@@ -43,15 +57,34 @@ __version__ = "0.1.0"
 
 
 def parallel_env(config: Any = None, render_mode: str | None = None, **kwargs: Any) -> FormationParallelEnv:
-    """The formation ParallelEnv (see :mod:`formation_env.env`)."""
+    """The formation ParallelEnv (the reference page is appended below)."""
     return FormationParallelEnv(config, render_mode=render_mode, **kwargs)
 
 
 def env(config: Any = None, render_mode: str | None = None, **kwargs: Any):
-    """The AEC version: ``parallel_to_aec`` (which adds PettingZoo's order enforcing wrapper)."""
+    """The AEC version (the reference page is appended below)."""
     from pettingzoo.utils.conversions import parallel_to_aec
 
     return parallel_to_aec(parallel_env(config, render_mode=render_mode, **kwargs))
+
+
+#: The environment's reference page: the module docstring of ``formation_env/env.py``.
+_REFERENCE: str = _env_module.__doc__ or ""
+
+
+def _with_reference(summary: str) -> str:
+    """``summary``, a blank line, then the reference page (what ``help()`` shows)."""
+    return f"{summary}\n\n{_REFERENCE}"
+
+
+parallel_env.__doc__ = _with_reference(
+    "The formation ParallelEnv: ``FormationParallelEnv(config, render_mode=render_mode, **kwargs)``."
+)
+env.__doc__ = _with_reference(
+    "The AEC version: ``parallel_to_aec`` of :func:`parallel_env` (which adds PettingZoo's order "
+    "enforcing wrapper)."
+)
+FormationParallelEnv.__doc__ = _with_reference("The formation environment, a PettingZoo ``ParallelEnv``.")
 
 
 def _register() -> None:
