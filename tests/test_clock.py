@@ -29,7 +29,8 @@ def test_grid_check_can_fail():
 
 
 @pytest.mark.parametrize(
-    ("control_dt", "steps", "expected"), [(0.1, 134, 13.4), (0.1, 300, 30.0), (0.05, 7, 0.35)]
+    ("control_dt", "steps", "expected"),
+    [(0.1, 134, 13.4), (0.1, 300, 30.0), (0.05, 1000, 50.0), (0.1, 3, 0.3)],
 )
 def test_world_clock_counts_steps(control_dt, steps, expected):
     world = World(control_dt=control_dt, physics_substeps=1)
