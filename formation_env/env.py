@@ -226,6 +226,12 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         return self.config.desired_distance(agent)
 
     @property
+    def headings(self) -> dict[str, float]:
+        """Fixed heading (rad, world frame) of every possible agent, from the config
+        (:meth:`ScenarioConfig.headings`), never from the world; robots never turn."""
+        return self.config.headings()
+
+    @property
     def last_commands(self) -> dict[str, np.ndarray]:
         """World-frame velocity (m/s) each robot (agents and scripted) was commanded last step."""
         agents, commands, scripted = self._commanded

@@ -25,7 +25,7 @@ G = 360
 class FakeEnv:
     """Exposes only what a policy may read; any other attribute access fails loudly."""
 
-    __slots__ = ("_d", "control_dt", "lidar_spec", "max_speed", "possible_agents")
+    __slots__ = ("_d", "control_dt", "headings", "lidar_spec", "max_speed", "possible_agents")
 
     def __init__(self, d: dict[str, float] | None = None, control_dt: float = 0.1):
         self._d = d or {"nexus_1": 0.8, "nexus_2": 0.8, "nexus_3": 1.0}
@@ -33,6 +33,7 @@ class FakeEnv:
         self.control_dt = control_dt
         self.max_speed = 0.6
         self.possible_agents = list(self._d)
+        self.headings = dict.fromkeys(self._d, 0.0)  # one common heading, as the thesis assumes
 
     def desired_distance(self, agent_id: str) -> float:
         return self._d[agent_id]

@@ -8,6 +8,8 @@ Per agent and per scan (one env step), :class:`ThesisController` runs
    (Algorithm 7, Section 5.2.2; Section 4.4 ``u = -c1 B D_z D_z~ e``);
 3. optionally :mod:`baselines.thesis.estimator`: ``u += -c2 * sum_{k estimated} unit_k * mu_hat_k``
    (Section 4.5, Section 5.2.3, Algorithm 8, appendix 12.3), integrated over ``control_dt``;
+   it needs every robot to share one heading, so building it for other scenarios raises
+   :class:`formation_env.ConfigError`;
 4. saturation at ``v_max`` and the anti-shake dead zone ``v_min`` (appendix 12.2/12.3 lines
    "Saturation to reduce agents shaking"), then a clip to the env's action box.
 
@@ -52,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from baselines.base import PerAgentPolicy
-from baselines.thesis.estimator import Estimator, EstimatorOutput, make_estimator
+from baselines.thesis.estimator import Estimator, EstimatorOutput, check_common_heading, make_estimator
 from baselines.thesis.gradient import DeadZoneMemory, GradientLaw
 from baselines.thesis.perception import Neighbors, Perception, PerceptionMode
 
@@ -87,6 +89,12 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
             ``gap``, ``min_cluster_size``, ``outlier_tol``).
         estimator_options: extra estimator fields (``rate``, ``reset_each_scan``,
             ``transpose_bug``, ``line19_bug``, ``match_tol``).
+        headings: each robot's fixed heading, rad, by id (config facts). With an estimator
+            they must all be one heading (:func:`~baselines.thesis.estimator.check_common_heading`);
+            ``None`` checks nothing (:meth:`from_env` always passes the env's).
+
+    Raises:
+        formation_env.ConfigError: an estimator with ``headings`` that differ.
     """
 
     def __init__(
@@ -106,6 +114,7 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
         no_return: float = 0.0,
         perception_options: Mapping[str, Any] | None = None,
         estimator_options: Mapping[str, Any] | None = None,
+        headings: Mapping[str, float] | None = None,
     ) -> None:
         super().__init__()
         if not control_dt > 0:
@@ -131,6 +140,9 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
             )
         else:
             self.estimator = estimator
+        if self.estimator is not None and headings is not None:
+            name = estimator if isinstance(estimator, str) else type(estimator).__name__
+            check_common_heading(headings, name)
         self.law = GradientLaw(c=c, v_max=v_max, v_min=v_min)
         self._last_perception: dict[str, Neighbors] = {}
         self._last_errors: dict[str, np.ndarray] = {}
@@ -153,7 +165,13 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
         Reads ``env.lidar_spec`` (rays, no-return value), ``env.control_dt``,
         ``env.max_speed``, ``env.desired_distance`` (called per agent id when first seen) and
         ``getattr(env, "mast_radius", 0.05)`` (the other robots' mast radius, a robot
-        property). ``kw`` go to the constructor (e.g. ``perception_options``).
+        property). With an estimator it also reads ``env.headings`` (every robot's fixed
+        heading, from the config), only to refuse mixed headings, which the estimator cannot
+        handle. ``kw`` go to the constructor (e.g. ``perception_options``).
+
+        Raises:
+            formation_env.ConfigError: an estimator, and robots that do not all share one
+                heading (``policy.options.estimator: ...`` naming them).
         """
         spec = env.lidar_spec
         kw.setdefault("mast_radius", float(getattr(env, "mast_radius", 0.05)))
@@ -169,6 +187,7 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
             v_min=v_min,
             c2=c2,
             no_return=spec.no_return,
+            headings=env.headings if estimator is not None else None,
             **kw,
         )
 

@@ -58,6 +58,25 @@ heading), tested on the components as ``y > 0 or (y == 0 and x > 0)``. The two e
 see exactly opposite vectors, so for any shape exactly one end estimates each edge (with exact
 bearings; perception noise can flip an almost horizontal edge at one end).
 
+One common heading (both variants)
+----------------------------------
+Both rules read neighbor coordinates in the robot's own frame, so they pick one end per edge
+only when every robot has the same heading: with headings ``0`` and ``pi`` the two ends see
+the *same* vector and both estimate the edge, or neither does. No rule a robot can evaluate
+from its own scan and its own state can replace the common frame: two robots alone, with
+the same ``d``, headings ``pi`` apart, see identical scans (the other robot at the same
+bearing and distance), so any such rule makes the same choice at both ends, and the
+symmetry persists in closed loop. (A compass would give each robot the shared frame; these
+robots carry only a LIDAR.) Measured on the ``mismatch_4`` geometry, corrected variant,
+``c2 = c = 0.5``, no dead zone, 90 s: steady centroid drift 3.6e-12 m/s with headings
+``0, 0, 0, 0``, but 0.022 m/s with ``0, pi, 0, pi`` and 0.024 m/s with
+``pi/2, -pi/2, pi/2, -pi/2`` (steady RMS error 0.16 m, against 0.045 m). So the estimator
+is refused instead of degrading silently: :func:`check_common_heading` raises
+:class:`formation_env.ConfigError` when a scenario's robots (initial, spawned, joining) do
+not all share one heading (equal modulo ``2 pi`` within :data:`HEADING_TOL`), and
+:meth:`baselines.ThesisController.from_env` calls it with ``env.headings`` (config facts)
+whenever an estimator is requested.
+
 Closed-loop note (what the gains do)
 ------------------------------------
 ``mu_hat_dot = rate (e - mu_hat)`` makes ``mu_hat`` a low-pass copy of the robot's own error,
@@ -80,14 +99,18 @@ equations are not in the thesis (``docs/thesis.md``).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 import numpy as np
 
 from baselines.thesis.perception import Neighbors
+from formation_env.config import ConfigError
 
 __all__ = [
+    "HEADING_TOL",
     "AppendixEstimator",
     "AppendixState",
     "CorrectedEstimator",
@@ -95,11 +118,15 @@ __all__ = [
     "Estimator",
     "EstimatorOutput",
     "EstimatorVariant",
+    "check_common_heading",
     "estimates_neighbor",
     "make_estimator",
 ]
 
 EstimatorVariant = Literal["appendix", "corrected"]
+
+#: Headings closer than this (rad, modulo 2 pi) count as one heading.
+HEADING_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -288,6 +315,42 @@ class CorrectedEstimator:
             return EstimatorOutput.none()
         compensation = -self.c2 * (neighbors.unit[chosen] * mu[:, None]).sum(axis=0)
         return EstimatorOutput(compensation, chosen, mu.copy())
+
+
+def check_common_heading(headings: Mapping[str, float], estimator: str = "") -> None:
+    """Refuse a scenario whose robots do not all share one heading (module docstring).
+
+    Args:
+        headings: each robot's fixed heading, rad, by id; the first entry is the reference.
+        estimator: the variant's name, for the message.
+
+    Raises:
+        formation_env.ConfigError: at ``policy.options.estimator``, naming every robot whose
+            heading differs from the first one's by more than :data:`HEADING_TOL` (mod 2 pi).
+    """
+    if not headings:
+        return
+    (first, reference), *rest = headings.items()
+    differ = [
+        (name, h)
+        for name, h in rest
+        if abs(math.remainder(float(h) - float(reference), 2 * math.pi)) > HEADING_TOL
+    ]
+    if not differ:
+        return
+    listed = [f"{name} ({h:.3g} rad)" for name, h in differ]
+    who = listed[0] if len(listed) == 1 else ", ".join(listed[:-1]) + f" and {listed[-1]}"
+    verb = "differs" if len(listed) == 1 else "differ"
+    label = f" ({estimator!r})" if estimator else ""
+    raise ConfigError(
+        [
+            (
+                "policy.options.estimator",
+                f"the mismatch estimator{label} needs every robot to share one heading; "
+                f"{who} {verb} from {first} ({float(reference):.3g} rad)",
+            )
+        ]
+    )
 
 
 def make_estimator(variant: EstimatorVariant, **kw: Any) -> AppendixEstimator | CorrectedEstimator:

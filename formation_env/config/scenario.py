@@ -121,6 +121,16 @@ class ScenarioConfig(StrictModel):
             return self.formation.distance
         raise KeyError(f"{name!r} is not one of this scenario's agents {self.possible_agents()}")
 
+    def headings(self) -> dict[str, float]:
+        """Heading (rad, world frame) of every robot that may appear, by id in
+        :meth:`possible_agents` order: its own ``heading`` (an initial robot or a spawn) or
+        ``world.heading`` (lattices, random joins). Robots never turn, so this is each
+        robot's heading for the whole episode; a config fact, not read from the world."""
+        robots = [] if isinstance(self.agents, LatticeAgents) else list(self.agents)
+        robots += [e for e in self.events if isinstance(e, SpawnEvent)]
+        own = {r.name: float(r.heading) for r in robots if r.heading is not None}
+        return {name: own.get(name, self.world.heading) for name in self.possible_agents()}
+
     def _nominal_positions(self) -> np.ndarray:
         """Initial centres without jitter, shape (n, 2), m."""
         if isinstance(self.agents, LatticeAgents):
