@@ -63,7 +63,7 @@ Conventions the rest of the package relies on
   leaves as Poisson processes from the episode RNG between ``start`` and ``stop``.
 - Validation happens once, at load time: unknown keys, wrong types (types are strict: counts
   and ids are integers, flags booleans, and numbers take integers but not booleans or
-  strings), overlapping robots, robots
+  strings), overlapping robots (spawns at ``time: 0`` included), robots
   in obstacles or outside the arena, events naming unknown or reused ids or lying after
   ``world.max_time`` raise :class:`ConfigError` naming every offending field path.
 

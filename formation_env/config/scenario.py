@@ -29,7 +29,13 @@ from formation_env.config.sections import (
     TaskConfig,
     WorldConfig,
 )
-from formation_env.config.validation import check_agents, check_events, check_formation, scripted_events
+from formation_env.config.validation import (
+    check_agents,
+    check_events,
+    check_formation,
+    check_spawns_at_start,
+    scripted_events,
+)
 from formation_env.sim.ids import agent_index
 from formation_env.sim.lattice import triangular_lattice
 from formation_env.sim.specs import Int, LidarSpec, RobotSpec, StrictModel
@@ -200,6 +206,13 @@ class ScenarioConfig(StrictModel):
                 self.world,
                 self.robot,
                 lattice=isinstance(self.agents, LatticeAgents),
+            ),
+            *check_spawns_at_start(
+                self.events,
+                self.initial_names(),
+                self._nominal_positions(),
+                self.robot,
+                jitter=self.agents.lattice.jitter if isinstance(self.agents, LatticeAgents) else 0.0,
             ),
         ]
         if problems:

@@ -13,6 +13,7 @@ import numpy as np
 
 from formation_env.config.sections import (
     AgentConfig,
+    DespawnEvent,
     Event,
     FormationConfig,
     LatticeAgents,
@@ -24,7 +25,7 @@ from formation_env.config.sections import (
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.specs import LidarSpec, RobotSpec
 
-__all__ = ["check_agents", "check_events", "check_formation", "scripted_events"]
+__all__ = ["check_agents", "check_events", "check_formation", "check_spawns_at_start", "scripted_events"]
 
 #: ``(field_path, message)``.
 Problem = tuple[str, str]
@@ -209,4 +210,68 @@ def check_events(
         else:
             left[e.name] = f"{e.type} events[{k}] at t={e.time:g} s"
     out.sort(key=lambda problem: int(problem[0].split("[", 1)[1].split("]", 1)[0]))
+    return out
+
+
+def check_spawns_at_start(
+    events: list[Event],
+    initial_names: list[str],
+    initial_positions: np.ndarray,
+    robot: RobotSpec,
+    *,
+    jitter: float = 0.0,
+) -> list[Problem]:
+    """Spawns at ``time: 0`` whose body overlaps a robot present at that moment.
+
+    A spawn due later waits for its spot to clear (up to its ``max_wait``); one due at the
+    start cannot, so an overlap there is a config error, like an overlap of initial robots.
+    The events at t = 0 are walked in timeline order: the initial robots, then each spawn
+    adds its robot and each despawn removes one.
+
+    Args:
+        events: the ``events`` section.
+        initial_names: the initial ids, in config order.
+        initial_positions: their nominal centres, shape (n, 2), m.
+        robot: the robot spec (body radius, m).
+        jitter: the lattice's start perturbation (m, 0 for a list): an initial robot may sit
+            up to ``sqrt(2) * jitter`` from its nominal centre.
+    """
+    margin = math.sqrt(2.0) * jitter
+    where_initial = (lambda k: "agents.lattice") if jitter > 0 else (lambda k: f"agents[{k}]")
+    #: id -> (centre m, where it comes from, position uncertainty m)
+    present = {
+        name: (np.asarray(initial_positions[k], dtype=float), where_initial(k), margin)
+        for k, name in enumerate(initial_names)
+    }
+    index = {id(e): k for k, e in enumerate(events)}
+    reach = 2 * robot.body_radius
+    out: list[Problem] = []
+    for e in scripted_events(events):
+        if e.time > 0:
+            break
+        k = index[id(e)]
+        if isinstance(e, DespawnEvent):
+            present.pop(e.name, None)
+        if not isinstance(e, SpawnEvent):
+            continue
+        centre = np.asarray(e.position, dtype=float)
+        for other, (position, where, slack) in present.items():
+            dist = float(np.hypot(*(centre - position)))
+            if dist < reach:
+                out.append(
+                    (
+                        f"events[{k}].position",
+                        f"{e.name} overlaps {other} ({where}) at t = 0: centre distance {dist:.3g} m "
+                        f"< 2 * robot.body_radius = {reach:g} m (a spawn at t = 0 cannot wait for space)",
+                    )
+                )
+            elif dist < reach + slack:
+                out.append(
+                    (
+                        f"events[{k}].position",
+                        f"{e.name} can overlap {other} ({where}) at t = 0: centre distance {dist:.3g} m "
+                        f"< 2 * robot.body_radius + sqrt(2) * agents.lattice.jitter = {reach + slack:.3g} m",
+                    )
+                )
+        present.setdefault(e.name, (centre, f"events[{k}]", 0.0))
     return out
