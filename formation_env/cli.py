@@ -12,7 +12,9 @@ Every result directory is written to a temporary sibling and renamed into place,
 interrupted run leaves either the complete old result or none; ``reproduce`` skips
 experiments whose results are complete (resume) unless ``--force``. An existing ``--out`` of
 ``run`` is never overwritten without ``--force``. Problems (bad config, unknown policy, bad
-``--set``) exit with status 2 and one line naming them.
+``--set``) exit with status 2 and one line naming them. After a run, ``run`` prints one line
+of results, then one ``not executed: ...`` line per scheduled event that did not happen (a
+spawn that gave up waiting for space or was still waiting at the end, a skipped leave).
 """
 
 from __future__ import annotations
@@ -64,7 +66,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "collisions": metrics.get("collisions", {}).get("total"),
     }
     print(f"wrote {args.out}: {json.dumps(summary)}")
+    for event in metrics.get("events", []):
+        if event.get("executed", True) is False:
+            print(_not_executed_line(event))
     return 0
+
+
+def _not_executed_line(event: dict) -> str:
+    """``not executed: spawn nexus_5 due at 20.0 s, blocked by nexus_1 until the end ...``."""
+    what = " ".join(filter(None, (event.get("event", event["type"]), event.get("agent"))))
+    return f"not executed: {what} due at {event['due']:.1f} s, {event['reason']}"
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:

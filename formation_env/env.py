@@ -55,8 +55,17 @@ Infos (ground truth, for metrics and tests; policies never read them). ``infos[a
 ``{id: {"distance": centre distance m, "error": e}}`` over the true sensing graph (pairs whose
 ideal reading ``|p_i - p_j| - mast_radius`` is within ``formation.neighbor_range``), with
 ``e = |p_i - p_j| - mast_radius - d_i``, ``collision`` (bool), ``time`` (s) and ``events`` (the
-event records of this step). A robot that waited for free space to spawn has ``spawn_delay``
-(s) in the step it joins. ``lean_infos=True`` keeps only ``collision`` (for training).
+event records of this step, the same list for every agent). A robot that had to wait for
+its spot to clear has ``spawn_delay`` (s after its due time) in the step it joins.
+``lean_infos=True`` keeps only ``collision`` (for training).
+
+Events that do not happen. A spawn whose spot is occupied is retried every step for up to its
+``max_wait`` (s, default 5), then given up; at ``t = 0`` such an overlap is a config error.
+Every scheduled event ends in one record of ``env.event_log`` (and of that step's
+``infos[agent]["events"]``): what happened, or ``spawn_failed`` / ``skipped`` with ``due``,
+``reason`` and, for spawns, ``waited`` and ``blocked_by``. When the episode ends (truncation,
+or no agent left) everything still queued is reported that way in the last step
+(:mod:`formation_env.scenario.events`).
 
 State. ``state()`` is, for every possible agent in order, ``[present, x, y, vx, vy]`` (world
 frame), zeros for robots not in the world; for centralised critics.
@@ -276,6 +285,8 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         if changes.removed:
             self._scan()
         self.agents = [a for a in self.agents if a not in changes.left] + changes.joined
+        if not self.agents:
+            changes.log.extend(self.events.finish(0.0))
         self.event_log += changes.log
         self._agent_row = {a: k for k, a in enumerate(self.agents)}
         observations = {a: self._scans[a] for a in self.agents}
@@ -321,11 +332,13 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         changes.extend(self.events.update_scripted(world, time, self._scans))
         if changes.removed:
             self._scan()
-        self.event_log += changes.log
 
         stepped = [a for a in acting] + [a for a in changes.joined if a not in acting]
         left = set(changes.left)
         truncate = self._steps >= self.config.world.max_steps
+        if truncate or all(a in left for a in stepped):  # the episode ends with this step
+            changes.log.extend(self.events.finish(time))
+        self.event_log += changes.log
         observations = {}
         for agent in stepped:
             obs = self._scans.get(agent)
@@ -367,7 +380,11 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
 
             self._renderer = Renderer(self.render_mode, fps=self.metadata["render_fps"])
         scans = np.stack([self._scans[n] for n in self.world.names]) if self.world.names else None
-        recent = [f"{e['type']} {e['agent']}" for e in self.event_log if e["time"] > self.world.time - 3.0]
+        recent = [
+            " ".join(filter(None, (e["type"], e["agent"])))
+            for e in self.event_log
+            if e["time"] > self.world.time - 3.0
+        ]
         return self._renderer.draw(
             self.world,
             edges=self._last_truth.pair_errors() if self._last_truth is not None else (),
@@ -514,7 +531,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             return {a: {"collision": collisions.get(a, False)} for a in agents}
         velocities = self.world.velocities()
         step_events = changes.log
-        delays = {e["agent"]: e.get("delay", 0.0) for e in step_events if e["type"] in ("spawn", "approach")}
+        delays = {e["agent"]: e["delay"] for e in step_events if e["type"] == "spawn" and "blocked_by" in e}
         time = self.world.time
         neighbor_names = [names[j] for j in tj.tolist()]
         dist_list, error_list, bounds_list = dist.tolist(), errors.tolist(), bounds.tolist()
@@ -536,7 +553,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
                 "time": time,
                 "events": step_events,
             }
-            if delays.get(agent, 0.0) > 0:
+            if agent in delays:
                 info["spawn_delay"] = delays[agent]
             infos[agent] = info
         return infos

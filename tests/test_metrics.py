@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -341,6 +342,29 @@ def test_event_neighbors_are_read_where_the_robot_is_present():
     assert spawn["neighbors"] == ["nexus_1"]  # first present row after the event
     assert spawn["window_end"] == 1.0  # the marker is the next event
     assert marker["neighbors"] == [] and math.isnan(marker["peak_error_neighbors"])
+
+
+def test_an_event_that_did_not_happen_is_listed_counted_and_bounds_no_window():
+    rec = _event_scenario()
+    failed = {
+        "time": 2.0,
+        "type": "spawn_failed",
+        "agent": "nexus_6",
+        "event": "spawn",
+        "due": 1.5,
+        "waited": 0.5,
+        "blocked_by": ["nexus_2"],
+        "reason": "blocked by nexus_2 for 0.5 s (max_wait 0.5 s); gave up at 2.0 s",
+    }
+    rec = dataclasses.replace(rec, events=[rec.events[0], failed, rec.events[1]])
+    spawn, listed, exit_ = event_metrics(rec, tol=0.05)
+    assert spawn["executed"] and exit_["executed"]
+    assert spawn["window_end"] == 3.0  # the exit, not the spawn that did not happen at 2.0
+    assert spawn["rigidity"]["n"] == 5  # read at t = 2.5, as without the record
+    assert listed["executed"] is False
+    assert {k: listed[k] for k in failed} == failed
+    assert math.isnan(listed["peak_error"]) and listed["neighbors"] == []
+    assert compute_metrics(rec)["event_counts"] == {"executed": 2, "not_executed": 1}
 
 
 def test_compute_metrics_is_json_with_none_for_nan():

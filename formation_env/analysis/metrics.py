@@ -22,10 +22,15 @@ Steady state (:func:`steady_state`)
     Over the final window, pooling every counted edge of every row: ``rms_error`` =
     sqrt(mean e^2), ``max_abs_error`` = max |e|, ``mean_error`` = mean e (the signed offset).
 Events (:func:`event_metrics`)
-    For each recorded event, the window is from the event time to the next strictly later
-    event (exclusive) or the end of the run (inclusive). The event robot's *neighbors* are its
-    true neighbors at the event row (the row at the event time if the robot is present there,
-    else its last present row before, else its first present row after). Over the window:
+    An event record whose type is in :data:`NOT_EXECUTED` (``spawn_failed``, ``skipped``: a
+    scheduled event that did not happen) is listed with ``executed: False``, its ``event``,
+    ``due`` (s), ``reason`` (and ``waited`` s, ``blocked_by`` for spawns) and no error
+    metrics; it changed nothing, so it bounds no other event's window (:func:`event_counts`
+    counts both kinds). For each executed event, the window is from the event time to the
+    next strictly later executed event (exclusive) or the end of the run (inclusive). The
+    event robot's *neighbors* are its true neighbors at the event row (the row at the event
+    time if the robot is present there, else its last present row before, else its first
+    present row after). Over the window:
     ``peak_error_neighbors`` = max |e| over counted edges with an end among those neighbors
     but not touching the event robot; ``peak_error_agent`` = max |e| over counted edges
     touching the event robot; ``peak_error_others`` = max |e| over every other counted edge;
@@ -70,11 +75,13 @@ from formation_env.analysis.edges import EdgeSeries, edge_series, meta_float, ri
 from formation_env.analysis.recording import Recording
 
 __all__ = [
+    "NOT_EXECUTED",
     "centroid",
     "centroid_drift",
     "collision_count",
     "compute_metrics",
     "control_effort",
+    "event_counts",
     "event_metrics",
     "min_separation",
     "settling_time",
@@ -82,6 +89,12 @@ __all__ = [
 ]
 
 _TIME_EPS = 1e-9  # s: slack when comparing recorded times with window bounds
+
+#: Event types that record a scheduled event that was not carried out (the env's
+#: ``formation_env.scenario.events.NOT_EXECUTED``).
+NOT_EXECUTED = ("spawn_failed", "skipped")
+#: Keys a not-executed record carries over into its :func:`event_metrics` entry.
+_NOT_EXECUTED_KEYS = ("event", "due", "waited", "blocked_by", "reason")
 
 
 # ---------------------------------------------------------------------- helpers
@@ -228,7 +241,9 @@ def event_metrics(
     """Per-event peak errors, re-settling time and rigidity (see the module docstring).
 
     Returns one dict per event in ``rec.events`` order with keys ``time``, ``type``,
-    ``agent``, ``window_end`` (s), ``neighbors`` (ids), ``peak_error``,
+    ``agent``, ``executed`` (False for the types in :data:`NOT_EXECUTED`, whose entries hold
+    the record's ``event``, ``due``, ``waited``, ``blocked_by``, ``reason`` and NaN / empty
+    values below), ``window_end`` (s), ``neighbors`` (ids), ``peak_error``,
     ``peak_error_neighbors``, ``peak_error_others``, ``peak_error_agent`` (m),
     ``resettling_time`` (s from the event), ``rigidity`` (dict or ``None``) and
     ``displacement``: for every other robot present at the event, the largest distance (m) it
@@ -241,10 +256,13 @@ def event_metrics(
     counted = es.counted(include_scripted)
     series = es.row_max_abs(counted)
     nodes = rec.present if include_scripted else rec.controlled
-    event_times = np.array([ev["time"] for ev in rec.events], dtype=np.float64)
+    event_times = np.array([ev["time"] for ev in rec.events if _executed(ev)], dtype=np.float64)
     t_last = float(rec.times[-1]) if rec.n_steps else math.nan
     out: list[dict[str, Any]] = []
     for ev in rec.events:
+        if not _executed(ev):
+            out.append(_not_executed_entry(ev))
+            continue
         t_ev = float(ev["time"])
         later = event_times[event_times > t_ev + _TIME_EPS]
         t_next = float(later.min()) if later.size else None
@@ -276,6 +294,7 @@ def event_metrics(
                 "time": t_ev,
                 "type": ev["type"],
                 "agent": ev["agent"],
+                "executed": True,
                 "window_end": t_next if t_next is not None else t_last,
                 "neighbors": [rec.agents[k] for k in neighbors],
                 "peak_error": _nanmax(absval[sel]),
@@ -292,6 +311,41 @@ def event_metrics(
             }
         )
     return out
+
+
+def _executed(event: Mapping[str, Any]) -> bool:
+    """Whether a recorded event happened (its type is not in :data:`NOT_EXECUTED`)."""
+    return event["type"] not in NOT_EXECUTED
+
+
+def _not_executed_entry(event: Mapping[str, Any]) -> dict[str, Any]:
+    """The :func:`event_metrics` entry of an event that did not happen: no error metrics."""
+    entry: dict[str, Any] = {
+        "time": float(event["time"]),
+        "type": event["type"],
+        "agent": event["agent"],
+        "executed": False,
+    }
+    entry.update((key, event[key]) for key in _NOT_EXECUTED_KEYS if key in event)
+    entry.update(
+        window_end=math.nan,
+        neighbors=[],
+        peak_error=math.nan,
+        peak_error_neighbors=math.nan,
+        peak_error_others=math.nan,
+        peak_error_agent=math.nan,
+        resettling_time=math.nan,
+        rigidity=None,
+        displacement={},
+    )
+    return entry
+
+
+def event_counts(rec: Recording) -> dict[str, int]:
+    """``{"executed": n, "not_executed": m}``: recorded events that happened and scheduled
+    ones that did not (:data:`NOT_EXECUTED`)."""
+    done = sum(1 for ev in rec.events if _executed(ev))
+    return {"executed": done, "not_executed": len(rec.events) - done}
 
 
 # ---------------------------------------------------------------------- centroid
@@ -428,8 +482,9 @@ def compute_metrics(
 
     Keys: ``tol`` (m), ``window`` (s), ``t_start``, ``t_end`` (s), ``n_steps``, ``agents``,
     ``settling_time`` (s from ``t_start``, whole run), ``initial_settling_time`` (s, up to the
-    first event after ``t_start``; ``None`` without such events), ``final_max_abs_error`` (m,
-    last row), ``steady_state`` (:func:`steady_state`), ``events`` (:func:`event_metrics`),
+    first executed event after ``t_start``; ``None`` without such events),
+    ``final_max_abs_error`` (m, last row), ``steady_state`` (:func:`steady_state`), ``events``
+    (:func:`event_metrics`), ``event_counts`` (:func:`event_counts`),
     ``centroid`` (:func:`centroid_drift`), ``separation`` (:func:`min_separation`),
     ``collisions`` (:func:`collision_count`), ``effort`` (:func:`control_effort`),
     ``rigidity`` (:func:`rigidity` at the last row, ``None`` for an empty recording).
@@ -439,7 +494,7 @@ def compute_metrics(
     es = edge_series(rec, mast_radius=mast, neighbor_range=sensing_range)
     series = es.row_max_abs(es.counted(include_scripted))
     t_start = float(rec.times[0]) if rec.n_steps else math.nan
-    later = [ev["time"] for ev in rec.events if ev["time"] > t_start + _TIME_EPS]
+    later = [ev["time"] for ev in rec.events if _executed(ev) and ev["time"] > t_start + _TIME_EPS]
     nodes = rec.present if include_scripted else rec.controlled
     result = {
         "tol": tol,
@@ -463,6 +518,7 @@ def compute_metrics(
             neighbor_range=sensing_range,
             rank_rtol=rank_rtol,
         ),
+        "event_counts": event_counts(rec),
         "centroid": centroid_drift(rec, window, include_scripted=include_scripted),
         "separation": min_separation(rec, body_radius=body_radius),
         "collisions": collision_count(rec),

@@ -56,7 +56,9 @@ Conventions the rest of the package relies on
   coordinate perturbed by ``uniform(-jitter, jitter)`` drawn from the episode RNG.
 - Events: ``spawn`` adds a robot at ``position`` (with ``approach``: scripted, it is driven at
   ``approach.speed`` towards ``approach.toward``, or the centroid of the robots its scan sees,
-  until its own scan sees two robots within ``neighbor_range``; then the policy takes over);
+  until its own scan sees two robots within ``neighbor_range``; then the policy takes over;
+  onto a spot occupied by a robot it retries every step for up to ``max_wait`` s, then gives
+  up, logged as ``spawn_failed``);
   ``despawn`` removes a robot at once; ``exit`` drives a robot (scripted) away from the
   formation's centre at ``speed`` until it is out of every robot's ``neighbor_range`` (or
   ``timeout`` s passed) and then removes it; ``random`` (at most one block) draws joins and

@@ -20,6 +20,7 @@ from formation_env.sim.ids import AGENT_NAME_PATTERN
 from formation_env.sim.specs import Arena, FiniteFloat, Float, Int, Obstacle, Point, StrictModel
 
 __all__ = [
+    "DEFAULT_MAX_WAIT",
     "AgentConfig",
     "AgentName",
     "AgentsField",
@@ -41,6 +42,12 @@ __all__ = [
 ]
 
 AgentName = Annotated[str, Field(pattern=AGENT_NAME_PATTERN)]
+
+#: Default ``max_wait`` of spawns and random joins, s. A robot under the thesis controller
+#: moves at most 0.2 m/s, so a blocker passing through clears a body diameter (0.4 m) in 2 s;
+#: 5 s leaves it room, while a blocker settled in the formation (it never moves) is given up
+#: on soon, so a churn episode's timeline stays close to its Poisson draw.
+DEFAULT_MAX_WAIT = 5.0
 
 
 class WorldConfig(StrictModel):
@@ -130,7 +137,13 @@ class _EventBase(StrictModel):
 
 
 class SpawnEvent(_EventBase):
-    """A robot appears (``type: spawn``)."""
+    """A robot appears (``type: spawn``).
+
+    A spot occupied by a robot's body when the spawn is due is retried every control step
+    until it is clear or ``max_wait`` has passed; then the spawn gives up and the event log
+    records ``spawn_failed`` (:mod:`formation_env.scenario.events`). At ``time: 0`` it cannot
+    wait: overlapping a robot present then is a config error.
+    """
 
     type: Literal["spawn"] = "spawn"
     name: AgentName = Field(description="new agent id (never used before in the episode)")
@@ -141,6 +154,13 @@ class SpawnEvent(_EventBase):
     )
     approach: ApproachConfig | None = Field(
         None, description="drive it in (scripted) until it sees two robots; null = policy at once"
+    )
+    max_wait: Float = Field(
+        DEFAULT_MAX_WAIT,
+        ge=0,
+        allow_inf_nan=False,
+        description="if its spot is occupied, retry every step for up to this long, then give up "
+        "(logged as spawn_failed), s",
     )
 
 
@@ -168,7 +188,9 @@ class RandomEvents(StrictModel):
     boundary robots (:func:`formation_env.sim.lattice.free_boundary_slots`); ``approach`` makes it
     appear ``approach_distance`` outside the formation and drives it in like a spawn with
     ``approach``. ``leave_mode: exit`` drives a random robot out like an ``exit`` event;
-    ``despawn`` removes it at once.
+    ``despawn`` removes it at once. A join that finds no free slot (or, with ``approach``,
+    an occupied start) retries every step for up to ``max_wait``, then gives up
+    (``spawn_failed`` in the event log).
     """
 
     type: Literal["random"] = "random"
@@ -191,6 +213,13 @@ class RandomEvents(StrictModel):
     )
     exit_speed: Float = Field(0.4, gt=0, description="exit speed of leaves, m/s")
     exit_timeout: Float = Field(60.0, gt=0, description="exit leaves are removed after this, s")
+    max_wait: Float = Field(
+        DEFAULT_MAX_WAIT,
+        ge=0,
+        allow_inf_nan=False,
+        description="a join with no free slot (or spot) retries every step for up to this long, "
+        "then gives up (logged as spawn_failed), s",
+    )
 
     @property
     def time(self) -> float:

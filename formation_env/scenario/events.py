@@ -8,7 +8,6 @@ spawn    a robot appears at ``position``. Without ``approach`` it is under polic
          ``approach.toward`` (or the centroid of what its own scan sees) until its own scan
          shows two objects (robots, walls, obstacles) within ``formation.neighbor_range``;
          then the policy takes over.
-         A spawn onto occupied space waits until the space is free; the wait is logged.
 despawn  the robot leaves the world at once.
 exit     the thesis's extraction: the robot is handed from the policy to a script that
          drives it at ``speed`` away from the centroid of what its own scan sees, until its
@@ -20,6 +19,22 @@ random   Poisson joins and leaves (rates per simulated second, bounded counts) d
          ``approach_distance`` further out and approaching it (``approach``). A leave picks
          a robot under policy control uniformly and makes it ``exit`` or ``despawn``.
 ======== ===============================================================================
+
+Blocked spawns. An item is carried out at the first control step at or after its due time.
+A spawn (or random join) whose spot is occupied by a robot's body (or, for a join, that finds
+no free slot) is retried at every step until it succeeds or its ``max_wait`` (s, default 5)
+has passed since it was due; at the first step still blocked with ``t - due >= max_wait`` it
+gives up. A spawn at ``t = 0`` cannot wait: overlapping a robot then is a config error.
+
+Outcomes. Every scheduled item ends in exactly one record of the event log (:class:`Changes`):
+``spawn`` / ``approach`` / ``despawn`` / ``exit`` when it was carried out (followed later by
+``join`` / ``exit_done``), or one that says it was **not executed**:
+
+* ``spawn_failed``: a spawn or random join that gave up after ``max_wait``, or that was still
+  waiting (or not yet due) when the episode ended (:meth:`EventEngine.finish`);
+* ``skipped``: a despawn or exit whose robot is not in the world (e.g. its spawn failed) or
+  is already scripted, a random leave with no robot under policy control, or a leave not yet
+  due when the episode ended.
 
 Scripted robots are in the world and in everyone's scans, but not in the env's ``agents``.
 They read their scans with :mod:`formation_env.sensors.scan` (objects = hit clusters).
@@ -49,7 +64,10 @@ from formation_env.sim.geometry import check_placement
 from formation_env.sim.lattice import free_boundary_slots
 from formation_env.sim.world import World
 
-__all__ = ["Changes", "EventEngine", "ScriptedRobot"]
+__all__ = ["NOT_EXECUTED", "Changes", "EventEngine", "ScriptedRobot"]
+
+#: Record types of scheduled items that were not carried out.
+NOT_EXECUTED = ("spawn_failed", "skipped")
 
 #: Events whose time is within this of the current time are due (s).
 _TIME_EPS = 1e-9
@@ -88,8 +106,14 @@ class Changes:
         joined: ids that came under policy control (spawned, or handed over after approaching).
         left: ids that left policy control (despawned, or handed to the exit script).
         removed: ids taken out of the world.
-        log: event records ``{"time", "type", "agent", ...}``; types ``spawn``, ``approach``,
-            ``join`` (approach handover), ``despawn``, ``exit``, ``exit_done``.
+        log: event records ``{"time": s, "type", "agent": id or None, ...}``. Carried out:
+            ``spawn`` and ``approach`` (``delay``: s after the due time; ``blocked_by``: the
+            ids that blocked its spot, only when it had to wait), ``join`` (approach handover,
+            ``waited`` s), ``despawn``, ``exit``, ``exit_done`` (``timed_out``). Not executed
+            (see :data:`NOT_EXECUTED`): ``spawn_failed`` and ``skipped``, each with ``event``
+            (``"spawn"``, ``"random join"``, ``"despawn"``, ``"exit"``, ``"random leave"``),
+            ``due`` (s) and ``reason`` (one line of text); ``spawn_failed`` also has
+            ``waited`` (s) and ``blocked_by`` (ids; empty when a join found no free slot).
     """
 
     joined: list[str] = field(default_factory=list)
@@ -114,6 +138,22 @@ class _Pending:
     event: SpawnEvent | DespawnEvent | ExitEvent | None = None
     random_kind: str | None = None  # "join" | "leave"
     name: str | None = None  # random joins: the id it will get
+    blocked_by: list[str] | None = None  # what blocked the last attempt; None: never blocked
+
+    @property
+    def is_spawn(self) -> bool:
+        """A spawn or a random join (may wait for space)."""
+        return isinstance(self.event, SpawnEvent) or self.random_kind == "join"
+
+    @property
+    def agent(self) -> str | None:
+        """The id the item concerns (None for a random leave, which picks when due)."""
+        return self.event.name if self.event is not None else self.name
+
+    @property
+    def kind(self) -> str:
+        """``"spawn"``, ``"despawn"``, ``"exit"``, ``"random join"`` or ``"random leave"``."""
+        return self.event.type if self.event is not None else f"random {self.random_kind}"
 
 
 class EventEngine:
@@ -135,6 +175,7 @@ class EventEngine:
         self.scripted: dict[str, ScriptedRobot] = {}
         self.desired: dict[str, float] = {}
         self._queue: list[_Pending] = []
+        self._failed: set[str] = set()
         self._rng = np.random.default_rng(0)
 
     # ------------------------------------------------------------------ schedule
@@ -144,6 +185,7 @@ class EventEngine:
         self._rng = rng
         self.scripted = {}
         self.desired = {}
+        self._failed = set()
         queue = [_Pending(e.time, k, event=e) for k, e in enumerate(self.config.scripted_events)]
         block = self.config.random_events
         if block is not None:
@@ -181,44 +223,121 @@ class EventEngine:
                 keep.append(item)
                 continue
             done = self._apply(item, world, time, active, changes)
-            if not done:
+            if done:
+                continue
+            if time - item.time >= self._max_wait(item) - _TIME_EPS:
+                reason = (
+                    f"{_blocker_text(item.blocked_by)} for {time - item.time:.1f} s "
+                    f"(max_wait {self._max_wait(item):g} s); gave up at {time:.1f} s"
+                )
+                changes.log.append(self._spawn_failed(item, time, reason))
+            else:
                 keep.append(item)  # waits for free space; retried next step
         self._queue = keep
         return changes
+
+    def finish(self, time: float) -> list[dict]:
+        """End of the episode at ``time`` (s): a not-executed record for every item still
+        queued (spawns waiting for space, items not yet due); the queue is left empty."""
+        log = []
+        for item in self._queue:
+            if item.time > time + _TIME_EPS:
+                reason = f"the episode ended at {time:.1f} s, before it was due"
+            else:
+                reason = f"{_blocker_text(item.blocked_by)} until the end of the episode"
+            log.append(
+                self._spawn_failed(item, time, reason) if item.is_spawn else self._skip(item, time, reason)
+            )
+        self._queue = []
+        return log
+
+    def _max_wait(self, item: _Pending) -> float:
+        if isinstance(item.event, SpawnEvent):
+            return item.event.max_wait
+        block = self.config.random_events
+        assert block is not None
+        return block.max_wait
+
+    def _spawn_failed(self, item: _Pending, time: float, reason: str) -> dict:
+        """The ``spawn_failed`` record of a spawn or join given up on at ``time`` (s)."""
+        if item.agent is not None:
+            self._failed.add(item.agent)
+        return {
+            "time": time,
+            "type": "spawn_failed",
+            "agent": item.agent,
+            "event": item.kind,
+            "due": item.time,
+            "waited": max(0.0, time - item.time),
+            "blocked_by": list(item.blocked_by or []),
+            "reason": reason,
+        }
+
+    @staticmethod
+    def _skip(item: _Pending, time: float, reason: str) -> dict:
+        """The ``skipped`` record of a leave that could not be carried out at ``time`` (s)."""
+        return {
+            "time": time,
+            "type": "skipped",
+            "agent": item.agent,
+            "event": item.kind,
+            "due": item.time,
+            "reason": reason,
+        }
+
+    def _cannot_leave(self, event: DespawnEvent | ExitEvent, world: World) -> str | None:
+        """Why ``event`` cannot be carried out now, or None."""
+        name = event.name
+        if name not in world:
+            cause = " (its spawn was not executed)" if name in self._failed else ""
+            return f"{name} is not in the world{cause}"
+        bot = self.scripted.get(name)
+        if isinstance(event, ExitEvent) and bot is not None:
+            return f"{name} is already scripted ({'approaching' if bot.mode == 'approach' else 'exiting'})"
+        return None
 
     def _apply(self, item: _Pending, world: World, time: float, active: list[str], changes: Changes) -> bool:
         event = item.event
         if isinstance(event, SpawnEvent):
             agent = self.config.resolve_spawn(event)
-            return self._spawn(agent, event.approach, world, time, item.time, changes, active)
-        if isinstance(event, DespawnEvent):
-            self._despawn(event.name, world, time, changes, active)
-            return True
-        if isinstance(event, ExitEvent):
-            self._start_exit(event.name, event.speed, event.timeout, world, time, changes, active)
+            return self._spawn(item, agent, event.approach, world, time, changes, active)
+        if isinstance(event, (DespawnEvent, ExitEvent)):
+            problem = self._cannot_leave(event, world)
+            if problem is not None:
+                changes.log.append(self._skip(item, time, problem))
+            elif isinstance(event, DespawnEvent):
+                self._despawn(event.name, world, time, changes, active)
+            else:
+                self._start_exit(event.name, event.speed, event.timeout, world, time, changes, active)
             return True
         block = self.config.random_events
         assert block is not None
         if item.random_kind == "join":
             return self._random_join(item, block, world, time, changes, active)
-        self._random_leave(block, world, time, changes, active)
+        if not self._random_leave(block, world, time, changes, active):
+            changes.log.append(self._skip(item, time, "no robot under policy control to leave"))
         return True
 
     def _spawn(
         self,
+        item: _Pending,
         agent: ResolvedAgent,
         approach: ApproachConfig | None,
         world: World,
         time: float,
-        scheduled: float,
         changes: Changes,
         active: list[str],
     ) -> bool:
-        if world.blocking(agent.position):
+        """Place the robot, or note what blocks its spot in ``item`` and return False."""
+        blockers = world.blocking(agent.position)
+        if blockers:
+            item.blocked_by = blockers
             return False
         world.add_robot(agent.name, agent.position, agent.heading)
         self.desired[agent.name] = agent.distance
-        record = {"time": time, "type": "spawn", "agent": agent.name, "delay": time - scheduled}
+        record = {"time": time, "type": "spawn", "agent": agent.name, "delay": time - item.time}
+        if item.blocked_by is not None:
+            record["blocked_by"] = list(item.blocked_by)
         if approach is None:
             changes.joined.append(agent.name)
             active.append(agent.name)
@@ -230,8 +349,7 @@ class EventEngine:
         return True
 
     def _despawn(self, name: str, world: World, time: float, changes: Changes, active: list[str]) -> None:
-        if name not in world:
-            return
+        """Remove ``name`` (in the world: the callers check) at once."""
         world.remove_robot(name)
         self.scripted.pop(name, None)
         changes.removed.append(name)
@@ -250,8 +368,7 @@ class EventEngine:
         changes: Changes,
         active: list[str],
     ) -> None:
-        if name not in world or name in self.scripted:
-            return
+        """Hand ``name`` (in the world, not scripted: the callers check) to the exit script."""
         self.scripted[name] = ScriptedRobot(name, "exit", speed, time, deadline=time + timeout)
         if name in active:
             active.remove(name)
@@ -283,12 +400,13 @@ class EventEngine:
     ) -> bool:
         slots = self._free_slots(world, active)
         if not slots:
+            item.blocked_by = []
             return False
         slot = slots[int(self._rng.integers(len(slots)))]
         heading, d = self.config.world.heading, self.config.formation.distance
         if block.join_mode == "lattice":
             agent = ResolvedAgent(item.name, slot, heading, d)
-            return self._spawn(agent, None, world, time, item.time, changes, active)
+            return self._spawn(item, agent, None, world, time, changes, active)
         centroid = np.mean([world.robot(n).position for n in active if n in world], axis=0)
         outward = slot - centroid
         outward /= max(float(np.linalg.norm(outward)), 1e-12)
@@ -302,19 +420,21 @@ class EventEngine:
             start = slot  # no room outside (walls): appear on the slot itself
         agent = ResolvedAgent(item.name, start, heading, d)
         approach = ApproachConfig(speed=block.approach_speed, toward=(float(slot[0]), float(slot[1])))
-        return self._spawn(agent, approach, world, time, item.time, changes, active)
+        return self._spawn(item, agent, approach, world, time, changes, active)
 
     def _random_leave(
         self, block: RandomEvents, world: World, time: float, changes: Changes, active: list[str]
-    ) -> None:
+    ) -> bool:
+        """Make a random robot under policy control leave; False if there is none."""
         candidates = [n for n in active if n in world]
         if not candidates:
-            return
+            return False
         name = candidates[int(self._rng.integers(len(candidates)))]
         if block.leave_mode == "despawn":
             self._despawn(name, world, time, changes, active)
         else:
             self._start_exit(name, block.exit_speed, block.exit_timeout, world, time, changes, active)
+        return True
 
     # ------------------------------------------------------------------ scripted robots
     def scripted_commands(self, world: World, scans: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -362,3 +482,12 @@ class EventEngine:
                         {"time": time, "type": "exit_done", "agent": name, "timed_out": bool(timed_out)}
                     )
         return changes
+
+
+def _blocker_text(blocked_by: list[str] | None) -> str:
+    """``"blocked by nexus_1 and nexus_3"``, or the missing slot of a join (``[]``)."""
+    if not blocked_by:
+        return "no free lattice slot next to two adjacent robots"
+    names = list(dict.fromkeys(blocked_by))
+    listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
+    return f"blocked by {listed}"
