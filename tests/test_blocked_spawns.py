@@ -119,19 +119,28 @@ def test_blocked_spawns_are_in_the_metrics_and_printed_by_the_cli(tmp_path, caps
         assert entry["peak_error"] is None and entry["displacement"] == {}
 
 
-def test_a_spawn_waits_while_blocked_then_appears_once_its_blocker_has_moved():
+def _nexus_2_spawns(
+    time: float, position: list[float], max_time: float
+) -> formation_env.FormationParallelEnv:
+    """nexus_1 at the origin; nexus_2 due at ``time`` (s) at ``position`` (m); after reset."""
     config = {
         "agents": [{"name": "nexus_1", "position": [0.0, 0.0]}],
-        "events": [{"type": "spawn", "time": 0.5, "name": "nexus_2", "position": [0.3, 0.0]}],
-        "world": {"max_time": 5.0},
+        "events": [{"type": "spawn", "time": time, "name": "nexus_2", "position": position}],
+        "world": {"max_time": max_time},
     }
     env = formation_env.parallel_env(config)
     env.reset(seed=0)
-    spot = np.array([0.3, 0.0])
+    return env
+
+
+def test_a_spawn_waits_while_blocked_then_appears_once_its_blocker_has_moved():
+    env = _nexus_2_spawns(0.5, [0.1, 0.0], max_time=5.0)
+    spot = np.array([0.1, 0.0])
     joined = None
     clear_at = None  # first grid time >= 0.5 s at which nexus_1's body has left the spot
     while joined is None and env.agents:
-        obs, _, _, _, infos = env.step({"nexus_1": np.array([-0.2, 0.0])})  # backs away at 0.2 m/s
+        backing = env.time >= 1.0 - 1e-9  # stays put until t = 1 s, then backs away at 0.2 m/s
+        obs, _, _, _, infos = env.step({"nexus_1": np.array([-0.2 if backing else 0.0, 0.0])})
         gap = float(np.linalg.norm(infos["nexus_1"]["position"] - spot)) - 0.4  # 2 * body radius
         assert abs(gap) > 1e-6  # no step lands on the boundary, so "clear" is unambiguous
         if clear_at is None and env.time >= 0.5 - 1e-9 and gap > 0:
@@ -141,7 +150,7 @@ def test_a_spawn_waits_while_blocked_then_appears_once_its_blocker_has_moved():
     assert clear_at is not None and joined is not None
     t_join, infos = joined
     assert t_join == pytest.approx(clear_at, abs=1e-9)
-    assert 0.5 < t_join < 5.0  # it did wait, and not past max_wait
+    assert 1.5 < t_join - 0.5 < 5.0  # it waited (0.3 m to go at <= 0.2 m/s from 1 s), within max_wait
     assert infos["nexus_2"]["spawn_delay"] == pytest.approx(t_join - 0.5, abs=1e-9)
     (record,) = [e for e in env.event_log if e["agent"] == "nexus_2"]
     assert record == {
@@ -154,13 +163,7 @@ def test_a_spawn_waits_while_blocked_then_appears_once_its_blocker_has_moved():
 
 
 def test_an_unblocked_spawn_off_the_grid_has_no_spawn_delay():
-    config = {
-        "agents": [{"name": "nexus_1", "position": [0.0, 0.0]}],
-        "events": [{"type": "spawn", "time": 0.55, "name": "nexus_2", "position": [0.85, 0.0]}],
-        "world": {"max_time": 1.0},
-    }
-    env = formation_env.parallel_env(config)
-    env.reset(seed=0)
+    env = _nexus_2_spawns(0.55, [0.85, 0.0], max_time=1.0)
     for _ in range(6):  # due at 0.55 s, carried out at the next grid time, 0.6 s
         obs, _, _, _, infos = env.step({})
     assert "nexus_2" in obs and "spawn_delay" not in infos["nexus_2"]
