@@ -17,6 +17,9 @@ Problems exit with status 2 and a message on stderr, never a traceback: a bad co
 unknown policy, a bad ``--set`` (the message names the ``--set`` it comes from), an ``--out``
 that cannot be written. A single problem takes one line; a config with several takes a header
 line and one line per problem.
+After a run, ``run`` prints one line of results, then one ``not executed: ...`` line per
+scheduled event that did not happen (a spawn that gave up waiting for space or was still
+waiting at the end, a skipped leave).
 """
 
 from __future__ import annotations
@@ -83,7 +86,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "collisions": metrics.get("collisions", {}).get("total"),
     }
     print(f"wrote {args.out}: {json.dumps(summary)}")
+    for event in metrics.get("events", []):
+        if event.get("executed", True) is False:
+            print(_not_executed_line(event))
     return 0
+
+
+def _not_executed_line(event: dict) -> str:
+    """``not executed: spawn nexus_5 due at 20.0 s, blocked by nexus_1 until the end ...``."""
+    what = " ".join(filter(None, (event.get("event", event["type"]), event.get("agent"))))
+    return f"not executed: {what} due at {event['due']:.1f} s, {event['reason']}"
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:

@@ -29,7 +29,13 @@ from formation_env.config.sections import (
     TaskConfig,
     WorldConfig,
 )
-from formation_env.config.validation import check_agents, check_events, check_formation, scripted_events
+from formation_env.config.validation import (
+    check_agents,
+    check_events,
+    check_formation,
+    check_spawns_at_start,
+    scripted_events,
+)
 from formation_env.sim.ids import agent_index
 from formation_env.sim.lattice import triangular_lattice
 from formation_env.sim.specs import Int, LidarSpec, RobotSpec, StrictModel
@@ -121,6 +127,16 @@ class ScenarioConfig(StrictModel):
             return self.formation.distance
         raise KeyError(f"{name!r} is not one of this scenario's agents {self.possible_agents()}")
 
+    def headings(self) -> dict[str, float]:
+        """Heading (rad, world frame) of every robot that may appear, by id in
+        :meth:`possible_agents` order: its own ``heading`` (an initial robot or a spawn) or
+        ``world.heading`` (lattices, random joins). Robots never turn, so this is each
+        robot's heading for the whole episode; a config fact, not read from the world."""
+        robots = [] if isinstance(self.agents, LatticeAgents) else list(self.agents)
+        robots += [e for e in self.events if isinstance(e, SpawnEvent)]
+        own = {r.name: float(r.heading) for r in robots if r.heading is not None}
+        return {name: own.get(name, self.world.heading) for name in self.possible_agents()}
+
     def _nominal_positions(self) -> np.ndarray:
         """Initial centres without jitter, shape (n, 2), m."""
         if isinstance(self.agents, LatticeAgents):
@@ -190,6 +206,13 @@ class ScenarioConfig(StrictModel):
                 self.world,
                 self.robot,
                 lattice=isinstance(self.agents, LatticeAgents),
+            ),
+            *check_spawns_at_start(
+                self.events,
+                self.initial_names(),
+                self._nominal_positions(),
+                self.robot,
+                jitter=self.agents.lattice.jitter if isinstance(self.agents, LatticeAgents) else 0.0,
             ),
         ]
         if problems:
