@@ -20,7 +20,7 @@ from formation_env.analysis.metrics import (
     settling_time,
     steady_state,
 )
-from formation_env.analysis.recording import Recording
+from formation_env.analysis.recording import AgentRow, Recording, RecordingBuilder
 from formation_env.sim.graph import sensing_graph
 
 NAN = math.nan
@@ -298,28 +298,29 @@ def test_event_peaks_split_by_neighbors():
     spawn, exit_ = event_metrics(rec, tol=0.05)
     assert spawn["neighbors"] == ["nexus_2"]
     assert spawn["window_end"] == 3.0
-    assert spawn["peak_error_neighbors"] == pytest.approx(0.1)  # edges 2-1 and 2-3
-    assert spawn["peak_error_others"] == pytest.approx(0.02)  # edge 4-1
-    assert spawn["peak_error_agent"] == pytest.approx(math.hypot(0.1, 1.0) - 0.85)
-    assert spawn["peak_error"] == pytest.approx(math.hypot(0.1, 1.0) - 0.85)
+    assert spawn["peak_abs_error_neighbor_edges"] == pytest.approx(0.1)  # edges 2-1 and 2-3
+    assert spawn["peak_abs_error_remote_edges"] == pytest.approx(0.02)  # edge 4-1
+    assert spawn["peak_abs_error_agent_edges"] == pytest.approx(math.hypot(0.1, 1.0) - 0.85)
+    assert spawn["peak_abs_error_all_edges"] == pytest.approx(math.hypot(0.1, 1.0) - 0.85)
     assert spawn["resettling_time"] == pytest.approx(1.0)  # back at t = 2.0
     # Window ends at t = 2.5: 5 robots, tree of 4 edges (4-1, 1-2, 2-3, 2-5).
     assert spawn["rigidity"] == {"rank": 4, "required": 7, "rigid": False, "n": 5, "edges": 4}
     # Farthest each other robot got from where it was at the spawn (t = 1.0 .. 2.5).
-    assert spawn["displacement"] == pytest.approx(
+    assert spawn["incumbent_max_displacement"] == pytest.approx(
         {"nexus_1": 0.0, "nexus_2": 0.1, "nexus_3": 0.0, "nexus_4": 0.02}
     )
 
     assert exit_["neighbors"] == ["nexus_2"]
     assert exit_["window_end"] == 3.5
-    assert math.isnan(exit_["peak_error_agent"])  # its edges are not counted
-    assert exit_["peak_error"] == pytest.approx(0.0, abs=1e-12)
+    assert math.isnan(exit_["peak_abs_error_agent_edges"])  # its edges are not counted
+    assert exit_["peak_abs_error_all_edges"] == pytest.approx(0.0, abs=1e-12)
     assert exit_["resettling_time"] == 0.0
     assert exit_["rigidity"]["n"] == 4  # the exiting robot is not part of the formation
-    assert "nexus_3" not in exit_["displacement"] and exit_["displacement"]["nexus_2"] == 0.0
+    assert "nexus_3" not in exit_["incumbent_max_displacement"]
+    assert exit_["incumbent_max_displacement"]["nexus_2"] == 0.0
 
     with_scripted = event_metrics(rec, include_scripted=True)[1]
-    assert with_scripted["peak_error_agent"] == pytest.approx(0.15)
+    assert with_scripted["peak_abs_error_agent_edges"] == pytest.approx(0.15)
 
 
 def test_event_neighbors_are_read_where_the_robot_is_present():
@@ -340,7 +341,112 @@ def test_event_neighbors_are_read_where_the_robot_is_present():
     assert despawn["neighbors"] == ["nexus_2"]  # last present row before the event
     assert spawn["neighbors"] == ["nexus_1"]  # first present row after the event
     assert spawn["window_end"] == 1.0  # the marker is the next event
-    assert marker["neighbors"] == [] and math.isnan(marker["peak_error_neighbors"])
+    assert marker["neighbors"] == [] and math.isnan(marker["peak_abs_error_neighbor_edges"])
+
+
+# A hand-made run, built step by step, where every event metric is worked out by hand.
+# d = 0.8 m, mast 0.05 m: zero error at a centre distance of 0.85 m; neighbors within a centre
+# distance of 1.05 m. Row k is at t_k = 0.1 + 0.1 + ... (summed as a simulator does, so
+# t_3 = 0.30000000000000004 and t_7 - t_5 = 0.19999999999999996).
+# A = nexus_1, B = nexus_2, C = nexus_3, D = nexus_4 on a line (chain A-B-C-D), E = nexus_5.
+#   rows 0-2   B at x = 0.93: e_AB = +0.08, e_BC = -0.08; rows 3-4 all at home (e = 0)
+#   row 5      spawn E at (0, 0.95): its only neighbor is A (e_AE = 0.10; E-B 1.27 m apart)
+#   row 6      A at x = -0.02: e_AE = hypot(0.02, 0.95) - 0.85 = 0.10021, e_AB = 0.02
+#   row 7      E at (0, 0.89): e_AE = hypot(0.02, 0.89) - 0.85 = 0.04022 (<= tol);
+#              D at x = 2.59: e_CD = 0.04
+#   rows 8-11  A, D home, E at (0, 0.85): all errors 0
+#   row 12     exit of D (scripted from here, its edges uncounted): D at 2.65, 2.75, 2.85
+#   row 13     C at x = 1.73: e_BC = 0.03
+#   row 15     exit_done of D (gone; at row 14 it was 1.15 m from C: no neighbors)
+#   row 17     despawn of E; B at x = 0.95 and C at 1.80 to the end (row 20): e_AB = 0.10
+HOME = {"nexus_1": (0.0, 0.0), "nexus_2": (0.85, 0.0), "nexus_3": (1.7, 0.0), "nexus_4": (2.55, 0.0)}
+MOVES = {  # row -> {robot: position} departing from HOME (E from its spawn on)
+    0: {"nexus_2": (0.93, 0.0)},
+    1: {"nexus_2": (0.93, 0.0)},
+    2: {"nexus_2": (0.93, 0.0)},
+    5: {"nexus_5": (0.0, 0.95)},
+    6: {"nexus_1": (-0.02, 0.0), "nexus_5": (0.0, 0.95)},
+    7: {"nexus_1": (-0.02, 0.0), "nexus_5": (0.0, 0.89), "nexus_4": (2.59, 0.0)},
+    12: {"nexus_4": (2.65, 0.0)},
+    13: {"nexus_4": (2.75, 0.0), "nexus_3": (1.73, 0.0)},
+    14: {"nexus_4": (2.85, 0.0)},
+}
+
+
+def _built_run() -> tuple[Recording, list[float]]:
+    builder = RecordingBuilder(meta=dict(META, neighbor_range=1.0))
+    times, t = [], 0.0
+    for k in range(21):
+        rows = {}
+        for name in ["nexus_1", "nexus_2", "nexus_3", "nexus_4", "nexus_5"]:
+            if (name == "nexus_4" and k >= 15) or (name == "nexus_5" and not 5 <= k < 17):
+                continue
+            position = MOVES.get(k, {}).get(name, HOME.get(name, (0.0, 0.85)))
+            if k >= 17 and name in ("nexus_2", "nexus_3"):
+                position = {"nexus_2": (0.95, 0.0), "nexus_3": (1.80, 0.0)}[name]
+            scripted = name == "nexus_4" and k >= 12
+            rows[name] = AgentRow(position=position, controlled=not scripted, desired=0.8)
+        builder.append(t, rows)
+        times.append(t)
+        t += 0.1
+    for row, kind, agent in [(5, "spawn", "nexus_5"), (12, "exit", "nexus_4"), (15, "exit_done", "nexus_4")]:
+        builder.add_event(times[row], kind, agent)
+    builder.add_event(times[17], "despawn", "nexus_5")
+    return builder.build(), times
+
+
+def test_event_metrics_of_a_hand_made_run():
+    rec, times = _built_run()
+    assert times[7] - times[5] != 0.2 and times[3] != 0.3  # summed steps are off the grid
+    spawn, exit_, done, despawn = compute_metrics(rec, tol=0.05, window=0.35)["events"]
+
+    assert spawn["neighbors"] == ["nexus_1"]
+    assert spawn["peak_abs_error_agent_edges"] == pytest.approx(math.hypot(0.02, 0.95) - 0.85, abs=1e-12)
+    assert spawn["peak_abs_error_neighbor_edges"] == pytest.approx(0.02, abs=1e-12)  # A-B
+    assert spawn["peak_abs_error_remote_edges"] == pytest.approx(0.04, abs=1e-12)  # C-D
+    assert spawn["peak_abs_error_all_edges"] == spawn["peak_abs_error_agent_edges"]
+    assert spawn["edge_counts"] == {"agent": 1, "neighbor": 1, "remote": 2}
+    assert spawn["resettling_time"] == 0.2  # above tol last at row 6, within from row 7: on the grid
+    assert (spawn["window_end"], spawn["window_closed_by"]) == (times[12], "next event")
+    assert spawn["incumbent_max_displacement"] == pytest.approx(
+        {"nexus_1": 0.02, "nexus_2": 0.0, "nexus_3": 0.0, "nexus_4": 0.04}, abs=1e-12
+    )
+    assert spawn["rigidity"] == {"rank": 4, "required": 7, "rigid": False, "n": 5, "edges": 4}
+
+    assert exit_["neighbors"] == ["nexus_3"]  # C-D is a true edge, though not counted
+    assert exit_["peak_abs_error_agent_edges"] is None and exit_["edge_counts"]["agent"] == 0
+    assert exit_["peak_abs_error_neighbor_edges"] == pytest.approx(0.03, abs=1e-12)  # B-C
+    assert exit_["peak_abs_error_remote_edges"] == pytest.approx(0.0, abs=1e-12)  # A-B, A-E
+    assert exit_["resettling_time"] == 0.0  # never above tol
+    assert exit_["incumbent_max_displacement"]["nexus_3"] == pytest.approx(0.03, abs=1e-12)
+
+    assert done["neighbors"] == []  # read at row 14, D 1.15 m from C
+    assert done["peak_abs_error_neighbor_edges"] is None
+    assert done["edge_counts"] == {"agent": 0, "neighbor": 0, "remote": 3}
+
+    assert despawn["neighbors"] == ["nexus_1"]  # read at row 16, E's last row
+    assert despawn["peak_abs_error_agent_edges"] is None
+    assert despawn["peak_abs_error_neighbor_edges"] == pytest.approx(0.1, abs=1e-12)  # A-B
+    assert despawn["resettling_time"] is None  # e_AB = 0.1 to the last row
+    assert (despawn["window_end"], despawn["window_closed_by"]) == (times[20], "end of run")
+    assert despawn["incumbent_max_displacement"] == pytest.approx(
+        {"nexus_1": 0.0, "nexus_2": 0.0, "nexus_3": 0.0}, abs=1e-12
+    )
+
+
+def test_settling_and_steady_state_of_a_hand_made_run():
+    rec, times = _built_run()
+    m = compute_metrics(rec, tol=0.05, window=0.35)
+    assert m["settling_time"] == 0.3  # B within tol from row 3 on, up to the spawn
+    assert m["settling_window_end"] == times[5]
+    assert m["final_max_abs_error"] == pytest.approx(0.1, abs=1e-12)
+    # Rows 17-20: edges A-B (e = 0.1 both ways) and B-C (0 both ways).
+    steady = m["steady_state"]
+    assert steady["window_start"] == times[17]
+    assert steady["rms_error"] == pytest.approx(math.sqrt(0.005), abs=1e-12)
+    assert steady["max_abs_error"] == pytest.approx(0.1, abs=1e-12)
+    assert steady["mean_error"] == pytest.approx(0.05, abs=1e-12)
+    assert m["rigidity"] == {"rank": 2, "required": 3, "rigid": False, "n": 3, "edges": 2}
 
 
 def test_compute_metrics_is_json_with_none_for_nan():
@@ -355,7 +461,7 @@ def test_compute_metrics_is_json_with_none_for_nan():
         "n_steps",
         "agents",
         "settling_time",
-        "initial_settling_time",
+        "settling_window_end",
         "final_max_abs_error",
         "steady_state",
         "events",
@@ -366,10 +472,10 @@ def test_compute_metrics_is_json_with_none_for_nan():
         "rigidity",
     ):
         assert key in m, key
-    assert m["events"][1]["peak_error_agent"] is None
+    assert m["events"][1]["peak_abs_error_agent_edges"] is None
     assert m["events"][0]["neighbors"] == ["nexus_2"]
-    assert m["initial_settling_time"] == 0.0
-    assert m["settling_time"] == 2.0  # last counted error above tol at t = 1.5
+    assert m["settling_time"] == 0.0  # within tol before the spawn at t = 1.0
+    assert m["settling_window_end"] == 1.0
     assert m["effort"]["total"] == 0.0  # commands are NaN: nothing commanded
     assert isinstance(m["separation"]["min_distance"], float)
     assert m["rigidity"]["n"] == 4

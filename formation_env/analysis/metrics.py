@@ -1,60 +1,32 @@
 """Formation metrics from a recorded run (:class:`formation_env.analysis.recording.Recording`).
 
 Settling, steady state, events, centroid drift, separation, collisions and effort, computed on
-the edges of :mod:`formation_env.analysis.edges`.
+the edges of :mod:`formation_env.analysis.edges`. **Every metric is defined once, in
+``docs/metrics.md``**; this page lists the functions and the fields they return, with units.
 
 Pure numpy, ground truth only: every metric here reads positions, velocities, commands and
 flags from the recording, never what the robots perceived (except the ``perceived_*`` entries
 of :func:`steady_state`, which summarize the robots' own error readings). Units: m, s, m/s, rad.
 
-Definitions
------------
-Edges (the true sensing graph, edge errors, counted edges, the max error series)
-    as defined in :mod:`formation_env.analysis.edges`.
-Settling time (:func:`settling_time`)
-    Within a time window, the first row time after which the max error stays ``<= tol`` up to
-    the window's end, measured from the window start; rows with no counted edges (NaN) impose
-    no constraint. NaN if the error is above ``tol`` at the last finite row of the window, or
-    no row has a finite error. Sampled, so it is the true crossing rounded up to the next row.
-Final window
-    Rows with ``t >= t_end - window`` (default ``window = 10 s``; the whole run if shorter).
-Steady state (:func:`steady_state`)
-    Over the final window, pooling every counted edge of every row: ``rms_error`` =
-    sqrt(mean e^2), ``max_abs_error`` = max |e|, ``mean_error`` = mean e (the signed offset).
-Events (:func:`event_metrics`)
-    For each recorded event, the window is from the event time to the next strictly later
-    event (exclusive) or the end of the run (inclusive). The event robot's *neighbors* are its
-    true neighbors at the event row (the row at the event time if the robot is present there,
-    else its last present row before, else its first present row after). Over the window:
-    ``peak_error_neighbors`` = max |e| over counted edges with an end among those neighbors
-    but not touching the event robot; ``peak_error_agent`` = max |e| over counted edges
-    touching the event robot; ``peak_error_others`` = max |e| over every other counted edge;
-    ``peak_error`` = max over all counted edges; ``resettling_time`` = settling time of the
-    max error series within the window, measured from the event; ``rigidity`` at the last row
-    of the window.
-Centroid (:func:`centroid_drift`)
-    ``c(t)`` = mean position of the counted robots. Over the final window: ``displacement`` =
-    ``c(last) - c(first)`` (m), ``drift_velocity`` = least-squares slope of c versus t (m/s),
-    ``drift_speed`` its norm, ``angular_velocity`` = mean over rows of
-    ``sum_i (r_i x v_i) / sum_i |r_i|^2`` with ``r_i = p_i - c`` (rad/s, counter-clockwise
-    positive; exact for a rigid motion, since ``sum_i r_i = 0`` cancels any translation).
-Separation (:func:`min_separation`)
-    Minimum centre-to-centre distance between any two robots present at the same row (all
-    robots, scripted included: bodies collide either way), with ``min_gap = min_distance -
-    2 * body_radius`` (negative = overlapping bodies).
-Collisions (:func:`collision_count`)
-    Number of rising edges of each robot's collision flag (a flag already set at the robot's
-    first row counts as one), summed over robots.
-Control effort (:func:`control_effort`)
-    ``integral |u|^2 dt`` (m^2/s) of each robot's command over the rows where it is controlled;
-    the command of row k is held over ``(t_{k-1}, t_k]``; row 0's interval is
-    ``meta["control_dt"]`` (else ``t_1 - t_0``). Non-finite commands count as zero.
-Rigidity
-    :func:`formation_env.analysis.edges.rigidity` of the counted graph.
+==========================  =================================================================
+function                    returns
+==========================  =================================================================
+:func:`settling_time`       s from the window start until the max error stays within ``tol``
+:func:`steady_state`        edge-error statistics over the final window, m
+:func:`event_metrics`       per event: peak errors by edge group (m), re-settling time (s),
+                            displacement of the incumbents (m), rigidity
+:func:`centroid_drift`      centroid displacement (m), drift velocity (m/s), rotation (rad/s)
+:func:`min_separation`      closest approach, m
+:func:`collision_count`     rising edges of the collision flags
+:func:`control_effort`      ``integral |u|^2 dt``, m^2/s
+:func:`compute_metrics`     all of the above as one JSON-serializable dict (``metrics.json``)
+==========================  =================================================================
 
-:func:`compute_metrics` bundles all of these into one JSON-serializable dict (floats and lists,
-NaN reported as ``None``). Geometry (``mast_radius``, ``neighbor_range``, ``body_radius``,
-``control_dt``) is read from ``rec.meta`` unless passed explicitly.
+Settling and re-settling times are reported on the control grid: a whole number of
+``meta["control_dt"]`` steps, so accumulated floating-point time (``13.399999999999968``)
+never shows. Geometry (``mast_radius``, ``neighbor_range``, ``body_radius``, ``control_dt``) is
+read from ``rec.meta`` unless passed explicitly. NaN where a metric is undefined (``None`` in
+:func:`compute_metrics`); ``docs/metrics.md`` says when, and the reproduction report prints why.
 """
 
 from __future__ import annotations
@@ -77,6 +49,7 @@ __all__ = [
     "control_effort",
     "event_metrics",
     "min_separation",
+    "on_grid",
     "settling_time",
     "steady_state",
 ]
@@ -116,12 +89,27 @@ def _jsonify(obj: Any) -> Any:
 
 
 # ---------------------------------------------------------------------- settling
+def on_grid(value: float, grid: float | None) -> float:
+    """``value`` (s) rounded to the nearest multiple of ``grid`` (s) and to 1e-9 s.
+
+    Recorded times are sums of control steps, so a difference of two of them carries
+    floating-point noise (``13.399999999999968``); on the grid it reads ``13.4``. ``grid`` None
+    or non-positive rounds to 1e-9 s only; NaN stays NaN.
+    """
+    if not math.isfinite(value):
+        return value
+    if grid is not None and grid > 0:
+        value = round(value / grid) * grid
+    return round(value, 9) + 0.0  # + 0.0: no -0.0
+
+
 def settling_time(
     times: ArrayLike,
     errors: ArrayLike,
     tol: float = 0.05,
     start: float | None = None,
     end: float | None = None,
+    grid: float | None = None,
 ) -> float:
     """Time (s, from ``start``) after which ``errors`` stays ``<= tol`` until the window's end.
 
@@ -129,7 +117,7 @@ def settling_time(
     default: through the last row, inclusive). NaN errors impose no constraint. Returns
     ``times[k] - start`` for the first finite-error row k after the last row above ``tol``
     (the first finite row if none is above), or NaN if the last finite row is above ``tol``
-    or no row is finite.
+    or no row is finite; rounded with :func:`on_grid` to ``grid`` (s, the control step).
     """
     t = np.asarray(times, dtype=np.float64)
     err = np.asarray(errors, dtype=np.float64)
@@ -149,7 +137,7 @@ def settling_time(
     after = finite if above.size == 0 else finite[finite > above[-1]]
     if after.size == 0:
         return math.nan
-    return float(t[after[0]] - t0)
+    return on_grid(float(t[after[0]] - t0), grid)
 
 
 def steady_state(
@@ -215,6 +203,26 @@ def _event_row(rec: Recording, col: int, time: float) -> int | None:
     return int(before[-1]) if before.size else int(present[0])
 
 
+def _edge_count(es: EdgeSeries, mask: NDArray[np.bool_]) -> int:
+    """Number of distinct undirected edges (robot pairs) among the selected directed edges."""
+    lo, hi = np.minimum(es.i[mask], es.j[mask]), np.maximum(es.i[mask], es.j[mask])
+    return len(set(zip(lo.tolist(), hi.tolist(), strict=True)))
+
+
+def _incumbent_displacement(rec: Recording, rows: NDArray[np.intp], col: int | None) -> dict[str, float]:
+    """``{id: m}``: farthest each robot present at ``rows[0]`` (but ``col``) gets from there."""
+    if rows.size == 0:
+        return {}
+    offsets = rec.positions[rows] - rec.positions[rows[0]][None]
+    d2 = np.sum(offsets**2, axis=-1)
+    farthest = np.where(np.isnan(d2), -1.0, d2).max(axis=0)
+    return {
+        name: math.sqrt(farthest[k])
+        for k, name in enumerate(rec.agents)
+        if k != col and rec.present[rows[0], k] and farthest[k] >= 0
+    }
+
+
 def event_metrics(
     rec: Recording,
     tol: float = 0.05,
@@ -223,26 +231,35 @@ def event_metrics(
     edges: EdgeSeries | None = None,
     mast_radius: float | None = None,
     neighbor_range: float | None = None,
+    control_dt: float | None = None,
     rank_rtol: float = 1e-6,
 ) -> list[dict[str, Any]]:
-    """Per-event peak errors, re-settling time and rigidity (see the module docstring).
+    """Per-event peak errors, re-settling, displacement and rigidity (``docs/metrics.md``).
 
-    Returns one dict per event in ``rec.events`` order with keys ``time``, ``type``,
-    ``agent``, ``window_end`` (s), ``neighbors`` (ids), ``peak_error``,
-    ``peak_error_neighbors``, ``peak_error_others``, ``peak_error_agent`` (m),
-    ``resettling_time`` (s from the event), ``rigidity`` (dict or ``None``) and
-    ``displacement``: for every other robot present at the event, the largest distance (m) it
-    moves from where it was at the event during the window (``{id: m}``; the thesis's "4 barely
-    moves").
+    Returns one dict per event in ``rec.events`` order:
+
+    * ``time`` (s), ``type``, ``agent`` (the event robot's id or None): the event;
+    * ``window_end`` (s) and ``window_closed_by`` (``"next event"`` or ``"end of run"``);
+    * ``neighbors``: ids of the event robot's true neighbors at its event row;
+    * ``peak_abs_error_agent_edges``, ``peak_abs_error_neighbor_edges``,
+      ``peak_abs_error_remote_edges``, ``peak_abs_error_all_edges`` (m): max |e| over the
+      window on the event robot's own edges, on its neighbors' other edges, on the remaining
+      edges, and on all of them; ``edge_counts`` ``{"agent", "neighbor", "remote"}``: how many
+      counted robot pairs each group had in the window (0: that peak is NaN);
+    * ``resettling_time`` (s from the event, on the control grid);
+    * ``incumbent_max_displacement`` (``{id: m}``): every other robot present at the event;
+    * ``rigidity`` at the window's last row (dict, or None for an empty window).
     """
     mast = meta_float(rec, "mast_radius", mast_radius)
     sensing_range = meta_float(rec, "neighbor_range", neighbor_range)
+    grid = meta_float(rec, "control_dt", control_dt, required=False)
     es = edges if edges is not None else edge_series(rec, mast_radius=mast, neighbor_range=sensing_range)
     counted = es.counted(include_scripted)
     series = es.row_max_abs(counted)
     nodes = rec.present if include_scripted else rec.controlled
     event_times = np.array([ev["time"] for ev in rec.events], dtype=np.float64)
     t_last = float(rec.times[-1]) if rec.n_steps else math.nan
+    absval = np.abs(es.error)
     out: list[dict[str, Any]] = []
     for ev in rec.events:
         t_ev = float(ev["time"])
@@ -262,33 +279,25 @@ def event_metrics(
         sel = counted & in_window[es.row]
         own = (es.i == col) | (es.j == col) if col is not None else np.zeros_like(sel)
         near = (np.isin(es.i, neighbors) | np.isin(es.j, neighbors)) & ~own
-        absval = np.abs(es.error)
-        displacement: dict[str, float] = {}
-        if rows.size:
-            offsets = rec.positions[rows] - rec.positions[rows[0]][None]
-            d2 = np.sum(offsets**2, axis=-1)
-            farthest = np.where(np.isnan(d2), -1.0, d2).max(axis=0)
-            for k, name in enumerate(rec.agents):
-                if k != col and rec.present[rows[0], k] and farthest[k] >= 0:
-                    displacement[name] = math.sqrt(farthest[k])
+        groups = {"agent": sel & own, "neighbor": sel & near, "remote": sel & ~near & ~own}
         out.append(
             {
                 "time": t_ev,
                 "type": ev["type"],
                 "agent": ev["agent"],
                 "window_end": t_next if t_next is not None else t_last,
+                "window_closed_by": "next event" if t_next is not None else "end of run",
                 "neighbors": [rec.agents[k] for k in neighbors],
-                "peak_error": _nanmax(absval[sel]),
-                "peak_error_neighbors": _nanmax(absval[sel & near]),
-                "peak_error_others": _nanmax(absval[sel & ~near & ~own]),
-                "peak_error_agent": _nanmax(absval[sel & own]),
-                "resettling_time": settling_time(rec.times, series, tol, t_ev, t_next),
+                **{f"peak_abs_error_{name}_edges": _nanmax(absval[mask]) for name, mask in groups.items()},
+                "peak_abs_error_all_edges": _nanmax(absval[sel]),
+                "edge_counts": {name: _edge_count(es, mask) for name, mask in groups.items()},
+                "resettling_time": settling_time(rec.times, series, tol, t_ev, t_next, grid),
+                "incumbent_max_displacement": _incumbent_displacement(rec, rows, col),
                 "rigidity": (
                     rigidity(rec.positions[rows[-1]], mast, sensing_range, nodes[rows[-1]], rank_rtol)
                     if rows.size
                     else None
                 ),
-                "displacement": displacement,
             }
         )
     return out
@@ -426,32 +435,34 @@ def compute_metrics(
 ) -> dict[str, Any]:
     """Every metric of this module for ``rec``, as a JSON-serializable dict (NaN -> ``None``).
 
-    Keys: ``tol`` (m), ``window`` (s), ``t_start``, ``t_end`` (s), ``n_steps``, ``agents``,
-    ``settling_time`` (s from ``t_start``, whole run), ``initial_settling_time`` (s, up to the
-    first event after ``t_start``; ``None`` without such events), ``final_max_abs_error`` (m,
-    last row), ``steady_state`` (:func:`steady_state`), ``events`` (:func:`event_metrics`),
-    ``centroid`` (:func:`centroid_drift`), ``separation`` (:func:`min_separation`),
-    ``collisions`` (:func:`collision_count`), ``effort`` (:func:`control_effort`),
-    ``rigidity`` (:func:`rigidity` at the last row, ``None`` for an empty recording).
+    Keys (definitions in ``docs/metrics.md``): ``tol`` (m), ``window`` (s), ``t_start``,
+    ``t_end`` (s), ``n_steps``, ``agents``, ``settling_time`` (s from ``t_start``, on the
+    control grid) within the settling window that ends at ``settling_window_end`` (s: the first
+    event after ``t_start``, else ``t_end``), ``final_max_abs_error`` (m, last row),
+    ``steady_state`` (:func:`steady_state`), ``events`` (:func:`event_metrics`), ``centroid``
+    (:func:`centroid_drift`), ``separation`` (:func:`min_separation`), ``collisions``
+    (:func:`collision_count`), ``effort`` (:func:`control_effort`), ``rigidity``
+    (:func:`rigidity` at the last row, ``None`` for an empty recording).
     """
     mast = meta_float(rec, "mast_radius", mast_radius)
     sensing_range = meta_float(rec, "neighbor_range", neighbor_range)
     es = edge_series(rec, mast_radius=mast, neighbor_range=sensing_range)
     series = es.row_max_abs(es.counted(include_scripted))
     t_start = float(rec.times[0]) if rec.n_steps else math.nan
+    t_end = float(rec.times[-1]) if rec.n_steps else math.nan
     later = [ev["time"] for ev in rec.events if ev["time"] > t_start + _TIME_EPS]
+    settling_end = min(later) if later else None
     nodes = rec.present if include_scripted else rec.controlled
+    grid = meta_float(rec, "control_dt", control_dt, required=False)
     result = {
         "tol": tol,
         "window": window,
         "t_start": t_start,
-        "t_end": float(rec.times[-1]) if rec.n_steps else math.nan,
+        "t_end": t_end,
         "n_steps": rec.n_steps,
         "agents": list(rec.agents),
-        "settling_time": settling_time(rec.times, series, tol),
-        "initial_settling_time": (
-            settling_time(rec.times, series, tol, end=min(later)) if later else math.nan
-        ),
+        "settling_time": settling_time(rec.times, series, tol, end=settling_end, grid=grid),
+        "settling_window_end": t_end if settling_end is None else settling_end,
         "final_max_abs_error": float(series[-1]) if rec.n_steps else math.nan,
         "steady_state": steady_state(rec, window, include_scripted=include_scripted, edges=es),
         "events": event_metrics(
@@ -461,6 +472,7 @@ def compute_metrics(
             edges=es,
             mast_radius=mast,
             neighbor_range=sensing_range,
+            control_dt=control_dt,
             rank_rtol=rank_rtol,
         ),
         "centroid": centroid_drift(rec, window, include_scripted=include_scripted),
