@@ -11,7 +11,8 @@
 Every result directory is written to a temporary sibling and renamed into place, so an
 interrupted run leaves either the complete old result or none; ``reproduce`` skips
 experiments whose results are complete (resume) unless ``--force``. An existing ``--out`` of
-``run`` is never overwritten without ``--force``. Problems (bad config, unknown policy, bad
+``run`` is never overwritten without ``--force``; the refusal says whether the result there
+is up to date. Problems (bad config, unknown policy, bad
 ``--set``) exit with status 2 and one line naming them.
 """
 
@@ -56,7 +57,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
         )
     except ResultExistsError as exc:
-        raise CliError(f"{exc.path} exists; use --force to overwrite it") from None
+        raise CliError(f"{exc.path} exists{exc.state}; use --force to overwrite it") from None
     summary = {
         "settling_time": metrics.get("settling_time"),
         "steady_rms_error": metrics.get("steady_state", {}).get("rms_error"),

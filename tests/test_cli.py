@@ -59,8 +59,33 @@ def test_run_experiment_words_its_error_for_python_callers(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "metrics.json").write_text("{}")
-    with pytest.raises(ResultExistsError, match=r"run exists; pass force=True to overwrite it"):
+    with pytest.raises(
+        ResultExistsError,
+        match=r"run exists and is out of date: no input key \(made by an older version\); pass force=True",
+    ):
         run_experiment(load_config("basic_4"), out, progress=False)
+
+
+def test_refusal_says_whether_the_existing_result_is_up_to_date(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["run", "basic_4", "--out", str(out), "--no-animation", "--set", "world.max_time=0.5", "--quiet"]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main(args) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"formation-env: error: {out} exists and is up to date (same config, policy, seed and code); "
+        "use --force to overwrite it"
+    )
+    assert main([*args, "--seed", "1"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"formation-env: error: {out} exists and is out of date: seed changed since the last run; "
+        "use --force to overwrite it"
+    )
+    (out / "metrics.json").unlink()
+    assert main(args) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"formation-env: error: {out} exists but holds no complete result; use --force to overwrite it"
+    )
 
 
 @pytest.mark.parametrize(

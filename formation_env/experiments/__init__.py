@@ -5,6 +5,7 @@ module                    contents
 ========================  ===================================================================
 ``experiments.rollout``   :func:`run_episode`: one episode of a policy, as a Recording
 ``experiments.runner``    :func:`run_experiment`: metrics, recording, figures, atomically
+``experiments.keys``      :func:`result_key`: the hash of a result's inputs (up to date?)
 ``experiments.reproduce`` every thesis scenario plus the estimator ablation, ``index.md``
 ``experiments.scan``      the ``formation-env scan`` picture
 ========================  ===================================================================

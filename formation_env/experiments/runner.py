@@ -6,6 +6,12 @@ call: it builds the env and the policy, records one episode
 ``metrics.json``, ``recording.npz``, ``config.yaml``, the figures and the animation into a
 temporary sibling of ``out`` that is renamed into place when everything is written, so an
 interrupted run leaves either the complete old result or none.
+
+Every result also holds ``key.json``: the :class:`~formation_env.experiments.keys.ResultKey`
+of its inputs (resolved config, policy and options, seed, code version). A result is
+**complete** when its ``metrics.json`` reads, and **up to date** when its stored key equals
+the key of the inputs at hand (:func:`existing_result`); an existing ``out`` is never
+overwritten without ``force``, and :class:`ResultExistsError` says whether it is up to date.
 """
 
 from __future__ import annotations
@@ -23,10 +29,21 @@ from typing import Any
 from formation_env.analysis.metrics import compute_metrics
 from formation_env.config import ScenarioConfig
 from formation_env.env import FormationParallelEnv
+from formation_env.experiments.keys import KeyStatus, ResultKey, key_status, result_key, write_key
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy
 
-__all__ = ["ResultExistsError", "atomic_directory", "run_experiment"]
+__all__ = [
+    "ResultExistsError",
+    "atomic_directory",
+    "existing_result",
+    "experiment_key",
+    "resolve_policy",
+    "run_experiment",
+]
+
+#: The reason :func:`existing_result` gives for a directory without a readable metrics.json.
+_INCOMPLETE = "no complete result"
 
 
 class ResultExistsError(FileExistsError):
@@ -34,11 +51,24 @@ class ResultExistsError(FileExistsError):
 
     Attributes:
         path: the existing directory.
+        status: how its result relates to the inputs of the refused run (None: not checked).
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, status: KeyStatus | None = None) -> None:
         self.path = path
-        super().__init__(f"{path} exists; pass force=True to overwrite it")
+        self.status = status
+        super().__init__(f"{path} exists{self.state}; pass force=True to overwrite it")
+
+    @property
+    def state(self) -> str:
+        """``" and is up to date (...)"``, ``" and is out of date: <reason>"`` or ``""``."""
+        if self.status is None:
+            return ""
+        if self.status.up_to_date:
+            return " and is up to date (same config, policy, seed and code)"
+        if self.status.reason == _INCOMPLETE:
+            return f" but holds {_INCOMPLETE}"
+        return f" and is out of date: {self.status.reason}"
 
 
 @contextmanager
@@ -64,6 +94,37 @@ def atomic_directory(target: Path, *, force: bool) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def resolve_policy(
+    config: ScenarioConfig, policy: str | None, policy_options: dict[str, Any] | None
+) -> tuple[str, dict[str, Any]]:
+    """The policy name and options a run uses (see :func:`run_experiment`'s arguments)."""
+    name = policy or config.policy.name
+    if policy_options is None:
+        policy_options = dict(config.policy.options) if name == config.policy.name else {}
+    return name, dict(policy_options)
+
+
+def experiment_key(
+    config: ScenarioConfig,
+    *,
+    policy: str | None = None,
+    policy_options: dict[str, Any] | None = None,
+    seed: int | None = None,
+) -> ResultKey:
+    """The input key of :func:`run_experiment` with these arguments (nothing is run)."""
+    name, options = resolve_policy(config, policy, policy_options)
+    return result_key(config, name, options, seed)
+
+
+def existing_result(out: Path, key: ResultKey) -> tuple[dict[str, Any] | None, KeyStatus]:
+    """The metrics of the complete result in ``out`` (None: none) and whether it matches ``key``."""
+    try:
+        metrics = json.loads((out / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None, KeyStatus(False, _INCOMPLETE)
+    return metrics, key_status(out, key)
 
 
 def _write_json(path: Path, payload: Any) -> None:
@@ -116,19 +177,21 @@ def run_experiment(
         progress: show a progress bar on stderr.
 
     Returns:
-        The metrics dict (also in ``out/metrics.json``).
+        The metrics dict (also in ``out/metrics.json``; the input key is in ``out/key.json``).
 
     Raises:
-        ResultExistsError: ``out`` exists, is not empty and ``force`` is False.
+        ResultExistsError: ``out`` exists, is not empty and ``force`` is False (its
+            ``status`` says whether the result there is up to date with these inputs).
     """
-    name = policy or config.policy.name
-    if policy_options is None:
-        policy_options = dict(config.policy.options) if name == config.policy.name else {}
+    name, policy_options = resolve_policy(config, policy, policy_options)
     env = FormationParallelEnv(config)
     try:
         agent_policy = make_policy(name, env, **policy_options)
     except TypeError as exc:
         raise ValueError(f"policy {name!r}: bad options {policy_options}: {exc}") from None
+    key = result_key(config, name, policy_options, seed)
+    if not force and out.exists() and any(out.iterdir()):
+        raise ResultExistsError(out, existing_result(out, key)[1])
     with atomic_directory(out, force=force) as tmp:
         update, close = _progress(config.world.max_time, config.name, progress)
         try:
@@ -148,6 +211,7 @@ def run_experiment(
         recording.save(tmp / "recording.npz")
         (tmp / "config.yaml").write_text(config.to_yaml())
         _write_json(tmp / "metrics.json", metrics)
+        write_key(tmp, key)
         from formation_env.viz.plots import plot_all  # matplotlib: the optional 'render' extra
 
         plot_all(recording, tmp)
