@@ -10,9 +10,10 @@
 
 Every result directory is written to a temporary sibling and renamed into place, so an
 interrupted run leaves either the complete old result or none; ``reproduce`` skips
-experiments whose results are complete (resume) unless ``--force``. An existing ``--out`` of
-``run`` is never overwritten without ``--force``; the refusal says whether the result there
-is up to date. Problems (bad config, unknown policy, bad
+experiments whose results are complete and up to date (resume; an experiment whose config,
+policy, seed or code changed runs again, with one line on stderr saying why) unless
+``--force``. An existing ``--out`` of ``run`` is never overwritten without ``--force``; the
+refusal says whether the result there is up to date. Problems (bad config, unknown policy, bad
 ``--set``) exit with status 2 and one line naming them.
 """
 
@@ -109,7 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="run every thesis experiment and write an index page")
     rep.add_argument("--out", default="runs/thesis", help="result directory (default runs/thesis)")
     rep.add_argument("--only", nargs="*", help="only these experiments")
-    rep.add_argument("--force", action="store_true", help="re-run experiments that are complete")
+    rep.add_argument(
+        "--force", action="store_true", help="re-run the selected experiments even when up to date"
+    )
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_reproduce)
 

@@ -1,10 +1,19 @@
-"""``formation-env reproduce``: resumable, atomic, an index beside the thesis's claims."""
+"""``formation-env reproduce``: resumable, atomic, reruns what is out of date, an index beside
+the thesis's claims that the README quotes."""
 
 from __future__ import annotations
 
+import json
+import re
+from pathlib import Path
+
 import pytest
 
+from formation_env.config import CONFIG_DIR
+from formation_env.experiments import keys
 from formation_env.experiments.reproduce import ABLATION, UnknownExperimentError, reproduce
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_reproduce_runs_once_then_resumes(tmp_path):
@@ -36,3 +45,135 @@ def test_ablation_separates_estimator_and_dead_zone():
     labels = {(a.options.get("estimator"), a.options.get("v_min")) for a in ABLATION}
     for estimator in (None, "appendix", "corrected"):
         assert {(estimator, 0.02), (estimator, 0.0)} <= labels
+
+
+# ---------------------------------------------------------------------- out-of-date results
+def _short_copy(folder: Path, name: str = "basic_4", max_time: float = 1.0, policy: str = "{name: thesis}"):
+    """``configs/thesis/basic_4.yaml`` as ``folder/<name>.yaml``, ``max_time`` s long."""
+    text = (CONFIG_DIR / "thesis" / "basic_4.yaml").read_text()
+    text = text.replace("name: basic_4", f"name: {name}").replace("max_time: 60.0", f"max_time: {max_time}")
+    text = re.sub(r"policy:\n  name: thesis\n?", f"policy: {policy}\n", text)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}.yaml").write_text(text)
+
+
+def _run(out: Path, configs: Path, capsys, **kw) -> list[str]:
+    """Reproduce; returns the stderr lines it wrote."""
+    capsys.readouterr()
+    reproduce(out, config_dir=configs, progress=False, **kw)
+    return capsys.readouterr().err.splitlines()
+
+
+def _stamp(out: Path, name: str = "basic_4") -> int:
+    return (out / name / "metrics.json").stat().st_mtime_ns
+
+
+def test_edited_config_reruns_and_unchanged_inputs_skip(tmp_path, capsys):
+    configs, out = tmp_path / "configs", tmp_path / "runs"
+    _short_copy(configs)
+    assert _run(out, configs, capsys) == []
+    assert (
+        json.loads((out / "basic_4" / "key.json").read_text())["parts"]["scenario"]["world"]["max_time"]
+        == 1.0
+    )
+    stamp = _stamp(out)
+    assert _run(out, configs, capsys) == []  # same inputs: skipped, silently
+    assert _stamp(out) == stamp
+    _short_copy(configs, max_time=1.5)  # the edit of the issue: a longer run
+    assert _run(out, configs, capsys) == ["basic_4: config changed since the last run; running again"]
+    assert json.loads((out / "basic_4" / "metrics.json").read_text())["t_end"] == pytest.approx(1.5)
+    stamp = _stamp(out)
+    assert _run(out, configs, capsys, force=True) == []  # --force reruns what is up to date
+    assert _stamp(out) != stamp
+
+
+def test_changed_policy_option_or_code_reruns(tmp_path, capsys, monkeypatch):
+    configs, out = tmp_path / "configs", tmp_path / "runs"
+    _short_copy(configs)
+    _run(out, configs, capsys)
+    _short_copy(configs, policy="{name: thesis, options: {v_min: 0.0}}")
+    assert _run(out, configs, capsys) == ["basic_4: policy options changed since the last run; running again"]
+    assert json.loads((out / "basic_4" / "metrics.json").read_text())["policy"]["options"] == {"v_min": 0.0}
+    real = keys._package_code
+
+    def edited(package: str) -> dict[str, str]:  # as if a controller module had been edited
+        code = real(package)
+        return {**code, "source_sha256": "0" * 64} if package == "baselines" else code
+
+    monkeypatch.setattr(keys, "_package_code", edited)
+    assert _run(out, configs, capsys) == [
+        "basic_4: code (baselines) changed since the last run; running again"
+    ]
+    assert _run(out, configs, capsys) == []
+
+
+def test_out_of_date_result_not_selected_is_marked_in_the_index(tmp_path, capsys):
+    configs, out = tmp_path / "configs", tmp_path / "runs"
+    _short_copy(configs)
+    _short_copy(configs, name="basic_4_copy")
+    _run(out, configs, capsys)
+    _short_copy(configs, name="basic_4_copy", max_time=1.5)
+    stamp = _stamp(out, "basic_4_copy")
+    assert _run(out, configs, capsys, only=["basic_4"]) == [
+        "basic_4_copy: config changed since the last run; not selected, so index.md marks it out of date"
+    ]
+    assert _stamp(out, "basic_4_copy") == stamp
+    index = (out / "index.md").read_text()
+    assert "[basic_4_copy](#basic_4_copy) (out of date)" in index
+    assert (
+        "**Out of date**: config changed since the last run; run `formation-env reproduce --only basic_4_copy`"
+        in index
+    )
+    assert "[basic_4](#basic_4) |" in index  # the selected one is current
+
+
+def test_result_of_an_older_version_reruns(tmp_path, capsys):
+    configs, out = tmp_path / "configs", tmp_path / "runs"
+    _short_copy(configs)
+    _run(out, configs, capsys)
+    (out / "basic_4" / keys.KEY_FILE).unlink()  # as written before results had keys
+    assert _run(out, configs, capsys) == ["basic_4: no input key (made by an older version); running again"]
+    assert (out / "basic_4" / keys.KEY_FILE).is_file()
+
+
+# ---------------------------------------------------------------------- one number per claim
+@pytest.fixture(scope="module")
+def thesis_events(tmp_path_factory) -> str:
+    """``index.md`` of the shipped addition and extraction experiments."""
+    out = tmp_path_factory.mktemp("thesis")
+    return reproduce(out, only=["addition", "extraction"], progress=False, log=lambda _line: None).read_text()
+
+
+def _section(index: str, name: str) -> str:
+    return index.split(f"\n## {name}\n", 1)[1].split("\n## ", 1)[0]
+
+
+_NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e-?\d+)? (?:m/s|m|s|edges)(?![\w/])")
+
+
+@pytest.mark.parametrize("name", ["addition", "extraction"])
+def test_readme_thesis_rows_quote_what_reproduce_prints(thesis_events, name):
+    readme = (ROOT / "README.md").read_text()
+    row = next(line for line in readme.splitlines() if line.startswith(f"| {name} ("))
+    measured = row.split(" | ")[-1]
+    quoted = _NUMBER.findall(measured)
+    assert len(quoted) >= 7, quoted
+    section = _section(thesis_events, name)
+    for number in quoted:
+        assert re.search(r"(?<![\w.])" + re.escape(number) + r"(?![\w/])", section), (number, section)
+
+
+def test_report_explains_every_na_and_keeps_times_on_the_grid(thesis_events):
+    assert re.findall(r"(?<!\w)n/a(?! \()", thesis_events) == []  # every n/a says why
+    assert thesis_events.count("n/a (") == 5
+    extraction = _section(thesis_events, "extraction")
+    assert "n/a (did not re-settle before the next event, at 31.7 s)" in extraction
+    assert (
+        "n/a (nexus_2 has no counted edges in the window; a scripted robot's edges do not count)"
+        in extraction
+    )
+    addition = _section(thesis_events, "addition")
+    assert "n/a (every edge touches nexus_2 or its neighbours)" in addition
+    # 3 significant digits everywhere: a time reads 31.7 s, never 31.70000000000018 s.
+    numbers = re.findall(r"\d+\.\d+", thesis_events)
+    assert numbers and all(len(n.replace(".", "").lstrip("0")) <= 3 for n in numbers), numbers

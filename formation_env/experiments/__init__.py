@@ -7,6 +7,7 @@ module                    contents
 ``experiments.runner``    :func:`run_experiment`: metrics, recording, figures, atomically
 ``experiments.keys``      :func:`result_key`: the hash of a result's inputs (up to date?)
 ``experiments.reproduce`` every thesis scenario plus the estimator ablation, ``index.md``
+``experiments.report``    the text of ``index.md`` from the experiments' metrics
 ``experiments.scan``      the ``formation-env scan`` picture
 ========================  ===================================================================
 

@@ -2,9 +2,18 @@
 
 Experiments are the scenarios in ``configs/thesis/`` (each run with the policy its config
 names) and the ablation below, run on ``estimator_mismatch``. Each result directory is written
-atomically; a directory with a ``metrics.json`` is complete and is skipped on the next call
-(so an interrupted reproduction resumes) unless ``force``. ``index.md`` puts each experiment's
-figures and metrics beside what the thesis reports.
+atomically with its input key (``key.json``, :mod:`formation_env.experiments.keys`). On the next
+call an experiment whose result is complete and up to date is skipped (so an interrupted
+reproduction resumes), and one whose config, policy, seed or code changed runs again, with one
+line on stderr saying why::
+
+    basic_4: config changed since the last run; running again
+
+``force`` reruns the selected experiments whatever their state. A result that is out of date
+but not selected by ``only`` stays in the index, marked out of date.
+
+``index.md`` (:mod:`formation_env.experiments.report`) puts each experiment's metrics beside
+what the thesis reports.
 
 The ablation separates the estimator from the anti-shake dead zone: with mismatched desired
 distances, pure gradient control moves the disputed pair at a steady speed whatever the gain,
@@ -13,17 +22,21 @@ and the 0.02 m/s dead zone alone can mask that motion.
 
 from __future__ import annotations
 
-import json
-import math
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from formation_env.config import CONFIG_DIR, ScenarioConfig, load_config
-from formation_env.experiments.runner import run_experiment
+from formation_env.experiments.report import render_index
+from formation_env.experiments.runner import existing_result, experiment_key, run_experiment
 from formation_env.util.atomic import write_text_atomic
 
 __all__ = ["ABLATION", "Ablation", "UnknownExperimentError", "reproduce", "thesis_experiments"]
+
+#: The scenario the ablation runs on.
+ABLATION_SCENARIO = "estimator_mismatch"
 
 
 class UnknownExperimentError(ValueError):
@@ -86,159 +99,126 @@ ABLATION: tuple[Ablation, ...] = (
 )
 
 
-def thesis_experiments() -> list[ScenarioConfig]:
-    """The scenarios of ``configs/thesis/``, sorted by file name."""
-    return [load_config(path) for path in sorted((CONFIG_DIR / "thesis").glob("*.yaml"))]
+def thesis_experiments(folder: Path | None = None) -> list[ScenarioConfig]:
+    """The scenarios of ``folder`` (default ``configs/thesis/``), sorted by file name."""
+    folder = CONFIG_DIR / "thesis" if folder is None else Path(folder)
+    return [load_config(path) for path in sorted(folder.glob("*.yaml"))]
 
 
-def _complete(directory: Path) -> dict[str, Any] | None:
-    path = directory / "metrics.json"
-    if path.is_file():
-        try:
-            return json.loads(path.read_text())
-        except json.JSONDecodeError:
-            return None
-    return None
+# ---------------------------------------------------------------------- running
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
-def _fmt(value: Any, unit: str = "", digits: int = 3) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "n/a"
-    if isinstance(value, float):
-        if abs(value) < 1e-12:
-            return f"0{unit}"
-        return f"{value:.{digits}g}{unit}"
-    return f"{value}{unit}"
+def _run_or_reuse(
+    label: str,
+    target: Path,
+    config: ScenarioConfig,
+    *,
+    wanted: bool,
+    force: bool,
+    log: Callable[[str], None],
+    stale: dict[str, str],
+    **run: Any,
+) -> dict[str, Any] | None:
+    """The metrics of ``label``: reused when up to date, run when selected and needed.
 
-
-def _event_summary(metrics: dict[str, Any]) -> str:
-    parts = []
-    for event in metrics.get("events", []):
-        if event["type"] not in ("spawn", "exit", "exit_done", "despawn", "approach", "join"):
-            continue
-        moved = ", ".join(f"{k} {_fmt(v, ' m', 2)}" for k, v in event.get("displacement", {}).items())
-        parts.append(
-            f"{event['type']} {event['agent']} at {event['time']:.0f} s: peak |e| on the neighbours' edges "
-            f"{_fmt(event.get('peak_error_neighbors'), ' m')}, elsewhere {_fmt(event.get('peak_error_others'), ' m')}, "
-            f"re-settled in {_fmt(event.get('resettling_time'), ' s')}; farthest moved: {moved}"
-        )
-    return "; ".join(parts) or "none"
-
-
-def _initial_settling(metrics: dict[str, Any]) -> float | None:
-    """Settling time before the first event (the whole run when there is none), s."""
-    value = metrics.get("initial_settling_time")
-    return metrics.get("settling_time") if value is None else value
-
-
-def _resettling(metrics: dict[str, Any]) -> str:
-    parts = [
-        f"{e['type']} {e['agent'].replace('nexus_', '')}: {_fmt(e.get('resettling_time'), ' s')}"
-        for e in metrics.get("events", [])
-        if e["type"] in ("spawn", "exit_done", "despawn", "join")
-    ]
-    return ", ".join(parts) or "-"
-
-
-def _index(experiments: list[tuple[ScenarioConfig, dict]], ablation: list[tuple[Ablation, dict]]) -> str:
-    lines = [
-        "# Thesis reproduction",
-        "",
-        "Generated by `formation-env reproduce`. Times are simulated seconds; errors are edge",
-        "errors e_ij = |p_i - p_j| - mast_radius - d_i over the true sensing graph (m).",
-        "",
-        "| experiment | thesis reports | initial settling (0.05 m) | re-settling after events | steady RMS / max abs e | drift speed | min gap | collisions |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for cfg, m in experiments:
-        steady = m.get("steady_state", {})
-        lines.append(
-            f"| [{cfg.name}](#{cfg.name}) | {cfg.reproduces} | {_fmt(_initial_settling(m), ' s')} | "
-            f"{_resettling(m)} | "
-            f"{_fmt(steady.get('rms_error'), ' m')} / {_fmt(steady.get('max_abs_error'), ' m')} | "
-            f"{_fmt(m.get('centroid', {}).get('drift_speed'), ' m/s')} | "
-            f"{_fmt(m.get('separation', {}).get('min_gap'), ' m')} | {m.get('collisions', {}).get('total')} |"
-        )
-    lines += [
-        "",
-        "## Estimator ablation (estimator_mismatch)",
-        "",
-        "| variant | steady drift speed of the centroid | final max abs e | min gap |",
-        "|---|---|---|---|",
-    ]
-    for ab, m in ablation:
-        lines.append(
-            f"| {ab.label} | {_fmt(m.get('centroid', {}).get('drift_speed'), ' m/s')} | "
-            f"{_fmt(m.get('final_max_abs_error'), ' m')} | {_fmt(m.get('separation', {}).get('min_gap'), ' m')} |"
-        )
-    for cfg, m in experiments:
-        lines += [
-            "",
-            f"## {cfg.name}",
-            "",
-            f"{cfg.description} Reproduces {cfg.reproduces}. Policy: `{m['policy']['name']}` "
-            f"{json.dumps(m['policy']['options'])}. Events: {_event_summary(m)}.",
-            "",
-            f"![perceived errors]({cfg.name}/perceived_errors.png)",
-            f"![velocities]({cfg.name}/velocities.png)",
-            f"![trajectories]({cfg.name}/trajectories.png)",
-            f"![animation]({cfg.name}/animation.gif)",
-        ]
-    return "\n".join(lines) + "\n"
+    Returns None when there is no result and ``label`` is not selected. An out-of-date result
+    that is not selected is returned and noted in ``stale``.
+    """
+    options = {k: run[k] for k in ("policy", "policy_options") if k in run}
+    metrics, status = existing_result(target, experiment_key(config, **options))
+    if wanted and (force or not status.up_to_date):
+        if metrics is not None and not force:
+            log(f"{label}: {status.reason}; running again")
+        return run_experiment(config, target, force=True, **run)
+    if metrics is not None and not status.up_to_date:
+        log(f"{label}: {status.reason}; not selected, so index.md marks it out of date")
+        stale[label] = status.reason
+    return metrics
 
 
 def reproduce(
-    out: Path, *, only: list[str] | None = None, force: bool = False, progress: bool = True
+    out: Path,
+    *,
+    only: list[str] | None = None,
+    force: bool = False,
+    progress: bool = True,
+    config_dir: Path | None = None,
+    log: Callable[[str], None] = _stderr,
 ) -> Path:
-    """Run what is missing under ``out`` and (re)write ``out/index.md``; returns its path.
+    """Run what is missing or out of date under ``out`` and (re)write ``out/index.md``.
 
     Args:
         out: result directory (created if missing).
         only: run just these experiments: scenario names of ``configs/thesis/``,
             ``ablation/<row>`` or ``ablation`` (every row); None = all. The index lists the
-            complete results under ``out`` whether they ran now or before.
-        force: re-run the selected experiments even where a complete result exists.
+            complete results under ``out`` whether they ran now or before (out-of-date ones
+            marked so).
+        force: re-run the selected experiments even where an up-to-date result exists.
         progress: show progress bars on stderr.
+        config_dir: folder of the experiment YAML files; default ``configs/thesis/``. The
+            ablation runs when it holds ``estimator_mismatch``.
+        log: where the one-line notes on out-of-date results go (default: stderr).
+
+    Returns:
+        The path of ``index.md``.
 
     Raises:
         UnknownExperimentError: ``only`` names an experiment that does not exist (nothing is
             created or run).
     """
-    configs = thesis_experiments()
-    names = {c.name for c in configs} | {f"ablation/{a.name}" for a in ABLATION} | {"ablation"}
+    configs = thesis_experiments(config_dir)
+    mismatch = next((c for c in configs if c.name == ABLATION_SCENARIO), None)
+    names = {c.name for c in configs}
+    if mismatch is not None:
+        names |= {f"ablation/{a.name}" for a in ABLATION} | {"ablation"}
     unknown = sorted(set(only or ()) - names)
     if unknown:
         raise UnknownExperimentError(unknown, sorted(names))
     out.mkdir(parents=True, exist_ok=True)
-    experiments = []
 
     def wanted(name: str) -> bool:
         return not only or name in only or (name.startswith("ablation/") and "ablation" in only)
 
+    stale: dict[str, str] = {}
+    experiments = []
     for cfg in configs:
-        target = out / cfg.name
-        metrics = None if force and wanted(cfg.name) else _complete(target)
-        if metrics is None and wanted(cfg.name):
-            metrics = run_experiment(cfg, target, force=True, progress=progress)
+        metrics = _run_or_reuse(
+            cfg.name,
+            out / cfg.name,
+            cfg,
+            wanted=wanted(cfg.name),
+            force=force,
+            log=log,
+            stale=stale,
+            progress=progress,
+        )
         if metrics is not None:
             experiments.append((cfg, metrics))
     ablation = []
-    mismatch = load_config("thesis/estimator_mismatch")
-    for ab in ABLATION:
-        target = out / "ablation" / ab.name
-        metrics = None if force and wanted(f"ablation/{ab.name}") else _complete(target)
-        if metrics is None and wanted(f"ablation/{ab.name}"):
-            metrics = run_experiment(
-                mismatch,
-                target,
-                policy=ab.policy,
-                policy_options=ab.options,
-                force=True,
-                animate=False,
-                progress=progress,
-            )
+    for ab in ABLATION if mismatch is not None else ():
+        label = f"ablation/{ab.name}"
+        metrics = _run_or_reuse(
+            label,
+            out / "ablation" / ab.name,
+            mismatch,
+            wanted=wanted(label),
+            force=force,
+            log=log,
+            stale=stale,
+            policy=ab.policy,
+            policy_options=ab.options,
+            animate=False,
+            progress=progress,
+        )
         if metrics is not None:
             ablation.append((ab, metrics))
     index = out / "index.md"
-    write_text_atomic(index, _index(experiments, ablation))
+    text = render_index(
+        [(cfg, m, stale.get(cfg.name)) for cfg, m in experiments],
+        [(ab.label, m, stale.get(f"ablation/{ab.name}")) for ab, m in ablation],
+        ABLATION_SCENARIO,
+    )
+    write_text_atomic(index, text)
     return index
