@@ -10,8 +10,10 @@
 
 ``formation-env COMMAND --help`` describes every option. Every result directory is written to
 a temporary sibling and renamed into place, so an interrupted run leaves either the complete
-old result or none; ``reproduce`` skips experiments whose results are complete (resume) unless
-``--force``. An existing ``--out`` of ``run`` is never overwritten without ``--force``.
+old result or none; ``reproduce`` skips experiments whose results are complete and up to date
+(resume; an experiment whose config, policy, seed or code changed runs again, with one line on
+stderr saying why) unless ``--force``. An existing ``--out`` of ``run`` is never overwritten
+without ``--force``; the refusal says whether the result there is up to date.
 
 Problems exit with status 2 and a message on stderr, never a traceback: a bad config, an
 unknown policy, a bad ``--set`` (the message names the ``--set`` it comes from), an ``--out``
@@ -78,7 +80,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
         )
     except ResultExistsError as exc:
-        raise CliError(f"{exc.path} exists; use --force to overwrite it") from None
+        raise CliError(f"{exc.path} exists{exc.state}; use --force to overwrite it") from None
     summary = {
         "settling_time": metrics.get("settling_time"),
         "steady_rms_error": metrics.get("steady_state", {}).get("rms_error"),
@@ -157,7 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--only", nargs="*", metavar="NAME", help="only these experiments (e.g. basic_4 ablation)"
     )
-    rep.add_argument("--force", action="store_true", help="re-run experiments that are complete")
+    rep.add_argument(
+        "--force", action="store_true", help="re-run the selected experiments even when up to date"
+    )
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_reproduce)
 

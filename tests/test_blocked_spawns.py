@@ -116,7 +116,7 @@ def test_blocked_spawns_are_in_the_metrics_and_printed_by_the_cli(tmp_path, caps
     assert [e["executed"] for e in listed] == [False, False, False]
     for entry, record in zip(listed, EXPECTED, strict=True):
         assert {k: entry[k] for k in record} == _approx(record)
-        assert entry["peak_error"] is None and entry["displacement"] == {}
+        assert entry["peak_abs_error_all_edges"] is None and entry["incumbent_max_displacement"] == {}
 
 
 def _nexus_2_spawns(

@@ -80,7 +80,7 @@ def test_progress_covers_simulation_and_every_file_and_stays(tmp_path, monkeypat
     shown = _final_lines(text)
     # Left on screen: 2.0 of 2.0 simulated s, then 3 data files + 4 figures + GIF + MP4 = 9 files.
     assert any(line.startswith("basic_4: 100%") and "2.0/2.0" in line for line in shown), shown
-    assert any(line.startswith("basic_4: files: 100%") and "9/9" in line for line in shown), shown
+    assert any(line.startswith("basic_4: files: 100%") and "10/10" in line for line in shown), shown
 
 
 def test_no_progress_when_stderr_is_not_a_terminal(tmp_path, monkeypatch):
