@@ -36,8 +36,8 @@ from formation_env.analysis.metrics import compute_metrics
 from formation_env.analysis.recording import Recording
 from formation_env.config import ScenarioConfig
 from formation_env.env import FormationParallelEnv
-from formation_env.experiments.progress import RunProgress
 from formation_env.experiments.keys import KeyStatus, ResultKey, key_status, result_key, write_key
+from formation_env.experiments.progress import RunProgress
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy
 from formation_env.util.atomic import WriteError, make_directories, new_directory_mode, write_error
