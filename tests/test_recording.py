@@ -90,7 +90,7 @@ def test_file_is_plain_npz_without_pickle(tmp_path):
     with np.load(path, allow_pickle=False) as npz:
         header = json.loads(str(npz["header"]))
         assert header["format"] == "formation_env.analysis.recording"
-        assert header["version"] == 1
+        assert header["version"] == 2
         assert header["agents"] == ["nexus_1", "nexus_2", "nexus_3"]
         assert npz["positions"].shape == (4, 3, 2)
 
@@ -294,3 +294,60 @@ def test_builder_output_round_trips(tmp_path):
     b.add_event(0.2, "spawn", "nexus_2")
     rec = b.build()
     _assert_bit_equal(rec, Recording.load(rec.save(tmp_path / "b.npz")))
+
+
+# ---------------------------------------------------------------------- static geometry and headings (version 2)
+def _v1_file(rec: Recording, path) -> None:
+    """Write ``rec`` the way version 1 did: no ``headings`` array, no ``world`` in the header."""
+    header = {"format": "formation_env.analysis.recording", "version": 1}
+    header.update(agents=rec.agents, events=rec.events, meta=rec.meta)
+    np.savez_compressed(path, header=np.array(json.dumps(header)), **{n: getattr(rec, n) for n in ARRAYS})
+
+
+def test_statics_and_headings_round_trip(tmp_path):
+    from formation_env.sim.specs import Arena, CircleObstacle, PolygonObstacle, SegmentObstacle
+
+    statics = {
+        "arena": Arena(width=6.0, height=4.0, center=(1.0, -0.5)),
+        "obstacles": [
+            CircleObstacle(center=(1.8, 0.0), radius=0.1),
+            SegmentObstacle(a=(-2.0, -2.0), b=(-2.0, 1.0)),
+            PolygonObstacle(vertices=[(0.8, -2.2), (1.6, -2.2), (1.6, -1.6)]),
+        ],
+    }
+    b = RecordingBuilder(**statics)
+    b.append(0.0, {"nexus_1": AgentRow(position=(0.0, 0.0), desired=0.8, heading=0.3)})
+    b.append(
+        0.1, {"nexus_1": AgentRow(position=(0.0, 0.0), heading=0.3), "nexus_2": AgentRow((1, 0), desired=0.8)}
+    )
+    rec = b.build()
+    np.testing.assert_array_equal(rec.headings, [0.3, NAN])  # nexus_2 never said: unknown
+    loaded = Recording.load(rec.save(tmp_path / "s.npz"))
+    assert loaded.arena == statics["arena"] and loaded.obstacles == statics["obstacles"]
+    np.testing.assert_array_equal(loaded.headings, [0.3, NAN])
+    with np.load(tmp_path / "s.npz", allow_pickle=False) as npz:
+        world = json.loads(str(npz["header"]))["world"]
+    assert world["arena"] == {"width": 6.0, "height": 4.0, "center": [1.0, -0.5]}
+    assert [o["type"] for o in world["obstacles"]] == ["circle", "segment", "polygon"]
+
+
+def test_version_1_file_loads_without_statics(tmp_path):
+    rec = _recording()
+    _v1_file(rec, tmp_path / "old.npz")
+    old = Recording.load(tmp_path / "old.npz")
+    _assert_bit_equal(rec, old)
+    assert old.arena is None and old.obstacles == []
+    assert old.headings.shape == (3,) and np.isnan(old.headings).all()
+
+
+def test_heading_must_stay_fixed_and_statics_must_be_specs():
+    b = RecordingBuilder()
+    b.append(0.0, {"nexus_1": AgentRow(position=(0.0, 0.0), desired=0.8, heading=0.0)})
+    with pytest.raises(ValueError, match=r"rows\[nexus_1\]\.heading: must be finite and fixed"):
+        b.append(0.1, {"nexus_1": AgentRow(position=(0.0, 0.0), heading=0.5)})
+    with pytest.raises(ValueError, match=r"obstacles\[0\]: not an obstacle spec"):
+        RecordingBuilder(obstacles=[{"type": "circle", "center": [0, 0], "radius": -1.0}])
+    with pytest.raises(ValueError, match="arena: expected an Arena"):
+        Recording(**_fields(), arena={"width": 1.0})
+    with pytest.raises(ValueError, match="headings: expected shape"):
+        Recording(**_fields(), headings=np.zeros(2))

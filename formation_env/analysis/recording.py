@@ -40,18 +40,34 @@ field                 shape     dtype   meaning (units, frame)
                                         ``seed``, ``policy``, ``mast_radius``,
                                         ``body_radius``, ``neighbor_range``,
                                         ``control_dt``, anything else.
+``headings``          (N,)      float64 each robot's fixed heading, rad, counter-clockwise
+                                        from world +x; NaN = unknown (a version-1 file).
+``arena``             --        Arena   the arena walls (:class:`~formation_env.sim.specs.Arena`,
+                                        m), or None (no walls, or a version-1 file).
+``obstacles``         [O]       spec    the static obstacles
+                                        (:data:`~formation_env.sim.specs.Obstacle`: circle,
+                                        segment, polygon; world frame, m); empty in a
+                                        version-1 file.
 ===================== ========= ======= ==================================================
 
 ``present`` (derived, (T, N) bool) is "all position components finite".
 
-On-disk format (version 1)
+The arena, the obstacles and the headings are what the pictures need to draw the world as
+``env.render()`` does (:mod:`formation_env.viz.animation`, :mod:`formation_env.viz.trajectories`).
+
+On-disk format (version 2)
 --------------------------
 One ``.npz`` file (a zip of ``.npy`` arrays, zlib-compressed, lossless: NaN payloads and every
 bit of every float survive a round trip). It contains the arrays above under their field names
 plus ``header``, a 0-d unicode array holding one JSON object::
 
-    {"format": "formation_env.analysis.recording", "version": 1,
-     "agents": [...], "events": [...], "meta": {...}}
+    {"format": "formation_env.analysis.recording", "version": 2,
+     "agents": [...], "events": [...], "meta": {...},
+     "world": {"arena": {"width": ..., "height": ..., "center": [x, y]} | null,
+               "obstacles": [{"type": "circle", "center": [x, y], "radius": r}, ...]}}
+
+Version-1 files (no ``headings`` array, no ``world``) still load: headings NaN, no arena, no
+obstacles.
 
 It loads without pickle (``numpy.load(path, allow_pickle=False)``), so it is safe to open files
 from elsewhere and readable from any numpy-capable tool. :meth:`Recording.save` writes
@@ -72,6 +88,7 @@ Building a recording step by step
 Version history
 ---------------
 * 1: initial format.
+* 2: ``headings``, ``arena`` and ``obstacles`` (the world's static geometry).
 """
 
 from __future__ import annotations
@@ -79,20 +96,25 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from pydantic import TypeAdapter, ValidationError
 
+from formation_env.sim.specs import Arena, Obstacle
 from formation_env.util.atomic import atomic_path
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "AgentRow", "Recording", "RecordingBuilder"]
 
 FORMAT_NAME = "formation_env.analysis.recording"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions :meth:`Recording.load` reads.
+_READABLE_VERSIONS = (1, 2)
+_OBSTACLE = TypeAdapter(Obstacle)
 
 _ARRAY_FIELDS = (
     "times",
@@ -145,6 +167,21 @@ def _check_shape(name: str, arr: np.ndarray, expected: tuple[int | None, ...]) -
         raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
 
 
+def _check_statics(arena: Any, obstacles: Any) -> tuple[Arena | None, list[Obstacle]]:
+    """``arena`` and ``obstacles`` as specs; raises ``ValueError`` naming the bad one."""
+    if arena is not None and not isinstance(arena, Arena):
+        raise ValueError(f"arena: expected an Arena or None, got {type(arena).__name__}")
+    if isinstance(obstacles, (str, Mapping)):
+        raise ValueError("obstacles: expected a list of obstacle specs")
+    out = []
+    for k, obstacle in enumerate(obstacles):
+        try:
+            out.append(_OBSTACLE.validate_python(obstacle))
+        except ValidationError as exc:
+            raise ValueError(f"obstacles[{k}]: not an obstacle spec ({exc})") from exc
+    return arena, out
+
+
 @dataclass(eq=False)
 class Recording:
     """A recorded run; see the module docstring for every field's shape, units and frame.
@@ -166,6 +203,9 @@ class Recording:
     perceived_bearing: NDArray[np.float64]
     events: list[dict[str, Any]] = field(default_factory=list)
     meta: dict[str, Any] = field(default_factory=dict)
+    headings: NDArray[np.float64] | None = None
+    arena: Arena | None = None
+    obstacles: list[Obstacle] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.times = _float_array("times", self.times)
@@ -204,6 +244,13 @@ class Recording:
         if not isinstance(self.meta, Mapping):
             raise ValueError("meta: expected a dict")
         self.meta = dict(self.meta)
+        self.headings = (
+            np.full(n, np.nan) if self.headings is None else _float_array("headings", self.headings)
+        )
+        _check_shape("headings", self.headings, (n,))
+        if np.isinf(self.headings).any():
+            raise ValueError("headings: must be finite or NaN (unknown)")
+        self.arena, self.obstacles = _check_statics(self.arena, self.obstacles)
 
     @staticmethod
     def _check_event(i: int, ev: Any) -> dict[str, Any]:
@@ -263,12 +310,17 @@ class Recording:
             "agents": self.agents,
             "events": self.events,
             "meta": self.meta,
+            "world": {
+                "arena": None if self.arena is None else self.arena.model_dump(mode="json"),
+                "obstacles": [o.model_dump(mode="json") for o in self.obstacles],
+            },
         }
         try:
             header_json = json.dumps(header, default=_json_default)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"meta/events: not JSON serializable ({exc})") from exc
         arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
+        arrays["headings"] = self.headings
         arrays["header"] = np.array(header_json)
         with atomic_path(path) as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
@@ -278,6 +330,7 @@ class Recording:
     def load(cls, path: str | os.PathLike[str]) -> Recording:
         """Read a recording written by :meth:`save` (no pickle involved).
 
+        Reads versions 1 and 2; a version-1 file has no headings (NaN) and no static geometry.
         Raises ``ValueError`` if the file is not a formation_env recording or has an unknown
         format version, and the usual shape errors if its arrays are inconsistent.
         """
@@ -287,13 +340,28 @@ class Recording:
             header = json.loads(str(npz["header"]))
             if header.get("format") != FORMAT_NAME:
                 raise ValueError(f"{path}: not a formation_env recording")
-            if header.get("version") != FORMAT_VERSION:
-                raise ValueError(f"{path}: unsupported recording version {header.get('version')!r}")
-            missing = [name for name in _ARRAY_FIELDS if name not in npz.files]
+            version = header.get("version")
+            if version not in _READABLE_VERSIONS:
+                raise ValueError(f"{path}: unsupported recording version {version!r}")
+            names = _ARRAY_FIELDS + (("headings",) if version >= 2 else ())
+            missing = [name for name in names if name not in npz.files]
             if missing:
                 raise ValueError(f"{path}: missing arrays {missing}")
-            arrays = {name: npz[name] for name in _ARRAY_FIELDS}
-        return cls(agents=header["agents"], events=header["events"], meta=header["meta"], **arrays)
+            arrays = {name: npz[name] for name in names}
+        world = header.get("world") or {}
+        try:
+            arena = None if world.get("arena") is None else Arena.model_validate(world["arena"])
+            obstacles = [_OBSTACLE.validate_python(o) for o in world.get("obstacles", [])]
+        except ValidationError as exc:
+            raise ValueError(f"{path}: bad world geometry in the header ({exc})") from exc
+        return cls(
+            agents=header["agents"],
+            events=header["events"],
+            meta=header["meta"],
+            arena=arena,
+            obstacles=obstacles,
+            **arrays,
+        )
 
 
 @dataclass(frozen=True)
@@ -304,7 +372,8 @@ class AgentRow:
     ``velocity``/``command`` default to NaN (unknown / not commanded). ``desired`` is the
     robot's d_i in m; it must be given at least once per robot over the run and never change.
     ``perceived_error`` (m) and ``perceived_bearing`` (rad, robot frame) are the robot's own
-    perception, one entry per perceived neighbor in scan order, equal lengths.
+    perception, one entry per perceived neighbor in scan order, equal lengths. ``heading``
+    (rad, world frame) is fixed for the episode: NaN (unknown) or the same value every time.
     """
 
     position: ArrayLike
@@ -315,6 +384,7 @@ class AgentRow:
     desired: float | None = None
     perceived_error: ArrayLike = ()
     perceived_bearing: ArrayLike = ()
+    heading: float = math.nan
 
 
 @dataclass
@@ -342,13 +412,24 @@ class RecordingBuilder:
         meta: run description copied into :attr:`Recording.meta` (JSON-serializable); it can
             also be edited through :attr:`meta` before :meth:`build`.
         max_neighbors: fixed perception width ``K`` or ``None`` for "as wide as needed".
+        arena: the world's arena walls (m), or None.
+        obstacles: the world's static obstacles (world frame, m).
     """
 
-    def __init__(self, meta: Mapping[str, Any] | None = None, *, max_neighbors: int | None = None) -> None:
+    def __init__(
+        self,
+        meta: Mapping[str, Any] | None = None,
+        *,
+        max_neighbors: int | None = None,
+        arena: Arena | None = None,
+        obstacles: Sequence[Obstacle] = (),
+    ) -> None:
         if max_neighbors is not None and max_neighbors < 0:
             raise ValueError("max_neighbors: must be >= 0")
         self.meta: dict[str, Any] = dict(meta or {})
         self.max_neighbors = max_neighbors
+        self.arena, self.obstacles = _check_statics(arena, obstacles)
+        self._headings: dict[str, float] = {}
         self._agents: list[str] = []
         self._column: dict[str, int] = {}
         self._desired: dict[str, float] = {}
@@ -396,6 +477,7 @@ class RecordingBuilder:
         pbear: list[NDArray[np.float64]] = []
         new: dict[str, int] = {}
         desired: dict[str, float] = {}
+        headings: dict[str, float] = {}
         for k, (agent, row) in enumerate(rows.items()):
             where = f"rows[{agent}]"
             if not isinstance(agent, str):
@@ -423,6 +505,12 @@ class RecordingBuilder:
                 if not math.isfinite(d) or (old is not None and old != d):
                     self.set_desired(agent, d)  # raises with the right message
                 desired[agent] = d
+            h = float(row.heading)
+            if not math.isnan(h):
+                old_h = self._headings.get(agent, h)
+                if not math.isfinite(h) or old_h != h:
+                    raise ValueError(f"{where}.heading: must be finite and fixed, got {h} (before: {old_h})")
+                headings[agent] = h
             if agent in self._column:
                 cols[k] = self._column[agent]
             else:
@@ -433,6 +521,7 @@ class RecordingBuilder:
             pbear.append(b)
         # Validated: commit (a failed append leaves the builder unchanged).
         self._desired.update(desired)
+        self._headings.update(headings)
         self._column.update(new)
         self._agents.extend(new)
         self._width = max([self._width, *(e.shape[0] for e in perr)])
@@ -475,4 +564,7 @@ class RecordingBuilder:
             perceived_bearing=perceived_bearing,
             events=[dict(ev) for ev in self._events],
             meta=json.loads(json.dumps(self.meta, default=_json_default)),
+            headings=np.array([self._headings.get(a, np.nan) for a in self._agents], dtype=np.float64),
+            arena=self.arena,
+            obstacles=list(self.obstacles),
         )

@@ -39,7 +39,7 @@ def _rows(env: FormationParallelEnv, policy: Any, perceived: bool, active: set[s
     errors = getattr(policy, "last_errors", {}) if perceived else {}
     perception = getattr(policy, "last_perception", {}) if perceived else {}
     collisions = env.collisions  # computed by the env for this very state
-    positions, velocities = world.positions(), world.velocities()
+    positions, velocities, headings = world.positions(), world.velocities(), world.headings()
     rows = {}
     for k, name in enumerate(world.names):
         e = errors.get(name) if name in active else None
@@ -52,6 +52,7 @@ def _rows(env: FormationParallelEnv, policy: Any, perceived: bool, active: set[s
             desired=env.desired_distance(name),
             perceived_error=() if e is None else np.asarray(e, dtype=float),
             perceived_bearing=() if bearing is None else np.asarray(bearing, dtype=float),
+            heading=float(headings[k]),
         )
     return rows
 
@@ -89,7 +90,9 @@ def run_episode(
             "control_dt": cfg.world.control_dt,
             "max_time": cfg.world.max_time,
             **(meta or {}),
-        }
+        },
+        arena=env.world.arena,
+        obstacles=env.world.obstacles,
     )
     still: set[str] = set(env.agents)
     while env.agents:
