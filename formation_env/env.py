@@ -362,12 +362,15 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             self._renderer = Renderer(self.render_mode, fps=self.metadata["render_fps"])
         scans = np.stack([self._scans[n] for n in self.world.names]) if self.world.names else None
         recent = [f"{e['type']} {e['agent']}" for e in self.event_log if e["time"] > self.world.time - 3.0]
+        # Robots not driven by an event script are agents; not set(self.agents), which
+        # truncation empties while the robots stay under the policy in the last frame.
+        controlled = {n for n in self.world.names if n not in self.events.scripted}
         return self._renderer.draw(
             self.world,
             edges=self._last_truth.pair_errors() if self._last_truth is not None else (),
             scans=scans,
             scan_agent=self.render_rays_of if self.render_rays_of in self.world else None,
-            controlled=set(self.agents),
+            controlled=controlled,
             time=self.world.time,
             events=recent[-4:],
             title=self.config.name,

@@ -262,3 +262,37 @@ def test_env_frame_after_a_step_draws_each_true_edge_between_its_robots():
             found += any(tuple(int(v) for v in rgb) in colors for rgb in near)
         assert found >= 3, (a, b)
     env.close()
+
+
+def _body_pixels(env, frame) -> dict[str, tuple[int, int, int]]:
+    """Colour of each robot's body 0.12 m below its centre (off the mast and the +x tick)."""
+    out = {}
+    for name, (x, y) in zip(env.world.names, env.world.positions(), strict=True):
+        col, row = env._renderer.world_to_pixel((x, y - 0.12)).tolist()
+        out[name] = tuple(int(v) for v in frame[row, col])
+    return out
+
+
+def test_env_render_after_truncation_still_draws_agents_as_agents():
+    import formation_env
+
+    exit_early = [{"type": "exit", "time": 0.5, "name": "nexus_2", "speed": 0.4, "timeout": 30.0}]
+    env = formation_env.parallel_env(
+        "extraction", render_mode="rgb_array", world={"max_time": 1.0}, events=exit_early
+    )
+    env.reset(seed=0)
+    before = _body_pixels(env, env.render())
+    assert set(before.values()) == {AGENT_COLOR}
+    truncations = {}
+    while env.agents:
+        _, _, _, truncations, _ = env.step({a: np.zeros(2) for a in env.agents})
+    assert truncations and all(truncations.values()) and env.agents == []
+    after = _body_pixels(env, env.render())
+    # Robots that were agents in the last step are still agents; the exiting one is scripted.
+    assert after == {
+        "nexus_1": AGENT_COLOR,
+        "nexus_2": SCRIPTED_COLOR,
+        "nexus_3": AGENT_COLOR,
+        "nexus_4": AGENT_COLOR,
+    }
+    env.close()
