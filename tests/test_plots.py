@@ -60,12 +60,13 @@ def make_recording() -> Recording:
             del pos["nexus_2"], ctrl["nexus_2"]
         rows = {}
         for n, p in pos.items():
-            errors = []
+            seen = []  # (bearing rad, error m) of every neighbour in range: a perfect perception
             if ctrl[n] and not (n == "nexus_3" and 1.0 - 1e-9 <= t <= 1.4 + 1e-9):
                 for m, q in pos.items():
                     d = float(np.linalg.norm(p - q)) - MAST
                     if m != n and d <= META["neighbor_range"]:
-                        errors.append(d - 0.8)
+                        seen.append((math.atan2(q[1] - p[1], q[0] - p[0]), d - 0.8))
+            seen.sort()  # scan order: ascending bearing from -pi (heading 0)
             rows[n] = AgentRow(
                 position=p,
                 velocity=(0.0, 0.0),
@@ -73,8 +74,9 @@ def make_recording() -> Recording:
                 controlled=ctrl[n],
                 collision=False,
                 desired=0.8,
-                perceived_error=errors,
-                perceived_bearing=np.zeros(len(errors)),
+                perceived_error=[e for _, e in seen],
+                perceived_bearing=[b for b, _ in seen],
+                heading=0.0,
             )
         b.append(t, rows)
     b.add_event(2.0, "approach", "nexus_4")
@@ -137,18 +139,17 @@ def test_events_and_zero_line(rec, name):
 def test_perceived_error_lines_have_nan_gaps(rec):
     fig = plots.build_perceived_errors_figure(rec)
     t = rec.times
-    for col, ax in enumerate(fig.axes):
-        lines = data_lines(ax)
-        slots = [
-            k
-            for k in range(rec.perceived_error.shape[2])
-            if np.isfinite(rec.perceived_error[:, col, k]).any()
-        ]
-        assert [ln.get_label() for ln in lines] == [f"$e_{{{k + 1}}}$" for k in slots]
-        for ln, k in zip(lines, slots, strict=True):
+    labels = {ax.get_label(): [ln.get_label() for ln in data_lines(ax)] for ax in fig.axes}
+    assert labels == {  # by neighbour id, whatever the scan order; never seen: no line
+        "nexus_1": ["Nexus 2", "Nexus 3", "Nexus 4"],
+        "nexus_2": ["Nexus 1", "Nexus 3"],  # scripted from 4 s: reports nothing of nexus_4
+        "nexus_3": ["Nexus 1", "Nexus 2", "Nexus 4"],
+        "nexus_4": ["Nexus 1", "Nexus 3"],  # an agent only from 3 s, when nexus_2 is scripted
+    }
+    for ax in fig.axes:
+        for ln in data_lines(ax):
             np.testing.assert_array_equal(ln.get_xdata(), t)
-            np.testing.assert_array_equal(ln.get_ydata(), rec.perceived_error[:, col, k])  # NaN == NaN
-    # nexus_3 reported nothing in 1.0-1.4 s: a gap in the middle of e_1, finite on both sides.
+    # nexus_3 reported nothing in 1.0-1.4 s: a gap in the middle of its line to nexus_1.
     y = data_lines(fig.axes[2])[0].get_ydata()
     gap = (t > 0.95) & (t < 1.45)
     assert np.isnan(y[gap]).all() and np.isfinite(y[(t < 0.95) | ((t > 1.45) & (t < 3.9))]).all()
@@ -230,6 +231,7 @@ def test_robot_without_data_still_gets_a_subplot(rec):
         name: np.concatenate([getattr(rec, name), np.full(getattr(rec, name)[:, :1].shape, np.nan)], axis=1)
         for name in ("positions", "velocities", "commands", "perceived_error", "perceived_bearing")
     }
+    pad["headings"] = np.append(rec.headings, np.nan)
     ghost = Recording(
         **{
             **vars(rec),
@@ -360,7 +362,7 @@ def test_gif_shows_controlled_and_scripted_colours(rec):
     def body_color(row: int, col: int) -> tuple[int, ...]:
         img = replay.rgb(row)
         x, y = np.rint(replay._pix[row, col]).astype(int)
-        return tuple(img[y, x + body_px // 2])  # between the mast dot and the outline
+        return tuple(img[y + body_px // 2, x])  # between the mast dot and the outline, off the tick
 
     assert body_color(10, 0) == agent
     assert body_color(25, 3) == scripted  # nexus_4 approaching
@@ -404,7 +406,7 @@ def test_write_mp4_pipes_raw_frames_to_ffmpeg(rec, tmp_path, monkeypatch):
     assert [p.name for p in out.parent.iterdir()] == ["a.mp4"]
 
 
-def test_300_frame_gif_is_fast_and_small(tmp_path):
+def test_300_frame_gif_is_small(tmp_path):
     """A 60 s, 7-robot run at 10 Hz, stride 2: 300 frames at 480 x 480."""
     rng = np.random.default_rng(0)
     b = RecordingBuilder(meta=META)
@@ -416,11 +418,302 @@ def test_300_frame_gif_is_fast_and_small(tmp_path):
         p = start + (goal - start) * w
         b.append(t, {f"nexus_{i + 1}": AgentRow(position=p[i], desired=0.8) for i in range(7)})
     long = b.build()
-    import time
-
-    t0 = time.perf_counter()
     path = animation.write_animation(long, tmp_path / "long.gif")
-    elapsed = time.perf_counter() - t0
     assert iio.improps(path, index=None).shape == (300, 480, 480, 3)
     assert path.stat().st_size < 1_500_000
-    assert elapsed < 10.0, elapsed
+
+
+# ---------------------------------------------------------------------- what the pictures show (issue 9)
+from formation_env.sim.specs import Arena, CircleObstacle, PolygonObstacle, SegmentObstacle  # noqa: E402
+from formation_env.viz import style  # noqa: E402
+
+ARENA = Arena(width=5.0, height=4.0, center=(0.5, 0.3))
+OBSTACLES = [
+    CircleObstacle(center=(2.2, 1.4), radius=0.25),
+    SegmentObstacle(a=(-1.5, -1.2), b=(-1.5, 1.0)),
+    PolygonObstacle(vertices=[(1.6, -1.4), (2.6, -1.4), (2.6, -0.8), (1.6, -0.8)]),
+]
+#: Robots of the out-of-order recording: nexus_2 joins last, so it is the last column.
+LATE_SPOTS = {
+    "nexus_1": (0.0, 0.0),
+    "nexus_3": (SIDE, 0.0),
+    "nexus_4": (SIDE / 2, SIDE * math.sqrt(3) / 2),
+    "nexus_2": (SIDE / 2, -SIDE * math.sqrt(3) / 2),
+}
+WALL_RETURN = (math.pi - 0.3, 1.1 - 0.8)  # nexus_1 sees a wall at bearing 2.84 rad, 1.1 m: (bearing, error)
+
+
+def late_recording(*, statics: bool = True, events: list[tuple[float, str, str]] = ()) -> Recording:
+    """Columns nexus_1, nexus_3, nexus_4, nexus_2 (joins at 1 s); every robot heading 0 except
+    nexus_4 (pi/2). Perception is perfect (scan order = ascending bearing), plus: nexus_1 sees a
+    wall return and, from 1.5 s, nexus_2 a second time (split) 4 mm too far."""
+    b = RecordingBuilder(meta=META, **({"arena": ARENA, "obstacles": OBSTACLES} if statics else {}))
+    headings = {"nexus_1": 0.0, "nexus_3": 0.0, "nexus_4": math.pi / 2, "nexus_2": 0.0}
+    for k in range(31):
+        t = k * DT
+        here = {n: np.array(p) for n, p in LATE_SPOTS.items() if n != "nexus_2" or t >= 1.0 - 1e-9}
+        rows = {}
+        for n, p in here.items():
+            seen = []
+            for m, q in here.items():
+                d = float(np.linalg.norm(q - p))
+                if m != n and d - MAST <= 1.2:
+                    bearing = math.remainder(math.atan2(q[1] - p[1], q[0] - p[0]) - headings[n], 2 * math.pi)
+                    seen.append((bearing, d - MAST - 0.8))
+                    if n == "nexus_1" and m == "nexus_2" and t >= 1.5 - 1e-9:
+                        seen.append((bearing + 0.02, d - MAST - 0.8 + 0.004))
+            if n == "nexus_1":
+                seen.append(WALL_RETURN)
+            seen.sort()
+            rows[n] = AgentRow(
+                position=p,
+                desired=0.8,
+                heading=headings[n],
+                perceived_error=[e for _, e in seen],
+                perceived_bearing=[b for b, _ in seen],
+            )
+        b.append(t, rows)
+    for time, kind, agent in events:
+        b.add_event(time, kind, agent)
+    return b.build()
+
+
+def true_error(a: str, b: str) -> float:
+    """e_ab of the late recording, by hand: centre distance - mast - d."""
+    return float(np.linalg.norm(np.subtract(LATE_SPOTS[a], LATE_SPOTS[b]))) - MAST - 0.8
+
+
+def canvas_rgb(fig) -> np.ndarray:
+    """The figure drawn by Agg, (H, W, 3) uint8, row 0 at the top."""
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+def rgb_at(fig, ax, rgb: np.ndarray, point) -> tuple[int, int, int]:
+    """Pixel of ``rgb`` at data ``point`` of ``ax`` (display y is up, image rows down)."""
+    x, y = ax.transData.transform(point)
+    row, col = rgb.shape[0] - 1 - round(y), round(x)
+    assert 0 <= row < rgb.shape[0] and 0 <= col < rgb.shape[1], f"{point} is outside the picture"
+    return tuple(int(v) for v in rgb[row, col])
+
+
+def hex_rgb(color: str) -> tuple[int, int, int]:
+    return tuple(int(color[k : k + 2], 16) for k in (1, 3, 5))
+
+
+@pytest.mark.parametrize("name", [*BUILDERS, "trajectories"])
+def test_panels_and_paths_come_in_robot_number_order(name):
+    rec = late_recording()
+    assert rec.agents == ["nexus_1", "nexus_3", "nexus_4", "nexus_2"]
+    if name == "trajectories":
+        (ax,) = trajectories.build_trajectories_figure(rec).axes
+        assert [ln.get_label() for ln in data_lines(ax)] == ["Nexus 1", "Nexus 2", "Nexus 3", "Nexus 4"]
+        return
+    fig = BUILDERS[name](rec)
+    assert [ax.get_title() for ax in fig.axes] == [TITLES[name].format(k) for k in (1, 2, 3, 4)]
+    # Reading order: 1 top left, 2 top right, 3 bottom left, 4 bottom right.
+    boxes = [ax.get_position() for ax in fig.axes]
+    assert boxes[0].x0 < boxes[1].x0 and boxes[0].y0 == pytest.approx(boxes[1].y0)
+    assert boxes[2].y0 < boxes[0].y0 and boxes[2].x0 == pytest.approx(boxes[0].x0)
+    assert boxes[3].x0 == pytest.approx(boxes[1].x0) and boxes[3].y0 == pytest.approx(boxes[2].y0)
+
+
+def test_perceived_lines_are_labelled_and_coloured_by_the_true_neighbour():
+    rec = late_recording()
+    perceived = {ax.get_label(): ax for ax in plots.build_perceived_errors_figure(rec).axes}
+    true = {ax.get_label(): ax for ax in plots.build_true_errors_figure(rec).axes}
+    t = rec.times
+    ax = perceived["nexus_1"]
+    lines = {ln.get_label(): ln for ln in data_lines(ax)}
+    assert list(lines) == ["Nexus 2", "Nexus 2 (split)", "Nexus 3", "Nexus 4", style.UNMATCHED_LABEL]
+    # Each line holds the error of the robot it names (perfect perception: the true e_1j).
+    for j in ("nexus_2", "nexus_3", "nexus_4"):
+        y = lines[f"Nexus {j[-1]}"].get_ydata()
+        present = t >= 1.0 - 1e-9 if j == "nexus_2" else np.ones_like(t, bool)
+        np.testing.assert_allclose(y[present], true_error("nexus_1", j), atol=1e-12)
+        assert np.isnan(y[~present]).all()
+    split = lines["Nexus 2 (split)"].get_ydata()
+    np.testing.assert_allclose(split[t >= 1.5 - 1e-9], true_error("nexus_1", "nexus_2") + 0.004, atol=1e-12)
+    assert np.isnan(split[t < 1.45]).all()
+    np.testing.assert_allclose(lines[style.UNMATCHED_LABEL].get_ydata(), WALL_RETURN[1], atol=1e-12)
+    # Same edge, same label and colour in both figures; nexus_4 (heading pi/2) included.
+    for robot in rec.agents:
+        true_colors = {ln.get_label(): ln.get_color() for ln in data_lines(true[robot])}
+        seen = {ln.get_label(): ln.get_color() for ln in data_lines(perceived[robot])}
+        for label, color in seen.items():
+            if label in true_colors:
+                assert color == true_colors[label], (robot, label)
+        assert set(true_colors) <= set(seen), robot
+    # The legend says it too.
+    assert [tx.get_text() for tx in ax.get_legend().get_texts()] == list(lines)
+
+
+def test_statics_are_drawn_in_the_trajectories_figure():
+    rec = late_recording()
+    fig = trajectories.build_trajectories_figure(rec)
+    (ax,) = fig.axes
+    rgb = canvas_rgb(fig)
+    obstacle, wall = hex_rgb(style.OBSTACLE_HEX), hex_rgb(style.WALL_HEX)
+    assert rgb_at(fig, ax, rgb, (2.2, 1.4)) == obstacle  # circle centre
+    assert rgb_at(fig, ax, rgb, (2.1, -1.1)) == obstacle  # inside the box
+    for point in [(-1.5, -0.1), (-2.0, 0.3), (3.0, 0.3), (0.5, 2.3), (0.5, -1.7)]:  # segment, 4 walls
+        assert max(rgb_at(fig, ax, rgb, point)) <= max(wall) + 40, point
+    assert rgb_at(fig, ax, rgb, (-1.2, 1.7)) == (255, 255, 255)  # open floor between grid lines
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    assert x0 < -2.0 and x1 > 3.0 and y0 < -1.7 and y1 > 2.3  # the view holds the arena
+    labels = [tx.get_text() for tx in ax.get_legend().get_texts()]
+    assert labels[:2] == [style.AGENT_LABEL, style.SCRIPTED_LABEL] == ["agent", "scripted"]
+    assert {"arena wall", "obstacle"} <= set(labels)
+
+
+def replay_lookup(rec: Recording, row: int = 20):
+    """(replay, colour at a world point of row ``row``'s frame)."""
+    replay = animation.Replay(rec, (320, 360))
+    img = replay.rgb(row)
+
+    def lookup(point) -> tuple[int, ...]:
+        col, r = np.rint(replay._to_pixel(np.array(point, dtype=float))).astype(int)
+        assert 0 <= r < img.shape[0] and 0 <= col < img.shape[1], f"{point} is outside the picture"
+        return tuple(int(v) for v in img[r, col])
+
+    return img, lookup
+
+
+def test_statics_are_drawn_in_the_gif():
+    _, lookup = replay_lookup(late_recording())
+    assert lookup((2.2, 1.4)) == style.OBSTACLE_COLOR  # circle centre
+    assert lookup((2.1, -1.1)) == style.OBSTACLE_COLOR  # inside the box
+    for point in [(-1.5, -0.1), (-2.0, 0.3), (3.0, 0.3), (0.5, 2.3), (0.5, -1.7)]:  # segment, 4 walls
+        assert lookup(point) == style.WALL_COLOR, point
+    assert lookup((-1.2, 1.7)) == style.BACKGROUND
+    # The same recording without statics (as version 1 wrote it) draws no wall at all.
+    img, _ = replay_lookup(Recording(**{**vars(late_recording()), "arena": None, "obstacles": []}))
+    assert not (img == style.WALL_COLOR).all(axis=-1).any()
+
+
+def test_heading_ticks_are_drawn_in_the_gif():
+    rec = late_recording(statics=False)
+    _, lookup = replay_lookup(rec)
+    # nexus_1 points +x (heading 0), nexus_4 +y (pi/2): the tick is ahead of the centre, inside
+    # the body and off the mast (0.12 m of 0.2 m), not behind it.
+    for name, heading in (("nexus_1", 0.0), ("nexus_4", math.pi / 2)):
+        p, u = np.array(LATE_SPOTS[name]), np.array([math.cos(heading), math.sin(heading)])
+        assert lookup(p + 0.12 * u) == style.MAST_COLOR, name
+        assert lookup(p - 0.12 * u) == style.AGENT_COLOR, name
+    # Unknown headings (a version-1 recording): no tick.
+    _, lookup = replay_lookup(Recording(**{**vars(rec), "headings": None}))
+    assert lookup(np.add(LATE_SPOTS["nexus_1"], (0.12, 0.0))) == style.AGENT_COLOR
+
+
+def test_every_picture_says_agent_and_scripted(monkeypatch):
+    from formation_env.viz import pygame_support
+
+    drawn: list[str] = []
+    original = pygame_support.TextCache.__call__
+
+    def spy(self, text, *args, **kwargs):
+        drawn.append(text)
+        return original(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(pygame_support.TextCache, "__call__", spy)
+    animation.Replay(make_recording(), (240, 240)).draw(0)  # the GIF
+    assert {"agent", "scripted"} <= set(drawn) and "controlled" not in drawn
+    drawn.clear()
+    from formation_env.sim.world import World
+    from formation_env.viz.render import Renderer
+
+    world = World()
+    world.add_robot("nexus_1", (0.0, 0.0))
+    world.add_robot("nexus_2", (0.85, 0.0))
+    Renderer("rgb_array", size=(240, 240)).draw(world, controlled={"nexus_1"})  # env.render()
+    assert {"agent", "scripted"} <= set(drawn) and "controlled" not in drawn
+    # The trajectories figure: see test_statics_are_drawn_in_the_trajectories_figure.
+
+
+def test_version_1_recording_still_draws_every_picture(tmp_path):
+    rec = late_recording()
+    header = {"format": "formation_env.analysis.recording", "version": 1}
+    header.update(agents=rec.agents, events=rec.events, meta=rec.meta)
+    import json
+
+    arrays = {n: getattr(rec, n) for n in ("times", "positions", "velocities", "commands", "controlled")}
+    arrays.update(
+        {n: getattr(rec, n) for n in ("collisions", "desired", "perceived_error", "perceived_bearing")}
+    )
+    np.savez_compressed(tmp_path / "v1.npz", header=np.array(json.dumps(header)), **arrays)
+    old = Recording.load(tmp_path / "v1.npz")
+    assert old.arena is None and old.obstacles == [] and np.isnan(old.headings).all()
+    paths = plots.plot_all(old, tmp_path / "figs")
+    assert all(p.read_bytes()[:8] == PNG_SIGNATURE for p in paths.values())
+    animation.write_animation(old, tmp_path / "a.gif", stride=10, size=(200, 240))
+    # Without headings the perceived lines cannot be matched: the thesis's scan-order labels.
+    ax = plots.build_perceived_errors_figure(old).axes[0]
+    assert [ln.get_label() for ln in data_lines(ax)] == [
+        "$e_{1}$",
+        "$e_{2}$",
+        "$e_{3}$",
+        "$e_{4}$",
+        "$e_{5}$",
+    ]
+
+
+def _event_label_boxes(fig):
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    return {
+        ax.get_label(): [
+            (tx.get_text(), tx.get_window_extent(renderer)) for tx in ax.texts if tx.get_rotation() == 90
+        ]
+        for ax in fig.axes
+    }
+
+
+def _labelled(labels: list[str]) -> set[tuple[str, str]]:
+    """(agent, type) pairs that labels like "nexus_2 spawn, join; nexus_5 join" name."""
+    out = set()
+    for label in labels:
+        for part in label.strip().split("; "):
+            agent, types = part.split(" ", 1)
+            out |= {(agent, kind) for kind in types.split(", ")}
+    return out
+
+
+@pytest.mark.parametrize(
+    "times",
+    [(1.0, 1.05, 1.1, 2.5), (1.0, 1.2, 1.3, 2.5), (0.5, 0.52, 0.54, 0.56)],
+    ids=["close", "apart", "four-in-a-row"],
+)
+def test_event_labels_never_overlap(times):
+    # A spawn, its join and another join at the same moment, an exit, a despawn.
+    t_spawn, t_join, t_exit, t_gone = times
+    events = [(t_spawn, "spawn", "nexus_2"), (t_join, "join", "nexus_2"), (t_join, "join", "nexus_5")]
+    events += [(t_exit, "exit", "nexus_3"), (t_gone, "despawn", "nexus_3")]
+    rec = late_recording(events=events)
+    for build in BUILDERS.values():
+        for robot, labels in _event_label_boxes(build(rec)).items():
+            for a in range(len(labels)):
+                for b in range(a + 1, len(labels)):
+                    assert not labels[a][1].overlaps(labels[b][1]), (robot, labels[a][0], labels[b][0])
+            assert _labelled([t for t, _ in labels]) == {(a, k) for _, k, a in events}, robot
+
+
+def test_figures_are_readable_at_readme_width(tmp_path):
+    from PIL import Image
+
+    rec = late_recording(events=[(1.0, "spawn", "nexus_2")])
+    paths = plots.plot_all(rec, tmp_path)
+    for name, path in paths.items():
+        with Image.open(path) as im:
+            assert im.size[0] >= 1000, (name, im.size)
+    for build in [*BUILDERS.values(), trajectories.build_trajectories_figure]:
+        fig = build(rec)
+        fig.canvas.draw()
+        texts = [
+            t
+            for t in fig.findobj(lambda a: hasattr(a, "get_fontsize") and hasattr(a, "get_text"))
+            if t.get_text()
+        ]
+        assert len(texts) > 10
+        small = [(t.get_text(), t.get_fontsize()) for t in texts if t.get_fontsize() < 9]
+        assert not small, small

@@ -1,8 +1,9 @@
 """Animated replays of a recorded run (GIF, optionally MP4), drawn from the recording alone.
 
 Everything here reads a :class:`~formation_env.analysis.recording.Recording` (no live env, no physics):
-positions, the ``controlled`` and ``collisions`` flags, ``desired`` distances, events and the
-geometry in ``rec.meta``. Frames are drawn with pygame on an off-screen 8-bit palettized
+positions, headings, the ``controlled`` and ``collisions`` flags, ``desired`` distances, events,
+the arena and obstacles, and the geometry in ``rec.meta``. A frame shows what ``env.render()``
+shows, in the same colours and words (:mod:`formation_env.viz.style`). Frames are drawn with pygame on an off-screen 8-bit palettized
 ``Surface`` (no window, no display initialisation), so every pixel is one of a small fixed set of
 flat colours: GIF frames need no colour quantization and compress well.
 
@@ -24,27 +25,33 @@ Frame ``f`` shows recorded row ``f * stride`` (:func:`frame_rows`), so a recordi
 gives ``ceil(T / stride)`` frames; at ``fps`` frames per second the replay runs at
 ``fps * stride * control_dt`` times real time (2x for the defaults and a 0.1 s control period).
 The view box is fixed for the whole replay: it fits every position the run ever visited plus a
-margin of one body radius and 0.3 m, with one scale (px/m) for both axes (world x right, y up).
+margin of one body radius and 0.3 m, and the arena and obstacles plus 0.3 m, with one scale
+(px/m) for both axes (world x right, y up).
 
 =============== ================================================================================
 layer           appearance
 =============== ================================================================================
 grid            light grey lines every 1, 2 or 5 x 10^k m (at least ~40 px apart), with a
                 scale bar of one step, bottom right. Colours: :mod:`formation_env.viz.style`
+walls           the recording's arena walls (dark grey, 3 px) and obstacles (circles and
+                polygons filled mid grey with a dark grey outline, segments dark grey, 3 px),
+                as the renderer draws them; none for a version-1 recording
 trails          each robot's path over the last ``trail`` seconds (default 3 s), light grey
 edges           the true sensing graph at that row (:func:`formation_env.analysis.metrics.edge_errors`,
                 ``|p_i - p_j| - mast_radius <= neighbor_range``), 3 px lines; the half next to
                 robot i is coloured by ``|e_ij|`` in 11 flat steps from green (0) through yellow
                 (0.1 m) to red (>= 0.2 m), each robot's own view of the edge
                 (:func:`~formation_env.viz.style.stepped_error_ramp`; the renderer's is continuous)
-robots          body circle to scale (``meta["body_radius"]``): blue if policy-controlled,
-                orange if present but scripted (approaching / exiting); dark outline, red and
-                thicker while the collision flag is set; dark mast dot (``mast_radius``, at
-                least 2 px); the id number ``k`` of ``nexus_k`` (other names verbatim)
+robots          body circle to scale (``meta["body_radius"]``): blue if an agent (policy-
+                controlled), orange if present but scripted (approaching / exiting); dark
+                outline, red and thicker while the collision flag is set; a dark 2 px heading
+                tick from the centre to one pixel inside the body edge (none if the recording
+                does not know the heading); dark mast dot (``mast_radius``, at least 2 px);
+                the id number ``k`` of ``nexus_k`` (other names verbatim)
 text            top left: ``config`` (and ``policy``) from ``rec.meta`` and ``t = 12.3 s``;
                 top right: the |e| colour scale; bottom left: events of the last ``event_hold``
                 seconds (default 4 s), newest last, e.g. ``15.0 s  nexus_4 approach``; bottom
-                right: the robot colour legend
+                right: the robot colour legend, "agent" and "scripted"
 =============== ================================================================================
 
 Files
@@ -87,6 +94,7 @@ from formation_env.util.atomic import atomic_path
 from formation_env.viz.pygame_support import TextCache, import_pygame
 from formation_env.viz.style import (
     AGENT_COLOR,
+    AGENT_LABEL,
     BACKGROUND,
     COLLISION_COLOR,
     DIM_TEXT_COLOR,
@@ -94,18 +102,23 @@ from formation_env.viz.style import (
     GRID_COLOR,
     GRID_MIN_PX,
     MAST_COLOR,
+    OBSTACLE_COLOR,
     OUTLINE_COLOR,
     REPLAY_ERROR_STEPS,
     SCRIPTED_COLOR,
+    SCRIPTED_LABEL,
     TEXT_COLOR,
     TRAIL_COLOR,
     UNKNOWN_EDGE_COLOR,
+    WALL_COLOR,
     Color,
     event_label,
     nice_step,
     stepped_error_index,
     stepped_error_ramp,
 )
+from formation_env.viz.view import static_points
+from formation_env.viz.walls import draw_walls
 
 if TYPE_CHECKING:
     import pygame
@@ -135,6 +148,8 @@ PALETTE: list[Color] = [
     MAST_COLOR,
     UNKNOWN_EDGE_COLOR,
     *_EDGE_COLORS,
+    WALL_COLOR,
+    OBSTACLE_COLOR,
 ]
 
 _HEADER_PX = 34  # top band for title and time
@@ -189,6 +204,11 @@ class Replay:
         self._text = TextCache(self.pg, antialias=False, max_size=_TEXT_CACHE_SIZE)
         self._fit_view()
         self._pix = self._to_pixel(rec.positions)
+        tick_px = max(round(self.body_radius * self.scale), 3) - 1
+        self._ticks: list[tuple[int, int] | None] = [
+            (round(tick_px * math.cos(h)), -round(tick_px * math.sin(h))) if math.isfinite(h) else None
+            for h in rec.headings.tolist()
+        ]
         self._background = self._draw_background()
         self.surface = self._new_surface()
 
@@ -201,6 +221,10 @@ class Replay:
             lo, hi = pts.min(axis=0) - pad, pts.max(axis=0) + pad
         else:
             lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+        statics = static_points(self.rec.arena, self.rec.obstacles)
+        if statics:  # walls and obstacles, with room outside them for the scale bar
+            lo = np.minimum(lo, np.min(statics, axis=0) - _MARGIN_M)
+            hi = np.maximum(hi, np.max(statics, axis=0) + _MARGIN_M)
         span = np.maximum(hi - lo, 1.0)
         mid = 0.5 * (lo + hi)
         map_h = height - _HEADER_PX - _FOOTER_PX
@@ -239,6 +263,7 @@ class Replay:
         for k in range(math.ceil(y_lo / step), math.floor(y_hi / step) + 1):
             y = round(self._origin[1] - k * step * self.scale)
             pg.draw.line(surf, GRID_COLOR, (0, y), (width, y))
+        self._draw_statics(surf)
         # Scale bar (bottom right of the map).
         bar = round(step * self.scale)
         bx, by = width - 10 - bar, bottom - 8
@@ -263,7 +288,7 @@ class Replay:
         # Robot legend (bottom right).
         y = height - 16
         x = width - 8
-        for text, color in (("scripted", SCRIPTED_COLOR), ("controlled", AGENT_COLOR)):
+        for text, color in ((SCRIPTED_LABEL, SCRIPTED_COLOR), (AGENT_LABEL, AGENT_COLOR)):
             lab = self._text(text, TEXT_COLOR, True)
             x -= lab.get_width()
             surf.blit(lab, (x, y))
@@ -271,6 +296,13 @@ class Replay:
             pg.draw.circle(surf, color, (x + 5, y + 5), 5)
             x -= 10
         return surf
+
+    def _draw_statics(self, surf: pygame.Surface) -> None:
+        """Arena walls and obstacles of the recording, clipped to the map band."""
+        width, height = self.size
+        surf.set_clip(self.pg.Rect(0, _HEADER_PX, width, height - _HEADER_PX - _FOOTER_PX))
+        draw_walls(self.pg, surf, self.rec.arena, self.rec.obstacles, self._to_pixel, self.scale)
+        surf.set_clip(None)
 
     def _recent_events(self, t: float) -> list[str]:
         lines = [
@@ -326,6 +358,9 @@ class Replay:
                 pg.draw.circle(surf, COLLISION_COLOR, c, body_px, 3)
             else:
                 pg.draw.circle(surf, OUTLINE_COLOR, c, body_px, 1)
+            if self._ticks[col] is not None:  # heading, as the renderer draws it
+                dx, dy = self._ticks[col]
+                pg.draw.line(surf, MAST_COLOR, c, (c[0] + dx, c[1] + dy), 2)
             pg.draw.circle(surf, MAST_COLOR, c, mast_px)
             label = self._text(robot_label(rec.agents[col]))
             off = round(body_px * 0.72)

@@ -26,11 +26,15 @@ Figures
 function              file (``plot_all``)     content
 ===================== ======================= ============================================
 plot_perceived_errors perceived_errors.png    one subplot per robot, "Inter-agent distance
-                                              error measured by Nexus i": lines ``e_1``,
-                                              ``e_2``, ... = the k-th neighbour the robot
-                                              itself perceived, in scan order (thesis
-                                              figures 12, 14, 18, 19, 21), error m vs s;
-                                              gaps where the slot is empty (NaN)
+                                              error measured by Nexus i": the errors the
+                                              robot itself perceived (thesis figures 12,
+                                              14, 18, 19, 21), error m vs s, one line per
+                                              true neighbour j it saw, labelled "Nexus j"
+                                              and coloured as in true_errors.png (matched
+                                              by bearing and range to ground truth,
+                                              :mod:`formation_env.viz.neighbor_match`);
+                                              "wall/other" for returns that are no robot;
+                                              gaps where j was not perceived (NaN)
 plot_true_errors      true_errors.png         one subplot per robot i, "True inter-agent
                                               distance error of Nexus i": ground-truth
                                               ``e_ij = |p_i - p_j| - mast_radius - d_i`` (m)
@@ -41,9 +45,10 @@ plot_true_errors      true_errors.png         one subplot per robot i, "True int
 plot_velocities       velocities.png          one subplot per robot, "Input velocity Nexus
                                               i": commanded ``v_x``, ``v_y`` (world frame,
                                               m/s) vs s (thesis figures 11, 15, 17, 20, 22)
-plot_trajectories     trajectories.png        world frame from above, equal aspect: each
-(viz.trajectories)                            robot's path (solid while policy-controlled,
-                                              dotted while scripted), start ``o``, end
+plot_trajectories     trajectories.png        world frame from above, equal aspect: the
+(viz.trajectories)                            arena walls and obstacles, each robot's path
+                                              (solid while an agent, dotted while
+                                              scripted), start ``o``, end
                                               ``s``, id label, body circle at its last
                                               position to scale (dashed if it left before
                                               the end), the final true sensing graph as thin
@@ -53,27 +58,34 @@ plot_trajectories     trajectories.png        world frame from above, equal aspe
 ===================== ======================= ============================================
 
 Common conventions: every robot of the recording gets a subplot (including ones that joined
-late or left early, or never reported anything: "no data"); all time subplots share one x range,
-the whole run; every event is a vertical dashed line labelled e.g. ``nexus_2 spawn`` (events at
-the same time share one line and one label), coloured by type; a thin grey line marks 0.
-Robot ids ``nexus_k`` are shown as "Nexus k", other names verbatim
-(:func:`formation_env.sim.ids.agent_title`); colours, line widths and font sizes come from
-:mod:`formation_env.viz.style`.
+late or left early, or never reported anything: "no data"), in the order of the robots' numbers
+(Nexus 1, 2, 3, ... left to right, then down; :func:`~formation_env.viz.style.robot_order`);
+robot k of that order has the same colour in every figure. All time subplots share one x
+range, the whole run; every event is a vertical dashed line, coloured by type, labelled left
+of it from the top, e.g. ``nexus_2 spawn``; events at the same time share one line and one
+label, and a label that would overlap the one before it joins that one
+(``nexus_2 spawn, join``), so labels never overlap. A thin grey line marks 0. Robot ids
+``nexus_k`` are shown as "Nexus k", other names verbatim
+(:func:`formation_env.sim.ids.agent_title`); colours, line widths, font sizes and figure sizes
+come from :mod:`formation_env.viz.style` (1040 px wide, fonts of 9 pt and more at 100 dpi).
 
-Each time-series figure has one :class:`~matplotlib.axes.Axes` per robot, in the recording's
-column order, with ``ax.get_label()`` = the robot id. Data lines carry their legend label
-(``$e_{1}$``, ``Nexus 3``, ``$v_x$``); helper lines (the zero line, event lines) have labels
-starting with ``_`` so they stay out of legends and are easy to filter.
+Each time-series figure has one :class:`~matplotlib.axes.Axes` per robot, in that order, with
+``ax.get_label()`` = the robot id. Data lines carry their legend label (``Nexus 3``,
+``$v_x$``); helper lines (the zero line, event lines) have labels starting with ``_`` so they
+stay out of legends and are easy to filter. Event labels are the texts rotated by 90 degrees
+(``gid="event"``). A version-1 recording has no headings, so its perceived neighbours cannot
+be matched: their lines are the thesis's scan-order slots ``$e_{1}$``, ``$e_{2}$``, ...
 
 Output
 ------
 ``build_*_figure(rec) -> Figure`` builds a figure (fixed margins, no layout engine, so it is
 drawn once); ``plot_*(rec, path) -> Path`` builds and writes it with
-:func:`formation_env.viz.figure_io.save_figure`: one Agg draw at 90 dpi, reduced to a
-128-colour adaptive palette (median cut, no dithering: lines look the same, files are ~3x
-smaller than RGB), PNG with PIL ``optimize=True``, written atomically (a temporary file in the
-target directory, fsync, then ``os.replace``), parent directories created. Typical sizes 10-20 KB per figure for 4-7 robots, ~45 KB for 9 robots over 90 s;
-~0.3-0.6 s per figure on one core. :func:`plot_all` writes the four with stable names.
+:func:`formation_env.viz.figure_io.save_figure`: one Agg draw at 100 dpi, reduced to a
+32-colour adaptive palette (octree, no dithering: lines look the same, files are ~4x smaller
+than RGB), PNG with PIL ``optimize=True``, written atomically (a temporary file in the
+target directory, fsync, then ``os.replace``), parent directories created. Typical sizes
+12-25 KB per figure for 4-7 robots; ~0.4-0.8 s per figure on one core. :func:`plot_all`
+writes the four with stable names.
 """
 
 from __future__ import annotations
@@ -88,23 +100,29 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 
 from formation_env.analysis.edges import edge_series
 from formation_env.analysis.recording import Recording
 from formation_env.sim.ids import agent_title
 from formation_env.viz.figure_io import DPI, save_figure
+from formation_env.viz.neighbor_match import perceived_lines
 from formation_env.viz.style import (
     EVENT_COLORS,
     EVENT_DEFAULT_COLOR,
     EVENT_TEXT_SIZE,
+    FIGURE_WIDTH_IN,
     LEGEND_SIZE,
     LINE_WIDTH,
+    PANEL_HEIGHT_IN,
     ROBOT_PALETTE,
     TICK_SIZE,
     TITLE_SIZE,
-    event_label,
+    UNMATCHED_COLOR,
+    UNMATCHED_LABEL,
     robot_color,
     robot_linestyle,
+    robot_order,
 )
 from formation_env.viz.trajectories import plot_trajectories
 
@@ -129,28 +147,75 @@ FIGURE_FILES: dict[str, str] = {
 
 
 # ---------------------------------------------------------------------- events
-def _event_groups(rec: Recording) -> list[tuple[float, str, str]]:
-    """Events merged by time: ``(time s, "a spawn; b exit", colour of the first)``."""
+_SAME_TIME = 1e-6  # s: events closer than this share one line
+_LABEL_Y = 0.97  # top of the event labels, axes fraction
+
+
+def _event_groups(rec: Recording) -> list[tuple[float, list[dict[str, Any]]]]:
+    """Events merged by time: ``(time s, [events at that time])``, in time order."""
     groups: list[tuple[float, list[dict[str, Any]]]] = []
     for ev in sorted(rec.events, key=lambda e: e["time"]):
-        if groups and abs(ev["time"] - groups[-1][0]) <= 1e-6:
+        if groups and abs(ev["time"] - groups[-1][0]) <= _SAME_TIME:
             groups[-1][1].append(ev)
         else:
             groups.append((ev["time"], [ev]))
-    return [
-        (
+    return groups
+
+
+def _event_text(events: list[dict[str, Any]]) -> str:
+    """One label for events: ``"nexus_2 exit, exit_done; nexus_4 spawn"`` (agent said once per run)."""
+    parts: list[tuple[str | None, list[str]]] = []
+    for ev in events:
+        agent = ev.get("agent")
+        if parts and agent is not None and parts[-1][0] == agent:
+            parts[-1][1].append(ev["type"])
+        else:
+            parts.append((agent, [ev["type"]]))
+    return "; ".join(
+        ", ".join(types) if agent is None else f"{agent} {', '.join(types)}" for agent, types in parts
+    )
+
+
+def _event_color(events: list[dict[str, Any]]) -> str:
+    return EVENT_COLORS.get(events[0]["type"], EVENT_DEFAULT_COLOR)
+
+
+def _event_marks(ax: Axes, groups: list[tuple[float, list[dict[str, Any]]]], renderer: Any) -> None:
+    """Vertical dashed event lines, each labelled by rotated text left of it, from the top.
+
+    A label that would overlap the one before it (events close in time, e.g. a spawn and the
+    join that follows) is not drawn; its events are added to that label instead
+    (``"nexus_4 approach, join"``), so no two labels overlap. Needs ``ax``'s x range set.
+    """
+    placed: list[tuple[Text, list[dict[str, Any]]]] = []
+    for t, events in groups:
+        color = _event_color(events)
+        ax.axvline(t, color=color, ls="--", lw=0.8, zorder=1, label="_event")
+        text = ax.text(
             t,
-            "; ".join(event_label(e) for e in evs),
-            EVENT_COLORS.get(evs[0]["type"], EVENT_DEFAULT_COLOR),
+            _LABEL_Y,
+            f" {_event_text(events)} ",
+            transform=ax.get_xaxis_transform(),
+            rotation=90,
+            ha="right",
+            va="top",
+            fontsize=EVENT_TEXT_SIZE,
+            color=color,
+            clip_on=True,
+            gid="event",
         )
-        for t, evs in groups
-    ]
+        if placed:
+            previous, members = placed[-1]
+            if text.get_window_extent(renderer).overlaps(previous.get_window_extent(renderer)):
+                text.remove()
+                members.extend(events)
+                previous.set_text(f" {_event_text(members)} ")
+                continue
+        placed.append((text, list(events)))
 
 
 # ---------------------------------------------------------------------- layout helpers
-_COL_WIDTH_IN = 4.3  # width of one subplot column, in
-_ROW_HEIGHT_IN = 1.55  # height of one subplot row incl. its title, in
-_MARGINS_IN = {"left": 0.5, "right": 0.1, "top": 0.08, "bottom": 0.38, "hgap": 0.32, "wgap": 0.5}
+_MARGINS_IN = {"left": 0.8, "right": 0.15, "top": 0.02, "bottom": 0.55, "hgap": 0.36, "wgap": 0.8}
 
 
 def _grid_shape(n: int) -> tuple[int, int]:
@@ -167,10 +232,14 @@ def _time_range(rec: Recording) -> tuple[float, float] | None:
 
 
 def _new_grid_figure(rows: int, cols: int) -> tuple[Figure, Any]:
-    """A figure sized for a rows x cols grid, with fixed margins (no layout engine: one draw)."""
+    """A figure sized for a rows x cols grid, with fixed margins (no layout engine: one draw).
+
+    :data:`~formation_env.viz.style.FIGURE_WIDTH_IN` wide for up to two columns (1.5 x that for
+    three), :data:`~formation_env.viz.style.PANEL_HEIGHT_IN` per row.
+    """
     m = _MARGINS_IN
-    width = _COL_WIDTH_IN * cols
-    height = _ROW_HEIGHT_IN * rows + m["top"] + m["bottom"]
+    width = FIGURE_WIDTH_IN * (1.0 if cols <= 2 else 1.5)
+    height = PANEL_HEIGHT_IN * rows + m["top"] + m["bottom"]
     fig = Figure(figsize=(width, height), dpi=DPI)
     FigureCanvasAgg(fig)
     ax_w = (width - m["left"] - m["right"] - m["wgap"] * (cols - 1)) / cols
@@ -188,27 +257,6 @@ def _new_grid_figure(rows: int, cols: int) -> tuple[Figure, Any]:
     return fig, grid
 
 
-def _event_marks(ax: Axes, groups: list[tuple[float, str, str]], span: float) -> None:
-    """Vertical dashed event lines with rotated labels; close labels alternate top / bottom."""
-    level, last = 0, -math.inf
-    for t, text, color in groups:
-        level = 1 - level if t - last < 0.06 * span else 0
-        last = t
-        ax.axvline(t, color=color, ls="--", lw=0.7, zorder=1, label="_event")
-        ax.text(
-            t,
-            0.97 if level == 0 else 0.03,
-            f" {text} ",
-            transform=ax.get_xaxis_transform(),
-            rotation=90,
-            ha="right",
-            va="top" if level == 0 else "bottom",
-            fontsize=EVENT_TEXT_SIZE,
-            color=color,
-            clip_on=True,
-        )
-
-
 def _per_robot_figure(
     rec: Recording,
     title: Callable[[str], str],
@@ -216,7 +264,7 @@ def _per_robot_figure(
     draw: Callable[[Axes, int], int],
     min_span: float,
 ) -> Figure:
-    """One subplot per robot (column order), shared time axis, events, zero line.
+    """One subplot per robot in figure order (:func:`robot_order`), shared time axis, events, zero line.
 
     ``draw(ax, col)`` plots robot ``col``'s data lines and returns how many it drew (0 shows
     "no data"). The y range is widened to at least ``min_span`` (data units) so that a flat
@@ -230,28 +278,30 @@ def _per_robot_figure(
         ax.text(0.5, 0.5, "no robots in the recording", ha="center", va="center", transform=ax.transAxes)
         ax.set_axis_off()
         return fig
-    xlim = _time_range(rec)
-    span = 1.0 if xlim is None else xlim[1] - xlim[0]
+    xlim = _time_range(rec) or (0.0, 1.0)
     groups = _event_groups(rec)
+    renderer = fig.canvas.get_renderer()
     first: Axes | None = None
-    for col, name in enumerate(rec.agents):
-        r, c = divmod(col, cols)
+    for slot, col in enumerate(robot_order(rec.agents)):
+        name = rec.agents[col]
+        r, c = divmod(slot, cols)
         ax = fig.add_subplot(grid[r, c], sharex=first, label=name)
-        first = first or ax
-        ax.axhline(0.0, color="0.55", lw=0.5, zorder=1, label="_zero")
-        _event_marks(ax, groups, span)
+        if first is None:
+            first = ax
+            ax.set_xlim(*xlim)
+        ax.axhline(0.0, color="0.55", lw=0.6, zorder=1, label="_zero")
         drawn = draw(ax, col)
         if drawn == 0:
             ax.text(0.5, 0.5, "no data", ha="center", va="center", color="0.5", transform=ax.transAxes)
         else:
             ax.legend(
-                loc="upper right",
+                loc="best",
                 fontsize=LEGEND_SIZE,
-                ncol=min(drawn, 6),
+                ncol=min(drawn, 4),
                 frameon=True,
-                framealpha=0.7,
-                handlelength=1.2,
-                columnspacing=0.8,
+                framealpha=0.8,
+                handlelength=1.5,
+                columnspacing=0.9,
                 borderpad=0.3,
                 labelspacing=0.2,
             )
@@ -259,16 +309,15 @@ def _per_robot_figure(
             if hi - lo < min_span:
                 mid = 0.5 * (hi + lo)
                 ax.set_ylim(mid - 0.5 * min_span, mid + 0.5 * min_span)
+        _event_marks(ax, groups, renderer)
         ax.set_title(title(name), fontsize=TITLE_SIZE, pad=3)
         ax.set_ylabel(ylabel, fontsize=TICK_SIZE, labelpad=2)
-        ax.tick_params(labelsize=TICK_SIZE, length=2.5, pad=1.5)
-        ax.grid(True, lw=0.3, color="0.88")
-        bottom = col + cols >= n  # lowest subplot of its grid column
+        ax.tick_params(labelsize=TICK_SIZE, length=3, pad=2)
+        ax.grid(True, lw=0.4, color="0.88")
+        bottom = slot + cols >= n  # lowest subplot of its grid column
         ax.tick_params(axis="x", labelbottom=bottom)
         if bottom:
             ax.set_xlabel("time (s)", fontsize=TICK_SIZE, labelpad=1)
-    if xlim is not None and first is not None:
-        first.set_xlim(*xlim)
     return fig
 
 
@@ -276,28 +325,48 @@ def _per_robot_figure(
 def build_perceived_errors_figure(rec: Recording) -> Figure:
     """Each robot's own per-neighbour distance errors over the run (see the module docstring).
 
-    Subplot of robot i: one line per perception slot k (``$e_{k}$``, the k-th neighbour in scan
-    order, as the thesis plots them) that is finite at least once; y = ``perceived_error``
-    (m, reading minus d_i), x = ``times`` (s). NaN (slot empty, robot absent or not reporting)
-    stays NaN, so the line has a gap there.
+    Subplot of robot i: one line per true robot j that i perceived
+    (:func:`~formation_env.viz.neighbor_match.perceived_lines`), labelled "Nexus j" and coloured
+    as j is in the true-error figure; a second report of j in one scan is "Nexus j (split)",
+    dashed; reports that match no robot are "wall/other", dark grey, dash-dot. y = the
+    perceived error (m, reading minus d_i), x = ``times`` (s); NaN (not perceived, robot
+    absent or not reporting) is a gap. A robot whose heading the recording lacks (version 1)
+    gets the thesis's scan-order lines ``$e_{1}$``, ``$e_{2}$``, ... instead.
     """
     t = rec.times
+    order = robot_order(rec.agents)
+    rank = {col: k for k, col in enumerate(order)}
+    matched = perceived_lines(rec, order)
 
     def draw(ax: Axes, col: int) -> int:
-        drawn = 0
-        for k in range(rec.perceived_error.shape[2]):
-            y = rec.perceived_error[:, col, k]
-            if not np.isfinite(y).any():
-                continue
-            ax.plot(
-                t, y, color=robot_color(k), ls=robot_linestyle(k), lw=LINE_WIDTH, label=f"$e_{{{k + 1}}}$"
-            )
-            drawn += 1
-        return drawn
+        lines = matched[col]
+        if lines is None:
+            return _draw_scan_order(ax, t, rec.perceived_error[:, col])
+        for line in lines:
+            if line.neighbor is None:
+                label = UNMATCHED_LABEL if line.rank == 0 else f"{UNMATCHED_LABEL} {line.rank + 1}"
+                color, style = UNMATCHED_COLOR, "-."
+            else:
+                label = agent_title(rec.agents[line.neighbor]) + (" (split)" if line.rank else "")
+                k = rank[line.neighbor]
+                color, style = robot_color(k), ("--" if line.rank else robot_linestyle(k))
+            ax.plot(t, line.error, color=color, ls=style, lw=LINE_WIDTH, label=label)
+        return len(lines)
 
     return _per_robot_figure(
         rec, lambda a: f"Inter-agent distance error measured by {agent_title(a)}", "error (m)", draw, 0.05
     )
+
+
+def _draw_scan_order(ax: Axes, t: np.ndarray, errors: np.ndarray) -> int:
+    """Lines ``$e_{k}$`` of the k-th perceived neighbour in scan order (``errors`` (T, K), m)."""
+    drawn = 0
+    for k in range(errors.shape[1]):
+        if np.isfinite(errors[:, k]).any():
+            label = f"$e_{{{k + 1}}}$"
+            ax.plot(t, errors[:, k], color=robot_color(k), ls=robot_linestyle(k), lw=LINE_WIDTH, label=label)
+            drawn += 1
+    return drawn
 
 
 def _true_error_table(rec: Recording, include_scripted: bool) -> dict[int, list[tuple[int, np.ndarray]]]:
@@ -325,20 +394,22 @@ def build_true_errors_figure(rec: Recording, *, include_scripted: bool = True) -
     reading ``|p_i - p_j| - mast_radius <= neighbor_range``, geometry from ``rec.meta``),
     ``e_ij = |p_i - p_j| - mast_radius - d_i`` from :func:`formation_env.analysis.metrics.edge_series`,
     NaN (a gap) where j is not a neighbour. Lines are labelled by j ("Nexus j") and coloured by
-    j's column, the same in every subplot. With ``include_scripted=False`` only the edges the
+    j's place in the figure order (:func:`~formation_env.viz.style.robot_order`), the same in
+    every subplot and in the perceived-error figure. With ``include_scripted=False`` only the edges the
     formation metrics count (both ends policy-controlled) are drawn.
     """
     table = _true_error_table(rec, include_scripted)
     t = rec.times
+    rank = {col: k for k, col in enumerate(robot_order(rec.agents))}
 
     def draw(ax: Axes, col: int) -> int:
-        lines = table.get(col, [])
+        lines = sorted(table.get(col, []), key=lambda line: rank[line[0]])
         for j, y in lines:
             ax.plot(
                 t,
                 y,
-                color=robot_color(j),
-                ls=robot_linestyle(j),
+                color=robot_color(rank[j]),
+                ls=robot_linestyle(rank[j]),
                 lw=LINE_WIDTH,
                 label=agent_title(rec.agents[j]),
             )

@@ -43,6 +43,7 @@ grid, scale bar     light grey lines every ``grid step`` metres (1, 2 or 5 x 10^
                     :mod:`formation_env.viz.style`
 arena               the four walls of :attr:`World.arena`, dark grey, 3 px
 obstacles           circles and convex polygons filled mid grey; segments as dark grey lines
+                    (both layers: :mod:`formation_env.viz.walls`, shared with the replay)
 rays                for ``scan_agent``: a thin lavender line from its centre to every return
 edges               ``(name_i, name_j, error_m)`` as a 3 px line between the robot centres,
                     coloured by ``|error_m|`` (:func:`~formation_env.viz.style.error_color`,
@@ -52,15 +53,15 @@ edges               ``(name_i, name_j, error_m)`` as a 3 px line between the rob
                     shows ``e_ij`` (each robot's own view of the edge); otherwise the whole
                     line shows the one error. A colour bar (top right, shown when an edge
                     is drawn) gives the scale.
-robots              body circle (``body_radius``): blue if policy-controlled, orange if not in
-                    ``controlled`` (scripted: approaching / exiting); an outline at half the
+robots              body circle (``body_radius``): blue for an agent (in ``controlled``), orange
+                    otherwise (scripted: approaching / exiting); an outline at half the
                     fill's brightness; a dark mast dot (``mast_radius``, at least 1 px); a
                     short tick from the centre along the robot's fixed heading; the id number
                     ``k`` of ``nexus_k`` (other names verbatim) above right of the body
 hits                for ``scan_agent``: a purple dot at every return
 text                top left: ``title`` (if any) then ``t = 12.3 s``; bottom left: the last
-                    ``max_events`` lines of ``events``; bottom right: robot colour legend
-                    (only when ``controlled`` is given)
+                    ``max_events`` lines of ``events``; bottom right: robot colour legend,
+                    "agent" and "scripted" (only when ``controlled`` is given)
 =================== ===========================================================================
 
 View (world to pixels)
@@ -120,21 +121,22 @@ from formation_env.sim.specs import CircleObstacle, PolygonObstacle, SegmentObst
 from formation_env.viz.pygame_support import TextCache, import_pygame
 from formation_env.viz.style import (
     AGENT_COLOR,
+    AGENT_LABEL,
     BACKGROUND,
     ERROR_SCALE,
     GRID_COLOR,
     HIT_COLOR,
     MAST_COLOR,
-    OBSTACLE_COLOR,
     RAY_COLOR,
     SCRIPTED_COLOR,
+    SCRIPTED_LABEL,
     TEXT_COLOR,
     UNKNOWN_EDGE_COLOR,
-    WALL_COLOR,
     body_outline,
     error_colors,
 )
 from formation_env.viz.view import View, ViewBox, check_view
+from formation_env.viz.walls import draw_walls
 
 if TYPE_CHECKING:
     import pygame
@@ -144,7 +146,6 @@ if TYPE_CHECKING:
 __all__ = ["Renderer"]
 
 _EDGE_WIDTH_PX = 3
-_WALL_WIDTH_PX = 3
 _TEXT_CACHE_SIZE = 512
 
 
@@ -282,22 +283,7 @@ class Renderer:
             pg.draw.line(surface, TEXT_COLOR, (x1, y - 4), (x1, y + 4))
             label = self._text(f"{step:g} m", small=True)
             surface.blit(label, (x1 - bar / 2 - label.get_width() / 2, y - 6 - label.get_height()))
-        for obstacle in world.obstacles:
-            if isinstance(obstacle, CircleObstacle):
-                center = self.world_to_pixel(obstacle.center).tolist()
-                radius = max(1, round(obstacle.radius * self._view.scale))
-                pg.draw.circle(surface, OBSTACLE_COLOR, center, radius)
-                pg.draw.circle(surface, WALL_COLOR, center, radius, 1)
-            elif isinstance(obstacle, SegmentObstacle):
-                a, b = self.world_to_pixel([obstacle.a, obstacle.b]).tolist()
-                pg.draw.line(surface, WALL_COLOR, a, b, _WALL_WIDTH_PX)
-            elif isinstance(obstacle, PolygonObstacle):
-                vertices = self.world_to_pixel(obstacle.vertices).tolist()
-                pg.draw.polygon(surface, OBSTACLE_COLOR, vertices)
-                pg.draw.polygon(surface, WALL_COLOR, vertices, 1)
-        if world.arena is not None:
-            corners = self.world_to_pixel(world.arena.corners()).tolist()
-            pg.draw.lines(surface, WALL_COLOR, True, corners, _WALL_WIDTH_PX)
+        draw_walls(pg, surface, world.arena, world.obstacles, self.world_to_pixel, self._view.scale)
         self._background, self._background_key = surface, key
         return surface
 
@@ -324,8 +310,8 @@ class Renderer:
                 0 (or non-finite) is no return; ray ``i`` at robot-frame bearing
                 ``-pi + i * 2 pi / rays``. Only needed with ``scan_agent``.
             scan_agent: robot whose rays and returns are drawn; skipped if not in the world.
-            controlled: names under policy control; robots not in it are drawn as scripted.
-                ``None``: every robot is policy-controlled (and no robot legend is shown).
+            controlled: names of the agents (under policy control); robots not in it are drawn
+                as scripted. ``None``: every robot is an agent (and no robot legend is shown).
             time: time to show, s; ``None`` shows ``world.time``.
             events: recent event lines (e.g. ``"spawn nexus_2"``); the last ``max_events`` show.
             title: optional heading line (also the window caption in ``human`` mode).
@@ -494,7 +480,7 @@ class Renderer:
 
         if robot_legend:
             x, y = width - 90, height - 64
-            for color, text in ((AGENT_COLOR, "agent"), (SCRIPTED_COLOR, "scripted")):
+            for color, text in ((AGENT_COLOR, AGENT_LABEL), (SCRIPTED_COLOR, SCRIPTED_LABEL)):
                 pg.draw.circle(canvas, color, (x, y), 5)
                 canvas.blit(self._text(text, small=True), (x + 9, y - 5))
                 y += 14

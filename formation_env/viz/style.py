@@ -2,7 +2,21 @@
 
 Every module of :mod:`formation_env.viz` takes its colours from here; robot labels and titles
 come from :mod:`formation_env.sim.ids` (``robot_label``: ``"3"``, ``agent_title``: ``"Nexus 3"``).
-Pygame colours are ``(r, g, b)`` tuples of ints in 0..255; matplotlib colours are hex strings.
+Pygame colours are ``(r, g, b)`` tuples of ints in 0..255; matplotlib colours are hex strings
+(:func:`hex_color` turns the one into the other, so walls and obstacles look alike everywhere).
+
+Vocabulary
+----------
+Every picture and legend calls a robot under policy control (in ``env.agents``)
+:data:`AGENT_LABEL` (``"agent"``) and one driven by an event script (approaching before it
+joins, exiting after it leaves) :data:`SCRIPTED_LABEL` (``"scripted"``). A perceived neighbour
+that is no robot (a wall, an obstacle, noise) is :data:`UNMATCHED_LABEL` (``"wall/other"``).
+
+Robot order
+-----------
+Figures show robots in the order of their number (``nexus_1``, ``nexus_2``, ..., then other
+names in recording order; :func:`robot_order`), and robot ``k`` of that order has colour
+:func:`robot_color` ``(k)`` in every figure, whether it is a panel's robot or a line's neighbour.
 
 Colours of the top-down pictures (pygame)
 -----------------------------------------
@@ -12,12 +26,15 @@ name                   RGB             used for
 ``BACKGROUND``         255 255 255     frame background (renderer and replay)
 ``GRID_COLOR``         232 232 232     metric grid lines (renderer and replay)
 ``TEXT_COLOR``         20 20 20        text, scale bar (renderer and replay)
-``AGENT_COLOR``        66 133 244      body of a policy-controlled robot (renderer and replay)
+``AGENT_COLOR``        66 133 244      body of an agent (policy-controlled; renderer and replay)
 ``SCRIPTED_COLOR``     255 152 0       body of a scripted robot, approaching or exiting (both)
-``MAST_COLOR``         25 25 25        mast dot and heading tick (renderer and replay)
+``MAST_COLOR``         25 25 25        mast dot and heading tick (renderer and replay): the tick
+                                       runs from the centre to one pixel inside the body edge
 ``UNKNOWN_EDGE_COLOR`` 150 150 150     an edge whose error is not finite (renderer and replay)
-``WALL_COLOR``         60 60 60        arena walls, segment obstacles, obstacle outlines (renderer)
-``OBSTACLE_COLOR``     160 160 160     fill of circle and polygon obstacles (renderer)
+``WALL_COLOR``         60 60 60        arena walls, segment obstacles, obstacle outlines (all
+                                       three pictures; :data:`WALL_HEX` in figures)
+``OBSTACLE_COLOR``     160 160 160     fill of circle and polygon obstacles (all three;
+                                       :data:`OBSTACLE_HEX`)
 ``RAY_COLOR``          200 185 240     rays of the ``scan_agent`` (renderer)
 ``HIT_COLOR``          120 40 200      returns of the ``scan_agent`` (renderer)
 ``TRAIL_COLOR``        185 185 185     path trails (replay)
@@ -50,6 +67,23 @@ Figures (matplotlib)
 beyond ten, :func:`robot_linestyle` changes the dash pattern. :data:`EVENT_COLORS` colours
 event lines by type. Line widths and font sizes are in points.
 
+Sizes, chosen so that a figure shown at README width (about 900 px) stays readable:
+
+========================== ========== =========================================================
+name                       value      meaning
+========================== ========== =========================================================
+:data:`FIGURE_DPI`         100        dots per inch of the written PNGs (1 pt = 100/72 px)
+:data:`FIGURE_WIDTH_IN`    10.4       width of a per-robot figure of one or two panel
+                                      columns, in: 1040 px (three columns: 1.5 x, 1560 px)
+:data:`PANEL_HEIGHT_IN`    2.3        height of one row of panels with its title, in (230 px)
+:data:`TRAJECTORY_SIZE_IN` 10.4 x 8.0 the trajectories figure, in: 1040 x 800 px
+:data:`TITLE_SIZE`         11         panel titles, pt (15 px)
+:data:`TICK_SIZE`          9          tick and axis labels, pt (12.5 px)
+:data:`LEGEND_SIZE`        9          legends, pt
+:data:`EVENT_TEXT_SIZE`    9          event labels, pt
+:data:`LINE_WIDTH`         1.2        data lines, pt
+========================== ========== =========================================================
+
 Grid spacing
 ------------
 :func:`nice_step` picks the grid step of the pygame pictures: the smallest 1, 2 or 5 x 10^k m
@@ -59,11 +93,16 @@ that is at least :data:`GRID_MIN_PX` (40 px) on screen.
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Sequence
 
 import numpy as np
 
+from formation_env.sim.ids import AGENT_NAME_PATTERN, agent_index
+
 __all__ = [
     "AGENT_COLOR",
+    "AGENT_LABEL",
     "BACKGROUND",
     "COLLISION_COLOR",
     "DIM_TEXT_COLOR",
@@ -71,6 +110,8 @@ __all__ = [
     "EVENT_COLORS",
     "EVENT_DEFAULT_COLOR",
     "EVENT_TEXT_SIZE",
+    "FIGURE_DPI",
+    "FIGURE_WIDTH_IN",
     "FONT_PX",
     "GRID_COLOR",
     "GRID_MIN_PX",
@@ -79,32 +120,49 @@ __all__ = [
     "LINE_WIDTH",
     "MAST_COLOR",
     "OBSTACLE_COLOR",
+    "OBSTACLE_HEX",
     "OUTLINE_COLOR",
+    "PANEL_HEIGHT_IN",
     "RAY_COLOR",
     "REPLAY_ERROR_STEPS",
     "ROBOT_PALETTE",
     "SCRIPTED_COLOR",
+    "SCRIPTED_LABEL",
     "SMALL_FONT_PX",
     "TEXT_COLOR",
     "TICK_SIZE",
     "TITLE_SIZE",
     "TRAIL_COLOR",
+    "TRAJECTORY_SIZE_IN",
     "UNKNOWN_EDGE_COLOR",
+    "UNMATCHED_COLOR",
+    "UNMATCHED_LABEL",
     "WALL_COLOR",
+    "WALL_HEX",
     "Color",
     "body_outline",
     "error_color",
     "error_colors",
     "event_label",
+    "hex_color",
     "nice_step",
     "robot_color",
     "robot_linestyle",
+    "robot_order",
     "stepped_error_index",
     "stepped_error_ramp",
 ]
 
 #: An ``(r, g, b)`` colour, each 0..255.
 Color = tuple[int, int, int]
+
+# ---------------------------------------------------------------------- vocabulary
+#: What every picture and legend calls a robot under policy control (in ``env.agents``).
+AGENT_LABEL = "agent"
+#: ... and a robot driven by an event script (approaching, exiting).
+SCRIPTED_LABEL = "scripted"
+#: Label of a perceived neighbour that matches no robot (a wall, an obstacle, noise).
+UNMATCHED_LABEL = "wall/other"
 
 # ---------------------------------------------------------------------- pygame pictures
 BACKGROUND: Color = (255, 255, 255)
@@ -131,6 +189,17 @@ SMALL_FONT_PX = 15
 def body_outline(fill: Color) -> Color:
     """The renderer's body outline: ``fill`` at half brightness."""
     return (fill[0] // 2, fill[1] // 2, fill[2] // 2)
+
+
+def hex_color(color: Color) -> str:
+    """A pygame colour as a matplotlib hex string: ``(60, 60, 60)`` -> ``"#3c3c3c"``."""
+    return "#{:02x}{:02x}{:02x}".format(*color)
+
+
+#: Figure colours of walls and obstacles: the pygame pictures' :data:`WALL_COLOR` and
+#: :data:`OBSTACLE_COLOR`.
+WALL_HEX = hex_color(WALL_COLOR)
+OBSTACLE_HEX = hex_color(OBSTACLE_COLOR)
 
 
 # ---------------------------------------------------------------------- edge errors
@@ -213,19 +282,41 @@ EVENT_COLORS: dict[str, str] = {
 }
 #: Colour of an event of any other type.
 EVENT_DEFAULT_COLOR = "#555555"
+#: Colour of the perceived-error lines of :data:`UNMATCHED_LABEL` neighbours (dash-dot).
+UNMATCHED_COLOR = "#444444"
 
+#: Resolution of the written PNGs, dots per inch.
+FIGURE_DPI = 100
+#: Width of a per-robot figure with one or two panel columns, in (1040 px at FIGURE_DPI).
+FIGURE_WIDTH_IN = 10.4
+#: Height of one row of panels including its title, in.
+PANEL_HEIGHT_IN = 2.3
+#: Size of the trajectories figure, in (width, height).
+TRAJECTORY_SIZE_IN = (10.4, 8.0)
 #: Data line width, pt.
-LINE_WIDTH = 0.9
+LINE_WIDTH = 1.2
 #: Font sizes of subplot titles, tick and axis labels, legends and event labels, pt.
-TITLE_SIZE = 8.0
-TICK_SIZE = 6.5
-LEGEND_SIZE = 6.0
-EVENT_TEXT_SIZE = 5.5
+TITLE_SIZE = 11.0
+TICK_SIZE = 9.0
+LEGEND_SIZE = 9.0
+EVENT_TEXT_SIZE = 9.0
 
 
 def robot_color(k: int) -> str:
-    """Figure colour of robot (or line) ``k``; repeats after ten."""
+    """Figure colour of robot (or line) ``k`` of :func:`robot_order`; repeats after ten."""
     return ROBOT_PALETTE[k % len(ROBOT_PALETTE)]
+
+
+def robot_order(names: Sequence[str]) -> list[int]:
+    """Indices of ``names`` in figure order: ``nexus_k`` by ``k``, then other names as given.
+
+    >>> robot_order(["nexus_1", "nexus_3", "scout", "nexus_10", "nexus_2"])
+    [0, 4, 1, 3, 2]
+    """
+    ids = [
+        (0, agent_index(n), k) if re.match(AGENT_NAME_PATTERN, n) else (1, 0, k) for k, n in enumerate(names)
+    ]
+    return [k for *_, k in sorted(ids)]
 
 
 def robot_linestyle(k: int) -> str:

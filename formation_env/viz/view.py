@@ -18,24 +18,25 @@ member                   meaning
                          box, with a generous step, when a robot body would leave it
 :meth:`ViewBox.reset`    forget the fitted box (the next :meth:`~ViewBox.fit` fits afresh)
 :meth:`ViewBox.world_to_pixel` world points (m) to integer pixel ``(column, row)``
+:func:`static_points`    points bounding an arena and obstacles (m), for any picture's view
 ======================== =======================================================================
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from formation_env.sim.specs import CircleObstacle, PolygonObstacle, SegmentObstacle
+from formation_env.sim.specs import Arena, CircleObstacle, Obstacle, PolygonObstacle, SegmentObstacle
 from formation_env.viz.style import GRID_MIN_PX, nice_step
 
 if TYPE_CHECKING:
     from formation_env.sim.world import World
 
-__all__ = ["View", "ViewBox", "check_view"]
+__all__ = ["View", "ViewBox", "check_view", "static_points"]
 
 #: A world box ``(xmin, xmax, ymin, ymax)``, m.
 View = tuple[float, float, float, float]
@@ -60,12 +61,13 @@ def _body_extent(world: World, positions: np.ndarray) -> View | None:
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
-def _static_points(world: World) -> list[tuple[float, float]]:
-    """Points bounding the arena and the obstacles (m)."""
+def static_points(arena: Arena | None, obstacles: Iterable[Obstacle]) -> list[tuple[float, float]]:
+    """Points bounding an arena and obstacles, world frame, m (the renderer, the replay and the
+    trajectories figure all fit their view to them)."""
     points: list[tuple[float, float]] = []
-    if world.arena is not None:
-        points.extend(world.arena.corners())
-    for obstacle in world.obstacles:
+    if arena is not None:
+        points.extend(arena.corners())
+    for obstacle in obstacles:
         if isinstance(obstacle, CircleObstacle):
             (cx, cy), r = obstacle.center, obstacle.radius
             points.extend([(cx - r, cy - r), (cx + r, cy + r)])
@@ -79,7 +81,7 @@ def _static_points(world: World) -> list[tuple[float, float]]:
 def _first_fit(world: World, bodies: View | None) -> View:
     """The box of the first frame: arena, obstacles and robot bodies plus a margin (m)."""
     boxes = [bodies] if bodies is not None else []
-    statics = _static_points(world)
+    statics = static_points(world.arena, world.obstacles)
     if statics:
         xs, ys = zip(*statics, strict=True)
         boxes.append((min(xs), max(xs), min(ys), max(ys)))
