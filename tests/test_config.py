@@ -377,6 +377,89 @@ def test_robot_in_obstacle_or_outside_arena() -> None:
     assert "agents.lattice:" in msg and "world.arena" in msg
 
 
+_PAIR = [{"name": "nexus_1", "position": [0.0, 0.0]}, {"name": "nexus_2", "position": [0.4, 0.0]}]
+_ARENA = {"arena": {"width": 4.0, "height": 6.0}}  # walls at x = +-2 m and y = +-3 m
+_BOX = [[3.0, 3.0], [4.0, 3.0], [4.0, 4.0], [3.0, 4.0]]
+_PENTAGRAM = [
+    [3.0 + math.cos(math.pi / 2 + 4 * math.pi * k / 5), 3.0 + math.sin(math.pi / 2 + 4 * math.pi * k / 5)]
+    for k in range(5)
+]  # every turn is +144 deg, twice around: self-intersecting, not convex
+
+
+def _robots(*positions) -> list[dict]:
+    return [{"name": f"nexus_{k + 1}", "position": list(p)} for k, p in enumerate(positions)]
+
+
+def _polygon(vertices) -> dict:
+    return {"obstacles": [{"type": "polygon", "vertices": vertices}]}
+
+
+@pytest.mark.parametrize(
+    ("sections", "path"),
+    [
+        ({"lidar": {"range_max": 0.79}}, r"lidar\.range_max: 0\.79 m is shorter than formation\.distance"),
+        (
+            {"formation": {"neighbor_range": 0.8}},
+            r"formation\.neighbor_range: 0\.8 m must exceed formation\.distance",
+        ),
+        (
+            {"robot": {"mast_radius": 0.21}},
+            r"robot\.mast_radius: 0\.21 m exceeds robot\.body_radius \(0\.2 m\)",
+        ),
+        (
+            {"world": _polygon([[3, 3], [5, 3], [4, 3.5], [5, 5], [3, 5]])},
+            r"world\.obstacles\[0\]\.vertices: .*convex",
+        ),
+        ({"world": _polygon(_PENTAGRAM)}, r"world\.obstacles\[0\]\.vertices: .*convex"),
+        (
+            {"world": _polygon([*_BOX, [3.0, 3.0]])},
+            r"world\.obstacles\[0\]\.vertices: vertices 4 and 0 coincide",
+        ),
+        ({"agents": _robots((0, 0), (0.4 - 1e-6, 0))}, r"agents\[1\]\.position: nexus_2 overlaps nexus_1"),
+        (
+            {"agents": _robots((0, 0), (1.8 + 1e-6, 0)), "world": _ARENA},
+            r"agents\[1\]\.position: .*world\.arena",
+        ),
+        (
+            {"agents": _robots((0, 0), (0, -2.8 - 1e-6)), "world": _ARENA},
+            r"agents\[1\]\.position: .*world\.arena",
+        ),
+    ],
+    ids=[
+        "range_max",
+        "neighbor_range",
+        "mast",
+        "dent",
+        "star",
+        "repeated vertex",
+        "overlap",
+        "arena x",
+        "arena y",
+    ],
+)
+def test_cross_checks_name_the_field(sections: dict, path: str) -> None:
+    with pytest.raises(ConfigError, match=path):
+        load_config(_with(**sections))
+
+
+@pytest.mark.parametrize(
+    "sections",
+    [
+        {"lidar": {"range_max": 0.8}},  # sees a neighbour at exactly d
+        {"formation": {"neighbor_range": 0.8 + 1e-9}},
+        {"robot": {"mast_radius": 0.2}},  # mast as wide as the body
+        {"world": _polygon(_BOX)},
+        {"world": _polygon(_BOX[::-1])},  # clockwise
+        {"world": _polygon([[3.0, 3.0], [3.5, 3.0], [4.0, 3.0], [4.0, 4.0]])},  # a collinear vertex
+        {"agents": _PAIR},  # bodies exactly touching
+        {"agents": _robots((0, 0), (1.8, 0), (0, -2.8), (-1.8, 2.8)), "world": _ARENA},  # touching walls
+    ],
+    ids=["range_max", "neighbor_range", "mast", "box", "clockwise", "collinear", "touching", "arena"],
+)
+def test_cross_check_boundaries_are_accepted(sections: dict) -> None:
+    load_config(_with(**sections))  # no ConfigError
+
+
 def test_lattice_spacing_and_jitter_overlap() -> None:
     msg = _error(_with(agents={"lattice": {"n": 3, "spacing": 0.3}}))
     assert "agents.lattice.spacing:" in msg

@@ -14,7 +14,16 @@ import math
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 __all__ = [
     "MAX_RAYS",
@@ -73,11 +82,13 @@ class RobotSpec(StrictModel):
     body_visible: Bool = Field(False, description="bodies reflect rays too (scan at body height)")
     friction: Float = Field(0.5, ge=0, description="body surface friction coefficient")
 
-    @model_validator(mode="after")
-    def _mast_inside_body(self) -> RobotSpec:
-        if self.mast_radius > self.body_radius:
-            raise ValueError("mast_radius must not exceed body_radius")
-        return self
+    @field_validator("mast_radius")
+    @classmethod
+    def _mast_inside_body(cls, mast_radius: float, info: ValidationInfo) -> float:
+        body_radius = info.data.get("body_radius")  # absent when it failed its own checks
+        if body_radius is not None and mast_radius > body_radius:
+            raise ValueError(f"{mast_radius:g} m exceeds robot.body_radius ({body_radius:g} m)")
+        return mast_radius
 
     @property
     def force_bound(self) -> float:
@@ -178,12 +189,18 @@ class PolygonObstacle(StrictModel):
     def _convex(cls, vertices: list[Point]) -> list[Point]:
         n = len(vertices)
         signs = set()
+        turning = 0.0  # rad, summed over the corners
         for k in range(n):
             (x0, y0), (x1, y1), (x2, y2) = vertices[k], vertices[(k + 1) % n], vertices[(k + 2) % n]
+            if (x0, y0) == (x1, y1):
+                raise ValueError(f"vertices {k} and {(k + 1) % n} coincide")
             cross = (x1 - x0) * (y2 - y1) - (y1 - y0) * (x2 - x1)
             if cross != 0:
                 signs.add(cross > 0)
-        if len(signs) != 1:
+            turning += math.atan2(cross, (x1 - x0) * (x2 - x1) + (y1 - y0) * (y2 - y1))
+        # Convex: every corner turns the same way and the boundary goes round once (a star
+        # polygon turns the same way at every corner but goes round twice).
+        if len(signs) != 1 or abs(abs(turning) - 2 * math.pi) > 1e-6:
             raise ValueError("polygon must be convex with non-zero area")
         return vertices
 
