@@ -262,3 +262,100 @@ def test_env_frame_after_a_step_draws_each_true_edge_between_its_robots():
             found += any(tuple(int(v) for v in rgb) in colors for rgb in near)
         assert found >= 3, (a, b)
     env.close()
+
+
+# ---------------------------------------------------------------- env.render(): what the frame shows
+# Colours as documented in formation_env/viz/style.py (literal here, so that a changed constant
+# shows): robot body, mast dot, scripted body, obstacle fill, wall line, ray, return, and the
+# edge ramp's two ends (|e| = 0 green, |e| >= 0.2 m red).
+DOC_BODY, DOC_MAST, DOC_SCRIPTED = (66, 133, 244), (25, 25, 25), (255, 152, 0)
+DOC_OBSTACLE, DOC_WALL, DOC_RAY, DOC_HIT = (160, 160, 160), (60, 60, 60), (200, 185, 240), (120, 40, 200)
+DOC_GREEN, DOC_RED = (0, 180, 0), (220, 0, 0)
+
+SCENE = {
+    "name": "scene",
+    "agents": [
+        {"name": "nexus_1", "position": [0.0, 0.0]},
+        {"name": "nexus_2", "position": [1.15, 0.0]},  # e = 1.15 - 0.05 - 0.8 = 0.3 m: red edge
+        {"name": "nexus_3", "position": [0.0, -2.0]},  # 2 m below nexus_1: no edge
+        {"name": "nexus_4", "position": [0.85, -2.0]},  # e = 0 with nexus_3: green edge
+    ],
+    "world": {
+        "obstacles": [
+            {"type": "circle", "center": [2.5, 1.5], "radius": 0.4},
+            {"type": "polygon", "vertices": [[-2.5, 0.5], [-1.5, 0.5], [-1.5, 1.5], [-2.5, 1.5]]},
+            {"type": "segment", "a": [-2.5, -1.0], "b": [-1.5, -1.0]},
+        ]
+    },
+}
+
+
+def _env_frame(rays_of=None, events=()):
+    """(env, frame, pixel) after reset; ``pixel(point)`` is the RGB at world ``point`` (m)."""
+    import formation_env
+
+    env = formation_env.parallel_env(
+        {**SCENE, "events": list(events)}, render_mode="rgb_array", render_rays_of=rays_of
+    )
+    env.reset(seed=0)
+    frame = env.render()
+    to_pixel = env._renderer.world_to_pixel
+
+    def at(point, frame=frame):
+        col, row = to_pixel(point).tolist()
+        return tuple(int(v) for v in frame[row, col])
+
+    def near(point, frame=frame):
+        col, row = to_pixel(point).tolist()
+        return {
+            tuple(int(v) for v in rgb) for rgb in frame[row - 1 : row + 2, col - 1 : col + 2].reshape(-1, 3)
+        }
+
+    return env, frame, at, near
+
+
+def test_env_frame_shows_obstacles_robots_and_true_edges_in_their_colors():
+    env, frame, at, _ = _env_frame()
+    assert at((2.5, 1.5)) == DOC_OBSTACLE and at((2.5, 1.8)) == DOC_OBSTACLE  # circle, inside
+    assert at((2.5, 2.05)) not in (DOC_OBSTACLE, DOC_WALL)  # just outside its radius
+    assert at((-2.0, 1.0)) == DOC_OBSTACLE  # polygon
+    assert at((-2.0, -1.0)) == DOC_WALL  # segment
+    for x, y in ((0.0, 0.0), (1.15, 0.0), (0.0, -2.0), (0.85, -2.0)):
+        assert at((x, y)) == DOC_MAST  # the mast dot at the centre
+        assert at((x, y - 0.12)) == DOC_BODY and at((x - 0.12, y)) == DOC_BODY  # body, off the mast
+    # Edges run between the bodies: nexus_1-nexus_2 at y = 0, nexus_3-nexus_4 at y = -2.
+    for x in (0.3, 0.575, 0.85):
+        assert at((x, 0.0)) == DOC_RED, x
+    assert at((0.425, -2.0)) == DOC_GREEN
+    # No edge between nexus_1 and nexus_3 (2 m apart) nor nexus_2 and nexus_4.
+    edge_colors = {DOC_RED, DOC_GREEN}
+    assert at((0.0, -1.0)) not in edge_colors and at((1.0, -1.0)) not in edge_colors
+    assert not np.all(frame == DOC_RAY, axis=2).any() and not np.all(frame == DOC_HIT, axis=2).any()
+    env.close()
+
+
+def test_env_frame_draws_the_rays_of_render_rays_of_only():
+    # nexus_3's ray straight up (+y) returns from nexus_1's mast at (0, -0.05); nexus_1's ray
+    # straight down returns from nexus_3's mast at (0, -1.95); nexus_1's rays towards the
+    # circle obstacle cross (1.0, 0.6), where none of nexus_3's rays go.
+    _, _, at, near = _env_frame("nexus_3")
+    assert at((0.0, -0.05)) == DOC_HIT
+    assert DOC_RAY in near((0.0, -1.0))
+    assert at((0.0, -1.95)) != DOC_HIT  # nexus_1's return: nexus_1's rays are not drawn
+    assert DOC_RAY not in near((1.0, 0.6))
+    _, _, at, near = _env_frame("nexus_1")
+    assert at((0.0, -1.95)) == DOC_HIT and DOC_RAY in near((1.0, 0.6))
+    assert at((0.0, -0.05)) != DOC_HIT
+
+
+def test_env_frame_draws_a_scripted_robot_in_its_own_color():
+    env, _, _, _ = _env_frame(events=[{"type": "exit", "time": 0.1, "name": "nexus_4", "speed": 0.4}])
+    env.step({})
+    assert "nexus_4" in env.world and "nexus_4" not in env.agents  # exiting: scripted
+    frame = env.render()
+    to_pixel = env._renderer.world_to_pixel
+    for name, color in (("nexus_4", DOC_SCRIPTED), ("nexus_3", DOC_BODY)):
+        x, y = env.world.robot(name).position
+        col, row = to_pixel((x, y - 0.12)).tolist()
+        assert tuple(int(v) for v in frame[row, col]) == color, name
+    env.close()
