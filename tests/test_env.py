@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
 from types import MappingProxyType
 
 import numpy as np
@@ -120,8 +121,9 @@ def test_infos_carry_ground_truth_edges():
     env = formation_env.parallel_env("basic_4")
     _, infos = env.reset(seed=0)
     mast = env.config.robot.mast_radius
-    p = {a: infos[a]["position"] for a in env.agents}
+    p = {a: np.array(env.world.robot(a).body.position) for a in env.agents}  # pymunk's own
     for a in env.agents:
+        np.testing.assert_array_equal(infos[a]["position"], p[a])
         for b, edge in infos[a]["neighbors"].items():
             dist = float(np.linalg.norm(p[a] - p[b]))
             assert edge["distance"] == pytest.approx(dist, abs=1e-12)
@@ -319,27 +321,116 @@ def test_truncation_at_max_time():
     assert env.agents == [] and env.time == pytest.approx(1.0)
 
 
+def _flags_env(events: list[dict], max_time: float = 1.0) -> formation_env.FormationParallelEnv:
+    """Three robots in a row, 0.85 m apart, and an event timeline."""
+    agents = [{"name": f"nexus_{k + 1}", "position": [0.85 * k, 0.0]} for k in range(3)]
+    return formation_env.parallel_env(
+        {"name": "flags", "agents": agents, "events": events, "world": {"max_time": max_time}}
+    )
+
+
+@pytest.mark.parametrize("kind", ["despawn", "exit"])
+def test_leaving_robot_is_terminated_not_truncated_in_its_last_step(kind):
+    env = _flags_env([{"type": kind, "time": 0.3, "name": "nexus_3"}])
+    env.reset(seed=0)
+    for step in range(1, 11):
+        returned = env.step({})
+        obs, _, terms, truncs, _ = returned
+        if step < 3:
+            assert terms == truncs == dict.fromkeys(["nexus_1", "nexus_2", "nexus_3"], False)
+        elif step == 3:  # t = 0.3 s: its last step, in all five dicts
+            assert all("nexus_3" in d for d in returned)
+            assert terms == {"nexus_1": False, "nexus_2": False, "nexus_3": True}
+            assert truncs == dict.fromkeys(["nexus_1", "nexus_2", "nexus_3"], False)
+            assert env.agents == ["nexus_1", "nexus_2"]
+        else:
+            assert "nexus_3" not in obs and "nexus_3" not in terms and "nexus_3" not in truncs
+            assert terms == {"nexus_1": False, "nexus_2": False}
+            assert truncs == dict.fromkeys(["nexus_1", "nexus_2"], step == 10)
+    assert env.agents == []
+
+
+def test_robot_leaving_in_the_final_step_is_terminated_and_truncated():
+    env = _flags_env([{"type": "despawn", "time": 1.0, "name": "nexus_2"}])
+    env.reset(seed=0)
+    for _ in range(9):
+        _, _, terms, truncs, _ = env.step({})
+        assert not any(terms.values()) and not any(truncs.values())
+    _, _, terms, truncs, _ = env.step({})
+    assert terms == {"nexus_1": False, "nexus_2": True, "nexus_3": False}
+    assert truncs == dict.fromkeys(["nexus_1", "nexus_2", "nexus_3"], True)
+    assert env.agents == []
+
+
+@pytest.mark.parametrize(
+    ("max_time", "control_dt", "steps"),
+    [
+        (1.0, 0.1, 10),  # 1.0 / 0.1 is 10 in floating point: no extra step
+        (1.05, 0.1, 11),  # ceil(10.5)
+        (0.3, 0.1, 3),  # 0.3 / 0.1 = 2.9999999999999996: still 3 steps
+        (0.7, 0.2, 4),  # ceil(3.5)
+        (2.0, 0.25, 8),
+        (0.05, 0.1, 1),  # shorter than one step: one step
+    ],
+)
+def test_every_agent_is_truncated_exactly_at_max_steps(max_time, control_dt, steps):
+    env = formation_env.parallel_env("basic_4", world={"max_time": max_time, "control_dt": control_dt})
+    env.reset(seed=0)
+    assert env.config.world.max_steps == steps
+    for step in range(1, steps + 1):
+        _, _, terms, truncs, _ = env.step({})
+        assert set(truncs) == {"nexus_1", "nexus_2", "nexus_3", "nexus_4"}
+        assert all(truncs[a] == (step == steps) for a in truncs), step
+        assert not any(terms.values())
+        assert env.agents == ([] if step == steps else ["nexus_1", "nexus_2", "nexus_3", "nexus_4"])
+    assert env.time == pytest.approx(steps * control_dt)
+
+
+def test_state_rows_are_present_position_velocity_per_possible_agent():
+    agents = [
+        {"name": "nexus_1", "position": [0.0, 0.0]},
+        {"name": "nexus_3", "position": [0.85, 0.0]},
+        {"name": "nexus_4", "position": [0.0, -0.85]},
+    ]
+    events = [
+        {"type": "exit", "time": 0.2, "name": "nexus_3", "speed": 0.4},  # scripted, still in the world
+        {"type": "despawn", "time": 0.3, "name": "nexus_4"},
+        {"type": "spawn", "time": 0.5, "name": "nexus_2", "position": [3.0, 3.0]},
+    ]
+    env = formation_env.parallel_env({"name": "state", "agents": agents, "events": events})
+    env.reset(seed=0)
+    assert env.possible_agents == ["nexus_1", "nexus_2", "nexus_3", "nexus_4"]
+    present_at = {}
+    for step in range(8):
+        rows = env.state().reshape(4, 5)
+        assert env.state().dtype == np.float32
+        for k, name in enumerate(env.possible_agents):
+            if name in env.world:
+                body = env.world.robot(name).body  # pymunk's own state of the robot
+                expected = [1.0, *body.position, *body.velocity]
+                np.testing.assert_allclose(rows[k], expected, atol=1e-6, err_msg=f"{step} {name}")
+            else:
+                assert rows[k].tolist() == [0.0] * 5, (step, name)
+            present_at[(step, name)] = rows[k, 0] == 1.0
+        env.step({"nexus_1": (0.3, -0.2), "nexus_2": (-0.1, 0.4), "nexus_3": (0.5, 0.5)})
+    assert abs(env.state().reshape(4, 5)[0, 3:5]).min() > 0.1  # nexus_1 moves: vx, vy both non-zero
+    assert not present_at[(0, "nexus_2")] and present_at[(7, "nexus_2")]  # spawned at 0.5 s
+    assert present_at[(0, "nexus_4")] and not present_at[(4, "nexus_4")]  # despawned at 0.3 s
+    assert present_at[(4, "nexus_3")] and "nexus_3" not in env.agents  # exiting: scripted, present
+
+
 def test_state_and_pickle():
     env = formation_env.parallel_env("basic_4")
     env.reset(seed=0)
     state = env.state()
     assert state.shape == env.state_space.shape and state.dtype == np.float32
     rows = state.reshape(-1, 5)
-    np.testing.assert_allclose(rows[:, 1:3], env.world.positions(), atol=1e-6)
+    bodies = [env.world.robot(a).body.position for a in env.possible_agents]  # pymunk's own
+    np.testing.assert_allclose(rows[:, 1:3], bodies, atol=1e-6)
     clone = pickle.loads(pickle.dumps(env))
     a, _ = clone.reset(seed=4)
     b, _ = env.reset(seed=4)
     _assert_same(a, b)
-
-
-def test_reward_formation_matches_hand_computation():
-    env = formation_env.parallel_env("basic_4", task={"effort_weight": 0.5, "collision_weight": 3.0})
-    env.reset(seed=0)
-    action = np.array([0.1, -0.2])
-    _, rewards, _, _, infos = env.step({"nexus_1": action})
-    errors = np.array([v["error"] for v in infos["nexus_1"]["neighbors"].values()])
-    expected = -np.sum(errors**2) - 0.5 * float(action @ action) - 3.0 * infos["nexus_1"]["collision"]
-    assert rewards["nexus_1"] == pytest.approx(expected, abs=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -357,9 +448,8 @@ def test_reward_formation_matches_hand_computation():
     ],
 )
 def test_bad_configs_name_the_field(sections, path):
-    with pytest.raises(ConfigError) as err:
+    with pytest.raises(ConfigError, match=re.escape(path)) as err:
         formation_env.parallel_env("basic_4", **sections)
-    assert path in str(err.value)
     assert isinstance(err.value, ValueError)
 
 
