@@ -36,7 +36,7 @@ BASIC = {
 
 
 def _error(*args, **kwargs) -> str:
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match="invalid scenario config") as info:
         load_config(*args, **kwargs)
     assert isinstance(info.value, ValueError)
     return str(info.value)
@@ -327,7 +327,7 @@ def test_all_errors_reported_one_per_line() -> None:
     assert any(line.strip().startswith("lidar.nosie_std: unknown key") for line in lines)
     assert any(line.strip().startswith("world.max_time:") for line in lines)
     assert any(line.strip().startswith("world.control_dt:") for line in lines)
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=r"lidar\.nosie_std: unknown key") as info:
         load_config("basic_4", lidar={"nosie_std": 0.01})
     assert info.value.problems[0][0] == "lidar.nosie_std"
     assert info.value.source.endswith("basic_4.yaml")
@@ -592,7 +592,7 @@ def test_desired_distance() -> None:
     assert cfg.desired_distance("nexus_2") == 0.8
     assert cfg.desired_distance("nexus_4") == 1.1
     assert cfg.desired_distance("nexus_5") == 0.8
-    with pytest.raises(KeyError):
+    with pytest.raises(KeyError, match="'nexus_6' is not one of this scenario's agents"):
         cfg.desired_distance("nexus_6")
     resolved = {a.name: a for a in cfg.initial_agents(np.random.default_rng(0))}
     assert resolved["nexus_1"].distance == 1.0 and resolved["nexus_3"].distance == 0.8

@@ -117,9 +117,9 @@ def test_v_min_zero_disables_dead_zone():
 
 
 def test_parameter_validation():
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"v_max must be > 0 m/s, got 0\.0"):
         GradientLaw(v_max=0.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"v_min must be >= 0 m/s .*got -0\.1"):
         GradientLaw(v_min=-0.1)
 
 

@@ -187,7 +187,7 @@ def test_spike_inside_a_cluster():
 def test_unknown_mode_and_bad_parameters():
     with pytest.raises(ValueError, match="perception mode"):
         perceive(np.zeros(G, dtype=np.float32), "fancy")  # type: ignore[arg-type]
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"0 <= min_range < max_range, got 1\.0, 0\.5"):
         Perception(min_range=1.0, max_range=0.5)
 
 

@@ -130,7 +130,7 @@ def test_reset_clears_state():
 
 
 def test_make_policy_unknown_name():
-    with pytest.raises(ValueError) as info:
+    with pytest.raises(ValueError, match="'thesys'") as info:
         make_policy("thesys", FakeEnv())
     message = str(info.value)
     assert "'thesys'" in message

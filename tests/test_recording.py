@@ -142,7 +142,7 @@ def test_derived_views():
     assert rec.present.shape == (4, 3)
     assert not rec.present[0, 2] and rec.present[1, 2]
     assert rec.index("nexus_2") == 1
-    with pytest.raises(KeyError):
+    with pytest.raises(KeyError, match="nexus_9"):
         rec.index("nexus_9")
 
 
