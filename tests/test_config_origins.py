@@ -8,7 +8,8 @@ from formation_env.config import ConfigError, load_config
 
 
 def _raised(*args, **kwargs) -> ConfigError:
-    with pytest.raises(ConfigError) as info:
+    """The ConfigError that loading raises (each caller asserts on its message)."""
+    with pytest.raises(ConfigError, match=r"^invalid scenario config") as info:
         load_config(*args, **kwargs)
     return info.value
 
