@@ -419,3 +419,13 @@ def test_bearing_jitter_is_applied_in_the_robot_frame(backend):
     np.testing.assert_array_equal(np.isfinite(rows[0]), np.isfinite(rows[1]))
     assert np.isfinite(rows[0]).sum() >= 3
     np.testing.assert_allclose(rows[0][np.isfinite(rows[0])], rows[1][np.isfinite(rows[1])], atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "auto"])
+def test_resolution_rounds_to_the_nearest_step(backend):
+    # 1.236 m at 1 cm resolution reads 1.24 m (nearest step, not truncated to 1.23 m); 0.5049 m
+    # reads 0.50 m; a miss (inf) stays a miss.
+    spec = LidarSpec(rays=3, resolution=0.01)
+    readings = to_readings(np.array([[1.236, 0.5049, np.inf]]), spec, backend=backend)
+    np.testing.assert_allclose(readings[0, :2], [1.24, 0.50], atol=1e-6)
+    assert readings[0, 2] == spec.no_return

@@ -257,3 +257,31 @@ def test_every_backend_follows_the_seed_in_process(backend):
     first = _trace(formation_env.parallel_env("basic_4", **sections), 2)
     assert _same(_trace(formation_env.parallel_env("basic_4", **sections), 2), first)
     assert not _same(_trace(formation_env.parallel_env("basic_4", **sections), 3), first)
+
+
+def test_sensor_draws_are_independent_of_the_layout_draws():
+    """The layout jitter and the sensor's dropout come from independent streams.
+
+    nexus_1 stands 0.9 m in front of the arena's left wall, so its rays 0 and 1 (straight back)
+    always return; with dropout 0.5, each is lost with probability 1/2 whatever the layout.
+    Were the sensor seeded like the layout, the first dropout draws would be the very numbers
+    that set nexus_1's jitter, and "ray 0 lost" would coincide with "x offset < 0" (and ray 1
+    with y) in every episode. Independent streams agree half the time: over 200 seeds (400
+    pairs) the agreement exceeds 0.75 with probability below 1e-20.
+    """
+    env = formation_env.parallel_env(
+        {
+            "name": "wall_behind",
+            "world": {"arena": {"center": [1.1, 0.0], "width": 4.0, "height": 4.0}},
+            "agents": {"lattice": {"n": 2, "rotation_deg": 0.0, "jitter": 0.05}},
+            "lidar": {"dropout": 0.5},
+        }
+    )
+    nominal = np.array([0.0, 0.0])
+    agree = 0
+    for seed in range(200):
+        observations, infos = env.reset(seed=seed)
+        offset = infos["nexus_1"]["position"] - nominal
+        lost = observations["nexus_1"][:2] == env.config.lidar.no_return
+        agree += int((offset[0] < 0) == lost[0]) + int((offset[1] < 0) == lost[1])
+    assert agree / 400 < 0.75
