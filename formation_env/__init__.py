@@ -16,8 +16,10 @@ named in the id nor loads registrations from entry points. Gymnasium ids (single
 follow one rule: they are registered here, under the namespace ``formation_env/``, so
 ``gymnasium.make("formation_env:formation_env/NAME-vN")`` works without importing this package
 first (Gymnasium imports the module named before the colon), and
-``gymnasium.make("formation_env/NAME-vN")`` after ``import formation_env``. No Gymnasium env
-is registered yet.
+``gymnasium.make("formation_env/NAME-vN")`` after ``import formation_env``. The Gymnasium ids
+are the learner tasks of :mod:`formation_env.wrappers.single_agent` (:data:`GYM_IDS`):
+``formation_env/JoinNear-v0``, ``JoinFar-v0``, ``Leave-v0`` and ``LeaveInterior-v0``; keyword
+arguments of ``gymnasium.make`` go to :class:`~formation_env.wrappers.SingleAgentEnv`.
 
 >>> import formation_env
 >>> env = formation_env.parallel_env("basic_4", lidar={"noise_std": 0.01})  # name + overrides
@@ -44,6 +46,7 @@ from formation_env.config import ConfigError, ScenarioConfig, list_configs, load
 from formation_env.env import FormationParallelEnv
 
 __all__ = [
+    "GYM_IDS",
     "ConfigError",
     "FormationParallelEnv",
     "ScenarioConfig",
@@ -87,7 +90,30 @@ env.__doc__ = _with_reference(
 FormationParallelEnv.__doc__ = _with_reference("The formation environment, a PettingZoo ``ParallelEnv``.")
 
 
+#: Gymnasium id -> learner task (``configs/train/tasks/<task>.yaml``).
+GYM_IDS: dict[str, str] = {
+    "formation_env/JoinNear-v0": "join_near",
+    "formation_env/JoinFar-v0": "join_far",
+    "formation_env/Leave-v0": "leave",
+    "formation_env/LeaveInterior-v0": "leave_interior",
+}
+
+
+def _register_gymnasium() -> None:
+    import gymnasium
+
+    for env_id, task in GYM_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point="formation_env.wrappers.single_agent:SingleAgentEnv",
+                kwargs={"task": task},
+                disable_env_checker=False,
+            )
+
+
 def _register() -> None:
+    _register_gymnasium()
     try:
         from pettingzoo import register
     except ImportError:  # older PettingZoo without a registry

@@ -33,7 +33,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "viz": frozenset({"analysis", "sensors", "sim", "util"}),
     "env": frozenset({*_CORE, "viz"}),
     "vector": frozenset({*_CORE, "env"}),
-    "wrappers": frozenset({*_CORE, "env", "vector"}),
+    "wrappers": frozenset({*_CORE, "env", "vector", "policies"}),
     "policies": frozenset({"config", "sim", "util"}),
     "integrations": frozenset({*_CORE, "env", "vector", "wrappers", "policies"}),
     "experiments": frozenset({*_CORE, "env", "vector", "wrappers", "analysis", "viz", "policies"}),
@@ -49,7 +49,8 @@ BASELINES_ALLOWED: dict[str, frozenset[str]] = {
     "base": frozenset(),
     "trivial": frozenset({"base"}),
     "thesis": frozenset({"base"}),
-    "learned": frozenset({"base", "thesis", "trivial"}),
+    "scripted": frozenset({"base"}),
+    "learned": frozenset({"base", "thesis", "trivial", "scripted"}),
 }
 
 #: Project imports inside a function that are allowed, each for an optional dependency that

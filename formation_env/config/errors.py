@@ -26,7 +26,7 @@ Origin = tuple[str, str]
 
 
 class ConfigError(ValueError):
-    """An invalid scenario config.
+    """An invalid config (a scenario by default; ``kind`` names others, e.g. a task config).
 
     ``str(error)`` names the source file (when there is one) and lists every problem on its
     own line as ``field.path[i].name: problem``. A problem that lies under a value an override
@@ -48,6 +48,7 @@ class ConfigError(ValueError):
         problems: str | Sequence[tuple[str, str]],
         source: str | Path | None = None,
         origins: Sequence[Sequence[Origin]] | None = None,
+        kind: str = "scenario config",
     ) -> None:
         if isinstance(problems, str):
             problems = [("", problems)]
@@ -58,6 +59,8 @@ class ConfigError(ValueError):
         if len(self.origins) != len(self.problems):
             raise ValueError(f"origins: {len(self.origins)} entries for {len(self.problems)} problems")
         self.source: str | None = None if source is None else str(source)
+        #: What was invalid, for the message's first words: ``"scenario config"``, ``"task config"``...
+        self.kind = kind
         super().__init__(self.format())
 
     def format(self, labels: Mapping[str, str] | None = None) -> str:
@@ -78,8 +81,8 @@ class ConfigError(ValueError):
         else:
             where = f" in {self.source}"
         if len(lines) == 1:
-            return f"invalid scenario config{where}: {lines[0]}"
-        head = f"invalid scenario config{where} ({len(lines)} problems):"
+            return f"invalid {self.kind}{where}: {lines[0]}"
+        head = f"invalid {self.kind}{where} ({len(lines)} problems):"
         return "\n".join([head, *(f"  {line}" for line in lines)])
 
 

@@ -26,7 +26,7 @@ import copy
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 from pydantic import BaseModel, ValidationError
@@ -34,7 +34,7 @@ from pydantic import BaseModel, ValidationError
 from formation_env.config.errors import ConfigError, Origin, format_loc, problems_from
 from formation_env.config.scenario import ScenarioConfig
 
-__all__ = ["CONFIG_DIR", "DEFAULT_CONFIG", "list_configs", "load_config"]
+__all__ = ["CONFIG_DIR", "DEFAULT_CONFIG", "TRAIN_FOLDER", "list_configs", "load_config", "load_yaml_model"]
 
 #: Directory searched for shipped configs by name: the repository's ``configs/``
 #: (``formation_env/_configs`` links to it, and wheels carry a copy there).
@@ -43,6 +43,9 @@ CONFIG_DIR: Path = (Path(__file__).resolve().parent.parent / "_configs").resolve
 _CHECKOUT_ROOT: Path = Path(__file__).resolve().parent.parent.parent
 #: Config used when ``load_config`` gets no ``config``.
 DEFAULT_CONFIG = "thesis/basic_4"
+#: Folder of ``configs/`` holding training material (learner tasks in ``train/tasks/``, train
+#: configs of ``baselines.learned``), not scenarios: :func:`list_configs` leaves it out.
+TRAIN_FOLDER = "train"
 
 
 def _relative_name(path: Path) -> str:
@@ -50,16 +53,21 @@ def _relative_name(path: Path) -> str:
     return path.relative_to(CONFIG_DIR).with_suffix("").as_posix()
 
 
-def _shipped_files() -> list[Path]:
-    """Every ``.yaml``/``.yml`` file under :data:`CONFIG_DIR`, sorted by folder, then stem."""
+def _shipped_files(folder: str | None = None) -> list[Path]:
+    """Shipped ``.yaml``/``.yml`` files, sorted by folder, then stem: the scenarios (everything
+    outside :data:`TRAIN_FOLDER`) when ``folder`` is None, else those under ``configs/<folder>/``."""
     if not CONFIG_DIR.is_dir():
         return []
-    files = [p for p in CONFIG_DIR.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file()]
+    root = CONFIG_DIR if folder is None else CONFIG_DIR / folder
+    files = [p for p in root.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file()]
+    if folder is None:
+        files = [p for p in files if (CONFIG_DIR / TRAIN_FOLDER) not in p.parents]
     return sorted(files, key=lambda p: (p.parent.relative_to(CONFIG_DIR).as_posix(), p.stem, p.suffix))
 
 
 def list_configs(folder: str | None = None) -> dict[str, Path]:
-    """Shipped configs under :data:`CONFIG_DIR` as ``{relative_name: path}``.
+    """Shipped scenario configs under :data:`CONFIG_DIR` as ``{relative_name: path}``
+    (``configs/train/`` holds no scenarios and is left out).
 
     The relative name is the file's path under ``configs/`` without suffix
     (``thesis/basic_4``); :func:`load_config` always accepts it, and the bare stem
@@ -82,15 +90,16 @@ def list_configs(folder: str | None = None) -> dict[str, Path]:
     return {_relative_name(p): p for p in files}
 
 
-def _resolve_name(name: str) -> Path | None:
-    """The shipped file called ``name`` (a relative name, or a stem only one file has).
+def _resolve_name(name: str, files: list[Path] | None = None) -> Path | None:
+    """The shipped file called ``name`` (a relative name, or a stem only one file has) among
+    ``files`` (default: the scenarios).
 
     Returns ``None`` when no shipped file has that name.
 
     Raises:
         ConfigError: a bare stem that several shipped files share (the message lists them).
     """
-    files = _shipped_files()
+    files = _shipped_files() if files is None else files
     matches = [p for p in files if _relative_name(p) == name]
     if not matches and "/" not in name:
         matches = [p for p in files if p.stem == name]
@@ -103,7 +112,9 @@ def _resolve_name(name: str) -> Path | None:
     return matches[0] if matches else None
 
 
-def _resolve_file(config: str | Path) -> Path:
+def _resolve_file(config: str | Path, files: list[Path] | None = None, kind: str = "scenario config") -> Path:
+    """The file ``config`` names: a path (also tried from the checkout root), else a shipped
+    name among ``files`` (default: the scenarios)."""
     path = Path(config).expanduser()
     is_path = isinstance(config, Path) or path.suffix in (".yaml", ".yml") or path.is_file()
     if is_path:
@@ -113,16 +124,18 @@ def _resolve_file(config: str | Path) -> Path:
         for candidate in candidates:
             if candidate.is_file():
                 return candidate
-        shipped = None if path.is_absolute() else _resolve_name(path.with_suffix("").as_posix())
+        shipped = None if path.is_absolute() else _resolve_name(path.with_suffix("").as_posix(), files)
         if shipped is None:  # "basic_4.yaml": a shipped config's file name
-            raise ConfigError("file not found", source=config)
+            raise ConfigError("file not found", source=config, kind=kind)
         return shipped
     name = str(config).strip("/")
-    shipped = _resolve_name(name)
+    shipped = _resolve_name(name, files)
     if shipped is None:
-        available = ", ".join(list_configs()) or "none"
+        names = list_configs() if files is None else {_relative_name(p): p for p in files}
+        available = ", ".join(names) or "none"
         raise ConfigError(
-            f"unknown config {name!r}: not a file and not a shipped config name (available: {available})"
+            f"unknown config {name!r}: not a file and not a shipped config name (available: {available})",
+            kind=kind,
         )
     return shipped
 
@@ -348,3 +361,69 @@ def load_config(
         problems = problems_from(exc, ScenarioConfig)
         origins = [provenance.origins(path) for path, _ in problems]
         raise ConfigError(problems, source=source, origins=origins) from None
+
+
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
+def load_yaml_model(
+    model: type[ModelT],
+    config: str | Path | Mapping[str, Any] | BaseModel,
+    /,
+    *,
+    overrides: Sequence[str] = (),
+    folder: str,
+    kind: str,
+) -> ModelT:
+    """Load and validate a non-scenario config (a learner task, a train config) the way
+    :func:`load_config` loads scenarios: unknown keys are errors, overrides are dotted
+    ``key=value`` (YAML values), and a file without ``name`` is named after its stem.
+
+    Args:
+        model: the pydantic model to validate into.
+        config: a path, a name shipped under ``configs/<folder>/`` (relative to it, or a bare
+            stem only one file there has), a dict, or a ``model`` instance.
+        overrides: dotted ``key=value`` assignments applied last.
+        folder: where shipped names are looked up, relative to :data:`CONFIG_DIR`.
+        kind: what the config is, for messages (``"task config"``).
+
+    Raises:
+        ConfigError: unreadable or unknown file, malformed override, failed validation (every
+            problem with its field path).
+    """
+    if isinstance(overrides, str):
+        overrides = (overrides,)
+    if isinstance(config, model) and not overrides:
+        return config
+    source: Path | None = None
+    if isinstance(config, BaseModel):
+        data = config.model_dump()
+    elif isinstance(config, Mapping):
+        data = _to_plain(config)
+    elif isinstance(config, (str, Path)):
+        files = _shipped_files(folder)
+        source = _resolve_file(config, [p for p in files], kind=kind)
+        try:
+            data = _read_yaml(source)
+        except ConfigError as exc:
+            raise ConfigError(exc.problems, source=source, kind=kind) from None
+        if "name" in model.model_fields:
+            data.setdefault("name", source.stem)
+    else:
+        raise ConfigError(
+            f"config must be a path, a name, a dict or a {model.__name__}, got {type(config).__name__}",
+            kind=kind,
+        )
+    provenance = _Provenance()
+    for text in overrides:
+        try:
+            replaced = _apply_override(data, text)
+        except ConfigError as exc:
+            raise ConfigError(exc.problems, source=source, origins=exc.origins, kind=kind) from None
+        provenance.assign(format_loc(replaced), ("override", text))
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        problems = problems_from(exc, model)
+        origins = [provenance.origins(path) for path, _ in problems]
+        raise ConfigError(problems, source=source, origins=origins, kind=kind) from None

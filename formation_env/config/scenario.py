@@ -215,6 +215,15 @@ class ScenarioConfig(StrictModel):
                 jitter=self.agents.lattice.jitter if isinstance(self.agents, LatticeAgents) else 0.0,
             ),
         ]
+        learner = self.policy.learner
+        if learner is not None and learner not in self.possible_agents():
+            problems.append(
+                (
+                    "policy.learner",
+                    f"{learner!r} is not a robot of this scenario "
+                    f"(possible agents: {', '.join(self.possible_agents())})",
+                )
+            )
         if problems:
             raise ConfigProblems(problems)
         return self

@@ -260,6 +260,11 @@ class PolicyConfig(StrictModel):
     options: dict[str, Any] = Field(
         default_factory=dict, description="keyword arguments, e.g. {c2: 2.9, v_min: 0.02}"
     )
+    learner: AgentName | None = Field(
+        None,
+        description="the robot a role mapping's @learner names (--policy MODEL@learner+thesis); "
+        "null = the scenario has no learner role",
+    )
 
 
 def _agents_tag(value: Any) -> str | None:

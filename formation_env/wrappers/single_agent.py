@@ -1,0 +1,254 @@
+"""One robot as a Gymnasium env: the learner joins or leaves a formation the others keep.
+
+===================== =============================================================
+Import                ``gymnasium.make("formation_env:formation_env/JoinNear-v0")``
+                      or ``SingleAgentEnv("join_near")``
+Ids                   ``formation_env/JoinNear-v0``, ``JoinFar-v0``, ``Leave-v0``,
+                      ``LeaveInterior-v0`` (tasks ``configs/train/tasks/*.yaml``)
+Action space          ``Box(-1, 1, (2,), float32)``: body-frame (vx, vy) in units of
+                      ``robot.max_speed`` (0.6 m/s by default)
+Observation space     ``Box`` of ``history * rays (+ 2)`` float32: the learner's last scans
+                      in m, oldest first, then its last action (:mod:`.observation`)
+Reward                :mod:`formation_env.scenario.tasks.learner`, term by term
+Termination           success (after ``success.settle`` s more), or a collision when
+                      ``end_on_collision``
+Truncation            ``max_time`` of simulated time
+Render modes          ``rgb_array``, ``human``
+===================== =============================================================
+
+Each reset draws an episode of the task (:func:`~formation_env.scenario.tasks.draw_episode`:
+formation size, slot or start, LIDAR noise) from the env's generator and builds a
+:class:`~formation_env.env.FormationParallelEnv` for it. The learner is the robot
+``task.learner``; every other robot (an incumbent) is run by ``others``: a policy object with
+``reset(seed)`` and ``act(observations) -> actions`` (the thesis controller, typically), a
+factory ``others(parallel_env) -> policy`` called once per episode, or ``None`` for the task's
+``others`` policy built through the registry (:func:`formation_env.policies.make_policy`), so
+this package never imports ``baselines``. The learner observes only its own scan; ground
+truth goes into rewards and infos only.
+
+Infos, every step: ``is_success`` (bool), ``time`` (s), ``time_to_success`` (s or None),
+``peak_displacement`` and ``peak_edge_error`` (m, the incumbents' disturbance so far),
+``collision_steps``, ``collision`` (the learner touches something now), ``incumbents`` (their
+number), ``noise_level`` (drawn, 0 ideal .. 1 lab) and ``reward_terms`` (dict of floats).
+
+Determinism: ``reset(seed=s)`` gives the same episode bit for bit for the same task and
+``others``; ``reset()`` continues the generator.
+
+Bad input: an action that is not shape ``(2,)`` or not finite raises ``ValueError``; an
+unknown task, a bad task file or bad overrides raise :class:`formation_env.ConfigError`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from formation_env.config import ConfigError
+from formation_env.config.learner import LearnerTaskConfig
+from formation_env.config.loader import load_yaml_model
+from formation_env.env import FormationParallelEnv
+from formation_env.policies import make_policy  # the registry: this package never imports baselines
+from formation_env.scenario.tasks import (
+    EpisodePlan,
+    LearnerMeasures,
+    MeasuresSnapshot,
+    draw_episode,
+    learner_reward,
+)
+from formation_env.wrappers.observation import ObservationHistory, observation_space
+
+__all__ = ["TASK_FOLDER", "SingleAgentEnv", "load_task"]
+
+#: Where shipped learner tasks live, under ``configs/``.
+TASK_FOLDER = "train/tasks"
+
+
+def load_task(
+    task: str | Path | dict | LearnerTaskConfig, overrides: Sequence[str] = ()
+) -> LearnerTaskConfig:
+    """A learner task from a shipped name (``"join_near"``), a YAML path, a dict or a config;
+    ``overrides`` are dotted ``key=value`` (``"max_time=30"``). The scenario sections are
+    validated by drawing one episode.
+
+    Raises:
+        ConfigError: unknown name, unreadable file, unknown keys, bad values.
+    """
+    config = load_yaml_model(
+        LearnerTaskConfig, task, overrides=overrides, folder=TASK_FOLDER, kind="task config"
+    )
+    draw_episode(config, np.random.default_rng(0))
+    return config
+
+
+class SingleAgentEnv(gymnasium.Env):
+    """The learner's view of a join or leave episode (module docstring for the reference).
+
+    Args:
+        task: a task name, path, dict or :class:`LearnerTaskConfig`.
+        others: the incumbents' policy, a factory ``(parallel_env) -> policy``, or None (the
+            task's ``others``, through the registry).
+        render_mode: ``"rgb_array"`` or ``"human"``.
+        lidar_backend: passed to :class:`FormationParallelEnv`.
+        overrides: dotted ``key=value`` overrides of the task.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(
+        self,
+        task: str | Path | dict | LearnerTaskConfig = "join_near",
+        others: Any = None,
+        render_mode: str | None = None,
+        lidar_backend: str = "auto",
+        overrides: Sequence[str] = (),
+    ) -> None:
+        self.task = load_task(task, overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self._lidar_backend = lidar_backend
+        self._others_arg = others
+        probe = draw_episode(self.task, np.random.default_rng(0)).config
+        lidar = probe.lidar
+        self.max_speed = float(probe.robot.max_speed)
+        self.metadata = dict(self.metadata, render_fps=round(1.0 / probe.world.control_dt))
+        obs = self.task.observation
+        self._history = ObservationHistory(lidar.rays, obs.history, obs.last_action)
+        self.observation_space = observation_space(
+            lidar.rays,
+            obs.history,
+            obs.last_action,
+            min(0.0, lidar.no_return),
+            max(lidar.range_max, lidar.no_return),
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.parallel_env: FormationParallelEnv | None = None
+        self.plan: EpisodePlan | None = None
+        self.measures: LearnerMeasures | None = None
+        self._others: Any = None
+        self._scans: dict[str, np.ndarray] = {}
+        self._success_time: float | None = None
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def learner(self) -> str:
+        """The learner's agent id."""
+        return self.task.learner
+
+    @property
+    def learner_scan(self) -> np.ndarray:
+        """The learner's latest scan (m, ``(rays,)``): what a scan-based policy (the thesis
+        controller as a comparison) would act on."""
+        return self._scans[self.learner]
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Draw and start an episode; returns ``(observation, info)``."""
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(2**63 - 1))
+        rng = np.random.default_rng(episode_seed)
+        self.plan = draw_episode(self.task, rng)
+        if self.parallel_env is not None:
+            self.parallel_env.close()
+        env = self.parallel_env = FormationParallelEnv(
+            self.plan.config, render_mode=self.render_mode, lean_infos=True, lidar_backend=self._lidar_backend
+        )
+        observations, _ = env.reset(seed=episode_seed)
+        self._others = self._make_others(env)
+        self._others.reset(seed=episode_seed)
+        self._scans = observations
+        self._success_time = None
+        self.measures = LearnerMeasures(self.plan, self.task)
+        world = env.world
+        snapshot = self.measures.reset(world.names, world.positions(), env.collisions, env.time)
+        observation = self._history.reset(observations[self.learner])
+        return observation, self._info(snapshot, {})
+
+    def step(self, action: Any):
+        """Send the learner's normalised action, let the others act, advance one control period."""
+        if self.parallel_env is None:
+            raise RuntimeError("call reset() before step()")
+        normalised = self._checked(action)
+        env = self.parallel_env
+        incumbents = {a: self._scans[a] for a in env.agents if a != self.learner}
+        actions = dict(self._others.act(incumbents)) if incumbents else {}
+        settling = self._success_time is not None
+        command = np.zeros(2) if settling else normalised.astype(np.float64) * self.max_speed
+        actions[self.learner] = command
+        observations, _, _, truncations, _ = env.step(actions)
+        self._scans.update(observations)
+        world = env.world
+        snapshot = self.measures.update(world.names, world.positions(), env.collisions, env.time)
+        reward, terms = learner_reward(self.task, snapshot, normalised)
+        if snapshot.succeeded_now:
+            self._success_time = snapshot.time
+        terminated = self._success_time is not None and (
+            snapshot.time - self._success_time >= self.task.success.settle - 1e-9
+        )
+        if self.task.end_on_collision and snapshot.collided and not snapshot.success:
+            terminated = True
+        truncated = bool(truncations.get(self.learner, False)) and not terminated
+        observation = self._history.push(observations[self.learner], normalised)
+        return observation, reward, bool(terminated), truncated, self._info(snapshot, terms)
+
+    def render(self):
+        """Draw the world of the current episode (see :meth:`FormationParallelEnv.render`)."""
+        if self.parallel_env is None:
+            raise RuntimeError("call reset() before render()")
+        return self.parallel_env.render()
+
+    def close(self) -> None:
+        """Close the current episode's env (and its render window)."""
+        if self.parallel_env is not None:
+            self.parallel_env.close()
+
+    # ------------------------------------------------------------------ internals
+    def _make_others(self, env: FormationParallelEnv) -> Any:
+        others = self._others_arg
+        if others is None:
+            spec = self.task.others
+            try:
+                return make_policy(spec.name, env, **spec.options)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError([("others", str(exc))], kind="task config") from None
+        if hasattr(others, "act") and hasattr(others, "reset"):
+            return others
+        if isinstance(others, Callable):
+            return others(env)
+        raise TypeError(f"others: expected a policy, a factory or None, got {type(others).__name__}")
+
+    def _checked(self, action: Any) -> np.ndarray:
+        try:
+            arr = np.asarray(action, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise ValueError(f"action for {self.learner!r} is not a pair of numbers: {action!r}") from None
+        if arr.shape != (2,):
+            raise ValueError(f"action for {self.learner!r}: expected shape (2,), got {arr.shape}")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"action for {self.learner!r} is not finite: {arr.tolist()}")
+        return np.clip(arr, -1.0, 1.0)
+
+    def _info(self, snapshot: MeasuresSnapshot, terms: dict[str, float]) -> dict[str, Any]:
+        info: dict[str, Any] = snapshot.summary()
+        info.update(
+            time=snapshot.time,
+            collision=snapshot.collided,
+            incumbents=len(self.plan.incumbents),
+            noise_level=self.plan.noise_level,
+            reward_terms=terms,
+        )
+        return info
+
+
+def make_learner_env(task: str, **kwargs: Any) -> Callable[[], SingleAgentEnv]:
+    """A zero-argument constructor of ``SingleAgentEnv(task, **kwargs)`` (for vector envs)."""
+
+    def build() -> SingleAgentEnv:
+        return SingleAgentEnv(task, **kwargs)
+
+    return build
