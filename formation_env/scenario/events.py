@@ -59,7 +59,7 @@ from formation_env.config import (
     ScenarioConfig,
     SpawnEvent,
 )
-from formation_env.sensors.scan import count_objects, object_offsets
+from formation_env.sensors.scan import away_from_seen, count_objects, object_offsets
 from formation_env.sim.clock import elapsed
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.lattice import free_boundary_slots
@@ -447,6 +447,10 @@ class EventEngine:
         for name, bot in self.scripted.items():
             robot = world.robot(name)
             scan = scans.get(name)
+            if bot.mode == "exit":
+                bot.direction = away_from_seen(scan, robot.heading, bot.direction, no_return)
+                commands[name] = bot.speed * bot.direction
+                continue
             seen = object_offsets(scan, robot.heading, no_return) if scan is not None else np.zeros((0, 2))
             if bot.mode == "approach":
                 if bot.toward is not None and np.linalg.norm(bot.toward - robot.position) > _ARRIVED:
@@ -456,8 +460,6 @@ class EventEngine:
                     direction = seen.mean(axis=0)
                 else:
                     direction = bot.direction
-            else:
-                direction = -seen.mean(axis=0) if len(seen) else bot.direction
             norm = float(np.linalg.norm(direction))
             bot.direction = direction / norm if norm > 1e-12 else np.zeros(2)
             commands[name] = bot.speed * bot.direction

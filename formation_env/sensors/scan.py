@@ -22,6 +22,7 @@ import numpy as np
 
 __all__ = [
     "THESIS_GAP",
+    "away_from_seen",
     "cluster_gap",
     "cluster_starts",
     "count_objects",
@@ -120,3 +121,25 @@ def object_offsets(scan: np.ndarray, heading: float, no_return: float = 0.0) -> 
     angles = ray_bearings(rays) + heading
     points = np.stack([scan * np.cos(angles), scan * np.sin(angles)], axis=1)
     return np.array([points[k % rays].mean(axis=0) for k in clusters])
+
+
+def away_from_seen(
+    scan: np.ndarray | None, heading: float, previous: np.ndarray, no_return: float = 0.0
+) -> np.ndarray:
+    """Unit direction pointing away from the centroid of the objects ``scan`` shows: how a
+    scripted exit drives (the ``exit`` event; ``baselines.scripted.ScriptedExitPolicy``).
+
+    Args:
+        scan: readings of one robot, m (None: nothing was scanned).
+        heading: rad; the result is in the frame ``heading`` rotates into (pass the robot's
+            heading for the world frame, 0 for its own frame).
+        previous: the last direction, ``(2,)``, kept when nothing is seen.
+        no_return: reading of a ray without a return.
+
+    Returns:
+        ``(2,)`` unit vector, or zeros when nothing is seen and ``previous`` is zero.
+    """
+    seen = object_offsets(scan, heading, no_return) if scan is not None else np.zeros((0, 2))
+    direction = -seen.mean(axis=0) if len(seen) else np.asarray(previous, dtype=float)
+    norm = float(np.linalg.norm(direction))
+    return direction / norm if norm > 1e-12 else np.zeros(2)
