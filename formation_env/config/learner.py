@@ -16,7 +16,7 @@ drives; the incumbents (every other robot) are run by ``others`` (default ``thes
     max_time: 20.0                  # episode time limit, s
     success: {tolerance: 0.05, hold: 3.0, min_neighbors: 2, settle: 0.0}
     reward: {progress: 10.0, error: 5.0, ...}      # RewardWeights, term by term
-    observation: {history: 1, last_action: true}   # formation_env.wrappers.observation
+    observation: {history: 1, last_action: true, encoding: scan}   # formation_env.wrappers.observation
     others: {name: thesis, options: {}}
     scenario: {lidar: {rays: 360}, robot: {...}, formation: {...}, world: {control_dt: 0.1}}
 
@@ -125,8 +125,12 @@ class ObservationConfig(StrictModel):
     """What the learner observes (``observation``): its own scans only
     (:mod:`formation_env.wrappers.observation`)."""
 
-    history: Int = Field(1, ge=1, le=16, description="number of most recent scans stacked")
+    history: Int = Field(1, ge=1, le=16, description="number of most recent frames stacked")
     last_action: bool = Field(True, description="append the previous normalised action")
+    encoding: Literal["scan", "objects"] = Field(
+        "scan", description="frame of one scan: the readings, or the nearest objects' [present, x, y]"
+    )
+    objects: Int = Field(6, ge=1, le=64, description="objects per frame (encoding: objects)")
 
 
 class LearnerTaskConfig(StrictModel):

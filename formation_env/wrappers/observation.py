@@ -1,16 +1,26 @@
-"""The learner's observation vector: its last ``k`` scans and, optionally, its last action.
+"""The learner's observation vector: its last ``k`` encoded scans and, optionally, its last action.
 
-Layout of one observation (float32, shape ``(history * rays + 2 * last_action,)``)::
+Layout of one observation (float32)::
 
-    [scan_{t-k+1} (rays,), ..., scan_t (rays,), last_action (2,)]
+    [frame_{t-k+1}, ..., frame_t, last_action (2,)]      # oldest frame first
 
-Scans are the robot's own LIDAR readings in m, ray ``i`` at bearing ``-pi + i * 2 pi / rays``
-in the robot frame (``no_return`` where nothing was hit), oldest first. ``last_action`` is the
-normalised command sent in the previous step, in ``[-1, 1]`` (multiply by ``max_speed`` for
-m/s, body frame), zeros before the first step. At reset the first scan fills every history
-slot. :class:`~formation_env.wrappers.single_agent.SingleAgentEnv` builds its observations with
-this class and ``baselines.learned.SB3Policy`` keeps one per agent id, so a trained model sees
-the same vector in training and in any scenario it is run in.
+A **frame** encodes one scan of the robot's own LIDAR (ray ``i`` at bearing
+``-pi + i * 2 pi / rays`` in the robot frame, ``no_return`` where nothing was hit):
+
+- ``encoding="scan"``: the readings themselves, m, shape ``(rays,)``;
+- ``encoding="objects"``: the ``objects`` nearest objects the scan shows, each
+  ``[present, x, y]`` with ``(x, y)`` the mean of its hit points in the robot frame (m),
+  nearest first, zero rows when fewer are seen; shape ``(3 * objects,)``. Objects are runs of
+  returns (:func:`segment_objects`): neighbouring rays (at most :data:`MAX_GAP` rays apart, so
+  a dropped return does not split a mast) whose readings differ by less than
+  :data:`MAX_JUMP` m, so that two masts at nearly the same bearing but different ranges stay
+  apart (the thesis's index-only clustering would merge them). Computed from the scan alone.
+
+``last_action`` is the normalised command of the previous step in ``[-1, 1]`` (times
+``max_speed`` for m/s, body frame), zeros before the first step. At reset the first frame fills
+every history slot. :class:`~formation_env.wrappers.single_agent.SingleAgentEnv` builds its
+observations with this class and ``baselines.learned.SB3Policy`` keeps one per agent id, so a
+trained model sees the same vector in training and in any scenario it runs in.
 """
 
 from __future__ import annotations
@@ -18,33 +28,118 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["ObservationHistory", "observation_space"]
+from formation_env.sensors.scan import ray_bearings
+
+__all__ = [
+    "ENCODINGS",
+    "MAX_GAP",
+    "MAX_JUMP",
+    "ObservationHistory",
+    "encode_objects",
+    "observation_space",
+    "segment_objects",
+]
+
+#: Frame encodings of a scan.
+ENCODINGS = ("scan", "objects")
+#: Largest index step between two rays of one object (1 = adjacent rays).
+MAX_GAP = 2
+#: Largest reading difference between consecutive rays of one object, m.
+MAX_JUMP = 0.2
 
 
-def observation_space(rays: int, history: int, last_action: bool, low: float, high: float) -> spaces.Box:
-    """The Box of :class:`ObservationHistory` vectors: scans in ``[low, high]`` m, the action in ``[-1, 1]``."""
-    size = history * rays + (2 if last_action else 0)
-    lo = np.full(size, low, dtype=np.float32)
-    hi = np.full(size, high, dtype=np.float32)
+def segment_objects(scan: np.ndarray, no_return: float = 0.0) -> np.ndarray:
+    """Mean hit point (robot frame, m) of each object in ``scan`` (module docstring), shape
+    ``(k, 2)``, in scan order; a run crossing index 0 is one object."""
+    scan = np.asarray(scan, dtype=np.float64)
+    rays = len(scan)
+    hits = np.flatnonzero(scan != no_return)
+    if len(hits) == 0:
+        return np.zeros((0, 2))
+    ranges = scan[hits]
+    split = (np.diff(hits) > MAX_GAP) | (np.abs(np.diff(ranges)) >= MAX_JUMP)
+    starts = np.concatenate([[0], np.flatnonzero(split) + 1])
+    groups = np.split(np.arange(len(hits)), starts[1:])
+    wraps = (
+        len(groups) > 1 and hits[0] + rays - hits[-1] <= MAX_GAP and abs(ranges[0] - ranges[-1]) < MAX_JUMP
+    )
+    if wraps:
+        groups = [np.concatenate([groups[-1], groups[0]]), *groups[1:-1]]
+    angles = ray_bearings(rays)[hits]
+    points = np.stack([ranges * np.cos(angles), ranges * np.sin(angles)], axis=1)
+    return np.array([points[g].mean(axis=0) for g in groups])
+
+
+def _frame_size(rays: int, encoding: str, objects: int) -> int:
+    if encoding not in ENCODINGS:
+        raise ValueError(f"encoding: {encoding!r} is not one of {', '.join(ENCODINGS)}")
+    return rays if encoding == "scan" else 3 * objects
+
+
+def encode_objects(scan: np.ndarray, objects: int, no_return: float = 0.0) -> np.ndarray:
+    """``[present, x, y]`` rows of the ``objects`` nearest objects in ``scan`` (robot frame, m),
+    nearest first, zero rows for absent ones; flattened to ``(3 * objects,)`` float32."""
+    offsets = segment_objects(scan, no_return)
+    out = np.zeros((objects, 3), dtype=np.float32)
+    if len(offsets):
+        order = np.argsort(np.hypot(offsets[:, 0], offsets[:, 1]), kind="stable")[:objects]
+        out[: len(order), 0] = 1.0
+        out[: len(order), 1:] = offsets[order]
+    return out.ravel()
+
+
+def observation_space(
+    rays: int,
+    history: int,
+    last_action: bool,
+    low: float,
+    high: float,
+    encoding: str = "scan",
+    objects: int = 6,
+) -> spaces.Box:
+    """The Box of :class:`ObservationHistory` vectors: readings in ``[low, high]`` m (object
+    coordinates in ``[-high, high]`` m, presence in ``[0, 1]``), the action in ``[-1, 1]``."""
+    frame = _frame_size(rays, encoding, objects)
+    if encoding == "scan":
+        frame_lo, frame_hi = np.full(frame, low), np.full(frame, high)
+    else:
+        frame_lo = np.tile([0.0, -high, -high], objects)
+        frame_hi = np.tile([1.0, high, high], objects)
+    lo, hi = np.tile(frame_lo, history), np.tile(frame_hi, history)
     if last_action:
-        lo[-2:], hi[-2:] = -1.0, 1.0
-    return spaces.Box(lo, hi, (size,), np.float32)
+        lo, hi = np.append(lo, [-1.0, -1.0]), np.append(hi, [1.0, 1.0])
+    return spaces.Box(lo.astype(np.float32), hi.astype(np.float32), (len(lo),), np.float32)
 
 
 class ObservationHistory:
-    """Rolling buffer of one robot's scans and last action (module docstring for the layout).
+    """Rolling buffer of one robot's encoded scans and last action (module docstring).
 
     Args:
         rays: readings per scan.
-        history: number of scans kept, >= 1.
+        history: number of frames kept, >= 1.
         last_action: append the last normalised action.
+        encoding: ``"scan"`` or ``"objects"``.
+        objects: objects per frame (``"objects"`` only).
+        no_return: the scan's no-return reading.
     """
 
-    def __init__(self, rays: int, history: int = 1, last_action: bool = False) -> None:
+    def __init__(
+        self,
+        rays: int,
+        history: int = 1,
+        last_action: bool = False,
+        encoding: str = "scan",
+        objects: int = 6,
+        no_return: float = 0.0,
+    ) -> None:
         if history < 1:
-            raise ValueError(f"history: must be >= 1 scans, got {history}")
+            raise ValueError(f"history: must be >= 1 frames, got {history}")
+        if encoding == "objects" and objects < 1:
+            raise ValueError(f"objects: must be >= 1, got {objects}")
         self.rays, self.history, self.last_action = int(rays), int(history), bool(last_action)
-        self._buffer = np.zeros(self.history * self.rays + (2 if self.last_action else 0), np.float32)
+        self.encoding, self.objects, self.no_return = encoding, int(objects), float(no_return)
+        self.frame = _frame_size(self.rays, encoding, self.objects)
+        self._buffer = np.zeros(self.history * self.frame + (2 if self.last_action else 0), np.float32)
 
     @property
     def size(self) -> int:
@@ -52,27 +147,30 @@ class ObservationHistory:
         return len(self._buffer)
 
     def reset(self, scan: np.ndarray) -> np.ndarray:
-        """Fill every history slot with ``scan`` (m, ``(rays,)``), zero the action; returns a copy."""
-        scan = self._checked(scan)
-        self._buffer[: self.history * self.rays] = np.tile(scan, self.history)
+        """Fill every history slot with the frame of ``scan`` (m, ``(rays,)``), zero the action;
+        returns a copy."""
+        frame = self._encode(scan)
+        self._buffer[: self.history * self.frame] = np.tile(frame, self.history)
         if self.last_action:
             self._buffer[-2:] = 0.0
         return self._buffer.copy()
 
     def push(self, scan: np.ndarray, action: np.ndarray | None = None) -> np.ndarray:
-        """Append ``scan`` (dropping the oldest) and record ``action`` (normalised ``(2,)``);
-        returns a copy of the observation."""
-        scan = self._checked(scan)
-        n = self.history * self.rays
+        """Append the frame of ``scan`` (dropping the oldest) and record ``action`` (normalised
+        ``(2,)``); returns a copy of the observation."""
+        frame = self._encode(scan)
+        n, f = self.history * self.frame, self.frame
         if self.history > 1:
-            self._buffer[: n - self.rays] = self._buffer[self.rays : n]
-        self._buffer[n - self.rays : n] = scan
+            self._buffer[: n - f] = self._buffer[f:n]
+        self._buffer[n - f : n] = frame
         if self.last_action:
             self._buffer[-2:] = 0.0 if action is None else np.asarray(action, np.float32).reshape(2)
         return self._buffer.copy()
 
-    def _checked(self, scan: np.ndarray) -> np.ndarray:
+    def _encode(self, scan: np.ndarray) -> np.ndarray:
         scan = np.asarray(scan, dtype=np.float32)
         if scan.shape != (self.rays,):
             raise ValueError(f"scan: expected shape ({self.rays},), got {scan.shape}")
-        return scan
+        if self.encoding == "scan":
+            return scan
+        return encode_objects(scan, self.objects, self.no_return)

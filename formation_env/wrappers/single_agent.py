@@ -7,8 +7,9 @@ Ids                   ``formation_env/JoinNear-v0``, ``JoinFar-v0``, ``Leave-v0`
                       ``LeaveInterior-v0`` (tasks ``configs/train/tasks/*.yaml``)
 Action space          ``Box(-1, 1, (2,), float32)``: body-frame (vx, vy) in units of
                       ``robot.max_speed`` (0.6 m/s by default)
-Observation space     ``Box`` of ``history * rays (+ 2)`` float32: the learner's last scans
-                      in m, oldest first, then its last action (:mod:`.observation`)
+Observation space     ``Box`` of ``history * frame (+ 2)`` float32: the learner's last scans
+                      (raw readings in m, or its nearest objects), oldest first, then its
+                      last action (:mod:`.observation`)
 Reward                :mod:`formation_env.scenario.tasks.learner`, term by term
 Termination           success (after ``success.settle`` s more), or a collision when
                       ``end_on_collision``
@@ -118,13 +119,17 @@ class SingleAgentEnv(gymnasium.Env):
         self.max_speed = float(probe.robot.max_speed)
         self.metadata = dict(self.metadata, render_fps=round(1.0 / probe.world.control_dt))
         obs = self.task.observation
-        self._history = ObservationHistory(lidar.rays, obs.history, obs.last_action)
+        self._history = ObservationHistory(
+            lidar.rays, obs.history, obs.last_action, obs.encoding, obs.objects, lidar.no_return
+        )
         self.observation_space = observation_space(
             lidar.rays,
             obs.history,
             obs.last_action,
             min(0.0, lidar.no_return),
             max(lidar.range_max, lidar.no_return),
+            obs.encoding,
+            obs.objects,
         )
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.parallel_env: FormationParallelEnv | None = None
