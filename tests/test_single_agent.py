@@ -162,16 +162,16 @@ def test_thesis_controller_does_not_leave_or_find_a_far_formation() -> None:
 def test_end_on_collision_terminates() -> None:
     env = SingleAgentEnv("leave_interior", others=ZeroPolicy())
     env.reset(seed=0)
-    obs, *_ = env.step(np.zeros(2))
-    neighbour = np.array([1.0, 0.0])  # drive east into the neighbour at 0.85 m
-    for _ in range(30):
-        _, _, terminated, truncated, info = env.step(neighbour)
+    world = env.parallel_env.world
+    me = world.robot(env.learner).position
+    neighbour = world.robot(env.plan.incumbents[0]).position  # the lattice centre's first ring
+    toward = (neighbour - me) / np.linalg.norm(neighbour - me)
+    for steps in range(1, 31):
+        _, _, terminated, truncated, info = env.step(toward)
         if terminated or truncated:
             break
-    if info["collision"]:
-        assert terminated and not info["is_success"]
-    else:  # the rotated lattice has no neighbour due east: nobody was hit, the learner left
-        assert info["collision_steps"] == 0
+    assert terminated and info["collision"] and not info["is_success"]
+    assert info["collision_steps"] == 1 and steps < 30
 
 
 def test_scripted_exit_policy_drives_away_from_what_it_sees() -> None:
