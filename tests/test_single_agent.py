@@ -166,12 +166,12 @@ def test_end_on_collision_terminates() -> None:
     me = world.robot(env.learner).position
     neighbour = world.robot(env.plan.incumbents[0]).position  # the lattice centre's first ring
     toward = (neighbour - me) / np.linalg.norm(neighbour - me)
-    for steps in range(1, 31):
+    for _ in range(30):
         _, _, terminated, truncated, info = env.step(toward)
         if terminated or truncated:
             break
     assert terminated and info["collision"] and not info["is_success"]
-    assert info["collision_steps"] == 1 and steps < 30
+    assert info["collision_steps"] == 1 and info["time"] < 3.0
 
 
 def test_scripted_exit_policy_drives_away_from_what_it_sees() -> None:
