@@ -1,6 +1,6 @@
 """Command line: ``formation-env`` (also ``python -m formation_env``).
 
-``formation-env run CONFIG [--policy NAME|PATH] [--seed N] [--set key=value ...] --out DIR``
+``formation-env run CONFIG [--policy NAME|PATH|PATH@ROLE+NAME] [--seed N] [--set key=value ...] --out DIR``
     one episode: ``metrics.json``, ``recording.npz`` (see :mod:`formation_env.analysis.recording`),
     ``config.yaml`` (the resolved scenario), the figures and an animation in ``DIR``.
 ``formation-env reproduce [--out runs/thesis] [--only NAME ...]``
@@ -16,9 +16,10 @@ stderr saying why) unless ``--force``. An existing ``--out`` of ``run`` is never
 without ``--force``; the refusal says whether the result there is up to date.
 
 Problems exit with status 2 and a message on stderr, never a traceback: a bad config, an
-unknown policy, a bad ``--set`` (the message names the ``--set`` it comes from), an ``--out``
-that cannot be written. A single problem takes one line; a config with several takes a header
-line and one line per problem.
+unknown policy or a bad policy spec, a model file that is missing, unreadable or made for
+another LIDAR (the message names the file), a bad ``--set`` (the message names the ``--set``
+it comes from), an ``--out`` that cannot be written. A single problem takes one line; a config
+with several takes a header line and one line per problem.
 After a run, ``run`` prints one line of results, then one ``not executed: ...`` line per
 scheduled event that did not happen (a spawn that gave up waiting for space or was still
 waiting at the end, a skipped leave).
@@ -130,7 +131,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("config", help="config path or shipped name (e.g. thesis/basic_4)")
     run.add_argument(
-        "--policy", help="thesis | thesis-estimator | zero | random | model path (default: the config's)"
+        "--policy",
+        help="a registered policy (thesis, thesis-estimator, zero, random, scripted-exit), a model "
+        "path (runs/x/model.zip; needs the 'train' extra) or MODEL@ROLE+POLICY, e.g. "
+        "model.zip@learner+thesis (ROLE: learner = the config's policy.learner, or an agent id); "
+        "default: the config's",
     )
     run.add_argument("--seed", help="episode seed (default: the config's)")
     run.add_argument(

@@ -8,18 +8,58 @@ their own ``pyproject.toml``::
 
 Each entry is a factory ``factory(env, **options) -> policy`` where the policy has
 ``reset(seed)`` and ``act(observations) -> actions``. The shipped ``baselines`` package
-registers ``thesis``, ``thesis-estimator``, ``zero`` and ``random``.
+registers ``thesis``, ``thesis-estimator``, ``zero``, ``random`` and ``learned``.
+
+Policy specs
+------------
+:func:`make_policy` takes a **spec**, one of:
+
+=============================  ===============================================================
+spec                           policy
+=============================  ===============================================================
+``thesis``                     the registered policy of that name, with ``options``
+``runs/x/model.zip``           a trained model (an existing file, or any name ending in
+                               ``.zip``): the ``learned`` entry, ``learned(env, path=spec)``;
+                               needs the ``train`` extra (``formation-env[train]``)
+``MODEL@ROLE+REST``            :class:`RoleMappedPolicy`: ``MODEL`` (a model path, or a
+                               registered name) drives one robot, ``REST`` (a registered name
+                               or model path) every other one, with ``options``
+=============================  ===============================================================
+
+``ROLE`` is ``learner``, the robot the scenario's ``policy.learner`` names (an error when it
+names none), or an agent id among the scenario's possible agents:
+``runs/join_near/model.zip@learner+thesis``, ``model.zip@nexus_2+thesis``. A spec that is an
+existing file is always a model path, even if it contains ``@``. Malformed specs raise a
+``ValueError`` with a one-line message naming the problem.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ENTRY_POINT_GROUP", "make_policy", "policy_names"]
+import numpy as np
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "LEARNED",
+    "PolicyPart",
+    "RoleMappedPolicy",
+    "RoleSpec",
+    "make_policy",
+    "parse_role_spec",
+    "policy_names",
+    "policy_parts",
+]
 
 ENTRY_POINT_GROUP = "formation_env.policies"
+#: The entry that loads trained models (``baselines.learned.policy:sb3_factory``).
+LEARNED = "learned"
+#: The role that names the scenario's ``policy.learner``.
+LEARNER_ROLE = "learner"
+_ROLE_FORMAT = "a role mapping is MODEL@ROLE+POLICY, e.g. model.zip@learner+thesis"
 
 
 def _entries() -> dict[str, Any]:
@@ -31,20 +71,162 @@ def policy_names() -> list[str]:
     return sorted(_entries())
 
 
-def make_policy(name: str, env: Any, **options: Any) -> Any:
-    """Build the policy registered as ``name`` for ``env``.
+def _unknown(name: str) -> ValueError:
+    return ValueError(f"unknown policy {name!r}; known policies: {', '.join(policy_names())}")
+
+
+@dataclass(frozen=True)
+class RoleSpec:
+    """A parsed ``MODEL@ROLE+REST`` spec (module docstring)."""
+
+    model: str
+    role: str
+    rest: str
+
+
+def parse_role_spec(spec: str) -> RoleSpec | None:
+    """The parts of a role-mapping spec; None when ``spec`` has no ``@`` (a plain spec).
 
     Raises:
-        ValueError: ``name`` is neither a registered policy nor a loadable model path (the
-            message lists the registered names).
+        ValueError: an ``@`` with MODEL, ROLE or ``+REST`` missing (one line naming which).
     """
-    entry = _entries().get(name)
+    if "@" not in spec:
+        return None
+    model, _, tail = spec.rpartition("@")
+    role, plus, rest = tail.partition("+")
+    missing = "MODEL" if not model else "ROLE" if not role else "+POLICY" if not (plus and rest) else None
+    if missing:
+        raise ValueError(f"policy {spec!r}: {_ROLE_FORMAT}; {missing} is missing")
+    return RoleSpec(model, role, rest)
+
+
+def _is_model_path(spec: str) -> bool:
+    """A plain spec that names a model file rather than a registered policy."""
+    return spec not in _entries() and (Path(spec).exists() or spec.endswith(".zip"))
+
+
+@dataclass(frozen=True)
+class PolicyPart:
+    """One registered policy a spec builds: its entry name and the model file it loads."""
+
+    entry: str
+    model: Path | None = None
+
+
+def _plain_part(spec: str, options: dict[str, Any]) -> PolicyPart:
+    if spec in _entries():
+        path = options.get("path") if spec == LEARNED else None
+        return PolicyPart(spec, None if path is None else Path(path))
+    if _is_model_path(spec):
+        return PolicyPart(LEARNED, Path(spec))
+    raise _unknown(spec)
+
+
+def policy_parts(spec: str, options: dict[str, Any] | None = None) -> list[PolicyPart]:
+    """The registered policies ``spec`` is made of (nothing is loaded; for result keys).
+
+    Raises:
+        ValueError: an unknown name or a malformed role mapping.
+    """
+    options = dict(options or {})
+    if spec in _entries() or Path(spec).is_file():
+        return [_plain_part(spec, options)]
+    roles = parse_role_spec(spec)
+    if roles is None:
+        return [_plain_part(spec, options)]
+    return [_plain_part(roles.model, {}), _plain_part(roles.rest, options)]
+
+
+def _learned_factory(spec: str) -> Any:
+    """The ``learned`` factory, or a ValueError saying to install the ``train`` extra."""
+    hint = "loading a trained model is provided by baselines.learned: install formation-env[train] (the 'train' extra)"
+    entry = _entries().get(LEARNED)
+    if entry is None:
+        raise ValueError(f"policy {spec!r}: {hint}; registered policies: {', '.join(policy_names())}")
+    try:
+        return entry.load()
+    except ImportError as exc:
+        raise ValueError(f"policy {spec!r}: {hint} ({exc})") from None
+
+
+def _role_agent(spec: str, role: str, env: Any) -> str:
+    """The agent id ``role`` names in ``env``'s scenario."""
+    config = getattr(env, "config", None)
+    scenario = getattr(config, "name", "of this env")
+    possible = list(getattr(env, "possible_agents", []) or [])
+    if role == LEARNER_ROLE:
+        learner = getattr(getattr(config, "policy", None), "learner", None)
+        if learner is None:
+            raise ValueError(f"policy {spec!r}: scenario {scenario} names no learner (policy.learner)")
+        return str(learner)
+    if role not in possible:
+        raise ValueError(
+            f"policy {spec!r}: role {role!r} is neither {LEARNER_ROLE!r} nor a robot of scenario "
+            f"{scenario} (possible agents: {', '.join(possible)})"
+        )
+    return role
+
+
+class RoleMappedPolicy:
+    """One robot driven by one policy, every other robot by another.
+
+    Each ``act`` gives ``agent``'s observation (when present) to ``role_policy`` and all other
+    observations to ``rest``, and merges the two action dicts in the order of the observations.
+    Both policies are called every time (with an empty dict when they have no agent), so each
+    forgets agents that are gone, as a :class:`~baselines.base.PerAgentPolicy` does.
+
+    Args:
+        agent: the id ``role_policy`` drives.
+        role_policy: a policy (``reset(seed)``, ``act(observations)``).
+        rest: the policy of every other agent.
+    """
+
+    def __init__(self, agent: str, role_policy: Any, rest: Any) -> None:
+        self.agent = agent
+        self.role_policy = role_policy
+        self.rest = rest
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reset both policies with ``seed``."""
+        self.role_policy.reset(seed)
+        self.rest.reset(seed)
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Actions (m/s, float32 ``(2,)``) of every agent in ``observations``."""
+        mine = {a: o for a, o in observations.items() if a == self.agent}
+        others = {a: o for a, o in observations.items() if a != self.agent}
+        actions = dict(self.rest.act(others))
+        actions.update(self.role_policy.act(mine))
+        return {agent: actions[agent] for agent in observations}
+
+
+def _make_plain(spec: str, env: Any, options: dict[str, Any]) -> Any:
+    entry = _entries().get(spec)
     if entry is not None:
         return entry.load()(env, **options)
-    if Path(name).exists():
-        raise ValueError(
-            f"policy {name!r}: loading a trained model is provided by baselines.learned "
-            "(install formation-env with the 'train' extra), which this version does not ship yet; "
-            f"registered policies: {', '.join(policy_names())}"
-        )
-    raise ValueError(f"unknown policy {name!r}; known policies: {', '.join(policy_names())}")
+    if _is_model_path(spec):
+        return _learned_factory(spec)(env, path=spec, **options)
+    raise _unknown(spec)
+
+
+def make_policy(name: str, env: Any, **options: Any) -> Any:
+    """Build the policy ``name`` (a spec: module docstring) for ``env``.
+
+    Options go to the registered policy; for a role mapping, to its ``REST`` policy.
+
+    Raises:
+        ValueError: an unknown name (the message lists the registered ones), a malformed role
+            mapping, a role the scenario does not have, a model that cannot be loaded (a
+            ``ModelLoadError`` of ``baselines.learned``), the ``train`` extra not installed.
+        TypeError: options the policy does not take.
+    """
+    if name in _entries() or Path(name).is_file():
+        return _make_plain(name, env, options)
+    roles = parse_role_spec(name)
+    if roles is None:
+        return _make_plain(name, env, options)
+    agent = _role_agent(name, roles.role, env)
+    for part in (roles.model, roles.rest):
+        if part not in _entries() and not _is_model_path(part):
+            raise ValueError(f"policy {name!r}: {_unknown(part)}")
+    return RoleMappedPolicy(agent, _make_plain(roles.model, env, {}), _make_plain(roles.rest, env, options))

@@ -1,10 +1,11 @@
-"""Shared test setup: headless rendering, hypothesis profile."""
+"""Shared test setup: headless rendering, hypothesis profile, tiny trained models."""
 
 import os
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -16,3 +17,68 @@ settings.register_profile(
     "mutate", parent=settings.get_profile("default"), max_examples=10, derandomize=True, database=None
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+
+# --------------------------------------------------------------------------- tiny trained models
+# Shared by tests/test_learned_policy.py and tests/test_policy_specs.py. stable-baselines3 and
+# torch (the 'train' extra) are imported inside the fixtures, so other tests never load them.
+
+#: The observation layout of the join_near task: one 360-ray scan and the last action.
+LEARNED_MANIFEST = {
+    "observation": {"rays": 360, "history": 1, "last_action": True},
+    "action": {"max_speed": 0.6},
+    "task": "join_near",
+    "learner": "nexus_1",
+}
+
+
+@pytest.fixture(scope="session")
+def learned_models(tmp_path_factory):
+    """``{"ppo": (model, path), "ppo_norm": (model, path, vec_normalize), "sac": (model, path)}``:
+    tiny models trained for a few steps on ``join_near``, saved with ``save_model``."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from baselines.learned import save_model
+    from formation_env.wrappers import SingleAgentEnv, make_learner_env
+
+    folder = tmp_path_factory.mktemp("models")
+    small = {"net_arch": [16, 16]}
+    ppo_args = {"n_steps": 64, "batch_size": 32, "n_epochs": 1, "seed": 0, "device": "cpu"}
+    models = {}
+    ppo = PPO("MlpPolicy", SingleAgentEnv("join_near"), policy_kwargs=small, **ppo_args).learn(64)
+    models["ppo"] = (ppo, save_model(ppo, folder / "ppo.zip", dict(LEARNED_MANIFEST, algorithm="ppo")))
+    venv = VecNormalize(DummyVecEnv([make_learner_env("join_near")]))
+    ppo_norm = PPO("MlpPolicy", venv, policy_kwargs=small, **ppo_args).learn(64)
+    path = save_model(ppo_norm, folder / "ppo_norm.zip", LEARNED_MANIFEST, normalizer=venv)
+    models["ppo_norm"] = (ppo_norm, path, venv)
+    sac = SAC(
+        "MlpPolicy",
+        SingleAgentEnv("join_near"),
+        learning_starts=0,
+        buffer_size=64,
+        batch_size=8,
+        seed=0,
+        device="cpu",
+        policy_kwargs=small,
+    ).learn(8)
+    models["sac"] = (sac, save_model(sac, folder / "sac.zip", dict(LEARNED_MANIFEST, algorithm="sac")))
+    return models
+
+
+@pytest.fixture(scope="session")
+def learner_observations():
+    """float32 ``(24, 362)``: join_near observation vectors of a seeded random walk."""
+    import numpy as np
+
+    from formation_env.wrappers import SingleAgentEnv
+
+    env = SingleAgentEnv("join_near")
+    observation, _ = env.reset(seed=3)
+    env.action_space.seed(3)
+    rows = []
+    for _ in range(24):
+        rows.append(observation)
+        observation, *_ = env.step(env.action_space.sample())
+    return np.stack(rows).astype(np.float32)

@@ -250,8 +250,10 @@ def test_thesis_controller_reads_desired_distance_when_first_seen():
     assert math.isclose(policy.states["nexus_1"].d, 0.8)
 
 
-def test_a_model_path_names_the_package_that_will_load_it(tmp_path):
+def test_a_model_path_goes_to_the_learned_policy(tmp_path):
+    # baselines.learned loads it (tests/test_policy_specs.py: models, role mappings, no 'train' extra)
+    pytest.importorskip("stable_baselines3")
     model = tmp_path / "model.zip"
     model.write_bytes(b"PK")
-    with pytest.raises(ValueError, match=r"model\.zip'.*baselines\.learned.*'train' extra"):
+    with pytest.raises(ValueError, match=r"model\.zip: not a zip archive"):
         make_policy(str(model), FakeEnv())

@@ -15,4 +15,4 @@ agents:
   - {name: nexus_4, position: [0.12, -0.67]}
 events:
   - {type: spawn, time: 30.0, name: nexus_2, position: [-0.30, 0.86]}
-policy: {name: thesis}
+policy: {name: thesis, learner: nexus_2}  # --policy MODEL@learner+thesis: the model drives nexus_2

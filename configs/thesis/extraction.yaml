@@ -16,4 +16,4 @@ agents:
   - {name: nexus_4, position: [0.12, -0.67]}
 events:
   - {type: exit, time: 30.0, name: nexus_2, speed: 0.4, timeout: 30.0}
-policy: {name: thesis}
+policy: {name: thesis, learner: nexus_2}  # --policy MODEL@learner+thesis: the model drives nexus_2

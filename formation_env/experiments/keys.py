@@ -13,11 +13,13 @@ no NaN) of these parts::
 
     {"key_version": 1,
      "scenario": the resolved config, ScenarioConfig.model_dump(mode="json"), without "policy",
-     "policy":   {"name": registered policy name, "options": its keyword options},
+     "policy":   {"name": the policy spec, "options": its keyword options,
+                  "models": {model path: SHA-256 of the file}   (only for specs with a model)},
      "seed":     the episode seed used (the one given, else the config's seed),
      "code":     {"formation_env": {"version": ..., "source_sha256": ...},
                   "<the policy's package>": {"version": ..., "source_sha256": ...},
-                  "numpy": version, "pymunk": version}}
+                  "numpy": version, "pymunk": version,
+                  "stable-baselines3": version, "torch": version   (only with a model)}}
 
 * ``scenario`` is everything the environment reads. The config's ``policy`` section is left
   out because it only names the default policy, which ``policy`` holds as actually used.
@@ -28,8 +30,13 @@ no NaN) of these parts::
   policies ``baselines``, e.g. its thesis controller) changes the key; moving the checkout
   does not.
 * The policy's package is the top-level package of its entry point's module
-  (:mod:`formation_env.policies`); versions are those of the installed distributions
-  (``"unknown"`` when not installed). numpy and pymunk are the libraries the numbers come from.
+  (:mod:`formation_env.policies`; a model path is built by the ``learned`` entry, a role
+  mapping ``MODEL@ROLE+REST`` by the entries of both parts); versions are those of the
+  installed distributions (``"unknown"`` when not installed). numpy and pymunk are the
+  libraries the numbers come from.
+* ``models`` holds the SHA-256 of every model file the spec loads (:func:`file_digest`), so a
+  retrained model invalidates the results made with the old one; the path is kept as given in
+  the spec (it is part of the name), so moving a model also changes the key.
 
 Not hashed, on purpose: where the result is written and where the config file lives (only its
 resolved content counts), the progress-bar and replay options (they shape outputs, not
@@ -58,7 +65,7 @@ from pathlib import Path
 from typing import Any
 
 from formation_env.config import ScenarioConfig
-from formation_env.policies import ENTRY_POINT_GROUP, policy_names
+from formation_env.policies import ENTRY_POINT_GROUP, PolicyPart, policy_names, policy_parts
 from formation_env.util.atomic import write_text_atomic
 
 __all__ = [
@@ -66,6 +73,7 @@ __all__ = [
     "KEY_VERSION",
     "KeyStatus",
     "ResultKey",
+    "file_digest",
     "key_status",
     "key_status_of",
     "read_key",
@@ -80,6 +88,8 @@ KEY_FILE = "key.json"
 KEY_VERSION = 1
 _ENV_PACKAGE = "formation_env"
 _DEPENDENCIES = ("numpy", "pymunk")
+#: Libraries a trained model's actions also come from (keyed only for specs with a model).
+_MODEL_DEPENDENCIES = ("stable-baselines3", "torch")
 
 
 def _canonical(parts: dict[str, Any]) -> str:
@@ -162,12 +172,36 @@ def _package_code_cached(package: str) -> tuple[str, str]:
     return (_version(distributions[0]) if distributions else "unknown", source_digest(source))
 
 
-def _policy_package(policy: str) -> str:
-    """Top-level package of the entry point registered as ``policy``."""
+def _entry_package(entry_name: str) -> str:
+    """Top-level package of the entry point registered as ``entry_name``."""
     for entry in entry_points(group=ENTRY_POINT_GROUP):
-        if entry.name == policy:
+        if entry.name == entry_name:
             return entry.module.split(".")[0]
-    raise ValueError(f"unknown policy {policy!r}; known policies: {', '.join(policy_names())}")
+    raise ValueError(f"unknown policy {entry_name!r}; known policies: {', '.join(policy_names())}")
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 hex of the bytes of ``path``."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _model_digests(policy: str, parts: list[PolicyPart]) -> dict[str, str]:
+    """``{model path as given: sha256}`` of the model files a policy spec loads."""
+    digests = {}
+    for part in parts:
+        if part.model is None:
+            continue
+        try:
+            digests[str(part.model)] = file_digest(part.model)
+        except OSError as exc:
+            raise ValueError(
+                f"policy {policy!r}: model {part.model} cannot be read ({exc.strerror or exc})"
+            ) from None
+    return digests
 
 
 def result_key(
@@ -177,26 +211,37 @@ def result_key(
 
     Args:
         config: the resolved scenario.
-        policy: a registered policy name (:mod:`formation_env.policies`).
+        policy: a policy spec (:mod:`formation_env.policies`): a registered name, a model
+            path or a role mapping.
         policy_options: the policy's keyword options, as passed to its factory.
         seed: the episode seed; None = ``config.seed`` (what the episode then uses).
 
     Raises:
-        ValueError: ``policy`` is not registered, or an option is not JSON-serializable.
+        ValueError: ``policy`` is not registered nor a model path, a model file cannot be
+            read, or an option is not JSON-serializable.
     """
     scenario = config.model_dump(mode="json")
     scenario.pop("policy", None)
-    package = _policy_package(policy)
-    code: dict[str, Any] = {_ENV_PACKAGE: _package_code(_ENV_PACKAGE), package: _package_code(package)}
+    parts_of_policy = policy_parts(policy, policy_options)
+    code: dict[str, Any] = {_ENV_PACKAGE: _package_code(_ENV_PACKAGE)}
+    for part in parts_of_policy:
+        package = _entry_package(part.entry)
+        code[package] = _package_code(package)
     code.update({name: _version(name) for name in _DEPENDENCIES})
+    models = _model_digests(policy, parts_of_policy)
+    if models:  # a model's actions are computed by torch through stable-baselines3
+        code.update({name: _version(name) for name in _MODEL_DEPENDENCIES})
     try:
         options = json.loads(json.dumps(dict(policy_options), sort_keys=True, allow_nan=False))
     except (TypeError, ValueError) as exc:
         raise ValueError(f"policy {policy!r}: options {policy_options!r} cannot be keyed: {exc}") from None
+    policy_part: dict[str, Any] = {"name": policy, "options": options}
+    if models:
+        policy_part["models"] = models
     parts = {
         "key_version": KEY_VERSION,
         "scenario": scenario,
-        "policy": {"name": policy, "options": options},
+        "policy": policy_part,
         "seed": config.seed if seed is None else int(seed),
         "code": code,
     }
@@ -239,6 +284,7 @@ _PART_WORDS = (
     ("scenario", "config"),
     ("policy.name", "policy"),
     ("policy.options", "policy options"),
+    ("policy.models", "model"),
     ("seed", "seed"),
     ("code", "code"),
 )

@@ -1,0 +1,34 @@
+"""Learned policies: trained stable-baselines3 models, saved with a manifest, loaded safely.
+
+Needs the ``train`` extra (``pip install formation-env[train]``: stable-baselines3, torch).
+
+==============================  ==========================================================
+module                          contents
+==============================  ==========================================================
+``baselines.learned.manifest``  the manifest ``formation_env.json`` and its validation
+``baselines.learned.normalizer``  :class:`ObservationNormalizer`, ``VecNormalize`` stats
+                                as plain arrays (``normalizer.npz``)
+``baselines.learned.model_io``  :func:`save_model`, :func:`load_model` (no unpickling),
+                                :class:`LoadedModel`, :class:`ModelLoadError`
+``baselines.learned.policy``    :class:`SB3Policy`, registered as ``learned``: any model
+                                path given as a policy (``--policy runs/x/model.zip``)
+==============================  ==========================================================
+"""
+
+from baselines.learned.manifest import ManifestError, check_manifest
+from baselines.learned.model_io import LoadedModel, ModelLoadError, load_model, network_of, save_model
+from baselines.learned.normalizer import ObservationNormalizer
+from baselines.learned.policy import SB3Policy, sb3_factory
+
+__all__ = [
+    "LoadedModel",
+    "ManifestError",
+    "ModelLoadError",
+    "ObservationNormalizer",
+    "SB3Policy",
+    "check_manifest",
+    "load_model",
+    "network_of",
+    "save_model",
+    "sb3_factory",
+]

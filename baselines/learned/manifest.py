@@ -1,0 +1,194 @@
+"""The manifest of a trained model: ``formation_env.json`` inside the model's zip archive.
+
+The manifest says everything needed to rebuild the network and feed it without unpickling
+anything from the archive (:mod:`baselines.learned.model_io`)::
+
+    {"format": 1,
+     "algorithm": "ppo" | "sac",
+     "observation": {"rays": int, "history": int, "last_action": bool,
+                     "size": int, "low": float, "high": float},
+     "action": {"size": 2, "max_speed": float},
+     "network": {"net_arch": [int, ...] | {"pi": [...], "vf" | "qf": [...]},
+                 "activation": "tanh" | "relu"},
+     "task": str, "learner": str, "normalizer": bool}
+
+=================  =======================================================================
+field              meaning
+=================  =======================================================================
+``format``         version of this layout (1)
+``algorithm``      the stable-baselines3 algorithm: ``ppo`` (``ActorCriticPolicy``) or
+                   ``sac`` (``SACPolicy``; only its actor is rebuilt for acting)
+``observation``    the vector of :class:`formation_env.wrappers.ObservationHistory`:
+                   ``history`` scans of ``rays`` readings (m, oldest first), then the last
+                   normalised action if ``last_action``; ``size = history * rays + 2 *
+                   last_action``; ``low``/``high`` bound the readings (m)
+``action``         ``size`` 2: body-frame (vx, vy) in ``[-1, 1]``, times ``max_speed``
+                   (m/s) gives the command
+``network``        SB3's ``net_arch`` and the activation function of the hidden layers
+``task``           name of the learner task the model was trained on
+``learner``        agent id of the learner in that task
+``normalizer``     the archive holds ``normalizer.npz`` (observation statistics of a
+                   ``VecNormalize``)
+=================  =======================================================================
+
+Other keys (the trainer's notes: seed, timesteps, ...) are kept as they are and not read.
+:func:`check_manifest` validates a manifest and raises :class:`ManifestError` naming the
+first bad field in dotted form (``observation.rays``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = ["ACTIVATIONS", "ALGORITHMS", "FORMAT", "ManifestError", "check_manifest", "observation_size"]
+
+#: Version of the manifest layout this module reads and writes.
+FORMAT = 1
+#: Algorithms a manifest may name.
+ALGORITHMS = ("ppo", "sac")
+#: Activation functions a manifest may name (the torch classes are in ``model_io``).
+ACTIVATIONS = ("tanh", "relu")
+#: The critic's key in a dict ``net_arch``, per algorithm.
+_CRITIC_KEY = {"ppo": "vf", "sac": "qf"}
+
+
+class ManifestError(ValueError):
+    """A manifest field is missing or has a bad value.
+
+    Attributes:
+        field: dotted name of the field (``observation.rays``).
+    """
+
+    def __init__(self, field: str, problem: str) -> None:
+        self.field = field
+        self.problem = problem
+        super().__init__(f"field {field!r}: {problem}")
+
+
+def observation_size(rays: int, history: int, last_action: bool) -> int:
+    """Length of the observation vector: ``history * rays + 2 * last_action``."""
+    return history * rays + (2 if last_action else 0)
+
+
+def _get(section: dict[str, Any], name: str, prefix: str = "") -> Any:
+    field = f"{prefix}{name}"
+    if name not in section:
+        raise ManifestError(field, "missing")
+    return section[name]
+
+
+def _int(section: dict[str, Any], name: str, prefix: str = "", minimum: int = 1) -> int:
+    value = _get(section, name, prefix)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ManifestError(f"{prefix}{name}", f"expected an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def _bool(section: dict[str, Any], name: str, prefix: str = "") -> bool:
+    value = _get(section, name, prefix)
+    if not isinstance(value, bool):
+        raise ManifestError(f"{prefix}{name}", f"expected true or false, got {value!r}")
+    return value
+
+
+def _float(section: dict[str, Any], name: str, prefix: str = "") -> float:
+    value = _get(section, name, prefix)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ManifestError(f"{prefix}{name}", f"expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _str(section: dict[str, Any], name: str) -> str:
+    value = _get(section, name)
+    if not isinstance(value, str) or not value:
+        raise ManifestError(name, f"expected a non-empty string, got {value!r}")
+    return value
+
+
+def _section(manifest: dict[str, Any], name: str) -> dict[str, Any]:
+    value = _get(manifest, name)
+    if not isinstance(value, dict):
+        raise ManifestError(name, f"expected an object, got {value!r}")
+    return value
+
+
+def _layers(value: Any, field: str) -> list[int]:
+    if not isinstance(value, list) or not all(
+        isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in value
+    ):
+        raise ManifestError(field, f"expected a list of layer widths >= 1, got {value!r}")
+    return list(value)
+
+
+def _net_arch(value: Any, algorithm: str) -> list[int] | dict[str, list[int]]:
+    field = "network.net_arch"
+    if isinstance(value, dict):
+        keys = ("pi", _CRITIC_KEY[algorithm])
+        if sorted(value) != sorted(keys):
+            raise ManifestError(
+                field, f"a dict net_arch of {algorithm} has exactly the keys {keys}, got {value!r}"
+            )
+        return {k: _layers(value[k], f"{field}.{k}") for k in keys}
+    return _layers(value, field)
+
+
+def check_manifest(manifest: Any) -> dict[str, Any]:
+    """A validated copy of ``manifest`` (the module docstring gives the layout).
+
+    Raises:
+        ManifestError: the first missing or bad field, by its dotted name.
+    """
+    if not isinstance(manifest, dict):
+        raise ManifestError("(top level)", f"expected an object, got {type(manifest).__name__}")
+    out = dict(manifest)
+    if _get(manifest, "format") != FORMAT or isinstance(manifest["format"], bool):
+        raise ManifestError("format", f"expected {FORMAT}, got {manifest['format']!r}")
+    algorithm = _get(manifest, "algorithm")
+    if algorithm not in ALGORITHMS:
+        raise ManifestError("algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+
+    obs = _section(manifest, "observation")
+    rays = _int(obs, "rays", "observation.")
+    history = _int(obs, "history", "observation.")
+    last_action = _bool(obs, "last_action", "observation.")
+    size = _int(obs, "size", "observation.")
+    if size != observation_size(rays, history, last_action):
+        raise ManifestError(
+            "observation.size",
+            f"{size} is not history * rays + 2 * last_action = {observation_size(rays, history, last_action)}",
+        )
+    low, high = _float(obs, "low", "observation."), _float(obs, "high", "observation.")
+    if not low < high:
+        raise ManifestError("observation.high", f"must exceed observation.low ({low}), got {high}")
+    out["observation"] = {
+        **obs,
+        "rays": rays,
+        "history": history,
+        "last_action": last_action,
+        "size": size,
+        "low": low,
+        "high": high,
+    }
+
+    action = _section(manifest, "action")
+    if _get(action, "size", "action.") != 2 or isinstance(action["size"], bool):
+        raise ManifestError("action.size", f"expected 2 (vx, vy), got {action['size']!r}")
+    max_speed = _float(action, "max_speed", "action.")
+    if not max_speed > 0:
+        raise ManifestError("action.max_speed", f"expected a speed > 0 m/s, got {max_speed}")
+    out["action"] = {**action, "size": 2, "max_speed": max_speed}
+
+    network = _section(manifest, "network")
+    net_arch = _net_arch(_get(network, "net_arch", "network."), algorithm)
+    activation = _get(network, "activation", "network.")
+    if activation not in ACTIVATIONS:
+        raise ManifestError(
+            "network.activation", f"expected one of {', '.join(ACTIVATIONS)}, got {activation!r}"
+        )
+    out["network"] = {**network, "net_arch": net_arch, "activation": activation}
+
+    out["task"] = _str(manifest, "task")
+    out["learner"] = _str(manifest, "learner")
+    out["normalizer"] = _bool(manifest, "normalizer")
+    return out
