@@ -64,6 +64,18 @@ def learned_models(tmp_path_factory):
         policy_kwargs=small,
     ).learn(8)
     models["sac"] = (sac, save_model(sac, folder / "sac.zip", dict(LEARNED_MANIFEST, algorithm="sac")))
+    objects = ["observation.encoding=objects", "observation.objects=4", "observation.history=2"]
+    ppo_objects = PPO(
+        "MlpPolicy",
+        SingleAgentEnv("join_near", overrides=objects),
+        policy_kwargs=dict(net_arch=[16, 16]),
+        **ppo_args,
+    ).learn(64)
+    manifest = dict(LEARNED_MANIFEST, algorithm="ppo")
+    manifest["observation"] = dict(
+        manifest["observation"], history=2, encoding="objects", objects=4, low=0.0, high=12.0
+    )
+    models["ppo_objects"] = (ppo_objects, save_model(ppo_objects, folder / "ppo_objects.zip", manifest))
     return models
 
 

@@ -84,6 +84,9 @@ def test_loaded_model_acts_bit_for_bit_as_sb3(learned_models, learner_observatio
         "rays": 360,
         "history": 1,
         "last_action": True,
+        "encoding": "scan",
+        "objects": 6,
+        "no_return": 0.0,
         "size": 362,
         "low": 0.0,
         "high": 12.0,
@@ -225,7 +228,7 @@ def test_load_errors_name_the_file_and_the_problem(learned_models, tmp_path):
     no_task = with_manifest("task.zip", lambda m: m.pop("task"))
     assert problem(no_task) == "formation_env.json: field 'task': missing"
     bad_size = with_manifest("size.zip", lambda m: m["observation"].update(size=360))
-    assert "field 'observation.size': 360 is not history * rays" in problem(bad_size)
+    assert "field 'observation.size': 360 is not history * frame + 2 * last_action = 362" in problem(bad_size)
     bad_algorithm = with_manifest("algo.zip", lambda m: m.update(algorithm="dqn"))
     assert problem(bad_algorithm).startswith(
         "formation_env.json: field 'algorithm': expected one of ppo, sac"
@@ -302,6 +305,23 @@ def test_sb3_policy_sees_what_single_agent_env_shows_the_model(learned_models):
         command = policy.act({env.learner: env.learner_scan})[env.learner]
         np.testing.assert_array_equal(policy.states[env.learner].observation, observation)
         assert command.dtype == np.float32 and command.shape == (2,)
+        np.testing.assert_array_equal(command, (action.astype(np.float64) * 0.6).astype(np.float32))
+        observation, *_ = env.step(action)
+
+
+def test_sb3_policy_with_the_objects_encoding_and_history(learned_models):
+    """The objects encoding with two frames: the policy builds the vectors SingleAgentEnv builds."""
+    model, path = learned_models["ppo_objects"]
+    overrides = ["observation.encoding=objects", "observation.objects=4", "observation.history=2"]
+    env = SingleAgentEnv("join_near", overrides=overrides)
+    observation, _ = env.reset(seed=2)
+    assert observation.shape == (2 * 3 * 4 + 2,)
+    policy = SB3Policy(path, env.parallel_env)
+    policy.reset(seed=2)
+    for _ in range(8):
+        action, _ = model.predict(observation, deterministic=True)
+        command = policy.act({env.learner: env.learner_scan})[env.learner]
+        np.testing.assert_array_equal(policy.states[env.learner].observation, observation)
         np.testing.assert_array_equal(command, (action.astype(np.float64) * 0.6).astype(np.float32))
         observation, *_ = env.step(action)
 

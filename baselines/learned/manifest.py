@@ -6,6 +6,7 @@ anything from the archive (:mod:`baselines.learned.model_io`)::
     {"format": 1,
      "algorithm": "ppo" | "sac",
      "observation": {"rays": int, "history": int, "last_action": bool,
+                     "encoding": "scan" | "objects", "objects": int, "no_return": float,
                      "size": int, "low": float, "high": float},
      "action": {"size": 2, "max_speed": float},
      "network": {"net_arch": [int, ...] | {"pi": [...], "vf" | "qf": [...]},
@@ -19,9 +20,13 @@ field              meaning
 ``algorithm``      the stable-baselines3 algorithm: ``ppo`` (``ActorCriticPolicy``) or
                    ``sac`` (``SACPolicy``; only its actor is rebuilt for acting)
 ``observation``    the vector of :class:`formation_env.wrappers.ObservationHistory`:
-                   ``history`` scans of ``rays`` readings (m, oldest first), then the last
-                   normalised action if ``last_action``; ``size = history * rays + 2 *
-                   last_action``; ``low``/``high`` bound the readings (m)
+                   ``history`` frames of scans of ``rays`` readings (oldest first), then the
+                   last normalised action if ``last_action``; a frame is the scan
+                   (``encoding`` ``scan``, the default, ``rays`` values in m) or its
+                   ``objects`` nearest objects (``objects``: ``3 * objects`` values);
+                   ``no_return`` is the scan's no-return reading (default 0);
+                   ``size = history * frame + 2 * last_action``; ``low``/``high`` bound
+                   the readings (m)
 ``action``         ``size`` 2: body-frame (vx, vy) in ``[-1, 1]``, times ``max_speed``
                    (m/s) gives the command
 ``network``        SB3's ``net_arch`` and the activation function of the hidden layers
@@ -66,9 +71,17 @@ class ManifestError(ValueError):
         super().__init__(f"field {field!r}: {problem}")
 
 
-def observation_size(rays: int, history: int, last_action: bool) -> int:
-    """Length of the observation vector: ``history * rays + 2 * last_action``."""
-    return history * rays + (2 if last_action else 0)
+#: Frame encodings a manifest may name (:mod:`formation_env.wrappers.observation`).
+ENCODINGS = ("scan", "objects")
+
+
+def observation_size(
+    rays: int, history: int, last_action: bool, encoding: str = "scan", objects: int = 6
+) -> int:
+    """Length of the observation vector: ``history * frame + 2 * last_action`` with ``frame``
+    ``rays`` (``scan``) or ``3 * objects`` (``objects``)."""
+    frame = rays if encoding == "scan" else 3 * objects
+    return history * frame + (2 if last_action else 0)
 
 
 def _get(section: dict[str, Any], name: str, prefix: str = "") -> Any:
@@ -152,11 +165,18 @@ def check_manifest(manifest: Any) -> dict[str, Any]:
     rays = _int(obs, "rays", "observation.")
     history = _int(obs, "history", "observation.")
     last_action = _bool(obs, "last_action", "observation.")
-    size = _int(obs, "size", "observation.")
-    if size != observation_size(rays, history, last_action):
+    encoding = obs.get("encoding", "scan")
+    if encoding not in ENCODINGS:
         raise ManifestError(
-            "observation.size",
-            f"{size} is not history * rays + 2 * last_action = {observation_size(rays, history, last_action)}",
+            "observation.encoding", f"expected one of {', '.join(ENCODINGS)}, got {encoding!r}"
+        )
+    objects = _int(obs, "objects", "observation.") if "objects" in obs else 6
+    no_return = _float(obs, "no_return", "observation.") if "no_return" in obs else 0.0
+    size = _int(obs, "size", "observation.")
+    expected = observation_size(rays, history, last_action, encoding, objects)
+    if size != expected:
+        raise ManifestError(
+            "observation.size", f"{size} is not history * frame + 2 * last_action = {expected}"
         )
     low, high = _float(obs, "low", "observation."), _float(obs, "high", "observation.")
     if not low < high:
@@ -166,6 +186,9 @@ def check_manifest(manifest: Any) -> dict[str, Any]:
         "rays": rays,
         "history": history,
         "last_action": last_action,
+        "encoding": encoding,
+        "objects": objects,
+        "no_return": no_return,
         "size": size,
         "low": low,
         "high": high,

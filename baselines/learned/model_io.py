@@ -151,7 +151,13 @@ def _completed(model: Any, manifest: dict[str, Any], normalizer: Any) -> dict[st
     if isinstance(obs, dict):
         obs = out["observation"] = dict(obs)
         try:
-            size = observation_size(int(obs["rays"]), int(obs["history"]), bool(obs["last_action"]))
+            size = observation_size(
+                int(obs["rays"]),
+                int(obs["history"]),
+                bool(obs["last_action"]),
+                obs.get("encoding", "scan"),
+                int(obs.get("objects", 6)),
+            )
         except (KeyError, TypeError, ValueError):
             size = None  # check_manifest names the field
         obs.setdefault("size", size)
@@ -223,7 +229,15 @@ def save_model(model: Any, path: str | Path, manifest: dict[str, Any], normalize
 def _build_network(manifest: dict[str, Any]) -> BasePolicy:
     """The acting network the manifest describes, with fresh weights, in evaluation mode."""
     obs = manifest["observation"]
-    observations = observation_space(obs["rays"], obs["history"], obs["last_action"], obs["low"], obs["high"])
+    observations = observation_space(
+        obs["rays"],
+        obs["history"],
+        obs["last_action"],
+        obs["low"],
+        obs["high"],
+        obs["encoding"],
+        obs["objects"],
+    )
     actions = spaces.Box(-1.0, 1.0, (2,), np.float32)
     network = manifest["network"]
     activation = _ACTIVATIONS[network["activation"]]

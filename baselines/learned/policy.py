@@ -79,6 +79,9 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         self.rays = int(observation["rays"])
         self.history = int(observation["history"])
         self.last_action = bool(observation["last_action"])
+        self.encoding = str(observation["encoding"])
+        self.objects = int(observation["objects"])
+        self.no_return = float(observation["no_return"])
         self.max_speed = self.model.max_speed
         if env is not None:
             rays = _env_rays(env)
@@ -100,7 +103,11 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         return cls(path, env)
 
     def initial_state(self, agent_id: str) -> LearnedAgentState:
-        return LearnedAgentState(ObservationHistory(self.rays, self.history, self.last_action))
+        return LearnedAgentState(
+            ObservationHistory(
+                self.rays, self.history, self.last_action, self.encoding, self.objects, self.no_return
+            )
+        )
 
     def _observe(self, state: LearnedAgentState, scan: np.ndarray) -> np.ndarray:
         if state.started:
