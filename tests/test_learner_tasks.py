@@ -272,13 +272,14 @@ def test_reward_terms_by_hand() -> None:
     reward, terms = learner_reward(task, s, np.array([0.5, -1.0], np.float32))
     w = task.reward
     assert terms["progress"] == pytest.approx(w.progress * 0.1)
-    assert terms["error"] == pytest.approx(-w.error * s.learner_squared_error)
+    assert terms["error"] == pytest.approx(-w.error * s.learner_abs_error)
     assert terms["displacement"] == pytest.approx(-w.displacement * 0.02)
     assert terms["edge_peak"] == pytest.approx(-w.edge_peak * s.peak_edge_error)
     assert terms["collision"] == -w.collision
     assert terms["effort"] == pytest.approx(-w.effort * 1.25)
-    assert terms["time"] == -w.time and terms["success"] == 0.0
+    assert terms["time"] == -w.time and terms["success"] == 0.0 and terms["hold"] == 0.0
     assert reward == pytest.approx(sum(terms.values()))
     # the learner's two edges, each 0.2 m short of the slot: e = |p - p_j| - 0.05 - 0.8
     errors = [math.dist(q[0], q[k]) - 0.85 for k in (1, 2)]
     assert s.learner_squared_error == pytest.approx(sum(e * e for e in errors))
+    assert s.learner_abs_error == pytest.approx(sum(abs(e) for e in errors))

@@ -118,7 +118,8 @@ class RewardWeights(StrictModel):
     collision: Float = Field(1.0, ge=0, description="per step in which the learner touches anything")
     effort: Float = Field(0.01, ge=0, description="per step, times |a|^2 of the normalised action")
     time: Float = Field(0.01, ge=0, description="per step")
-    success: Float = Field(10.0, ge=0, description="once, when the episode succeeds")
+    hold: Float = Field(0.1, ge=0, description="per step in which the success condition holds")
+    success: Float = Field(20.0, ge=0, description="once, when the episode succeeds")
 
 
 class ObservationConfig(StrictModel):

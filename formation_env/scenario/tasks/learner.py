@@ -23,13 +23,14 @@ term            value                                                           
 ``progress``    ``+w * delta``; join: decrease of the distance to the target slot,     1/m
                 leave: increase of the clearance ``min_j |p_l - p_j| - mast_radius``
                 (capped at ``neighbor_range + 0.1`` m)
-``error``       join only: ``-w * sum_j e_lj^2`` over the learner's true neighbours    1/m^2
+``error``       join only: ``-w * sum_j |e_lj|`` over the learner's true neighbours    1/m
 ``displacement`` ``-w * growth of peak_displacement`` this step (so the episode's       1/m
                 total is ``-w * peak_displacement``)
 ``edge_peak``   ``-w * growth of peak_edge_error`` this step                           1/m
 ``collision``   ``-w`` in each step the learner touches anything                       1
 ``effort``      ``-w * |a|^2``, ``a`` the normalised action in ``[-1, 1]^2``            1
 ``time``        ``-w`` per step                                                        1
+``hold``        ``+w`` in each step the success condition holds                         1
 ``success``     ``+w`` once, in the step the episode becomes a success                 1
 =============== ====================================================================== ===========
 """
@@ -67,6 +68,7 @@ class MeasuresSnapshot:
         learner_neighbors: the learner's true neighbours now.
         learner_within: of those, how many have ``|e| < tolerance``.
         learner_squared_error: ``sum_j e_lj^2`` over them, m^2.
+        learner_abs_error: ``sum_j |e_lj|`` over them, m.
         collided: the learner touches something now.
         collision_steps: steps so far in which it touched something.
         target: join: distance to the target slot, m; leave: capped clearance, m.
@@ -85,6 +87,7 @@ class MeasuresSnapshot:
     learner_neighbors: int
     learner_within: int
     learner_squared_error: float
+    learner_abs_error: float
     collided: bool
     collision_steps: int
     target: float
@@ -213,6 +216,7 @@ class LearnerMeasures:
             learner_neighbors=len(errors),
             learner_within=within,
             learner_squared_error=float(np.sum(errors * errors)),
+            learner_abs_error=float(np.sum(np.abs(errors))),
             collided=collided,
             collision_steps=collision_steps,
             target=target,
@@ -233,12 +237,13 @@ def learner_reward(
     w = task.reward
     terms = {
         "progress": w.progress * step.progress,
-        "error": -w.error * step.learner_squared_error if task.kind == "join" else 0.0,
+        "error": -w.error * step.learner_abs_error if task.kind == "join" else 0.0,
         "displacement": -w.displacement * step.displacement_growth,
         "edge_peak": -w.edge_peak * step.edge_peak_growth,
         "collision": -w.collision * float(step.collided),
         "effort": -w.effort * float(np.dot(action, action)),
         "time": -w.time,
+        "hold": w.hold * float(step.condition),
         "success": w.success * float(step.succeeded_now),
     }
     return float(sum(terms.values())), terms
