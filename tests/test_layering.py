@@ -39,8 +39,9 @@ ALLOWED: dict[str, frozenset[str]] = {
     "experiments": frozenset({*_CORE, "env", "vector", "wrappers", "analysis", "viz", "policies"}),
     "cli": frozenset({"experiments", "config", "policies", "util"}),
     "root": frozenset({"config", "env", "vector", "cli"}),
+    # experiments: baselines.learned judges models with experiments.learner_eval
     "baselines": frozenset(
-        {*_CORE, "env", "vector", "wrappers", "integrations", "policies", "analysis", "root"}
+        {*_CORE, "env", "vector", "wrappers", "integrations", "policies", "analysis", "experiments", "root"}
     ),
 }
 

@@ -1,0 +1,35 @@
+# PPO on the leave_interior task (configs/train/tasks/leave_interior.yaml): the learner
+# is the centre of a hexagon of six neighbours and must slip out between two of them
+# without contact; the comparisons are the thesis controller and the scripted exit.
+#
+# Budget: one core, n_envs 1. Measured on a loaded 2-core VM (train.py, 20k steps of
+# join_near pinned to one core): ~500 samples/s; with 7-10 robots this env is ~15 % slower
+# than join_near's, so 1M steps take ~40 min (~30 min on an idle core); eval.json reports
+# the split. The reward weights and the budget are for tuning (task_overrides, or the
+# task file).
+name: leave_interior
+description: PPO, 1M steps, [128, 128] tanh, VecNormalize; vs the thesis controller and scripted exit.
+task: leave_interior
+task_overrides: []
+algorithm: ppo
+hyperparameters:
+  n_steps: 2048          # env steps per rollout (per env)
+  batch_size: 256        # minibatch of the updates
+  n_epochs: 10           # passes over each rollout
+  learning_rate: 3.0e-4
+  gamma: 0.99            # discount per 0.1 s step: a 10 s horizon
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+network: {net_arch: [128, 128], activation: tanh}
+n_envs: 1
+vec_env: auto            # subprocess workers when n_envs > 1
+normalize: {observations: true, rewards: true, clip_obs: 10.0}
+total_timesteps: 1000000
+seed: 0
+torch_threads: 1         # one thread is fastest for a [128, 128] network
+evaluation:
+  every: 50000                     # 20 learning-curve rows
+  validation_seeds: [10000, 10010] # during training
+  test_seeds: [20000, 20020]       # final report only (eval.json)
+checkpoint: {every: 100000, keep: 3}

@@ -1,0 +1,337 @@
+"""The trainer (``train.py``, :mod:`baselines.learned`): a run writes every promised file,
+resumes where it stopped, stops cleanly on SIGINT, and refuses bad requests in one line
+without touching ``--out``.
+
+Runs are tiny (2048 PPO steps, 5 s episodes, a [32, 32] network, 2 seeds per evaluation) so
+that they show the plumbing, not learning.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3 import PPO, SAC
+
+from baselines.learned.algorithms import hyperparameter_problems
+from baselines.learned.callbacks import EveryNSteps
+from baselines.learned.checkpoints import list_checkpoints
+from baselines.learned.cli import main, split_sets
+from baselines.learned.config import load_train_config, resolve_task, training_seed
+from baselines.learned.curve import COLUMNS, read_curve
+from baselines.learned.rundir import RunDirError, check_out
+from baselines.learned.trainer import train
+from formation_env.config import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+TASKS = ("join_near", "join_far", "leave", "leave_interior")
+
+
+def smoke_config(task: str = "join_near", **changes) -> dict:
+    """A train config that runs in seconds: evaluation and checkpoints every 1024 steps."""
+    config = {
+        "name": f"smoke_{task}",
+        "task": task,
+        "task_overrides": ["max_time=5.0"],
+        "algorithm": "ppo",
+        "hyperparameters": {"n_steps": 256, "batch_size": 64, "n_epochs": 2},
+        "network": {"net_arch": [32, 32], "activation": "tanh"},
+        "total_timesteps": 2048,
+        "evaluation": {"every": 1024, "validation_seeds": [10000, 10002], "test_seeds": [20000, 20002]},
+        "checkpoint": {"every": 1024, "keep": 2},
+    }
+    config.update(changes)
+    return config
+
+
+def run(config: dict, out: Path, **kwargs):
+    return train(config, out, progress=False, echo=None, **kwargs)
+
+
+# --------------------------------------------------------------------------- whole runs
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_a_smoke_run_writes_every_file(task: str, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    result = run(smoke_config(task), out, command="python train.py --smoke")
+    assert result.timesteps == 2048
+
+    # the inference archive: SB3 loads it, the manifest describes the observation
+    with zipfile.ZipFile(out / "model.zip") as archive:
+        manifest = json.loads(archive.read("formation_env.json"))
+    assert manifest["algorithm"] == "ppo" and manifest["task"] == task and manifest["normalizer"] is True
+    assert manifest["observation"]["size"] == 362 and manifest["observation"]["rays"] == 360
+    assert manifest["action"] == {"size": 2, "max_speed": 0.6}
+    assert PPO.load(out / "model.zip").num_timesteps == 2048
+    assert (out / "vecnormalize.pkl").is_file()
+
+    # config.yaml: the resolved config, task inline, trains the same run again
+    again = load_train_config(out / "config.yaml")
+    assert again.task_overrides == [] and isinstance(again.task, dict)
+    assert resolve_task(again) == resolve_task(load_train_config(smoke_config(task)))
+
+    # eval.json: learned vs the comparisons on the test seeds, with the time split
+    report = json.loads((out / "eval.json").read_text())
+    expected = {"learned", "thesis"} | ({"scripted-exit"} if task.startswith("leave") else set())
+    assert set(report["summaries"]) == set(report["episodes"]) == expected
+    assert all([row["seed"] for row in rows] == [20000, 20001] for rows in report["episodes"].values())
+    assert report["total_timesteps"] == 2048 and report["command"] == "python train.py --smoke"
+    split = report["time_split"]
+    assert all(split[part] >= 0 for part in ("env", "policy", "update", "evaluation", "checkpoint"))
+    assert split["env"] > 0 and split["update"] > 0 and split["other"] >= 0
+    assert report["samples_per_second"] == pytest.approx(2048 / split["wall"])
+
+    # the learning curve: rows at 0 and at each evaluation, the figure
+    rows = read_curve(out / "learning_curve.csv")
+    assert [r["timesteps"] for r in rows] == [0, 1024, 2048]
+    assert (out / "learning_curve.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
+    assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    # checkpoints: the newest two, complete; tensorboard events
+    assert [c.step for c in list_checkpoints(out)] == [1024, 2048]
+    newest = out / "checkpoints" / "step_2048"
+    assert {p.name for p in newest.iterdir()} == {
+        "model.zip",
+        "vecnormalize.pkl",
+        "learning_curve.csv",
+        "state.json",
+    }
+    assert list((out / "tensorboard").glob("events.out.tfevents.*"))
+
+
+def test_resume_continues_the_step_count_and_the_curve(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    run(smoke_config(total_timesteps=1024), out)
+    assert [c.step for c in list_checkpoints(out)] == [1024]
+    assert [r["timesteps"] for r in read_curve(out / "learning_curve.csv")] == [0, 1024]
+
+    result = run(smoke_config(total_timesteps=2048), out, resume=True)
+    assert result.timesteps == 2048
+    assert [c.step for c in list_checkpoints(out)] == [1024, 2048]
+    assert PPO.load(out / "checkpoints" / "step_2048" / "model.zip").num_timesteps == 2048
+    assert [r["timesteps"] for r in read_curve(out / "learning_curve.csv")] == [0, 1024, 2048]
+    report = json.loads((out / "eval.json").read_text())
+    assert report["sessions"] == 2 and report["total_timesteps"] == 2048
+    assert report["time_split"]["wall"] > list_checkpoints(out)[0].state["time_split"]["wall"]
+
+
+def test_resume_drops_curve_rows_after_the_checkpoint(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    evaluation = {"every": 512, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]}
+    run(smoke_config(total_timesteps=1024, evaluation=evaluation), out)
+    # a checkpoint at 1024 holds the rows up to it; rows written after it (a crash) are dropped
+    (out / "learning_curve.csv").write_text(
+        (out / "learning_curve.csv").read_text() + "4096" + ",0" * 9 + "\n"
+    )
+    config = smoke_config(total_timesteps=1536, evaluation=evaluation)
+    run(config, out, resume=True)
+    assert [r["timesteps"] for r in read_curve(out / "learning_curve.csv")] == [0, 512, 1024, 1536]
+
+
+def test_a_run_is_reproducible(tmp_path: Path) -> None:
+    evaluation = {"every": 512, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]}
+    config = smoke_config("leave", total_timesteps=512, evaluation=evaluation)
+    for name in ("a", "b"):
+        run(config, tmp_path / name)
+    weights = [zipfile.ZipFile(tmp_path / name / "model.zip").read("policy.pth") for name in "ab"]
+    assert weights[0] == weights[1]
+    again = load_train_config(tmp_path / "a" / "config.yaml")  # the resolved config trains it again
+    run(again, tmp_path / "c")
+    assert zipfile.ZipFile(tmp_path / "c" / "model.zip").read("policy.pth") == weights[0]
+
+
+def test_sac_is_selectable(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    config = smoke_config(
+        "leave",
+        algorithm="sac",
+        hyperparameters={"learning_starts": 100, "buffer_size": 1000, "batch_size": 64},
+        total_timesteps=500,
+        evaluation={"every": 10_000, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]},
+        checkpoint={"every": 250, "keep": 1},
+    )
+    result = run(config, out)
+    assert result.timesteps == 500
+    assert SAC.load(out / "model.zip").num_timesteps == 500
+    assert (out / "checkpoints" / "step_500" / "replay_buffer.pkl").is_file()
+    assert json.loads((out / "eval.json").read_text())["algorithm"] == "sac"
+
+
+def test_sigint_writes_a_loadable_checkpoint_and_exits_130(tmp_path: Path) -> None:
+    config = smoke_config(
+        n_envs=2,  # subprocess workers: the signal goes to the whole group, as Ctrl-C does
+        total_timesteps=10_000_000,
+        hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 1},
+        evaluation={"every": 10_000_000, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]},
+        checkpoint={"every": 256, "keep": 5},
+    )
+    path = tmp_path / "sigint.yaml"
+    path.write_text(yaml.safe_dump(config))
+    out = tmp_path / "run"
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MPLBACKEND": "Agg", "PYTHONHASHSEED": "0"}
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "train.py"), "--config", str(path), "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 90
+        while not list_checkpoints(out) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.stderr.read()
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    newest = list_checkpoints(out)[-1]
+    assert f"checkpoint {newest.path}" in stderr and "--resume" in stderr
+    assert PPO.load(newest.path / "model.zip").num_timesteps == newest.step >= 256
+    assert not (out / "eval.json").exists()
+    assert not list((out / "checkpoints").glob(".*"))  # no half-written checkpoint
+
+
+# --------------------------------------------------------------------------- bad requests
+
+
+def _write(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("change", "argv", "expected"),
+    [
+        (None, ["--config", "MISSING/nowhere.yaml"], "nowhere.yaml: file not found"),
+        ({"tasks": "join_near"}, [], "tasks: unknown key (did you mean 'task'?)"),
+        ({"algorithm": "dqnx"}, [], "algorithm: unknown algorithm; supported: ppo, sac"),
+        ({"n_envs": 0}, [], "n_envs: Input should be greater than or equal to 1"),
+        ({"hyperparameters": {"n_step": 8}}, [], "hyperparameters.n_step: not a hyperparameter of PPO"),
+        ({"hyperparameters": {"batch_size": 1}}, [], "hyperparameters: `batch_size` must be greater than 1"),
+        (
+            {},
+            ["--set", "task.learner=robot_x"],
+            "task override learner=robot_x: learner: String should match",
+        ),
+        ({}, ["--set", "evaluation.every=0"], "--set evaluation.every=0: evaluation.every: Input should be"),
+    ],
+    ids=[
+        "missing-config",
+        "unknown-key",
+        "algorithm",
+        "n_envs",
+        "hyperparameter",
+        "batch_size",
+        "task",
+        "set",
+    ],
+)
+def test_a_bad_config_is_one_line_and_creates_nothing(change, argv, expected, tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    args = ["--out", str(out), "--quiet", *argv]
+    if change is not None:
+        config = smoke_config()
+        config.update(change)
+        args = ["--config", str(_write(tmp_path / "train.yaml", config)), *args]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("train.py: error: "), err
+    assert expected in err
+    assert not out.exists()
+
+
+def test_resume_without_a_checkpoint_is_refused(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "config.yaml").write_text("task: join_near\n")
+    config = _write(tmp_path / "train.yaml", smoke_config())
+    assert main(["--config", str(config), "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"train.py: error: --resume: no checkpoint in {out / 'checkpoints'} to resume from\n"
+    assert sorted(p.name for p in out.iterdir()) == ["config.yaml"]
+
+
+def test_an_out_holding_another_run_is_left_alone(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "eval.json").write_text("{}")
+    config = _write(tmp_path / "train.yaml", smoke_config())
+    assert main(["--config", str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--out {out} holds another run" in err and "--force" in err
+    assert sorted(p.name for p in out.iterdir()) == ["eval.json"] and (out / "eval.json").read_text() == "{}"
+
+
+def test_force_with_a_bad_config_keeps_the_old_run(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "config.yaml").write_text("old")
+    config = _write(tmp_path / "train.yaml", smoke_config(n_envs=0))
+    assert main(["--config", str(config), "--out", str(out), "--force"]) == 2
+    assert "n_envs" in capsys.readouterr().err and (out / "config.yaml").read_text() == "old"
+
+
+def test_out_rules() -> None:
+    with pytest.raises(RunDirError, match="exclude each other"):
+        check_out(ROOT / "nowhere", resume=True, force=True)
+    with pytest.raises(RunDirError, match="not empty and holds no training run"):
+        check_out(ROOT / "tests", resume=False, force=True)  # never deleted, even with --force
+    assert check_out(ROOT / "nowhere", resume=False, force=False) is None
+
+
+# --------------------------------------------------------------------------- pieces
+
+
+def test_training_seeds_are_large_distinct_and_avoid_the_evaluation_seeds() -> None:
+    seeds = {training_seed(0, rank, step) for rank in range(4) for step in (0, 1024)}
+    assert len(seeds) == 8 and min(seeds) > 2**32
+    first = training_seed(3, 1)
+    assert training_seed(3, 1, avoid=[(first, first + 1)]) != first
+
+
+def test_hyperparameters_are_checked_against_the_constructor() -> None:
+    assert hyperparameter_problems("ppo", {"n_steps": 64, "learning_rate": 1, "target_kl": None}) == []
+    assert hyperparameter_problems("sac", {"train_freq": [1, "step"], "ent_coef": "auto"}) == []
+    problems = dict(hyperparameter_problems("ppo", {"gamma": True, "seed": 1, "n_steps": 1.5}))
+    assert problems["hyperparameters.gamma"] == "expected float, got True"
+    assert problems["hyperparameters.seed"].startswith("cannot be set here: use the train config's seed")
+    assert problems["hyperparameters.n_steps"] == "expected int, got 1.5"
+    with pytest.raises(ConfigError, match=r"test_seeds: \[10005, 10020\) overlaps validation_seeds"):
+        load_train_config(smoke_config(evaluation={"test_seeds": [10005, 10020]}))
+
+
+def test_every_n_steps_fires_at_each_multiple_after_its_start() -> None:
+    calls = []
+    callback = EveryNSteps(100, lambda: calls.append(callback.num_timesteps), start=150)
+    for step in range(152, 500, 2):  # two envs
+        callback.num_timesteps = step
+        callback._on_step()
+    assert calls == [200, 300, 400]
+
+
+def test_set_splits_task_and_train_overrides() -> None:
+    assert split_sets(["task.max_time=3", "seed=2", "taskx=1"]) == (["seed=2", "taskx=1"], ["max_time=3"])
+
+
+def test_the_shipped_train_configs_load() -> None:
+    for task in TASKS:
+        config = load_train_config(task)
+        assert config.name == task and resolve_task(config).name == task
+        assert config.total_timesteps >= 1_000_000 and config.algorithm == "ppo"
