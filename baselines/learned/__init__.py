@@ -12,6 +12,11 @@ module                          contents
                                 :class:`LoadedModel`, :class:`ModelLoadError`
 ``baselines.learned.policy``    :class:`SB3Policy`, registered as ``learned``: any model
                                 path given as a policy (``--policy runs/x/model.zip``)
+``baselines.learned.trainer``   :func:`~baselines.learned.trainer.train`: what
+                                ``train.py`` runs (config, envs, callbacks, outputs in
+                                ``config``, ``envs``, ``callbacks``, ``checkpoints``,
+                                ``evaluation``, ``timing``, ``outputs``, ``rundir``, ...)
+``baselines.learned.cli``       the ``train.py`` command line
 ==============================  ==========================================================
 """
 

@@ -122,6 +122,7 @@ class SingleAgentEnv(gymnasium.Env):
         self._history = ObservationHistory(
             lidar.rays, obs.history, obs.last_action, obs.encoding, obs.objects, lidar.no_return
         )
+        self._scan_bounds = (min(0.0, lidar.no_return), max(lidar.range_max, lidar.no_return))
         self.observation_space = observation_space(
             lidar.rays,
             obs.history,
@@ -144,6 +145,23 @@ class SingleAgentEnv(gymnasium.Env):
     def learner(self) -> str:
         """The learner's agent id."""
         return self.task.learner
+
+    def observation_layout(self) -> dict[str, Any]:
+        """How observations are built (the ``observation`` of a trained model's manifest):
+        ``rays``, ``history``, ``last_action``, ``encoding``, ``objects``, ``no_return``, the
+        vector's ``size`` and the scan bounds ``low``/``high`` (m)."""
+        h = self._history
+        return {
+            "rays": h.rays,
+            "history": h.history,
+            "last_action": h.last_action,
+            "encoding": h.encoding,
+            "objects": h.objects,
+            "no_return": h.no_return,
+            "size": h.size,
+            "low": float(self._scan_bounds[0]),
+            "high": float(self._scan_bounds[1]),
+        }
 
     @property
     def learner_scan(self) -> np.ndarray:
