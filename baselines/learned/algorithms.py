@@ -133,10 +133,15 @@ def hyperparameter_problems(algorithm: str, hyperparameters: dict[str, Any]) -> 
     return problems
 
 
-def policy_kwargs(net_arch: list[int] | dict[str, list[int]], activation: str) -> dict[str, Any]:
+def policy_kwargs(
+    net_arch: list[int] | dict[str, list[int]], activation: str, log_std_init: float | None = None
+) -> dict[str, Any]:
     """SB3's ``policy_kwargs`` for a network section."""
     arch = list(net_arch) if isinstance(net_arch, list) else {k: list(v) for k, v in net_arch.items()}
-    return {"net_arch": arch, "activation_fn": ACTIVATIONS[activation]}
+    kwargs: dict[str, Any] = {"net_arch": arch, "activation_fn": ACTIVATIONS[activation]}
+    if log_std_init is not None:
+        kwargs["log_std_init"] = float(log_std_init)
+    return kwargs
 
 
 def _constructor_value(value: Any) -> Any:
@@ -150,6 +155,7 @@ def build_model(
     hyperparameters: dict[str, Any],
     net_arch: list[int] | dict[str, list[int]],
     activation: str,
+    log_std_init: float | None = None,
 ) -> BaseAlgorithm:
     """A new ``algorithm`` model on ``env`` (``MlpPolicy``, verbose 0, no tensorboard: the
     trainer sets a logger). The global random generators should be seeded before.
@@ -159,5 +165,5 @@ def build_model(
     """
     kwargs = {name: _constructor_value(value) for name, value in hyperparameters.items()}
     return ALGORITHMS[algorithm](
-        "MlpPolicy", env, policy_kwargs=policy_kwargs(net_arch, activation), verbose=0, **kwargs
+        "MlpPolicy", env, policy_kwargs=policy_kwargs(net_arch, activation, log_std_init), verbose=0, **kwargs
     )

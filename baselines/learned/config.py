@@ -100,6 +100,11 @@ class NetworkConfig(StrictModel):
         description="hidden layer sizes, shared by actor and critic, or {pi: [...], vf|qf: [...]}",
     )
     activation: Literal["tanh", "relu"] = Field("tanh", description="activation of the hidden layers")
+    log_std_init: Float | None = Field(
+        None,
+        description="ppo: initial log standard deviation of the Gaussian actions (normalised units; "
+        "SB3's default 0 is a 0.6 m/s spread); null = SB3's default",
+    )
 
     @field_validator("net_arch")
     @classmethod

@@ -229,6 +229,7 @@ class _Session:
                 config.hyperparameters,
                 net.net_arch,
                 net.activation,
+                net.log_std_init,
             )
             self.curve: list[dict[str, float]] = []
         else:

@@ -9,7 +9,8 @@
 name: join_near
 description: PPO, 1.2M steps, [128, 128] tanh, VecNormalize; compared with the thesis controller.
 task: join_near
-task_overrides: []
+task_overrides:
+  - observation.encoding=objects   # the 6 nearest objects of the scan, not 360 raw readings
 algorithm: ppo
 hyperparameters:
   n_steps: 2048          # env steps per rollout (per env)
@@ -20,7 +21,7 @@ hyperparameters:
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-network: {net_arch: [128, 128], activation: tanh}
+network: {net_arch: [128, 128], activation: tanh, log_std_init: -1.0}   # initial spread 0.22 m/s
 n_envs: 1
 vec_env: auto            # subprocess workers when n_envs > 1
 normalize: {observations: true, rewards: true, clip_obs: 10.0}
@@ -30,5 +31,5 @@ torch_threads: 1         # one thread is fastest for a [128, 128] network
 evaluation:
   every: 50000                     # 24 learning-curve rows
   validation_seeds: [10000, 10010] # during training
-  test_seeds: [20000, 20020]       # final report only (eval.json)
+  test_seeds: [20000, 20050]       # final report only (eval.json): 50 held-out episodes
 checkpoint: {every: 100000, keep: 3}

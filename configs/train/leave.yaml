@@ -8,9 +8,10 @@
 # 24 evaluations take ~40 min (~30 min on an idle core); eval.json reports the split.
 # The reward weights and the budget are for tuning (task_overrides, or the task file).
 name: leave
-description: PPO, 1.2M steps, [128, 128] tanh, VecNormalize; vs the thesis controller and scripted exit.
+description: PPO, 0.5M steps, [128, 128] tanh, VecNormalize; vs the thesis controller and scripted exit.
 task: leave
-task_overrides: []
+task_overrides:
+  - observation.encoding=objects   # the 6 nearest objects of the scan, not 360 raw readings
 algorithm: ppo
 hyperparameters:
   n_steps: 2048          # env steps per rollout (per env)
@@ -21,15 +22,15 @@ hyperparameters:
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-network: {net_arch: [128, 128], activation: tanh}
+network: {net_arch: [128, 128], activation: tanh, log_std_init: -1.0}   # initial spread 0.22 m/s
 n_envs: 1
 vec_env: auto            # subprocess workers when n_envs > 1
 normalize: {observations: true, rewards: true, clip_obs: 10.0}
-total_timesteps: 1200000
+total_timesteps: 500000
 seed: 0
 torch_threads: 1         # one thread is fastest for a [128, 128] network
 evaluation:
-  every: 50000                     # 24 learning-curve rows
+  every: 25000                     # 24 learning-curve rows
   validation_seeds: [10000, 10010] # during training
-  test_seeds: [20000, 20020]       # final report only (eval.json)
+  test_seeds: [20000, 20050]       # final report only (eval.json): 50 held-out episodes
 checkpoint: {every: 100000, keep: 3}
