@@ -48,7 +48,9 @@ def check_model(config: TrainConfig, task: LearnerTaskConfig) -> None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the real build warns again, where it matters
-            build_model(config.algorithm, env, hyperparameters, net.net_arch, net.activation, net.log_std_init)
+            build_model(
+                config.algorithm, env, hyperparameters, net.net_arch, net.activation, net.log_std_init
+            )
     except (TypeError, ValueError, AssertionError) as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
         raise ConfigError([("hyperparameters", message)], kind="train config") from None

@@ -1,0 +1,109 @@
+"""Collect finished training runs into ``results/train/``: the files the README cites.
+
+``python -m benchmarks.training_results runs/join_near runs/leave ... --out results/train``
+copies, per run, ``eval.json``, ``config.yaml``, ``learning_curve.csv``,
+``learning_curve.png`` and ``model.zip`` (the inference archive, loadable as
+``--policy results/train/<task>/model.zip``) into ``OUT/<task>/`` and writes
+``OUT/summary.md``: for every run, the test-seed table (learned vs the thesis controller vs,
+for leave tasks, the scripted exit) and where the training time went. Checkpoints and
+tensorboard logs stay in the run directory. Files are written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+__all__ = ["collect", "summary_table"]
+
+#: Files of a run directory that are copied.
+FILES = ("eval.json", "config.yaml", "learning_curve.csv", "learning_curve.png", "model.zip")
+#: Display names of the evaluated drivers.
+LABELS = {"learned": "learned (PPO)", "thesis": "thesis controller", "scripted-exit": "scripted exit"}
+
+
+def _copy_atomic(source: Path, target: Path) -> None:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
+    os.close(fd)
+    shutil.copyfile(source, tmp)
+    os.replace(tmp, target)
+
+
+def _fmt(value: Any, digits: int = 3, unit: str = "") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    return f"{value:.{digits}f}{unit}"
+
+
+def summary_table(report: dict[str, Any]) -> str:
+    """The markdown table and time split of one ``eval.json``."""
+    seeds = report["test_seeds"]
+    lines = [
+        f"### {report['task']} ({report['algorithm'].upper()}, {report['total_timesteps']:,} steps; "
+        f"test seeds {seeds[0]}–{seeds[1] - 1})",
+        "",
+        "| driver | success (95 % CI) | time to success, median | peak incumbent displacement, mean / median | peak incumbent edge error, mean | episodes with a collision |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, s in report["summaries"].items():
+        low, high = s["success_ci95"]
+        lines.append(
+            f"| {LABELS.get(name, name)} | {100 * s['success_rate']:.0f} % ({100 * low:.0f}–{100 * high:.0f} %) "
+            f"| {_fmt(s['time_to_success_median'], 1, ' s')} "
+            f"| {_fmt(s['peak_displacement_mean'])} / {_fmt(s['peak_displacement_median'])} m "
+            f"| {_fmt(s['peak_edge_error_mean'])} m | {100 * s['collision_rate']:.0f} % |"
+        )
+    split = report["time_split"]
+    wall = split["wall"] or 1.0
+    parts = ", ".join(
+        f"{part} {100 * split[part] / wall:.0f} %"
+        for part in ("env", "policy", "update", "evaluation", "checkpoint", "other")
+    )
+    lines += [
+        "",
+        f"Training: {report['wall_seconds'] / 60:.1f} min wall, {report['samples_per_second']:.0f} samples/s "
+        f"(env alone {report['env_steps_per_second']:.0f} steps/s); time split: {parts}.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def collect(runs: list[Path], out: Path) -> str:
+    """Copy each run's files to ``out/<task>/`` and write ``out/summary.md``; returns it."""
+    sections = []
+    for run in runs:
+        report = json.loads((run / "eval.json").read_text(encoding="utf-8"))
+        for name in FILES:
+            if (run / name).is_file():
+                _copy_atomic(run / name, out / report["name"] / name)
+        sections.append(summary_table(report))
+    text = "# Training results\n\n" + "\n".join(sections)
+    fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.md.")
+    with os.fdopen(fd, "w", encoding="utf-8") as handle:
+        handle.write(text)
+    os.replace(tmp, out / "summary.md")
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="finished run directories (with eval.json)")
+    parser.add_argument("--out", type=Path, default=Path("results/train"), help="where to copy them")
+    args = parser.parse_args(argv)
+    missing = [str(r) for r in args.runs if not (r / "eval.json").is_file()]
+    if missing:
+        parser.exit(2, f"error: no eval.json in {', '.join(missing)} (is the run finished?)\n")
+    args.out.mkdir(parents=True, exist_ok=True)
+    print(collect(args.runs, args.out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
