@@ -9,7 +9,7 @@ export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 export PYTHONHASHSEED ?= 0
 
-.PHONY: setup demo test bench lint mutate clean
+.PHONY: setup demo test bench lint mutate train-results clean
 
 setup: $(STAMP)
 
@@ -28,6 +28,15 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run --out benchmarks/results.json
+
+# The README's training results (not part of `make test`; ~45 min per task on one core, two
+# tasks at a time on two cores): trains each task afresh into runs/<task>/, then copies the
+# files the README cites into results/train/ and writes results/train/summary.md.
+TRAIN_TASKS := join_near leave join_far
+
+train-results: $(STAMP)
+	for t in $(TRAIN_TASKS); do $(BIN)/python train.py --config configs/train/$$t.yaml --out runs/$$t --force --quiet || exit 1; done
+	$(BIN)/python -m benchmarks.training_results $(addprefix runs/,$(TRAIN_TASKS)) --out results/train
 
 LINTED := formation_env baselines tests benchmarks $(wildcard train.py)
 

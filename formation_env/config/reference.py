@@ -127,7 +127,10 @@ _README_HEAD = """\
 # Scenario configs
 
 A scenario is one YAML file; `thesis/` holds the thesis's experiments, `examples/` small
-configs exercising each feature, `train/` training tasks. Load one by path or by name:
+configs exercising each feature. `train/` is not scenarios: `train/tasks/` holds the learner
+tasks (schema `formation_env.config.learner.LearnerTaskConfig`, see docs/learning.md) and
+`train/*.yaml` the train configs of `train.py` (`baselines.learned.config.TrainConfig`);
+`list_configs()` leaves that folder out. Load a scenario by path or by name:
 
 ```python
 from formation_env.config import load_config
