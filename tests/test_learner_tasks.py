@@ -283,3 +283,17 @@ def test_reward_terms_by_hand() -> None:
     errors = [math.dist(q[0], q[k]) - 0.85 for k in (1, 2)]
     assert s.learner_squared_error == pytest.approx(sum(e * e for e in errors))
     assert s.learner_abs_error == pytest.approx(sum(abs(e) for e in errors))
+
+
+def test_hold_term_pays_while_the_condition_holds() -> None:
+    task = load_task("join_near")
+    plan, names, p = _join_plan(task)
+    m = LearnerMeasures(plan, task)
+    m.reset(names, p, {}, 0.0)
+    on = p.copy()
+    on[0, 1] -= 0.3  # onto the slot: both learner edges and every incumbent edge exact
+    step = m.update(names, on, {}, 0.1)
+    _, terms = learner_reward(task, step, np.zeros(2, np.float32))
+    assert step.condition and terms["hold"] == task.reward.hold and terms["error"] == pytest.approx(0.0)
+    _, terms = learner_reward(task, m.update(names, p, {}, 0.2), np.zeros(2, np.float32))
+    assert terms["hold"] == 0.0
