@@ -272,6 +272,7 @@ def test_reward_terms_by_hand() -> None:
     reward, terms = learner_reward(task, s, np.array([0.5, -1.0], np.float32))
     w = task.reward
     assert terms["progress"] == pytest.approx(w.progress * 0.1)
+    assert s.slot_error == 0.0  # both slot robots are true neighbours: counted once
     assert terms["error"] == pytest.approx(-w.error * s.learner_abs_error)
     assert terms["displacement"] == pytest.approx(-w.displacement * 0.02)
     assert terms["edge_peak"] == pytest.approx(-w.edge_peak * s.peak_edge_error)
@@ -297,3 +298,18 @@ def test_hold_term_pays_while_the_condition_holds() -> None:
     assert step.condition and terms["hold"] == task.reward.hold and terms["error"] == pytest.approx(0.0)
     _, terms = learner_reward(task, m.update(names, p, {}, 0.2), np.zeros(2, np.float32))
     assert terms["hold"] == 0.0
+
+
+def test_running_out_of_range_does_not_escape_the_error_term() -> None:
+    task = load_task("join_near")
+    plan, names, p = _join_plan(task)
+    m = LearnerMeasures(plan, task)
+    m.reset(names, p, {}, 0.0)
+    q = p.copy()
+    q[0] = [0.425, 3.0]  # far above the slot: no true neighbour left
+    s = m.update(names, q, {}, 0.1)
+    assert s.learner_neighbors == 0 and s.learner_abs_error == 0.0
+    expected = 2 * (math.dist(q[0], q[1]) - 0.85)  # to nexus_2 and nexus_3, the slot's robots
+    assert s.slot_error == pytest.approx(expected)
+    _, terms = learner_reward(task, s, np.zeros(2, np.float32))
+    assert terms["error"] == pytest.approx(-task.reward.error * expected)

@@ -23,7 +23,9 @@ term            value                                                           
 ``progress``    ``+w * delta``; join: decrease of the distance to the target slot,     1/m
                 leave: increase of the clearance ``min_j |p_l - p_j| - mast_radius``
                 (capped at ``neighbor_range + 0.1`` m)
-``error``       join only: ``-w * sum_j |e_lj|`` over the learner's true neighbours    1/m
+``error``       join only: ``-w * sum_j |e_lj|`` over the learner's true neighbours and  1/m
+                the two incumbents that define the target slot (each once, in range or
+                not: leaving sensing range does not escape it)
 ``displacement`` ``-w * growth of peak_displacement`` this step (so the episode's       1/m
                 total is ``-w * peak_displacement``)
 ``edge_peak``   ``-w * growth of peak_edge_error`` this step                           1/m
@@ -69,6 +71,8 @@ class MeasuresSnapshot:
         learner_within: of those, how many have ``|e| < tolerance``.
         learner_squared_error: ``sum_j e_lj^2`` over them, m^2.
         learner_abs_error: ``sum_j |e_lj|`` over them, m.
+        slot_error: join: ``sum |e_lj|`` over the target slot's two incumbents that are not
+            true neighbours of the learner (``e = |p_l - p_j| - mast_radius - d``), m; leave: 0.
         collided: the learner touches something now.
         collision_steps: steps so far in which it touched something.
         target: join: distance to the target slot, m; leave: capped clearance, m.
@@ -88,6 +92,7 @@ class MeasuresSnapshot:
     learner_within: int
     learner_squared_error: float
     learner_abs_error: float
+    slot_error: float
     collided: bool
     collision_steps: int
     target: float
@@ -141,6 +146,18 @@ class LearnerMeasures:
         self.last = self._measure(names, positions, collisions, time, self.last)
         return self.last
 
+    def _slot_error(self, row: dict[str, int], positions: np.ndarray, neighbors: set[int]) -> float:
+        slot = self.plan.slot
+        if self.task.kind != "join" or slot is None:
+            return 0.0
+        learner = positions[row[self.plan.learner]]
+        total = 0.0
+        for name in (slot.first, slot.second):
+            j = row.get(name)
+            if j is not None and j not in neighbors:
+                total += abs(float(np.hypot(*(positions[j] - learner))) - self._mast - self._d)
+        return total
+
     def _target(self, row: dict[str, int], positions: np.ndarray) -> float:
         learner = positions[row[self.plan.learner]]
         if self.task.kind == "join":
@@ -173,6 +190,9 @@ class LearnerMeasures:
         displacement_now = max(moved, default=0.0)
         k = row[learner]
         errors = graph.error[graph.bounds[k] : graph.bounds[k + 1]]
+        slot_error = self._slot_error(
+            row, positions, set(graph.target[graph.bounds[k] : graph.bounds[k + 1]].tolist())
+        )
         tol = task.success.tolerance
         within = int(np.count_nonzero(np.abs(errors) < tol))
         collided = bool(collisions.get(learner, False))
@@ -217,6 +237,7 @@ class LearnerMeasures:
             learner_within=within,
             learner_squared_error=float(np.sum(errors * errors)),
             learner_abs_error=float(np.sum(np.abs(errors))),
+            slot_error=slot_error,
             collided=collided,
             collision_steps=collision_steps,
             target=target,
@@ -237,7 +258,7 @@ def learner_reward(
     w = task.reward
     terms = {
         "progress": w.progress * step.progress,
-        "error": -w.error * step.learner_abs_error if task.kind == "join" else 0.0,
+        "error": -w.error * (step.learner_abs_error + step.slot_error) if task.kind == "join" else 0.0,
         "displacement": -w.displacement * step.displacement_growth,
         "edge_peak": -w.edge_peak * step.edge_peak_growth,
         "collision": -w.collision * float(step.collided),
