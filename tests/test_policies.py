@@ -25,7 +25,7 @@ G = 360
 class FakeEnv:
     """Exposes only what a policy may read; any other attribute access fails loudly."""
 
-    __slots__ = ("_d", "control_dt", "lidar_spec", "max_speed", "possible_agents")
+    __slots__ = ("_d", "control_dt", "headings", "lidar_spec", "max_speed", "possible_agents")
 
     def __init__(self, d: dict[str, float] | None = None, control_dt: float = 0.1):
         self._d = d or {"nexus_1": 0.8, "nexus_2": 0.8, "nexus_3": 1.0}
@@ -33,6 +33,7 @@ class FakeEnv:
         self.control_dt = control_dt
         self.max_speed = 0.6
         self.possible_agents = list(self._d)
+        self.headings = dict.fromkeys(self._d, 0.0)  # one common heading, as the thesis assumes
 
     def desired_distance(self, agent_id: str) -> float:
         return self._d[agent_id]
@@ -130,7 +131,7 @@ def test_reset_clears_state():
 
 
 def test_make_policy_unknown_name():
-    with pytest.raises(ValueError) as info:
+    with pytest.raises(ValueError, match="'thesys'") as info:
         make_policy("thesys", FakeEnv())
     message = str(info.value)
     assert "'thesys'" in message
@@ -247,3 +248,12 @@ def test_thesis_controller_reads_desired_distance_when_first_seen():
     np.testing.assert_allclose(out["nexus_7"], [0.0, 0.05], atol=1e-7)
     assert policy.states["nexus_7"].d == 0.9
     assert math.isclose(policy.states["nexus_1"].d, 0.8)
+
+
+def test_a_model_path_goes_to_the_learned_policy(tmp_path):
+    # baselines.learned loads it (tests/test_policy_specs.py: models, role mappings, no 'train' extra)
+    pytest.importorskip("stable_baselines3")
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"PK")
+    with pytest.raises(ValueError, match=r"model\.zip: not a zip archive"):
+        make_policy(str(model), FakeEnv())
