@@ -461,18 +461,39 @@ def test_random_join_next_to_two_robots_takes_one_of_the_two_apex_slots(mode):
     assert taken.min() > 0
 
 
-def test_random_join_waits_for_a_free_slot():
-    """With one robot there is no slot next to two: the join stays queued (not dropped) and
-    happens once a second robot is there."""
-    config = _config({"join_rate": 1.0, "max_joins": 1}, max_time=100.0)
+def _run_join(config, second_at: float | None) -> tuple[float, list[dict]]:
+    """Step an engine of one robot on the 0.1 s grid (adding nexus_2 next to it at
+    ``second_at``) until the random join is carried out or given up; returns (time, its records)."""
     world = World(config.robot)
     world.add_robot("nexus_1", (0.0, 0.0))
     engine = EventEngine(config)
     engine.reset(np.random.default_rng(0))
-    assert engine.apply_due(world, 100.0, ["nexus_1"]).joined == []
-    world.add_robot("nexus_2", (0.85, 0.0))
-    (name,) = engine.apply_due(world, 100.0, ["nexus_1", "nexus_2"]).joined
-    assert name == "nexus_5"  # after the lattice's nexus_1..nexus_4
+    active = ["nexus_1"]
+    for k in range(1, 1000):
+        time = round(0.1 * k, 1)
+        if second_at is not None and time == second_at:
+            world.add_robot("nexus_2", (0.85, 0.0))
+            active.append("nexus_2")
+        log = engine.apply_due(world, time, active).log
+        if log:
+            return time, log
+    raise AssertionError("the join neither happened nor failed")
+
+
+def test_random_join_waits_for_a_free_slot():
+    """With one robot there is no slot next to two: the join is retried every step for its
+    max_wait (5 s) and then given up; a second robot arriving within that wait gets it done
+    in that very step, with the delay logged."""
+    config = _config({"join_rate": 1.0, "max_joins": 1}, max_time=100.0)
+    failed_at, (failure,) = _run_join(config, None)
+    assert failed_at == pytest.approx(failure["due"] + 5.0, abs=0.1)
+    assert failure["type"] == "spawn_failed" and failure["waited"] == pytest.approx(5.0, abs=0.1)
+    due = failure["due"]
+    second_at = round(due + 2.0, 1)
+    time, log = _run_join(config, second_at)
+    (record,) = [r for r in log if r["type"] == "spawn"]
+    assert time == second_at and record["agent"] == "nexus_5"  # after the lattice's nexus_1..4
+    assert record["delay"] == pytest.approx(second_at - due, abs=1e-9)
 
 
 def test_approach_join_without_room_outside_the_arena_appears_on_its_slot():
