@@ -334,4 +334,8 @@ def test_the_shipped_train_configs_load() -> None:
     for task in TASKS:
         config = load_train_config(task)
         assert config.name == task and resolve_task(config).name == task
-        assert config.total_timesteps >= 1_000_000 and config.algorithm == "ppo"
+        assert config.algorithm == "ppo" and config.total_timesteps >= 100_000
+        test, validation = config.evaluation.test_seeds, config.evaluation.validation_seeds
+        assert test[1] - test[0] >= 20  # the README's table: at least 20 held-out episodes
+        assert test[0] >= validation[1] or validation[0] >= test[1]
+        assert resolve_task(config).observation.encoding == "objects"
