@@ -3,7 +3,8 @@
 ``python -m benchmarks.training_results runs/join_near runs/leave ... --out results/train``
 copies, per run, ``eval.json``, ``config.yaml``, ``learning_curve.csv``,
 ``learning_curve.png`` and ``model.zip`` (the inference archive, loadable as
-``--policy results/train/<task>/model.zip``) into ``OUT/<task>/`` and writes
+``--policy results/train/<run>/model.zip``) into ``OUT/<run>/`` (``<run>`` the run
+directory's name) and writes
 ``OUT/summary.md``: for every run, the test-seed table (learned vs the thesis controller vs,
 for leave tasks, the scripted exit) and where the training time went. Checkpoints and
 tensorboard logs stay in the run directory. Files are written atomically.
@@ -42,12 +43,15 @@ def _fmt(value: Any, digits: int = 3, unit: str = "") -> str:
     return f"{value:.{digits}f}{unit}"
 
 
-def summary_table(report: dict[str, Any]) -> str:
-    """The markdown table and time split of one ``eval.json``."""
+def summary_table(report: dict[str, Any], run: str | None = None) -> str:
+    """The markdown table and time split of one ``eval.json`` (``run``: its directory name)."""
     seeds = report["test_seeds"]
+    title = report["task"] if run in (None, report["task"]) else f"{run} (task {report['task']})"
     lines = [
-        f"### {report['task']} ({report['algorithm'].upper()}, {report['total_timesteps']:,} steps; "
-        f"test seeds {seeds[0]}–{seeds[1] - 1})",
+        f"### {title}: {report['algorithm'].upper()}, {report['total_timesteps']:,} steps; "
+        f"test seeds {seeds[0]}–{seeds[1] - 1}",
+        "",
+        f"`{report.get('command', '')}`",
         "",
         "| driver | success (95 % CI) | time to success, median | peak incumbent displacement, mean / median | peak incumbent edge error, mean | episodes with a collision |",
         "|---|---|---|---|---|---|",
@@ -76,14 +80,15 @@ def summary_table(report: dict[str, Any]) -> str:
 
 
 def collect(runs: list[Path], out: Path) -> str:
-    """Copy each run's files to ``out/<task>/`` and write ``out/summary.md``; returns it."""
+    """Copy each run's files to ``out/<run directory name>/`` and write ``out/summary.md``;
+    returns it."""
     sections = []
     for run in runs:
         report = json.loads((run / "eval.json").read_text(encoding="utf-8"))
         for name in FILES:
             if (run / name).is_file():
-                _copy_atomic(run / name, out / report["name"] / name)
-        sections.append(summary_table(report))
+                _copy_atomic(run / name, out / run.name / name)
+        sections.append(summary_table(report, run.name))
     text = "# Training results\n\n" + "\n".join(sections)
     fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.md.")
     with os.fdopen(fd, "w", encoding="utf-8") as handle:

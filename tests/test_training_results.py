@@ -42,6 +42,7 @@ def _report(name: str) -> dict:
             "wall": 1800.0,
         },
         "test_seeds": [20000, 20020],
+        "command": "python train.py --config x.yaml",
         "summaries": {"learned": summary, "thesis": thesis},
     }
 
@@ -61,6 +62,7 @@ def test_collect_copies_the_files_and_writes_the_table(tmp_path: Path) -> None:
     assert "| learned (PPO) | 90 % (70–97 %) | 1.5 s | 0.041 / 0.040 m | 0.030 m | 5 % |" in text
     assert "| thesis controller | 0 % (0–16 %) | – |" in text
     assert "test seeds 20000–20019" in text and "env 67 %, policy 17 %, update 11 %" in text
+    assert "`python train.py --config x.yaml`" in text
 
 
 def test_unfinished_run_is_refused(tmp_path: Path, capsys) -> None:
