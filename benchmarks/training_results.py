@@ -15,11 +15,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
+
+from formation_env.util.atomic import write_bytes_atomic, write_text_atomic
 
 __all__ = ["collect", "summary_table"]
 
@@ -31,10 +30,7 @@ LABELS = {"learned": "learned (PPO)", "thesis": "thesis controller", "scripted-e
 
 def _copy_atomic(source: Path, target: Path) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
-    os.close(fd)
-    shutil.copyfile(source, tmp)
-    os.replace(tmp, target)
+    write_bytes_atomic(target, source.read_bytes())
 
 
 def _fmt(value: Any, digits: int = 3, unit: str = "") -> str:
@@ -90,10 +86,7 @@ def collect(runs: list[Path], out: Path) -> str:
                 _copy_atomic(run / name, out / run.name / name)
         sections.append(summary_table(report, run.name))
     text = "# Training results\n\n" + "\n".join(sections)
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.md.")
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(tmp, out / "summary.md")
+    write_text_atomic(out / "summary.md", text)
     return text
 
 

@@ -9,10 +9,16 @@
 # eval.json reports the split. The reward weights and the budget are for tuning
 # (task_overrides, or the task file).
 name: join_far
-description: PPO, 1.2M steps, [128, 128] tanh, VecNormalize; compared with the thesis controller.
+description: PPO, 1M steps, [128, 128] tanh, VecNormalize; compared with the thesis controller.
 task: join_far
 task_overrides:
   - observation.encoding=objects   # the 6 nearest objects of the scan, not 360 raw readings
+  # "calm" weights: with the task's defaults the learner rammed the formation (collisions in
+  # 40 % of validation episodes after 480k steps, peak displacement 0.6-0.7 m)
+  - reward.displacement=200
+  - reward.edge_peak=50
+  - reward.collision=5
+  - reward.error=1
 algorithm: ppo
 hyperparameters:
   n_steps: 2048          # env steps per rollout (per env)
@@ -27,7 +33,7 @@ network: {net_arch: [128, 128], activation: tanh, log_std_init: -1.0}   # initia
 n_envs: 1
 vec_env: auto            # subprocess workers when n_envs > 1
 normalize: {observations: true, rewards: true, clip_obs: 10.0}
-total_timesteps: 1200000
+total_timesteps: 1000000
 seed: 0
 torch_threads: 1         # one thread is fastest for a [128, 128] network
 evaluation:

@@ -8,7 +8,7 @@
 # 24 evaluations take ~40 min (~30 min on an idle core); eval.json reports the split.
 # The reward weights and the budget are for tuning (task_overrides, or the task file).
 name: leave
-description: PPO, 0.5M steps, [128, 128] tanh, VecNormalize; vs the thesis controller and scripted exit.
+description: PPO, 0.8M steps, [128, 128] tanh, VecNormalize; vs the thesis controller and scripted exit.
 task: leave
 task_overrides:
   - observation.encoding=objects   # the 6 nearest objects of the scan, not 360 raw readings
@@ -26,7 +26,7 @@ network: {net_arch: [128, 128], activation: tanh, log_std_init: -1.0}   # initia
 n_envs: 1
 vec_env: auto            # subprocess workers when n_envs > 1
 normalize: {observations: true, rewards: true, clip_obs: 10.0}
-total_timesteps: 500000
+total_timesteps: 800000
 seed: 0
 torch_threads: 1         # one thread is fastest for a [128, 128] network
 evaluation:
