@@ -292,6 +292,33 @@ class _Provenance:
         return tuple(found)
 
 
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
+def _override_and_validate(
+    model: type[ModelT],
+    data: dict[str, Any],
+    overrides: Sequence[str],
+    provenance: _Provenance,
+    source: Path | None,
+    kind: str,
+) -> ModelT:
+    """Apply ``overrides`` to ``data`` (recording their origin), then validate into ``model``;
+    every problem is a :class:`ConfigError` naming its field and origin."""
+    for text in overrides:
+        try:
+            replaced = _apply_override(data, text)
+        except ConfigError as exc:
+            raise ConfigError(exc.problems, source=source, origins=exc.origins, kind=kind) from None
+        provenance.assign(format_loc(replaced), ("override", text))
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        problems = problems_from(exc, model)
+        origins = [provenance.origins(path) for path, _ in problems]
+        raise ConfigError(problems, source=source, origins=origins, kind=kind) from None
+
+
 def load_config(
     config: str | Path | Mapping[str, Any] | ScenarioConfig | None = None,
     /,
@@ -349,21 +376,7 @@ def load_config(
         for path in _merged_paths(data, {name: value}, []):
             provenance.assign(path, ("keyword", name))
     data = _deep_merge(data, sections)
-    for text in overrides:
-        try:
-            replaced = _apply_override(data, text)
-        except ConfigError as exc:
-            raise ConfigError(exc.problems, source=source, origins=exc.origins) from None
-        provenance.assign(format_loc(replaced), ("override", text))
-    try:
-        return ScenarioConfig.model_validate(data)
-    except ValidationError as exc:
-        problems = problems_from(exc, ScenarioConfig)
-        origins = [provenance.origins(path) for path, _ in problems]
-        raise ConfigError(problems, source=source, origins=origins) from None
-
-
-ModelT = TypeVar("ModelT", bound=BaseModel)
+    return _override_and_validate(ScenarioConfig, data, overrides, provenance, source, "scenario config")
 
 
 def load_yaml_model(
@@ -414,16 +427,4 @@ def load_yaml_model(
             f"config must be a path, a name, a dict or a {model.__name__}, got {type(config).__name__}",
             kind=kind,
         )
-    provenance = _Provenance()
-    for text in overrides:
-        try:
-            replaced = _apply_override(data, text)
-        except ConfigError as exc:
-            raise ConfigError(exc.problems, source=source, origins=exc.origins, kind=kind) from None
-        provenance.assign(format_loc(replaced), ("override", text))
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        problems = problems_from(exc, model)
-        origins = [provenance.origins(path) for path, _ in problems]
-        raise ConfigError(problems, source=source, origins=origins, kind=kind) from None
+    return _override_and_validate(model, data, overrides, _Provenance(), source, kind)
