@@ -295,6 +295,32 @@ class _Provenance:
 ModelT = TypeVar("ModelT", bound=BaseModel)
 
 
+def _input_data(
+    model: type[BaseModel], config: Any, files: list[Path] | None, kind: str
+) -> tuple[dict[str, Any], Path | None]:
+    """``(data, source file or None)`` of a config given as a model instance, a mapping, or a
+    path / shipped name among ``files`` (None: the scenarios); a file's ``name`` defaults to
+    its stem."""
+    if isinstance(config, BaseModel):
+        return config.model_dump(), None
+    if isinstance(config, Mapping):
+        return _to_plain(config), None
+    if not isinstance(config, (str, Path)):
+        what = "a config name" if model is ScenarioConfig else "a name"
+        raise ConfigError(
+            f"config must be a path, {what}, a dict or a {model.__name__}, got {type(config).__name__}",
+            kind=kind,
+        )
+    source = _resolve_file(config, files, kind=kind)
+    try:
+        data = _read_yaml(source)
+    except ConfigError as exc:
+        raise ConfigError(exc.problems, source=source, kind=kind) from None
+    if "name" in model.model_fields:
+        data.setdefault("name", source.stem)
+    return data, source
+
+
 def _override_and_validate(
     model: type[ModelT],
     data: dict[str, Any],
@@ -356,21 +382,9 @@ def load_config(
         )
     if isinstance(config, ScenarioConfig) and not sections and not overrides:
         return config
-    source: Path | None = None
-    if config is None:
-        config = DEFAULT_CONFIG
-    if isinstance(config, ScenarioConfig):
-        data = config.model_dump()
-    elif isinstance(config, Mapping):
-        data = _to_plain(config)
-    elif isinstance(config, (str, Path)):
-        source = _resolve_file(config)
-        data = _read_yaml(source)
-        data.setdefault("name", source.stem)
-    else:
-        raise ConfigError(
-            f"config must be a path, a config name, a dict or a ScenarioConfig, got {type(config).__name__}"
-        )
+    data, source = _input_data(
+        ScenarioConfig, DEFAULT_CONFIG if config is None else config, None, "scenario config"
+    )
     provenance = _Provenance()
     for name, value in sections.items():
         for path in _merged_paths(data, {name: value}, []):
@@ -408,23 +422,5 @@ def load_yaml_model(
         overrides = (overrides,)
     if isinstance(config, model) and not overrides:
         return config
-    source: Path | None = None
-    if isinstance(config, BaseModel):
-        data = config.model_dump()
-    elif isinstance(config, Mapping):
-        data = _to_plain(config)
-    elif isinstance(config, (str, Path)):
-        files = _shipped_files(folder)
-        source = _resolve_file(config, [p for p in files], kind=kind)
-        try:
-            data = _read_yaml(source)
-        except ConfigError as exc:
-            raise ConfigError(exc.problems, source=source, kind=kind) from None
-        if "name" in model.model_fields:
-            data.setdefault("name", source.stem)
-    else:
-        raise ConfigError(
-            f"config must be a path, a name, a dict or a {model.__name__}, got {type(config).__name__}",
-            kind=kind,
-        )
+    data, source = _input_data(model, config, _shipped_files(folder), kind)
     return _override_and_validate(model, data, overrides, _Provenance(), source, kind)
