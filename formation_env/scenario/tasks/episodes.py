@@ -154,6 +154,7 @@ def draw_episode(task: LearnerTaskConfig, rng: np.random.Generator) -> EpisodePl
     base = _probe(task)
     spacing = base.formation.distance + base.robot.mast_radius
     n = int(rng.integers(task.incumbents[0], task.incumbents[1] + 1))
+    names = _names(task.learner, n)
     rotation = math.radians(float(rng.uniform(*task.rotation_deg)))
     level = float(rng.uniform(*task.noise_level))
     body = base.robot.body_radius
@@ -219,10 +220,8 @@ def draw_episode(task: LearnerTaskConfig, rng: np.random.Generator) -> EpisodePl
             if float(edge[0] * (xy - incumbent_xy[i])[1] - edge[1] * (xy - incumbent_xy[i])[0]) > 0
             else -1.0
         )
-        names_tmp = _names(task.learner, n)
-        slot = SlotRef(names_tmp[i], names_tmp[j], side, spacing)
+        slot = SlotRef(names[i], names[j], side, spacing)
 
-    names = _names(task.learner, n)
     sections = _base_sections(task)
     if level > 0:
         lidar = dict(sections.get("lidar", {}))
