@@ -328,31 +328,10 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         """
         if self.world is None:
             raise RuntimeError("call reset() before step()")
-        world = self.world
         commands = self._check_actions(actions)
-        world_commands = self._to_world(commands)
-        world.set_commands(self.agents, world_commands)
-        scripted = self.events.scripted_commands(world, self._scans)
-        for name, velocity in scripted.items():
-            world.set_command(name, velocity)
-        self._commanded = (self.agents, world_commands, scripted)
-        world.step()
-        self._steps += 1
-        time = world.time
-
-        acting = list(self.agents)
-        changes = self.events.apply_due(world, time, acting)
+        acting, changes = self._advance(commands)
         self._scan()
-        changes.extend(self.events.update_scripted(world, time, self._scans))
-        if changes.removed:
-            self._scan()
-
-        stepped = [a for a in acting] + [a for a in changes.joined if a not in acting]
-        left = set(changes.left)
-        truncate = self._steps >= self.config.world.max_steps
-        if truncate or all(a in left for a in stepped):  # the episode ends with this step
-            changes.log.extend(self.events.finish(time))
-        self.event_log += changes.log
+        stepped, left, truncate = self._settle(acting, changes)
         observations = {}
         for agent in stepped:
             obs = self._scans.get(agent)
@@ -369,9 +348,9 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             squared_error=truth.squared_error,
             neighbor_count=truth.neighbor_count,
             collisions=np.array([collisions.get(a, False) for a in stepped], dtype=bool),
-            time=time,
+            time=self.world.time,
         )
-        rewards = self._reward_fn(context, self.config.task)
+        rewards = dict(zip(stepped, self._reward_fn(context, self.config.task).tolist(), strict=True))
         terminations = {a: a in left for a in stepped}
         truncations = {a: truncate for a in stepped}
         self.agents = [] if truncate else [a for a in stepped if a not in left]
@@ -379,6 +358,49 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
+
+    # ------------------------------------------------------------------ step phases
+    # ``step`` is three phases around the scan, so that the vector env
+    # (:mod:`formation_env.vector`) can run the scans of many worlds in one batched call
+    # between them and stay bit-identical to this env.
+    def _advance(self, commands: np.ndarray) -> tuple[list[str], Changes]:
+        """Commands and physics of one control period, then the events now due.
+
+        Args:
+            commands: (len(agents), 2) float64 clipped body-frame velocities, m/s, in
+                :attr:`agents` order (from :meth:`_check_actions`).
+
+        Returns ``(acting, changes)``: the agents that acted and what the due events changed.
+        """
+        world = self.world
+        world_commands = self._to_world(commands)
+        world.set_commands(self.agents, world_commands)
+        scripted = self.events.scripted_commands(world, self._scans)
+        for name, velocity in scripted.items():
+            world.set_command(name, velocity)
+        self._commanded = (self.agents, world_commands, scripted)
+        world.step()
+        self._steps += 1
+        acting = list(self.agents)
+        return acting, self.events.apply_due(world, world.time, acting)
+
+    def _settle(self, acting: list[str], changes: Changes) -> tuple[list[str], set[str], bool]:
+        """After the scan: scripted hand-overs (re-scanning after removals) and the episode end.
+
+        Returns ``(stepped, left, truncate)``: the agents reported this step (those that acted,
+        then those that joined), the ids that left, and whether time ran out.
+        """
+        world, time = self.world, self.world.time
+        changes.extend(self.events.update_scripted(world, time, self._scans))
+        if changes.removed:
+            self._scan()
+        stepped = acting + [a for a in changes.joined if a not in acting]
+        left = set(changes.left)
+        truncate = self._steps >= self.config.world.max_steps
+        if truncate or all(a in left for a in stepped):  # the episode ends with this step
+            changes.log.extend(self.events.finish(time))
+        self.event_log += changes.log
+        return stepped, left, truncate
 
     def render(self):
         """Draw the world (``rgb_array``: returns an H x W x 3 uint8 frame)."""
@@ -489,6 +511,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             rows = to_readings(distances, self.config.lidar, self._sensor_rng, backend="numpy")
         else:
             rows = self.lidar.scan(geometry, self._sensor_rng)
+        self._scan_rows = rows  # (n, rays) float32 in world.names order
         self._scans = dict(zip(world.names, rows, strict=True))
         self._positions = geometry.origins
 

@@ -8,6 +8,10 @@ Small formations (up to :data:`COMPILED_MAX_ROBOTS`) are computed by one compile
 numba is installed (one call instead of a dozen numpy calls); larger ones, or any size without
 numba, by the grid search of :mod:`formation_env.sim.spatial`. Both give the same edges in the
 same order (source ascending, then target ascending).
+
+:func:`neighbor_sums` gives only the per-robot sums (``sum_j e_ij^2`` and the neighbour count)
+of many worlds in one call, as the vector env's rewards need them; each world's numbers are
+bit-identical to its own :func:`sensing_graph` (same loop, same summation order).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import numpy as np
 from formation_env.sim.compiled import AVAILABLE, maybe_jit
 from formation_env.sim.spatial import pairs_within
 
-__all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "sensing_graph"]
+__all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "neighbor_sums", "sensing_graph"]
 
 #: Up to this many robots the compiled dense loop is used (when numba is installed).
 COMPILED_MAX_ROBOTS = 96
@@ -112,3 +116,72 @@ def sensing_graph(
         bounds=np.searchsorted(source, np.arange(n + 1)),
         squared_error=np.bincount(source, weights=error * error, minlength=n),
     )
+
+
+def _neighbor_sums_impl(positions, desired, starts, mast, reach, squared, count):  # pragma: no cover
+    # The per-robot sums of _dense_graph_impl, world by world (rows starts[w]:starts[w + 1]).
+    reach2 = reach * reach
+    for w in range(starts.shape[0] - 1):
+        lo = starts[w]
+        hi = starts[w + 1]
+        for i in range(lo, hi):
+            total = 0.0
+            found = 0
+            for j in range(lo, hi):
+                if i == j:
+                    continue
+                dx = positions[j, 0] - positions[i, 0]
+                dy = positions[j, 1] - positions[i, 1]
+                d2 = dx * dx + dy * dy
+                if d2 <= reach2:
+                    e = math.sqrt(d2) - mast - desired[i]
+                    total += e * e
+                    found += 1
+            squared[i] = total
+            count[i] = found
+
+
+_neighbor_sums = maybe_jit(_neighbor_sums_impl) if AVAILABLE else None
+
+
+def neighbor_sums(
+    positions: list[np.ndarray], desired: list[np.ndarray], mast_radius: float, neighbor_range: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-robot ``sum_j e_ij^2`` (m^2) and neighbour counts of many worlds at once.
+
+    Args:
+        positions: per world, the (n_w, 2) robot centres, m.
+        desired: per world, the (n_w,) desired distances d_i, m.
+
+    Returns:
+        ``(squared, count, starts)``: (N,) float64 and (N,) int64 over the worlds' robots
+        concatenated, and (W + 1,) row offsets (world w is ``starts[w]:starts[w + 1]``). Each
+        world's rows equal its :func:`sensing_graph`'s ``squared_error`` and
+        ``neighbor_count`` bit for bit.
+    """
+    sizes = np.array([len(p) for p in positions], dtype=np.int64)
+    starts = np.zeros(len(sizes) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=starts[1:])
+    total = int(starts[-1])
+    squared = np.zeros(total)
+    count = np.zeros(total, dtype=np.int64)
+    if total == 0:
+        return squared, count, starts
+    small = sizes <= COMPILED_MAX_ROBOTS
+    if _neighbor_sums is not None and small.all():
+        _neighbor_sums(
+            np.concatenate(positions).astype(np.float64, copy=False),
+            np.concatenate(desired).astype(np.float64, copy=False),
+            starts,
+            float(mast_radius),
+            float(neighbor_range + mast_radius),
+            squared,
+            count,
+        )
+        return squared, count, starts
+    for w, (p, d) in enumerate(zip(positions, desired, strict=True)):
+        if len(p):
+            graph = sensing_graph(p, d, mast_radius, neighbor_range)
+            squared[starts[w] : starts[w + 1]] = graph.squared_error
+            count[starts[w] : starts[w + 1]] = graph.neighbor_count
+    return squared, count, starts

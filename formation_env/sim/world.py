@@ -466,13 +466,17 @@ class World:
         A contact counts when pymunk's arbiter for the pair has a contact point whose
         separation is below 1 mm (read for all arbiters at once with ``pymunk.batch``).
         """
+        return dict(zip(self._robots, self.contact_flags().tolist(), strict=True))
+
+    def contact_flags(self) -> np.ndarray:
+        """:meth:`in_contact` as an (N,) bool array in :attr:`names` order."""
         touching = np.zeros(len(self._robots), dtype=bool)
         if self._robots:
             self._batch.clear()
             pymunk.batch.get_space_arbiters(self.space, _CONTACT_FIELDS, self._batch)
             ints = np.frombuffer(self._batch.int_buf(), dtype=np.int64).reshape(-1, 3)
-            dist = np.frombuffer(self._batch.float_buf(), dtype=np.float64)
             if len(ints):
+                dist = np.frombuffer(self._batch.float_buf(), dtype=np.float64)
                 real = (ints[:, 2] > 0) & (dist < 1e-3)
                 ids = self._rows().body_ids
                 order = np.argsort(ids)
@@ -481,7 +485,7 @@ class World:
                     pos = np.clip(np.searchsorted(ids, bodies, sorter=order), 0, len(ids) - 1)
                     hit = ids[order[pos]] == bodies
                     touching[order[pos[hit]]] = True
-        return dict(zip(self._robots, touching.tolist(), strict=True))
+        return touching
 
     def geometry(self) -> WorldGeometry:
         """The LIDAR's view of the world now (see :class:`WorldGeometry`)."""

@@ -1,8 +1,10 @@
 """Per-task rewards: one reward function per ``task.name``, in :data:`REWARDS`.
 
 Every reward function receives a :class:`StepContext` (ground truth of the step just taken)
-and the :class:`formation_env.config.TaskConfig`, and returns ``{agent: reward}`` for the
-agents it is given. Adding a task takes two edits:
+and the :class:`formation_env.config.TaskConfig`, and returns the rewards of the agents it
+is given as a float64 array aligned with ``ctx.agents`` (the env turns it into its reward dict;
+the vector env passes the agents of many worlds at once, so a reward must depend on each
+agent's own row only). Adding a task takes two edits:
 
 1. here, a reward function decorated with ``@register_task("name")``;
 2. in :mod:`formation_env.config.sections`, ``"name"`` added to the ``TaskName`` Literal, so
@@ -37,7 +39,8 @@ class StepContext:
     """Ground truth of one env step, for reward functions; arrays are aligned with ``agents``.
 
     Attributes:
-        agents: ids to reward (the agents that acted or joined this step), length n.
+        agents: ids to reward (the agents that acted or joined this step), length n; empty
+            when the vector env passes the robots of many worlds at once.
         actions: (n, 2) clipped body-frame velocity commands, m/s (zero for a robot that
             joined this step).
         squared_error: (n,) sum of ``e_ij^2`` over each agent's true neighbours, m^2.
@@ -54,7 +57,7 @@ class StepContext:
     time: float
 
 
-RewardFn = Callable[[StepContext, TaskConfig], dict[str, float]]
+RewardFn = Callable[[StepContext, TaskConfig], np.ndarray]
 REWARDS: dict[str, RewardFn] = {}
 
 
@@ -69,11 +72,10 @@ def register_task(name: str) -> Callable[[RewardFn], RewardFn]:
 
 
 @register_task("formation")
-def formation_reward(ctx: StepContext, task: TaskConfig) -> dict[str, float]:
-    """Keep every true edge at its desired length with little effort and no contact."""
-    reward = (
+def formation_reward(ctx: StepContext, task: TaskConfig) -> np.ndarray:
+    """Keep every true edge at its desired length with little effort and no contact: (n,) float64."""
+    return (
         -task.error_weight * ctx.squared_error
         - task.effort_weight * (ctx.actions * ctx.actions).sum(axis=1)
         - task.collision_weight * ctx.collisions
     )
-    return dict(zip(ctx.agents, reward.tolist(), strict=True))

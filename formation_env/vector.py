@@ -1,0 +1,502 @@
+"""Many formations in one call: M worlds of one scenario, arrays in and arrays out.
+
+``FormationVectorEnv`` runs ``num_worlds`` independent episodes of one scenario side by side
+and steps them together. It has the semantics of :class:`~formation_env.env.FormationParallelEnv`
+(the same physics, sensor, events and rewards, bit for bit) but speaks in arrays over fixed
+**slots** instead of dicts over agent ids, and pays the per-step bookkeeping once per call
+instead of once per world: the scans of all worlds are one batched kernel call, the rewards
+one vectorised computation.
+
+===================== =============================================================
+Import                ``from formation_env.vector import FormationVectorEnv``
+Construct             ``FormationVectorEnv("random_churn", num_worlds=64, seed=0)``
+Slots                 ``K = num_slots``: default ``len(possible_agents)``
+Observations          ``(M, K, rays)`` float32, m: each slot's own scan, zeros when idle
+Actions               ``(M, K, 2)`` float: body-frame ``(vx, vy)``, m/s, clipped
+Rewards               ``(M, K)`` float64, 0 for idle slots
+Terminated            ``(M, K)`` bool: the slot's robot left this step
+Truncated             ``(M, K)`` bool: the world's time ran out this step
+``info["active"]``    ``(M, K)`` bool: the slot holds a robot in the returned observation
+``info["agent_id"]``  ``(M, K)`` int64: the n of ``nexus_n`` in the slot, 0 when idle
+``info["collision"]`` ``(M, K)`` bool: the slot's body touches anything
+``info["position"]``  ``(M, K, 2)`` float64, world frame m (only with ``info_positions=True``)
+``info["time"]``      ``(M,)`` float64 simulated time of each world, s
+``info["events"]``    tuple of M lists: each world's event records of this step
+Autoreset             ``"next-step"`` (default, as Gymnasium) or ``"same-step"``
+===================== =============================================================
+
+Beside the ParallelEnv. What the ParallelEnv returns as ``{agent: value}`` for the agents of
+one step, this env returns in row ``[m, slot]`` of world m:
+
+================================ =================================================
+ParallelEnv (one world)          FormationVectorEnv (M worlds)
+================================ =================================================
+``observations[a]`` (rays,)      ``obs[m, s]`` where ``agent_id[m, s]`` is a's n
+``rewards[a]``                   ``rewards[m, s]``
+``terminations[a]``              ``terminated[m, s]``
+``truncations[a]``               ``truncated[m, s]``
+``infos[a]["collision"]``        ``info["collision"][m, s]``
+``infos[a]["position"]``         ``info["position"][m, s]`` (``info_positions=True``)
+agents not in the dicts          idle slots: ``active`` False, zeros
+``reset(seed=s)``                world seeds ``env.world_seeds``; ``reset(seed=[...])``
+================================ =================================================
+
+Slots. A robot that joins (a spawn, or the hand-over after an approach) takes the lowest free
+slot of its world and is active in the step it joins. A robot that leaves (a despawn, or the
+hand-over to an exit script) reports ``terminated=True`` with its final observation in its
+slot that step; then the slot is idle (zero observation, zero reward, ``active`` False,
+``agent_id`` 0) until a later joiner takes it. At reset the initial robots fill slots
+``0..n-1`` in config order. ``num_slots`` defaults to the most robots a scenario can have under
+policy control at once, bounded from its initial robots and its event bounds (every scripted
+spawn and every random join alive together, i.e. ``len(possible_agents)``); an explicit
+``slots`` below that bound is a :class:`~formation_env.ConfigError`, and more leaves slots idle.
+
+Actions. ``step(actions)`` takes an ``(M, K, 2)`` array of body-frame velocities in m/s (any
+real float or integer dtype); they are clipped to ``max_speed`` like the ParallelEnv's. Rows of
+idle slots are ignored (they may hold anything). A wrong shape or dtype, or a non-finite
+action in an active slot (the message names world, slot and robot), raises ``ValueError``
+before any world is stepped.
+
+Episodes and autoreset. World m's episode ends when its time runs out (every active slot
+truncated) or when no robot is left under policy control. With ``autoreset_mode="next-step"``
+(Gymnasium's default) the step that ends it returns its final observation; in the next call
+the world ignores its actions and starts a new episode: the returned row is that episode's
+first observation, rewards 0, terminated and truncated False, ``info["reset"][m]`` True. With
+``"same-step"`` (what stable-baselines3 expects) the ending step returns the new episode's
+first observation at once, and the final one in ``info["final_obs"]`` (M, K, rays), with
+``info["_final_obs"]`` (M,) marking the worlds that ended and ``info["final_info"]`` holding
+the final step's ``active``, ``agent_id``, ``collision``, ``time``, ``events`` (and
+``position``); rewards, terminated and truncated are the final step's.
+
+Seeding. ``reset(seed=int)`` derives one seed per world from one ``SeedSequence``
+(``env.world_seeds``); ``reset(seed=[s_0, ..., s_{M-1}])`` gives world m the seed ``s_m``
+(as Gymnasium's vector envs do); ``reset()`` first uses the constructor's ``seed`` (else the
+config's), later continues every world's own generator. Later episodes of a world (autoreset)
+continue that world's generator. Equivalence, which the test suite checks on the thesis
+configs and a churn config, events and noise included: world m gives bit-identical
+observations, rewards, flags and positions to ``parallel_env(config).reset(seed=world_seeds[m])``
+stepped with the same actions, and its later episodes to that env's ``reset()``.
+
+Arguments. ``FormationVectorEnv(config=None, num_worlds=1, slots=None, seed=None,
+autoreset_mode="next-step", info_positions=False, lidar_backend="auto", num_threads=None,
+**sections)``: ``config`` and ``sections`` as for ``parallel_env``; ``num_threads`` is the scan
+kernel's thread count (None: all cores; results do not depend on it).
+
+Cost. One call costs per world the pymunk steps (``world.physics_substeps`` of them), one
+command write and one state read, plus a share of one batched scan and one batched reward
+computation; ``make bench`` measures it against the ParallelEnv (README, "Performance").
+
+Version history
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+
+from formation_env.config import ConfigError, ScenarioConfig, load_config
+from formation_env.env import FormationParallelEnv
+from formation_env.scenario.tasks import REWARDS, StepContext
+from formation_env.sim.graph import neighbor_sums
+from formation_env.sim.ids import agent_index
+
+__all__ = ["AUTORESET_MODES", "FormationVectorEnv"]
+
+#: Accepted values of ``autoreset_mode``.
+AUTORESET_MODES: tuple[str, ...] = ("next-step", "same-step")
+
+
+def _positive_int(value: Any, name: str) -> int:
+    """``value`` as an int >= 1, else ``ValueError`` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+class _Slots:
+    """Which robot holds which slot in one world (``None``: idle)."""
+
+    __slots__ = ("occupant", "of")
+
+    def __init__(self, size: int) -> None:
+        self.occupant: list[str | None] = [None] * size
+        self.of: dict[str, int] = {}
+
+    def fill(self, names: Sequence[str]) -> None:
+        """Start afresh with ``names`` in slots ``0..len(names)-1``."""
+        self.occupant = [None] * len(self.occupant)
+        self.of = {}
+        for name in names:
+            self.take(name)
+
+    def take(self, name: str) -> int:
+        """Put ``name`` in the lowest free slot; returns it."""
+        slot = self.occupant.index(None)
+        self.occupant[slot] = name
+        self.of[name] = slot
+        return slot
+
+    def free(self, name: str) -> None:
+        """Make ``name``'s slot idle."""
+        self.occupant[self.of.pop(name)] = None
+
+
+class FormationVectorEnv:
+    """M worlds of one scenario stepped together (see the module docstring for the reference)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"name": "formation_vector_v0", "render_modes": []}
+
+    def __init__(
+        self,
+        config: Any = None,
+        num_worlds: int = 1,
+        slots: int | None = None,
+        seed: int | None = None,
+        *,
+        autoreset_mode: str = "next-step",
+        info_positions: bool = False,
+        lidar_backend: str = "auto",
+        num_threads: int | None = None,
+        **sections: Any,
+    ) -> None:
+        self.num_worlds = _positive_int(num_worlds, "num_worlds")
+        if autoreset_mode not in AUTORESET_MODES:
+            raise ValueError(
+                f"autoreset_mode: {autoreset_mode!r} is not one of {', '.join(map(repr, AUTORESET_MODES))}"
+            )
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+        ):
+            raise ValueError(f"seed: must be a non-negative integer or None, got {seed!r}")
+        self.config: ScenarioConfig = load_config(config, **sections)
+        cfg = self.config
+        self.possible_agents: list[str] = cfg.possible_agents()
+        bound = len(self.possible_agents)
+        if slots is None:
+            self.num_slots = bound
+        else:
+            self.num_slots = _positive_int(slots, "slots")
+            if self.num_slots < bound:
+                raise ConfigError(
+                    f"slots: {self.num_slots} is too few for scenario {cfg.name!r}: up to {bound} robots "
+                    f"can be under policy control at once ({len(cfg.initial_names())} initial, the rest "
+                    f"from spawn events and random joins: {', '.join(self.possible_agents)})"
+                )
+        self.autoreset_mode = autoreset_mode
+        self.metadata = dict(self.metadata, autoreset_mode=autoreset_mode)
+        self.info_positions = bool(info_positions)
+        self.num_threads = num_threads
+        kwargs: dict[str, Any] = {"lean_infos": True, "lidar_backend": lidar_backend}
+        if num_threads is not None:
+            kwargs["num_threads"] = num_threads
+        self.worlds: list[FormationParallelEnv] = [
+            FormationParallelEnv(cfg, **kwargs) for _ in range(self.num_worlds)
+        ]
+        self._lidar = self.worlds[0].lidar  # shared sensor spec and kernel (None: pymunk scans)
+        rays = cfg.lidar.rays
+        template = self.worlds[0]
+        self.single_observation_space = template.observation_space(self.possible_agents[0])
+        self.single_action_space = template.action_space(self.possible_agents[0])
+        m, k = self.num_worlds, self.num_slots
+        obs = self.single_observation_space
+        self.observation_space = spaces.Box(obs.low.min(), obs.high.max(), (m, k, rays), np.float32)
+        speed = cfg.robot.max_speed
+        self.action_space = spaces.Box(-speed, speed, (m, k, 2), np.float32)
+        self._reward_fn = REWARDS[cfg.task.name]
+        self._ids = {name: agent_index(name) for name in self.possible_agents}
+        self._slots = [_Slots(k) for _ in range(m)]
+        self._obs = np.zeros((m, k, rays), np.float32)
+        self._done = np.zeros(m, dtype=bool)
+        self._seed = seed
+        self._has_reset = False
+        self.world_seeds: list[int | None] = [None] * m
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def max_speed(self) -> float:
+        """Action bound, m/s."""
+        return self.config.robot.max_speed
+
+    @property
+    def control_dt(self) -> float:
+        """Control period, s."""
+        return self.config.world.control_dt
+
+    def slot_agents(self, world: int) -> list[str | None]:
+        """The robot id in each slot of ``world`` (``None``: idle), after the last call."""
+        return list(self._slots[world].occupant)
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        """Start an episode in every world; returns ``(obs (M, K, rays), info)``.
+
+        Args:
+            seed: an int (one seed per world derived from it with a ``SeedSequence``), a list
+                of M ints or ``None`` (world m gets ``seed[m]``), or ``None`` (first reset: the
+                constructor's ``seed``, else the config's; later: continue each world).
+            options: unused (Gymnasium signature).
+        """
+        seeds = self._world_seeds(seed)
+        out = self._blank()
+        for w in range(self.num_worlds):
+            self._reset_world(w, seeds[w], out)
+        self._has_reset = True
+        self._obs = out["obs"]
+        return self._obs.copy(), self._as_info(out, np.ones(self.num_worlds, dtype=bool))
+
+    def step(self, actions: Any):
+        """Advance every world one control period.
+
+        Args:
+            actions: ``(M, K, 2)`` body-frame velocities, m/s; rows of idle slots are ignored.
+
+        Returns ``(obs, rewards, terminated, truncated, info)`` (see the module docstring).
+
+        Raises:
+            RuntimeError: before :meth:`reset`.
+            ValueError: ``actions`` has the wrong shape or dtype, or an active slot's action is
+                not finite (names world, slot and robot); nothing is stepped.
+        """
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        commands = self._check_actions(actions)
+        m = self.num_worlds
+        next_step = self.autoreset_mode == "next-step"
+        resetting = self._done.copy() if next_step else np.zeros(m, dtype=bool)
+        stepping = np.flatnonzero(~resetting).tolist()
+
+        pending = {}
+        for w in stepping:
+            env = self.worlds[w]
+            rows = [self._slots[w].of[a] for a in env.agents]
+            pending[w] = env._advance(commands[w, rows])
+        self._scan(stepping)
+
+        out = self._blank()
+        rewards = np.zeros((m, self.num_slots))
+        terminated = np.zeros((m, self.num_slots), dtype=bool)
+        truncated = np.zeros((m, self.num_slots), dtype=bool)
+        ended = np.zeros(m, dtype=bool)
+        reward_inputs = []
+        for w in stepping:
+            env, slots = self.worlds[w], self._slots[w]
+            acting, changes = pending[w]
+            stepped, left, truncate = env._settle(acting, changes)
+            for name in stepped[len(acting) :]:
+                slots.take(name)
+            rows = np.array([slots.of[a] for a in stepped], dtype=np.intp)
+            where = self._fill_rows(w, stepped, rows, out, final_obs=self._obs[w])
+            terminated[w, rows] = [a in left for a in stepped]
+            truncated[w, rows] = truncate
+            action = np.zeros((len(stepped), 2))
+            action[: len(acting)] = commands[w, rows[: len(acting)]]
+            reward_inputs.append((w, rows, where, action, out["collision"][w, rows]))
+            out["events"][w] = changes.log
+            env.agents = [] if truncate else [a for a in stepped if a not in left]
+            env._agent_row = {a: i for i, a in enumerate(env.agents)}
+            for name in stepped:
+                if name not in env._agent_row:
+                    slots.free(name)
+            ended[w] = not env.agents
+        if reward_inputs:
+            self._rewards(reward_inputs, rewards)
+
+        if next_step:
+            for w in np.flatnonzero(resetting).tolist():
+                self._reset_world(w, None, out)
+            self._done = ended
+            self._obs = out["obs"]
+            info = self._as_info(out, resetting)
+        else:
+            final = {key: value.copy() for key, value in out.items() if key != "events"}
+            final["events"] = tuple(out["events"])
+            for w in np.flatnonzero(ended).tolist():
+                self._clear_rows(w, out)
+                self._reset_world(w, None, out)
+            self._done[:] = False
+            self._obs = out["obs"]
+            info = self._as_info(out, ended)
+            info["final_obs"] = np.where(ended[:, None, None], final.pop("obs"), np.float32(0.0))
+            info["_final_obs"] = ended.copy()
+            info["final_info"] = final
+            info["_final_info"] = ended.copy()
+        return self._obs.copy(), rewards, terminated, truncated, info
+
+    def close(self) -> None:
+        """Release the worlds."""
+        for env in self.worlds:
+            env.close()
+
+    # ------------------------------------------------------------------ internals
+    def _blank(self) -> dict[str, Any]:
+        """Zeroed per-slot arrays of one call (``obs``, ``active``, ...; ``events`` per world)."""
+        m, k = self.num_worlds, self.num_slots
+        out: dict[str, Any] = {
+            "obs": np.zeros((m, k, self.config.lidar.rays), np.float32),
+            "active": np.zeros((m, k), dtype=bool),
+            "agent_id": np.zeros((m, k), dtype=np.int64),
+            "collision": np.zeros((m, k), dtype=bool),
+            "time": np.zeros(m),
+            "events": [[] for _ in range(m)],
+        }
+        if self.info_positions:
+            out["position"] = np.zeros((m, k, 2))
+        return out
+
+    def _as_info(self, out: dict[str, Any], reset: np.ndarray) -> dict[str, Any]:
+        info = {key: value for key, value in out.items() if key != "obs"}
+        info["events"] = tuple(out["events"])
+        info["reset"] = reset.copy()
+        return info
+
+    def _fill_rows(
+        self,
+        w: int,
+        names: list[str],
+        rows: np.ndarray,
+        out: dict[str, Any],
+        final_obs: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Write world ``w``'s robots ``names`` (in slots ``rows``) into ``out``.
+
+        A robot no longer in the world (despawned this step) keeps its slot's previous
+        observation ``final_obs[slot]``, as the ParallelEnv reports its last scan.
+        Returns each robot's row in the world (-1: not in it).
+        """
+        env = self.worlds[w]
+        world = env.world
+        index = world._rows().index if len(world) else {}
+        where = np.array([index.get(a, -1) for a in names], dtype=np.intp)
+        present = where >= 0
+        readings = env._scan_rows
+        if present.all():
+            out["obs"][w, rows] = readings[where]
+        else:
+            out["obs"][w, rows[present]] = readings[where[present]]
+            out["obs"][w, rows[~present]] = final_obs[rows[~present]]
+        out["active"][w, rows] = True
+        out["agent_id"][w, rows] = [self._ids[a] for a in names]
+        if len(world):
+            contact = world.contact_flags()
+            out["collision"][w, rows[present]] = contact[where[present]]
+            if self.info_positions:
+                out["position"][w, rows[present]] = env._positions[where[present]]
+        out["time"][w] = env.time
+        return where
+
+    def _clear_rows(self, w: int, out: dict[str, Any]) -> None:
+        for key, value in out.items():
+            if key == "events":
+                value[w] = []
+            else:
+                value[w] = 0
+
+    def _reset_world(self, w: int, seed: int | None, out: dict[str, Any]) -> None:
+        """Reset world ``w`` and write its first rows into ``out``."""
+        env = self.worlds[w]
+        env.reset(seed=seed)
+        if seed is not None:
+            self.world_seeds[w] = seed
+        slots = self._slots[w]
+        slots.fill(env.agents)
+        rows = np.array([slots.of[a] for a in env.agents], dtype=np.intp)
+        self._fill_rows(w, env.agents, rows, out)
+        out["events"][w] = list(env.event_log)
+        self._done[w] = not env.agents
+
+    def _world_seeds(self, seed: Any) -> list[int | None]:
+        m = self.num_worlds
+        if seed is None:
+            if self._has_reset:
+                return [None] * m
+            root = self._seed if self._seed is not None else self.config.seed
+            seed = int(root)
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = list(seed)
+            if len(seeds) != m:
+                raise ValueError(f"seed: a list of seeds needs one per world ({m}), got {len(seeds)}")
+            for w, s in enumerate(seeds):
+                if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+                    raise ValueError(f"seed[{w}]: must be a non-negative integer or None, got {s!r}")
+            return [None if s is None else int(s) for s in seeds]
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed: must be a non-negative integer, a list of them, or None, got {seed!r}")
+        state = np.random.SeedSequence(int(seed)).generate_state(m, dtype=np.uint64)
+        return [int(s) for s in state]
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        """Validate and clip: (M, K, 2) float64 body-frame commands, m/s."""
+        shape = (self.num_worlds, self.num_slots, 2)
+        try:
+            arr = np.asarray(actions)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions: expected an array of shape {shape} (vx, vy) in m/s") from None
+        if arr.dtype == bool or not (
+            np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+        ):
+            raise ValueError(f"actions: expected a real float array of shape {shape}, got dtype {arr.dtype}")
+        if arr.shape != shape:
+            raise ValueError(
+                f"actions: expected shape {shape} (worlds, slots, (vx, vy)) in m/s, got {arr.shape}"
+            )
+        commands = arr.astype(np.float64)
+        bad = ~np.isfinite(commands).all(axis=2)
+        if bad.any():
+            for w, s in zip(*np.nonzero(bad), strict=True):
+                name = self._slots[w].occupant[s]
+                if name is not None and not (self.autoreset_mode == "next-step" and self._done[w]):
+                    raise ValueError(
+                        f"actions: world {w}, slot {s} (robot {name!r}) is not finite: {commands[w, s].tolist()}"
+                    )
+            commands[bad] = 0.0
+        bound = self.config.robot.max_speed
+        np.minimum(commands, bound, out=commands)
+        np.maximum(commands, -bound, out=commands)
+        return commands
+
+    def _scan(self, worlds: list[int]) -> None:
+        """Scan the given worlds (one batched kernel call when the kernel supports it)."""
+        for w in worlds:
+            self.worlds[w]._scan()
+
+    def _rewards(self, inputs: list[tuple], rewards: np.ndarray) -> None:
+        """Rewards of the reported robots of the stepped worlds, written into ``rewards`` (M, K).
+
+        ``inputs``: per stepped world ``(w, slots, world rows, actions, collisions)``; one
+        batched sensing-graph sum over the worlds and one call of the task's reward function.
+        """
+        cfg = self.config
+        envs = [self.worlds[w] for w, *_ in inputs]
+        squared_all, count_all, starts = neighbor_sums(
+            [env._positions for env in envs],
+            [env._desired_array(env.world.names) for env in envs],
+            cfg.robot.mast_radius,
+            cfg.formation.neighbor_range,
+        )
+        squared, count = [], []
+        for i, (_, _, where, _, _) in enumerate(inputs):
+            present = where >= 0
+            rows = np.where(present, where + starts[i], 0)
+            if len(squared_all):
+                squared.append(np.where(present, squared_all[rows], 0.0))
+                count.append(np.where(present, count_all[rows], 0))
+            else:
+                squared.append(np.zeros(len(where)))
+                count.append(np.zeros(len(where), np.int64))
+        context = StepContext(
+            agents=[],
+            actions=np.concatenate([item[3] for item in inputs]),
+            squared_error=np.concatenate(squared),
+            neighbor_count=np.concatenate(count),
+            collisions=np.concatenate([item[4] for item in inputs]),
+            time=float("nan"),
+        )
+        flat = self._reward_fn(context, cfg.task)
+        start = 0
+        for w, slots, *_ in inputs:
+            rewards[w, slots] = flat[start : start + len(slots)]
+            start += len(slots)
