@@ -93,6 +93,7 @@ Version history
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -101,7 +102,7 @@ from gymnasium import spaces
 from formation_env.config import ConfigError, ScenarioConfig, load_config
 from formation_env.env import FormationParallelEnv
 from formation_env.scenario.tasks import REWARDS, StepContext
-from formation_env.sim.graph import neighbor_sums
+from formation_env.sim.graph import neighbor_sums_flat
 from formation_env.sim.ids import agent_index
 
 __all__ = ["AUTORESET_MODES", "FormationVectorEnv"]
@@ -143,6 +144,36 @@ class _Slots:
     def free(self, name: str) -> None:
         """Make ``name``'s slot idle."""
         self.occupant[self.of.pop(name)] = None
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Slots and world rows of some of one world's robots (``acting`` of them acted)."""
+
+    names: list[str]
+    acting: int
+    occupant: list[str | None]
+    batch_rows: Any  # the world's row table this was computed from (identity = still valid)
+    slots: np.ndarray
+    where: np.ndarray  # row in the world, -1 when the robot is no longer in it
+    ids: np.ndarray
+    world_size: int
+
+
+@dataclass(frozen=True)
+class _Gather:
+    """Flat indices over the reported robots of the stepped worlds, in world order."""
+
+    worlds: list[int]
+    layouts: list[_Layout]
+    starts: np.ndarray  # (W + 1,) offsets of each world's robots in the concatenated scan
+    flat_slot: np.ndarray  # world * K + slot
+    flat_row: np.ndarray  # row in the concatenated scan (0 when absent)
+    present: np.ndarray
+    all_present: bool
+    acting: np.ndarray
+    ids: np.ndarray
+    desired: np.ndarray  # (N,) desired distances of the worlds' robots, m
 
 
 class FormationVectorEnv:
@@ -209,6 +240,9 @@ class FormationVectorEnv:
         self._reward_fn = REWARDS[cfg.task.name]
         self._ids = {name: agent_index(name) for name in self.possible_agents}
         self._slots = [_Slots(k) for _ in range(m)]
+        self._acting: list[_Layout | None] = [None] * m  # layout of each world's current agents
+        self._reported: list[_Layout | None] = [None] * m  # last step's reported robots
+        self._gather: _Gather | None = None
         self._obs = np.zeros((m, k, rays), np.float32)
         self._done = np.zeros(m, dtype=bool)
         self._seed = seed
@@ -271,40 +305,51 @@ class FormationVectorEnv:
 
         pending = {}
         for w in stepping:
-            env = self.worlds[w]
-            rows = [self._slots[w].of[a] for a in env.agents]
-            pending[w] = env._advance(commands[w, rows])
-        self._scan(stepping)
+            pending[w] = self.worlds[w]._advance(commands[w, self._acting[w].slots])
+        readings, positions = self._scan(stepping)
 
+        k = self.num_slots
         out = self._blank()
-        rewards = np.zeros((m, self.num_slots))
-        terminated = np.zeros((m, self.num_slots), dtype=bool)
-        truncated = np.zeros((m, self.num_slots), dtype=bool)
+        rewards = np.zeros((m, k))
+        terminated = np.zeros((m, k), dtype=bool)
+        truncated = np.zeros((m, k), dtype=bool)
         ended = np.zeros(m, dtype=bool)
-        reward_inputs = []
+        layouts = []
+        rescanned = False
         for w in stepping:
             env, slots = self.worlds[w], self._slots[w]
             acting, changes = pending[w]
             stepped, left, truncate = env._settle(acting, changes)
+            rescanned |= bool(changes.removed)
             for name in stepped[len(acting) :]:
                 slots.take(name)
-            rows = np.array([slots.of[a] for a in stepped], dtype=np.intp)
-            where = self._fill_rows(w, stepped, rows, out, final_obs=self._obs[w])
-            terminated[w, rows] = [a in left for a in stepped]
-            truncated[w, rows] = truncate
-            action = np.zeros((len(stepped), 2))
-            action[: len(acting)] = commands[w, rows[: len(acting)]]
-            reward_inputs.append((w, rows, where, action, out["collision"][w, rows]))
+            layout = self._reported_layout(w, stepped, len(acting))
+            layouts.append(layout)
+            rows = layout.slots
+            if left:
+                terminated[w, rows] = [a in left for a in stepped]
+            if truncate:
+                truncated[w, rows] = True
             out["events"][w] = changes.log
-            env.agents = [] if truncate else [a for a in stepped if a not in left]
-            env._agent_row = {a: i for i, a in enumerate(env.agents)}
-            for name in stepped:
-                if name not in env._agent_row:
-                    slots.free(name)
+            if truncate or left:
+                env.agents = [] if truncate else [a for a in stepped if a not in left]
+                env._agent_row = {a: i for i, a in enumerate(env.agents)}
+                for name in stepped:
+                    if name not in env._agent_row:
+                        slots.free(name)
+                self._acting[w] = self._make_layout(w, env.agents)
+            elif len(stepped) != len(acting):
+                env.agents = stepped
+                env._agent_row = {a: i for i, a in enumerate(env.agents)}
+                self._acting[w] = self._make_layout(w, env.agents)
+            else:
+                self._acting[w] = layout
             ended[w] = not env.agents
-        if reward_inputs:
-            self._rewards(reward_inputs, rewards)
-
+        if stepping:
+            if rescanned:  # a robot left the world after the scan: its world was scanned again
+                readings = np.concatenate([self.worlds[w]._scan_rows for w in stepping])
+                positions = np.concatenate([self.worlds[w]._positions for w in stepping])
+            self._write_rows(stepping, layouts, readings, positions, commands, out, rewards)
         if next_step:
             for w in np.flatnonzero(resetting).tolist():
                 self._reset_world(w, None, out)
@@ -353,40 +398,126 @@ class FormationVectorEnv:
         info["reset"] = reset.copy()
         return info
 
-    def _fill_rows(
-        self,
-        w: int,
-        names: list[str],
-        rows: np.ndarray,
-        out: dict[str, Any],
-        final_obs: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """Write world ``w``'s robots ``names`` (in slots ``rows``) into ``out``.
+    def _make_layout(self, w: int, names: list[str], acting: int | None = None) -> _Layout:
+        """Where world ``w``'s robots ``names`` sit now: their slots and world rows."""
+        world, slots = self.worlds[w].world, self._slots[w]
+        batch_rows = world._rows() if len(world) else None
+        index = batch_rows.index if batch_rows is not None else {}
+        return _Layout(
+            names=list(names),
+            acting=len(names) if acting is None else acting,
+            occupant=list(slots.occupant),
+            batch_rows=batch_rows,
+            slots=np.array([slots.of[a] for a in names], dtype=np.intp),
+            where=np.array([index.get(a, -1) for a in names], dtype=np.intp),
+            ids=np.array([self._ids[a] for a in names], dtype=np.int64),
+            world_size=len(world),
+        )
 
-        A robot no longer in the world (despawned this step) keeps its slot's previous
-        observation ``final_obs[slot]``, as the ParallelEnv reports its last scan.
-        Returns each robot's row in the world (-1: not in it).
-        """
-        env = self.worlds[w]
-        world = env.world
-        index = world._rows().index if len(world) else {}
-        where = np.array([index.get(a, -1) for a in names], dtype=np.intp)
+    def _reported_layout(self, w: int, names: list[str], acting: int) -> _Layout:
+        """:meth:`_make_layout` of this step's reported robots, reused while nothing changed."""
+        cached = self._reported[w]
+        world = self.worlds[w].world
+        if (
+            cached is not None
+            and cached.acting == acting
+            and cached.batch_rows is (world._rows() if len(world) else None)
+            and cached.names == names
+            and cached.occupant == self._slots[w].occupant
+        ):
+            return cached
+        layout = self._reported[w] = self._make_layout(w, names, acting)
+        return layout
+
+    def _gather_index(self, worlds: list[int], layouts: list[_Layout]) -> _Gather:
+        """Flat indices of the reported robots of ``worlds`` (cached while layouts stay)."""
+        cached = self._gather
+        if (
+            cached is not None
+            and cached.worlds == worlds
+            and all(a is b for a, b in zip(cached.layouts, layouts, strict=True))
+        ):
+            return cached
+        k = self.num_slots
+        sizes = np.array([layout.world_size for layout in layouts], dtype=np.int64)
+        starts = np.zeros(len(sizes) + 1, dtype=np.int64)
+        np.cumsum(sizes, out=starts[1:])
+        flat_slot = np.concatenate([w * k + layout.slots for w, layout in zip(worlds, layouts, strict=True)])
+        where = np.concatenate([layout.where for layout in layouts])
+        offset = np.repeat(starts[:-1], [len(layout.names) for layout in layouts])
         present = where >= 0
-        readings = env._scan_rows
-        if present.all():
-            out["obs"][w, rows] = readings[where]
+        acting = np.concatenate([np.arange(len(layout.names)) < layout.acting for layout in layouts])
+        desired = [self.worlds[w]._desired_array(self.worlds[w].world.names) for w in worlds]
+        gather = self._gather = _Gather(
+            worlds=list(worlds),
+            layouts=list(layouts),
+            starts=starts,
+            flat_slot=flat_slot,
+            flat_row=np.where(present, where + offset, 0),
+            present=present,
+            all_present=bool(present.all()),
+            acting=acting,
+            ids=np.concatenate([layout.ids for layout in layouts]),
+            desired=np.concatenate(desired) if desired else np.zeros(0),
+        )
+        return gather
+
+    def _write_rows(
+        self,
+        worlds: list[int],
+        layouts: list[_Layout],
+        readings: np.ndarray,
+        positions: np.ndarray,
+        commands: np.ndarray,
+        out: dict[str, Any],
+        rewards: np.ndarray,
+    ) -> None:
+        """Observations, infos and rewards of the stepped worlds' reported robots, all at once.
+
+        ``readings`` (N, rays) and ``positions`` (N, 2) are the worlds' robots concatenated in
+        ``worlds`` order. A robot no longer in the world (despawned this step) keeps its slot's
+        previous observation, as the ParallelEnv reports its last scan.
+        """
+        g = self._gather_index(worlds, layouts)
+        cfg = self.config
+        m, k = self.num_worlds, self.num_slots
+        slot, row, present = g.flat_slot, g.flat_row, g.present
+        obs = out["obs"].reshape(m * k, -1)
+        contact = np.concatenate([self.worlds[w].world.contact_flags() for w in worlds])
+        if g.all_present:
+            obs[slot] = readings[row]
+            collision = contact[row] if len(contact) else np.zeros(len(slot), dtype=bool)
         else:
-            out["obs"][w, rows[present]] = readings[where[present]]
-            out["obs"][w, rows[~present]] = final_obs[rows[~present]]
-        out["active"][w, rows] = True
-        out["agent_id"][w, rows] = [self._ids[a] for a in names]
-        if len(world):
-            contact = world.contact_flags()
-            out["collision"][w, rows[present]] = contact[where[present]]
-            if self.info_positions:
-                out["position"][w, rows[present]] = env._positions[where[present]]
-        out["time"][w] = env.time
-        return where
+            obs[slot[present]] = readings[row[present]]
+            obs[slot[~present]] = self._obs.reshape(m * k, -1)[slot[~present]]
+            collision = (contact[row] if len(contact) else False) & present
+        out["collision"].reshape(-1)[slot] = collision
+        out["active"].reshape(-1)[slot] = True
+        out["agent_id"].reshape(-1)[slot] = g.ids
+        if self.info_positions:
+            out["position"].reshape(m * k, 2)[slot[present]] = positions[row[present]]
+        out["time"][worlds] = [self.worlds[w].world.time for w in worlds]
+
+        squared_all, count_all = neighbor_sums_flat(
+            positions, g.desired, g.starts, cfg.robot.mast_radius, cfg.formation.neighbor_range
+        )
+        if len(squared_all):
+            squared = np.where(present, squared_all[row], 0.0)
+            count = np.where(present, count_all[row], 0)
+        else:
+            squared, count = np.zeros(len(slot)), np.zeros(len(slot), np.int64)
+        acted = commands.reshape(m * k, 2)[slot]
+        if not g.acting.all():
+            acted[~g.acting] = 0.0  # a robot that joined this step commanded nothing
+        context = StepContext(
+            agents=[],
+            actions=acted,
+            squared_error=squared,
+            neighbor_count=count,
+            collisions=collision,
+            time=float("nan"),
+        )
+        rewards.reshape(-1)[slot] = self._reward_fn(context, cfg.task)
 
     def _clear_rows(self, w: int, out: dict[str, Any]) -> None:
         for key, value in out.items():
@@ -403,8 +534,17 @@ class FormationVectorEnv:
             self.world_seeds[w] = seed
         slots = self._slots[w]
         slots.fill(env.agents)
-        rows = np.array([slots.of[a] for a in env.agents], dtype=np.intp)
-        self._fill_rows(w, env.agents, rows, out)
+        layout = self._acting[w] = self._make_layout(w, env.agents)
+        self._write_rows(
+            [w],
+            [layout],
+            env._scan_rows,
+            env._positions,
+            np.zeros((self.num_worlds, self.num_slots, 2)),
+            out,
+            np.zeros((self.num_worlds, self.num_slots)),
+        )
+        self._gather = None
         out["events"][w] = list(env.event_log)
         self._done[w] = not env.agents
 
@@ -458,45 +598,13 @@ class FormationVectorEnv:
         np.maximum(commands, -bound, out=commands)
         return commands
 
-    def _scan(self, worlds: list[int]) -> None:
-        """Scan the given worlds (one batched kernel call when the kernel supports it)."""
+    def _scan(self, worlds: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Scan the given worlds; returns their readings (N, rays) float32 and robot centres
+        (N, 2) m, concatenated in ``worlds`` order (each world's rows also kept by its env)."""
         for w in worlds:
             self.worlds[w]._scan()
-
-    def _rewards(self, inputs: list[tuple], rewards: np.ndarray) -> None:
-        """Rewards of the reported robots of the stepped worlds, written into ``rewards`` (M, K).
-
-        ``inputs``: per stepped world ``(w, slots, world rows, actions, collisions)``; one
-        batched sensing-graph sum over the worlds and one call of the task's reward function.
-        """
-        cfg = self.config
-        envs = [self.worlds[w] for w, *_ in inputs]
-        squared_all, count_all, starts = neighbor_sums(
-            [env._positions for env in envs],
-            [env._desired_array(env.world.names) for env in envs],
-            cfg.robot.mast_radius,
-            cfg.formation.neighbor_range,
-        )
-        squared, count = [], []
-        for i, (_, _, where, _, _) in enumerate(inputs):
-            present = where >= 0
-            rows = np.where(present, where + starts[i], 0)
-            if len(squared_all):
-                squared.append(np.where(present, squared_all[rows], 0.0))
-                count.append(np.where(present, count_all[rows], 0))
-            else:
-                squared.append(np.zeros(len(where)))
-                count.append(np.zeros(len(where), np.int64))
-        context = StepContext(
-            agents=[],
-            actions=np.concatenate([item[3] for item in inputs]),
-            squared_error=np.concatenate(squared),
-            neighbor_count=np.concatenate(count),
-            collisions=np.concatenate([item[4] for item in inputs]),
-            time=float("nan"),
-        )
-        flat = self._reward_fn(context, cfg.task)
-        start = 0
-        for w, slots, *_ in inputs:
-            rewards[w, slots] = flat[start : start + len(slots)]
-            start += len(slots)
+        if not worlds:
+            return np.zeros((0, self.config.lidar.rays), np.float32), np.zeros((0, 2))
+        readings = np.concatenate([self.worlds[w]._scan_rows for w in worlds])
+        positions = np.concatenate([self.worlds[w]._positions for w in worlds])
+        return readings, positions

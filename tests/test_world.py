@@ -201,3 +201,27 @@ def test_the_env_builds_its_world_from_the_config():
     assert env.world.robot("nexus_1").body_shape.radius == 0.25
     assert obs["nexus_1"][180] == pytest.approx(1.7, abs=5e-3)  # it moved ~1 mm towards it
     assert obs["nexus_1"][0] == pytest.approx(4.0, abs=5e-3)
+
+
+def test_direct_chipmunk_step_and_commands_equal_pymunks_public_api(monkeypatch):
+    """World.step/set_commands call Chipmunk directly when nothing is queued; the result must
+    be the public ``Space.step`` / ``Body.velocity`` path's, bit for bit (robots colliding)."""
+    import formation_env.sim.world as world_module
+
+    rng = np.random.default_rng(3)
+    commands = rng.normal(0.0, 0.5, (40, 7, 2))
+
+    def run() -> np.ndarray:
+        world = world_module.lattice_world(7, spacing=0.45)
+        trace = []
+        for c in commands:
+            world.set_commands(world.names, c)
+            world.step()
+            trace.append(np.concatenate([world.positions(), world.velocities()]))
+        assert any(world.in_contact().values())
+        return np.array(trace)
+
+    direct = run()
+    monkeypatch.setattr(world_module, "_chipmunk", None)
+    public = run()
+    assert np.array_equal(direct, public)

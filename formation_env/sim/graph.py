@@ -24,7 +24,7 @@ import numpy as np
 from formation_env.sim.compiled import AVAILABLE, maybe_jit
 from formation_env.sim.spatial import pairs_within
 
-__all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "neighbor_sums", "sensing_graph"]
+__all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "neighbor_sums", "neighbor_sums_flat", "sensing_graph"]
 
 #: Up to this many robots the compiled dense loop is used (when numba is installed).
 COMPILED_MAX_ROBOTS = 96
@@ -185,3 +185,34 @@ def neighbor_sums(
             squared[starts[w] : starts[w + 1]] = graph.squared_error
             count[starts[w] : starts[w + 1]] = graph.neighbor_count
     return squared, count, starts
+
+
+def neighbor_sums_flat(
+    positions: np.ndarray, desired: np.ndarray, starts: np.ndarray, mast_radius: float, neighbor_range: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`neighbor_sums` of worlds already concatenated: ``positions`` (N, 2) m and
+    ``desired`` (N,) m, world w in rows ``starts[w]:starts[w + 1]``; returns ``(squared, count)``."""
+    sizes = np.diff(starts)
+    total = int(starts[-1])
+    squared = np.zeros(total)
+    count = np.zeros(total, dtype=np.int64)
+    if total == 0:
+        return squared, count
+    if _neighbor_sums is not None and int(sizes.max()) <= COMPILED_MAX_ROBOTS:
+        _neighbor_sums(
+            np.ascontiguousarray(positions, dtype=np.float64),
+            np.ascontiguousarray(desired, dtype=np.float64),
+            np.ascontiguousarray(starts, dtype=np.int64),
+            float(mast_radius),
+            float(neighbor_range + mast_radius),
+            squared,
+            count,
+        )
+        return squared, count
+    for w in range(len(sizes)):
+        lo, hi = int(starts[w]), int(starts[w + 1])
+        if hi > lo:
+            graph = sensing_graph(positions[lo:hi], desired[lo:hi], mast_radius, neighbor_range)
+            squared[lo:hi] = graph.squared_error
+            count[lo:hi] = graph.neighbor_count
+    return squared, count

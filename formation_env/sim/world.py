@@ -44,6 +44,11 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
+try:  # Chipmunk's C functions behind pymunk's wrappers (pymunk 7), for the per-step hot path
+    from pymunk._chipmunk import lib as _chipmunk
+except ImportError:  # pragma: no cover - another pymunk layout: the public API is used
+    _chipmunk = None
+
 from formation_env.sim.clock import grid_decimals, grid_time
 from formation_env.sim.lattice import triangular_lattice
 from formation_env.sim.specs import (
@@ -373,18 +378,26 @@ class World:
             ValueError: a velocity is not finite (message names the robot).
             KeyError: a name is not in the world.
         """
-        velocities = np.asarray(velocities, dtype=np.float64).reshape(len(names), 2)
-        finite = np.isfinite(velocities).all(axis=1)
-        if not finite.all():
+        velocities = np.array(velocities, dtype=np.float64).reshape(len(names), 2)  # our own copy
+        if not np.isfinite(velocities).all():
+            finite = np.isfinite(velocities).all(axis=1)
             bad = names[int(np.flatnonzero(~finite)[0])]
             raise ValueError(f"robot {bad!r} command: must be finite, got {velocities[~finite][0].tolist()}")
         if not len(names):
             return
         if len(names) < _BATCH_MIN:  # a few robots: per-body calls are cheaper than a batch
-            for name, (vx, vy), vel in zip(names, velocities.tolist(), velocities, strict=True):
-                robot = self._robots[name]
-                robot.control.velocity = (vx, vy)
-                robot.command = vel
+            robots = self._robots
+            if _chipmunk is not None:  # what ``Body.velocity = (vx, vy)`` calls, minus its checks
+                set_velocity = _chipmunk.cpBodySetVelocity
+                for name, pair, vel in zip(names, velocities.tolist(), velocities, strict=True):
+                    robot = robots[name]
+                    set_velocity(robot.control._body, pair)
+                    robot.command = vel
+            else:  # pragma: no cover - another pymunk layout
+                for name, pair, vel in zip(names, velocities.tolist(), velocities, strict=True):
+                    robot = robots[name]
+                    robot.control.velocity = tuple(pair)
+                    robot.command = vel
             return
         rows = self._rows()
         if list(names) == list(self._robots):
@@ -407,8 +420,31 @@ class World:
         # The control bodies need no re-positioning: the joints have max_bias 0 and rotation
         # is locked, so only the relative velocity matters, never the anchor offset.
         dt = self.control_dt / self.physics_substeps
-        for _ in range(self.physics_substeps):
-            self.space.step(dt)
+        space = self.space
+        if (
+            _chipmunk is not None
+            and not space.threaded
+            and not (
+                space._bodies_to_check
+                or space._add_later
+                or space._remove_later
+                or space._post_step_callbacks
+            )
+        ):
+            # Nothing queued (this world registers no callbacks and never adds or removes during
+            # a step): ``Space.step`` would only lock the space around ``cpSpaceStep``. Calling
+            # it directly saves pymunk's per-call bookkeeping, about half of a 7-robot step.
+            handle, step = space._space, _chipmunk.cpSpaceStep
+            space._locked = True
+            try:
+                for _ in range(self.physics_substeps):
+                    step(handle, dt)
+            finally:
+                space._locked = False
+            space._removed_shapes.clear()
+        else:
+            for _ in range(self.physics_substeps):
+                space.step(dt)
         self.steps += 1
         self.time = grid_time(self.steps, self.control_dt, self._time_decimals)
 
