@@ -26,7 +26,15 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q
 
-bench: $(STAMP)
+# The "bench" extra (VMAS, the optional reference) is installed here only, not by setup/test;
+# naming $(TORCH) beside it keeps pip from replacing the installed torch.
+BENCH_STAMP := $(VENV)/.installed-bench
+
+$(BENCH_STAMP): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet -e ".[bench]" "$(TORCH)"
+	@touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
 	$(BIN)/python -m benchmarks.run --out benchmarks/results.json
 
 # The README's training results (not part of `make test`; ~45 min per task on one core, two

@@ -2,6 +2,11 @@
 
 Usage: ``python -m benchmarks.run [--out benchmarks/results.json] [--quick]``
 
+Sections: world + LIDAR scans, ``env.step``, VMAS as an optional reference (skipped with a note
+without the ``bench`` extra), the compiled kernel's ray-disc tests/s against the core's limit,
+and the vector env (skipped while ``formation_env.vector`` does not exist). ``--quick`` keeps
+each section to about 20 s.
+
 Shared machines drift in speed from hour to hour, so besides raw throughputs the
 ``*_at_reference`` columns rescale each throughput by this run's own naive-pymunk scan cost to
 a reference machine on which that naive scan costs 0.6 ms per robot (:data:`REFERENCE_NAIVE_US`).
@@ -17,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import env_step, world_lidar
+from benchmarks import env_step, kernel_throughput, vector_env, vmas_reference, world_lidar
 from benchmarks.timing import write_json_atomic
 
 #: Naive pymunk scan cost per robot (us) on the reference machine ``*_at_reference`` scales to.
@@ -46,17 +51,29 @@ def _table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _section(results: dict, name: str, title: str, fn):
+    """Print ``title``, run ``fn``, store its result as ``results[name]`` and its wall time."""
+    print(f"\n## {title}", flush=True)
+    start = time.perf_counter()
+    results[name] = fn()
+    results["section_seconds"][name] = round(time.perf_counter() - start, 1)
+    return results[name]
+
+
+def _took(results: dict, name: str) -> None:
+    print(f"({name}: {results['section_seconds'][name]:.0f} s)", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
     parser.add_argument("--quick", action="store_true", help="fewer rounds (smoke run)")
     args = parser.parse_args(argv)
-    results = {"machine": _machine()}
-    print("## world + lidar (one core)")
-    results["world_lidar"] = world_lidar.run(quick=args.quick)
+    results: dict = {"machine": _machine(), "section_seconds": {}}
+    _section(results, "world_lidar", "world + lidar (one core)", lambda: world_lidar.run(quick=args.quick))
     print(_table(results["world_lidar"]))
-    print("\n## env.step (one core)")
-    results["env_step"] = env_step.run(quick=args.quick)
+    _took(results, "world_lidar")
+    _section(results, "env_step", "env.step (one core)", lambda: env_step.run(quick=args.quick))
     # Scale to the reference machine by the naive scan measured in this same run (module docstring).
     naive7 = next(r for r in results["world_lidar"] if r["robots"] == 7 and "naive_scan_ms" in r)
     factor = naive7["naive_scan_ms"] * 1e3 / 7 / REFERENCE_NAIVE_US
@@ -72,6 +89,57 @@ def main(argv: list[str] | None = None) -> int:
         f"\nnaive pymunk scan here: {naive7['naive_scan_ms'] * 1e3 / 7:.0f} us/robot; "
         f"'at_reference' columns scale by {factor:.2f} to the {REFERENCE_NAIVE_US:.0f} us/robot machine"
     )
+    _took(results, "env_step")
+
+    vmas = _section(
+        results,
+        "vmas_reference",
+        "VMAS reference (torch threads = 1, CPU)",
+        lambda: vmas_reference.run(quick=args.quick),
+    )
+    if "skipped" in vmas:
+        print(vmas["skipped"])
+    else:
+        print(_table(vmas["rows"]))
+        s = vmas["summary"]
+        print(
+            f"\nvmas {s['vmas_version']} (torch {s['torch_version']}, 1 thread): best CPU batch "
+            f"{s['vmas_best_batch']} at {s['vmas_best_agent_steps_per_s']:.3g} agent-steps/s; ours / VMAS = "
+            f"{s['ours_vs_vmas_batch1']:.3g}x at batch 1, {s['ours_vs_vmas_best']:.3g}x at its best batch"
+        )
+    _took(results, "vmas_reference")
+
+    kernel = _section(
+        results,
+        "kernel_throughput",
+        "compiled kernel: ray-disc tests/s on one core",
+        lambda: kernel_throughput.run(quick=args.quick),
+    )
+    if "skipped" in kernel:
+        print(kernel["skipped"])
+    else:
+        print(_table(kernel["rows"]))
+        limit = kernel["limit"]
+        print(f"\ncore limit {limit['tests_per_s_limit']:.3g} tests/s: {limit['assumption']}")
+    _took(results, "kernel_throughput")
+
+    best = None if "skipped" in vmas else vmas["summary"]["vmas_best_agent_steps_per_s"]
+    vector = _section(
+        results,
+        "vector_env",
+        "vector env (7-robot lattice worlds, lean infos)",
+        lambda: vector_env.run(quick=args.quick, vmas_best=best),
+    )
+    if "skipped" in vector:
+        print(vector["skipped"])
+    else:
+        print(_table(vector["rows"]))
+        print()
+        print(_table(vector["targets"]))
+        print()
+        print(_table([vector["memory"]]))
+    _took(results, "vector_env")
+
     write_json_atomic(args.out, results)
     print(f"\nwritten {args.out}")
     return 0
