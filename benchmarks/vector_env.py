@@ -20,9 +20,11 @@ them and stepping 5 times; bytes per world, and whether the whole process peaks 
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -71,16 +73,37 @@ def _numba_threads():
     return numba.get_num_threads, numba.set_num_threads
 
 
-def _vector_case(cls, worlds: int, threads: int | None):
-    env = cls(config(), num_worlds=worlds, lean_infos=True, num_threads=threads)
+def make_vector_env(cls, worlds: int, threads: int | None):
+    """A reset ``cls`` of ``worlds`` 7-robot lattices and its zero actions.
+
+    ``lean_infos=True`` is passed when the constructor takes it (the vector env's infos are
+    lean by construction otherwise); ``num_threads`` only when it is not None (all cores).
+    """
+    kwargs: dict = {"num_worlds": worlds}
+    if "lean_infos" in inspect.signature(cls).parameters:
+        kwargs["lean_infos"] = True
+    if threads is not None:
+        kwargs["num_threads"] = threads
+    env = cls(config(), **kwargs)
     env.reset(seed=0)
-    actions = np.zeros((worlds, env.num_slots, 2), np.float32)
+    return env, np.zeros((worlds, env.num_slots, 2), np.float32)
+
+
+def _vector_case(cls, worlds: int, threads: int | None):
+    env, actions = make_vector_env(cls, worlds, threads)
     return lambda: env.step(actions)
 
 
 def measure_threads(cls, threads: int | None, quick: bool) -> list[dict]:
-    """One row per ``M`` for one ``num_threads`` setting, with the ParallelEnv interleaved."""
-    cases = {f"vector_{m}": _vector_case(cls, m, threads) for m in WORLDS}
+    """One row per ``M`` for one ``num_threads`` setting, with the ParallelEnv interleaved.
+
+    A setting the env rejects gives one row with the error instead.
+    """
+    label = "1" if threads == 1 else "all"
+    try:
+        cases = {f"vector_{m}": _vector_case(cls, m, threads) for m in WORLDS}
+    except Exception as error:  # reported in the results; the other setting still runs
+        return [{"threads": label, "error": f"{type(error).__name__}: {error}"}]
     parallel = make_env(ROBOTS, lean=True)
     zeros = {a: np.zeros(2, np.float32) for a in parallel.agents}
     cases["parallel"] = lambda: parallel.step(zeros)
@@ -91,7 +114,7 @@ def measure_threads(cls, threads: int | None, quick: bool) -> list[dict]:
         t = med[f"vector_{m}"]
         rows.append(
             {
-                "threads": "1" if threads == 1 else "all",
+                "threads": label,
                 "worlds": m,
                 "step_ms": t * 1e3,
                 "agent_steps_per_s": m * ROBOTS / t,
@@ -111,7 +134,7 @@ def _flatness(rows: list[dict]) -> float:
 def targets(rows: list[dict], vmas_best: float | None) -> list[dict]:
     """The target lines of each thread setting (see the module docstring)."""
     out = []
-    for threads in dict.fromkeys(row["threads"] for row in rows):
+    for threads in dict.fromkeys(row["threads"] for row in rows if "error" not in row):
         mine = [row for row in rows if row["threads"] == threads]
         at = next(row for row in mine if row["worlds"] == TARGET_WORLDS)
         flat = _flatness(mine)
@@ -135,6 +158,7 @@ def targets(rows: list[dict], vmas_best: float | None) -> list[dict]:
 _MEMORY_SCRIPT = r"""
 import json, sys, tracemalloc
 import numpy as np
+from benchmarks.vector_env import make_vector_env
 from formation_env.vector import FormationVectorEnv
 
 def status(field):
@@ -144,16 +168,13 @@ def status(field):
                 return int(line.split()[1]) * 1024
     return 0
 
-config, worlds = json.loads(sys.argv[1]), int(sys.argv[2])
-warm = FormationVectorEnv(config, num_worlds=1, lean_infos=True, num_threads=1)
-warm.reset(seed=0)
-warm.step(np.zeros((1, warm.num_slots, 2), np.float32))
+worlds = int(sys.argv[1])
+warm, actions = make_vector_env(FormationVectorEnv, 1, None)
+warm.step(actions)
 del warm
 rss0 = status("VmRSS")
 tracemalloc.start()
-env = FormationVectorEnv(config, num_worlds=worlds, lean_infos=True, num_threads=1)
-env.reset(seed=0)
-actions = np.zeros((worlds, env.num_slots, 2), np.float32)
+env, actions = make_vector_env(FormationVectorEnv, worlds, None)
 for _ in range(5):
     env.step(actions)
 _, peak = tracemalloc.get_traced_memory()
@@ -167,10 +188,11 @@ print(json.dumps({"rss_before": rss0, "rss_after": status("VmRSS"), "rss_peak": 
 def measure_memory(worlds: int = MEMORY_WORLDS) -> dict:
     """Memory of ``worlds`` 7-robot worlds, measured in a fresh subprocess (module docstring)."""
     done = subprocess.run(
-        [sys.executable, "-c", _MEMORY_SCRIPT, json.dumps(config()), str(worlds)],
+        [sys.executable, "-c", _MEMORY_SCRIPT, str(worlds)],
         capture_output=True,
         text=True,
         check=False,
+        cwd=Path(__file__).resolve().parents[1],
         timeout=600,
     )
     if done.returncode != 0:

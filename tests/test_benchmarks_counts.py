@@ -144,12 +144,21 @@ def test_vector_targets_from_rows():
             (256, 27.0, 5.5, 2.8e5),
         )
     ]
-    (line,) = vector_env.targets(rows, vmas_best=1e4)
+    rejected = {"threads": "all", "error": "TypeError: num_threads"}
+    (line,) = vector_env.targets([*rows, rejected], vmas_best=1e4)
     assert line["flatness_16_256"] == pytest.approx(30.0 / 25.0)
     assert line["flat_ok"] and line["parallel_ok"]
     assert line["vs_vmas_best_at_64"] == pytest.approx(30.0) and line["vmas_ok"]
     (line,) = vector_env.targets(rows, vmas_best=None)
     assert isinstance(line["vmas_ok"], str)
+
+
+def test_the_vector_case_steps_the_vector_env():
+    cls = pytest.importorskip("formation_env.vector").FormationVectorEnv
+    env, actions = vector_env.make_vector_env(cls, 2, None)
+    assert actions.shape == (2, env.num_slots, 2) == (2, 7, 2)
+    obs, rewards, *_ = env.step(actions)
+    assert obs.shape == (2, 7, 360) and rewards.shape == (2, 7)
 
 
 def test_run_writes_every_section_and_prints_the_skip_notes(monkeypatch, tmp_path, capsys):
