@@ -165,6 +165,9 @@ class _BatchRows:
     body_ids: np.ndarray
     headings: np.ndarray
     rotated: bool
+    names: list[str]  # robot names in World.names order
+    body_handles: tuple  # Chipmunk handles of the robots' bodies, in names order
+    control_handles: tuple  # ... and of their control bodies
 
 
 class World:
@@ -379,7 +382,10 @@ class World:
             KeyError: a name is not in the world.
         """
         velocities = np.array(velocities, dtype=np.float64).reshape(len(names), 2)  # our own copy
-        if not np.isfinite(velocities).all():
+        flat = velocities.ravel().tolist()
+        # The sum is finite when every value is (a finite sum that overflows falls through to
+        # the exact check below, which then finds nothing wrong).
+        if not math.isfinite(sum(flat)) and not np.isfinite(velocities).all():
             finite = np.isfinite(velocities).all(axis=1)
             bad = names[int(np.flatnonzero(~finite)[0])]
             raise ValueError(f"robot {bad!r} command: must be finite, got {velocities[~finite][0].tolist()}")
@@ -389,15 +395,19 @@ class World:
             robots = self._robots
             if _chipmunk is not None:  # what ``Body.velocity = (vx, vy)`` calls, minus its checks
                 set_velocity = _chipmunk.cpBodySetVelocity
-                for name, pair, vel in zip(names, velocities.tolist(), velocities, strict=True):
-                    robot = robots[name]
-                    set_velocity(robot.control._body, pair)
-                    robot.command = vel
+                rows = self._rows()
+                pairs = velocities.tolist()
+                if names == rows.names:  # every robot, in order: the cached handles
+                    for handle, pair in zip(rows.control_handles, pairs, strict=True):
+                        set_velocity(handle, pair)
+                else:
+                    for name, pair in zip(names, pairs, strict=True):
+                        set_velocity(robots[name].control._body, pair)
             else:  # pragma: no cover - another pymunk layout
-                for name, pair, vel in zip(names, velocities.tolist(), velocities, strict=True):
-                    robot = robots[name]
-                    robot.control.velocity = tuple(pair)
-                    robot.command = vel
+                for name, pair in zip(names, velocities.tolist(), strict=True):
+                    robots[name].control.velocity = tuple(pair)
+            for name, vel in zip(names, velocities, strict=True):
+                robots[name].command = vel
             return
         rows = self._rows()
         if list(names) == list(self._robots):
@@ -466,6 +476,9 @@ class World:
                 body_ids=np.array([r.body.id for r in robots], dtype=np.int64),
                 headings=headings,
                 rotated=bool(np.any(headings)),
+                names=[r.name for r in robots],
+                body_handles=tuple(r.body._body for r in robots),
+                control_handles=tuple(r.control._body for r in robots),
             )
         return self._batch_rows
 
@@ -479,7 +492,16 @@ class World:
         """Robot centres, world frame m, shape (N, 2), in :attr:`names` order."""
         if not self._robots:
             return np.zeros((0, 2))
-        return self._read(pymunk.batch.BodyFields.POSITION)[self._rows().body]
+        rows = self._rows()
+        if _chipmunk is not None and len(rows.names) < _BATCH_MIN:  # per body: cheaper when few
+            get = _chipmunk.cpBodyGetPosition
+            flat = []
+            for handle in rows.body_handles:
+                p = get(handle)
+                flat.append(p.x)
+                flat.append(p.y)
+            return np.array(flat).reshape(-1, 2)
+        return self._read(pymunk.batch.BodyFields.POSITION)[rows.body]
 
     def velocities(self) -> np.ndarray:
         """Robot velocities, world frame m/s, shape (N, 2), in :attr:`names` order."""
