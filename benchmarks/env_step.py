@@ -14,14 +14,17 @@ from benchmarks.timing import interleaved_medians
 from formation_env.sensors.lidar import resolve_backend
 
 
-def make_env(n: int, lean: bool, backend: str = "auto") -> formation_env.FormationParallelEnv:
-    """A lattice of ``n`` robots with a long episode."""
+def make_env(
+    n: int, lean: bool, backend: str = "auto", num_threads: int | None = 1
+) -> formation_env.FormationParallelEnv:
+    """A lattice of ``n`` robots with a long episode, its scan on ``num_threads`` threads
+    (1 by default: the rows here are one core; ``benchmarks/threads.py`` compares)."""
     config = {
         "name": f"bench_{n}",
         "world": {"max_time": 1e6},
         "agents": {"lattice": {"n": n, "spacing": 0.85}},
     }
-    env = formation_env.parallel_env(config, lean_infos=lean, lidar_backend=backend)
+    env = formation_env.parallel_env(config, lean_infos=lean, lidar_backend=backend, num_threads=num_threads)
     env.reset(seed=0)
     return env
 

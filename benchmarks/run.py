@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import env_step, world_lidar
+from benchmarks import env_step, threads, world_lidar
 from benchmarks.timing import write_json_atomic
 
 #: Naive pymunk scan cost per robot (us) on the reference machine ``*_at_reference`` scales to.
@@ -68,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         row["agent_steps_per_s_at_reference"] = row["agent_steps_per_s"] * factor
         row["steps_per_s_at_reference"] = row["steps_per_s"] * factor
     print(_table(results["env_step"]))
+    print(f"\n## one core vs all ({threads.max_threads()} threads)")
+    results["threads"] = threads.run(quick=args.quick)
+    print(_table(results["threads"]))
     print(
         f"\nnaive pymunk scan here: {naive7['naive_scan_ms'] * 1e3 / 7:.0f} us/robot; "
         f"'at_reference' columns scale by {factor:.2f} to the {REFERENCE_NAIVE_US:.0f} us/robot machine"

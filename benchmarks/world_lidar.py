@@ -4,7 +4,8 @@
 model. "Agent-step" = one robot's share of a world scan plus one control period of physics.
 Kernels: ``numba`` (compiled, :mod:`formation_env.sensors.lidar_kernel`), ``numpy`` (vectorised,
 :func:`formation_env.sensors.lidar.cast`) and the naive reference that casts each ray with pymunk's
-``Space.segment_query_first`` (7 and 100 robots only: it is slow).
+``Space.segment_query_first`` (7 and 100 robots only: it is slow). One thread throughout
+(``benchmarks/threads.py`` compares one core with all).
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ def run(quick: bool = False) -> list[dict]:
         world = lattice_world(n)
         cases = {}
         for kernel in _kernels():
-            lidar = Lidar(spec, backend=kernel)
+            lidar = Lidar(spec, backend=kernel, threads=1)
             cases[f"scan_{kernel}"] = lambda world=world, lidar=lidar: lidar.scan(world.geometry())
-        best = Lidar(spec)
+        best = Lidar(spec, threads=1)
 
         def scan_and_step(world=world, lidar=best):
             lidar.scan(world.geometry())
@@ -58,7 +59,7 @@ def run(quick: bool = False) -> list[dict]:
     short = LidarSpec(range_max=1.5)
     for n in (7, 1000):
         world = lattice_world(n)
-        lidars = {k: Lidar(short, backend=k) for k in _kernels()}
+        lidars = {k: Lidar(short, backend=k, threads=1) for k in _kernels()}
         cases = {k: (lambda w=world, s=lidar: s.scan(w.geometry())) for k, lidar in lidars.items()}
         med = interleaved_medians(cases, rounds=3, min_seconds=0.1 if quick else 0.3)
         row = {"robots": n, "range_max": 1.5}

@@ -71,12 +71,16 @@ State. ``state()`` is, for every possible agent in order, ``[present, x, y, vx, 
 frame), zeros for robots not in the world; for centralised critics.
 
 Arguments. ``parallel_env(config="basic_4", render_mode=None, lean_infos=False,
-lidar_backend="auto", render_rays_of=None, **sections)``; ``render_rays_of`` names a robot of
-``possible_agents`` whose rays and hits the renderer draws (drawn while it is in the world);
-``lidar_backend`` picks the scan kernel (``"auto"``: compiled with numba when installed, else
-``"numpy"``; ``"numba"``, ``"numpy"``; ``"pymunk"``: one pymunk ray query per ray, the slow
-reference the benchmarks compare against); any other value of either raises ``ValueError``
-at construction, naming the argument and listing the accepted values:
+lidar_backend="auto", render_rays_of=None, num_threads=None, **sections)``; ``render_rays_of``
+names a robot of ``possible_agents`` whose rays and hits the renderer draws (drawn while it is
+in the world); ``lidar_backend`` picks the scan kernel (``"auto"``: compiled with numba when
+installed, else ``"numpy"``; ``"numba"``, ``"numpy"``; ``"pymunk"``: one pymunk ray query per
+ray, the slow reference the benchmarks compare against); any other value of either raises
+``ValueError`` at construction, naming the argument and listing the accepted values;
+``num_threads`` is how many threads the compiled scan of a big world (64 robots or more) runs
+on: ``None`` all cores, 1 one; observations are the same bit for bit for any count (anything
+but ``None`` or an integer >= 1 raises ``ValueError``; the numpy kernel, on one thread, checks
+and ignores it, the pymunk reference ignores it):
 ``config`` is a path, a shipped config name, a dict or a config object; each keyword is a
 top-level config section deep-merged over it, e.g. ``parallel_env("basic_4",
 lidar={"noise_std": 0.01})``. Bad configs raise :class:`formation_env.ConfigError`.
@@ -159,9 +163,12 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         lean_infos: bool = False,
         lidar_backend: str = "auto",
         render_rays_of: str | None = None,
+        num_threads: int | None = None,
         **sections: Any,
     ) -> None:
-        EzPickle.__init__(self, config, render_mode, lean_infos, lidar_backend, render_rays_of, **sections)
+        EzPickle.__init__(
+            self, config, render_mode, lean_infos, lidar_backend, render_rays_of, num_threads, **sections
+        )
         self.config: ScenarioConfig = load_config(config, **sections)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
@@ -186,7 +193,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
                 raise ValueError("lidar_backend 'pymunk' (the reference) does not model bearing jitter")
             self.lidar = None  # one Space.segment_query_first per ray: the slow reference
         else:
-            self.lidar = Lidar(cfg.lidar, backend=lidar_backend)
+            self.lidar = Lidar(cfg.lidar, backend=lidar_backend, threads=num_threads)
         low = min(0.0, cfg.lidar.no_return)
         high = max(cfg.lidar.range_max, cfg.lidar.no_return)
         self.observation_spaces = {

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from formation_env.sim import graph as graph_module
 from formation_env.sim.graph import sensing_graph
+from formation_env.sim.lattice import triangular_lattice
 
 
 def _brute(positions, desired, mast, rng):
@@ -21,19 +22,31 @@ def _brute(positions, desired, mast, rng):
     return edges
 
 
+#: The three ways to the graph: every pair compiled, the compiled neighbour search, numpy.
+PATHS = ("dense", "search", "numpy")
+
+
+def _graph_on(path, positions, desired, mast=0.05, reach=1.2):
+    """``sensing_graph`` forced onto one path (the compiled ones fall back to numpy without numba)."""
+    old = graph_module.COMPILED_MAX_ROBOTS, graph_module._search_graph
+    limit = {"dense": 10**9, "search": -1, "numpy": -1}[path]
+    graph_module.COMPILED_MAX_ROBOTS = limit
+    if path == "numpy":
+        graph_module._search_graph = None
+    try:
+        return sensing_graph(positions, desired, mast, reach)
+    finally:
+        graph_module.COMPILED_MAX_ROBOTS, graph_module._search_graph = old
+
+
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 150))
-def test_graph_matches_definition_on_both_paths(seed, n):
+def test_graph_matches_definition_on_every_path(seed, n):
     rng = np.random.default_rng(seed)
     positions = rng.uniform(-4, 4, (n, 2))
     desired = rng.uniform(0.7, 1.0, n)
     expected = _brute(positions, desired, 0.05, 1.2)
-    for limit in (graph_module.COMPILED_MAX_ROBOTS, -1):  # compiled (if numba) and numpy
-        old = graph_module.COMPILED_MAX_ROBOTS
-        graph_module.COMPILED_MAX_ROBOTS = limit
-        try:
-            g = sensing_graph(positions, desired, 0.05, 1.2)
-        finally:
-            graph_module.COMPILED_MAX_ROBOTS = old
+    for path in PATHS:
+        g = _graph_on(path, positions, desired)
         got = list(
             zip(g.source.tolist(), g.target.tolist(), g.distance.tolist(), g.error.tolist(), strict=True)
         )
@@ -67,3 +80,33 @@ def test_large_crowd_on_the_grid_path_keeps_source_then_target_order():
     expected = [(i, j) for i, j, *_ in _brute(positions, desired, 0.05, 1.2)]
     assert list(zip(g.source.tolist(), g.target.tolist(), strict=True)) == expected
     np.testing.assert_array_equal(g.bounds, np.searchsorted(g.source, np.arange(701)))
+
+
+@pytest.mark.parametrize(
+    "layout",
+    ["lattice-1000", "uniform-1500", "few-pairs-300", "line-800", "clump-600"],
+)
+def test_compiled_search_equals_the_numpy_path_bit_for_bit(layout):
+    """Above ``spatial.DENSE_PAIRS`` pairs both run the same grid search (and below it both
+    compare every pair): same edges in the same order, same floats, squared errors summed
+    in the same order."""
+    rng = np.random.default_rng(7)
+    kind, n = layout.rsplit("-", 1)
+    n = int(n)
+    if kind == "lattice":
+        positions = np.asarray(triangular_lattice(n, 0.85)) + rng.normal(0.0, 0.05, (n, 2))
+    elif kind == "uniform":
+        positions = rng.uniform(-15, 15, (n, 2))
+    elif kind == "few-pairs":
+        positions = rng.uniform(-40, 40, (n, 2))
+    elif kind == "line":
+        positions = np.c_[np.linspace(0.0, 400.0, n), np.zeros(n)]
+    else:
+        positions = rng.uniform(-1, 1, (n, 2))
+    desired = rng.uniform(0.7, 1.0, n)
+    search = _graph_on("search", positions, desired)
+    reference = _graph_on("numpy", positions, desired)
+    assert len(reference.source) > 0
+    for field in ("source", "target", "distance", "error", "bounds", "squared_error"):
+        np.testing.assert_array_equal(getattr(search, field), getattr(reference, field), err_msg=field)
+        assert getattr(search, field).dtype == getattr(reference, field).dtype, field

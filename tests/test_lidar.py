@@ -239,7 +239,15 @@ def _forbid_compiled(monkeypatch) -> None:
     def unavailable(*_args, **_kwargs):
         raise RuntimeError("compiled LIDAR code ran")
 
-    for name in ("cast_compiled", "ideal_readings", "_compiled", "_ideal_readings_impl"):
+    for name in (
+        "cast_compiled",
+        "cast_many_compiled",
+        "ideal_readings",
+        "_compiled",
+        "_compiled_worlds",
+        "_compiled_worlds_parallel",
+        "_ideal_readings_impl",
+    ):
         monkeypatch.setattr(lidar_kernel, name, unavailable)
 
 

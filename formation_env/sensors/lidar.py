@@ -19,11 +19,28 @@ results are reduced per ray with ``numpy.minimum.at``. Work thus scales with the
 pairs in reach and the rays they cover, not with ``rays x targets``. Candidate pairs come from
 a uniform grid (:mod:`formation_env.sim.spatial`), so robots far apart are never paired.
 
-Sensor model (:func:`apply_noise`), in this order, all drawn from a caller's seeded
+Sensor model (:func:`to_readings`), in this order, all drawn from a caller's seeded
 ``numpy.random.Generator``: bearing jitter (``bearing_std``, rad, applied to ray directions
 before intersection), Gaussian range noise with an absolute (``noise_std``, m) and a
 proportional (``noise_rel``) part, quantisation to ``resolution`` (m), range limits, then dropout
 (a valid return is lost with probability ``dropout``). Output is float32.
+
+Threads and many worlds
+-----------------------
+The compiled kernel (:mod:`formation_env.sensors.lidar_kernel`) casts the robots of a world
+with 64 robots or more (``lidar_kernel.PARALLEL_MIN_ROBOTS``) on several threads:
+``Lidar(spec, threads=None)`` (the default) uses all cores (``numba.config.NUMBA_NUM_THREADS``,
+which the ``NUMBA_NUM_THREADS`` environment variable caps), ``threads=1`` one; :func:`cast`
+and :func:`cast_many` take ``threads`` too. :func:`cast_many` and :meth:`Lidar.scan_many` scan
+several worlds (e.g. the copies of a vector env) in one compiled call, so that many small
+worlds also use every thread. Results are the same bit for bit for any thread count and as
+one call per world: float64 (n_m, rays) distances from :func:`cast_many`, float32 (n_m, rays)
+readings from :meth:`Lidar.scan_many`, each world drawing from its own generator in
+:meth:`Lidar.scan`'s order. Without numba the numpy kernel runs one world after another on one
+thread (``threads`` is validated and ignored).
+
+The physics is pymunk's and stays serial: pymunk's threaded ("hasty") space with two threads
+was measured not to reproduce the plain space bit for bit and to be only about 10 % faster.
 """
 
 from __future__ import annotations
@@ -31,16 +48,18 @@ from __future__ import annotations
 import functools
 import math
 import os
+from collections.abc import Sequence
 
 import numpy as np
 
 from formation_env.sensors import lidar_kernel
 from formation_env.sensors.scan import ray_bearings
+from formation_env.sim.compiled import resolve_threads
 from formation_env.sim.spatial import pairs_within
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import WorldGeometry
 
-__all__ = ["Lidar", "cast", "pymunk_cast", "resolve_backend", "to_readings"]
+__all__ = ["Lidar", "cast", "cast_many", "pymunk_cast", "resolve_backend", "resolve_threads", "to_readings"]
 
 #: Candidate pairs are kept up to this much beyond reach (m); the exact test decides.
 _REACH_PAD = 1e-6
@@ -127,11 +146,44 @@ def resolve_backend(backend: str = "auto") -> str:
     return backend
 
 
+def _check_jitter(geometry: WorldGeometry, spec: LidarSpec, bearing_jitter: np.ndarray | None) -> None:
+    shape = (len(geometry.origins), spec.rays)
+    if bearing_jitter is not None and np.shape(bearing_jitter) != shape:
+        raise ValueError(
+            f"bearing_jitter: expected shape {shape} (robots, rays), got {np.shape(bearing_jitter)}"
+        )
+
+
+def _margin(spec: LidarSpec, bearing_jitter: np.ndarray | None) -> float:
+    """Widening (rays) of every target's angular extent in the compiled kernel."""
+    step = 2.0 * math.pi / spec.rays
+    max_jitter = 0.0 if bearing_jitter is None else float(np.abs(bearing_jitter).max(initial=0.0))
+    return _MARGIN_RAYS + (lidar_kernel.APPROX_ERROR + max_jitter) / step
+
+
+def _kernel_world(geometry: WorldGeometry, spec: LidarSpec, jitter: np.ndarray | None):
+    """``geometry`` as the compiled kernel's input (:class:`lidar_kernel.KernelWorld`)."""
+    _check_jitter(geometry, spec, jitter)
+    return lidar_kernel.KernelWorld(
+        geometry.origins,
+        geometry.headings,
+        geometry.rotated,
+        jitter,
+        geometry.circle_centers,
+        geometry.circle_radii,
+        geometry.circle_owner,
+        geometry.segment_a,
+        geometry.segment_b,
+        _margin(spec, jitter),
+    )
+
+
 def cast(
     geometry: WorldGeometry,
     spec: LidarSpec,
     bearing_jitter: np.ndarray | None = None,
     backend: str = "auto",
+    threads: int | None = None,
 ) -> np.ndarray:
     """Exact first-hit distances of every ray of every robot.
 
@@ -141,15 +193,22 @@ def cast(
         bearing_jitter: optional (N, rays) perturbation added to each ray's bearing, rad.
         backend: ``"auto"``, ``"numba"`` (compiled, :mod:`formation_env.sensors.lidar_kernel`) or
             ``"numpy"`` (vectorised, below); both compute the same closed-form geometry.
+        threads: threads of the compiled kernel (``None``: all cores, see the module
+            docstring); the result is the same bit for bit for any count. The numpy kernel
+            validates and ignores it.
 
     Returns:
         float64 array (N, rays): distance in m from each origin to the first surface hit along
         each ray, or ``inf`` when nothing is hit within ``range_max``.
+
+    Raises:
+        ValueError: a bad ``backend`` or ``threads``, or ``bearing_jitter`` not of shape
+            (N, rays) (the message names it).
     """
+    count = resolve_threads(threads)
+    _check_jitter(geometry, spec, bearing_jitter)
     if resolve_backend(backend) == "numba":
         cos_b, sin_b = _direction_table(spec.rays)
-        step = 2.0 * math.pi / spec.rays
-        max_jitter = 0.0 if bearing_jitter is None else float(np.abs(bearing_jitter).max(initial=0.0))
         return lidar_kernel.cast_compiled(
             geometry.origins,
             geometry.headings,
@@ -164,8 +223,14 @@ def cast(
             geometry.segment_b,
             spec.range_max,
             _REACH_PAD,
-            _MARGIN_RAYS + (lidar_kernel.APPROX_ERROR + max_jitter) / step,
+            _margin(spec, bearing_jitter),
+            count,
         )
+    return _cast_numpy(geometry, spec, bearing_jitter)
+
+
+def _cast_numpy(geometry: WorldGeometry, spec: LidarSpec, bearing_jitter: np.ndarray | None) -> np.ndarray:
+    """The numpy kernel of :func:`cast`."""
     rays = spec.rays
     n = len(geometry.origins)
     out = np.full(n * rays, np.inf)
@@ -234,6 +299,44 @@ def cast(
     return out.reshape(n, rays)
 
 
+def cast_many(
+    geometries: Sequence[WorldGeometry],
+    spec: LidarSpec,
+    jitters: Sequence[np.ndarray | None] | None = None,
+    backend: str = "auto",
+    threads: int | None = None,
+) -> list[np.ndarray]:
+    """:func:`cast` of several worlds at once (e.g. the copies of a vector env).
+
+    Element ``m`` is float64 (n_m, rays) and equal bit for bit to ``cast(geometries[m], spec,
+    jitters[m], backend)``. Worlds may differ in robot count (0 included) and in their statics.
+    The compiled kernel casts all worlds in one call, their robots dealt to ``threads``
+    threads (``None``: all cores); the numpy kernel loops over :func:`cast`.
+
+    Args:
+        geometries: one :class:`WorldGeometry` per world.
+        spec: sensor spec shared by every world.
+        jitters: per world, ``None`` or an (n_m, rays) bearing perturbation, rad; ``None``:
+            no jitter anywhere.
+        backend: as for :func:`cast`.
+        threads: as for :func:`cast`.
+
+    Raises:
+        ValueError: ``jitters`` has another length than ``geometries``, a bad ``backend`` or
+            ``threads``.
+    """
+    count = resolve_threads(threads)
+    geometries = list(geometries)
+    jitters = [None] * len(geometries) if jitters is None else list(jitters)
+    if len(jitters) != len(geometries):
+        raise ValueError(f"jitters: {len(jitters)} entries for {len(geometries)} geometries")
+    if resolve_backend(backend) == "numba":
+        cos_b, sin_b = _direction_table(spec.rays)
+        worlds = [_kernel_world(g, spec, j) for g, j in zip(geometries, jitters, strict=True)]
+        return lidar_kernel.cast_many_compiled(worlds, cos_b, sin_b, spec.range_max, _REACH_PAD, count)
+    return [_cast_numpy(g, spec, j) for g, j in zip(geometries, jitters, strict=True)]
+
+
 def to_readings(
     distances: np.ndarray,
     spec: LidarSpec,
@@ -283,24 +386,89 @@ class Lidar:
         spec: sensor spec shared by all robots.
         backend: kernel of :func:`cast` and :func:`to_readings` (``"auto"``: numba when
             installed; ``"numpy"`` runs nothing compiled).
+        threads: threads of the compiled kernel: ``None`` (default) all cores
+            (``numba.config.NUMBA_NUM_THREADS``), 1 serial; more than there are is capped.
+            Scans are the same bit for bit for any count. Without numba it is validated and
+            ignored.
+
+    Raises:
+        ValueError: a bad ``backend``, or ``threads`` not ``None`` or an integer >= 1.
     """
 
-    def __init__(self, spec: LidarSpec | None = None, backend: str = "auto") -> None:
+    def __init__(
+        self, spec: LidarSpec | None = None, backend: str = "auto", threads: int | None = None
+    ) -> None:
         self.spec = spec if spec is not None else LidarSpec()
         self.backend = resolve_backend(backend)
+        #: Threads the compiled kernel runs on (validated, capped at the cores numba has).
+        self.threads = resolve_threads(threads)
+
+    def _jitter(self, geometry: WorldGeometry, rng: np.random.Generator | None) -> np.ndarray | None:
+        """Bearing jitter (N, rays), rad, drawn from ``rng``; None for a sensor without."""
+        if self.spec.bearing_std <= 0:
+            return None
+        if rng is None:
+            raise ValueError("lidar: bearing_std > 0 needs a numpy Generator (rng)")
+        return self.spec.bearing_std * rng.standard_normal((len(geometry.origins), self.spec.rays))
 
     def distances(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Exact float64 (N, rays) distances, ``inf`` for no hit; bearing jitter drawn from ``rng``."""
-        jitter = None
-        if self.spec.bearing_std > 0:
-            if rng is None:
-                raise ValueError("lidar: bearing_std > 0 needs a numpy Generator (rng)")
-            jitter = self.spec.bearing_std * rng.standard_normal((len(geometry.origins), self.spec.rays))
-        return cast(geometry, self.spec, jitter, self.backend)
+        return cast(geometry, self.spec, self._jitter(geometry, rng), self.backend, self.threads)
+
+    def _fused(self, robots: int) -> bool:
+        """Whether ideal readings come straight from the compiled kernel (no float64 pass)."""
+        return self.backend == "numba" and self.spec.is_ideal and robots >= lidar_kernel.PARALLEL_MIN_ROBOTS
+
+    def _ideal_many(self, geometries: list[WorldGeometry]) -> list[np.ndarray]:
+        cos_b, sin_b = _direction_table(self.spec.rays)
+        worlds = [_kernel_world(g, self.spec, None) for g in geometries]
+        readings = (self.spec.range_min, self.spec.no_return)
+        spec = self.spec
+        return lidar_kernel.cast_many_compiled(
+            worlds, cos_b, sin_b, spec.range_max, _REACH_PAD, self.threads, readings
+        )
 
     def scan(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Readings of every robot, float32 (N, rays), rows in ``geometry.origins`` order."""
+        if self._fused(len(geometry.origins)):
+            return self._ideal_many([geometry])[0]
         return to_readings(self.distances(geometry, rng), self.spec, rng, self.backend)
+
+    def scan_many(
+        self,
+        geometries: Sequence[WorldGeometry],
+        rngs: Sequence[np.random.Generator | None] | None = None,
+    ) -> list[np.ndarray]:
+        """:meth:`scan` of several worlds: float32 (n_m, rays) each, bit for bit
+        ``[self.scan(g, rng) for g, rng in zip(geometries, rngs)]``.
+
+        Each world draws from its own generator in the order :meth:`scan` does (bearing
+        jitter, then range noise and dropout), so generators end in the same states too. An
+        ideal sensor's readings of all worlds come from one compiled call; otherwise the
+        distances do (:func:`cast_many`) and the sensor model runs per world. A generator
+        passed for more than one world is drawn world after world, as the loop would.
+
+        Args:
+            geometries: one :class:`WorldGeometry` per world.
+            rngs: one generator (or ``None``) per world; ``None``: no generator anywhere
+                (fine for an ideal sensor).
+
+        Raises:
+            ValueError: ``rngs`` has another length than ``geometries``, or a noisy sensor
+                has no generator for a world.
+        """
+        geometries = list(geometries)
+        rngs = [None] * len(geometries) if rngs is None else list(rngs)
+        if len(rngs) != len(geometries):
+            raise ValueError(f"rngs: {len(rngs)} generators for {len(geometries)} geometries")
+        if self.backend == "numba" and self.spec.is_ideal:
+            return self._ideal_many(geometries)
+        shared = [r for r in rngs if r is not None]
+        if len({id(r) for r in shared}) < len(shared):  # draws would interleave differently
+            return [self.scan(g, r) for g, r in zip(geometries, rngs, strict=True)]
+        jitters = [self._jitter(g, r) for g, r in zip(geometries, rngs, strict=True)]
+        distances = cast_many(geometries, self.spec, jitters, self.backend, self.threads)
+        return [to_readings(d, self.spec, r, self.backend) for d, r in zip(distances, rngs, strict=True)]
 
 
 def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:

@@ -7,19 +7,56 @@ kernel loops robot by robot in compiled code: candidate circles come from a unif
 covers and intersected exactly, keeping the nearest hit per ray. Results agree with the numpy
 kernel and with pymunk's ``segment_query_first`` to within float round-off (1e-9 m is tested).
 
+Structure. Two compiled building blocks, :func:`_grid_shape` + :func:`_grid_fill` (the grid of
+one world's circles, a counting sort by cell) and :func:`_cast_robot` (every ray of one robot,
+into a float64 row of ``rays``), and three drivers built from them:
+
+* :func:`_cast_impl`: one world, robot after robot (small worlds, or one thread);
+* :func:`_cast_worlds_serial`: the robots of several worlds, one after the other (each world
+  keeps its own grid, circles and segments, at offsets into concatenated arrays);
+* :func:`_cast_worlds_parallel`: the same on several threads (``numba.prange``), each taking
+  runs of up to :data:`_CHUNK_MAX` robot rows from a shared atomic counter, so that a thread
+  slowed down by another process takes fewer; one world with many robots goes this way too.
+
+Every robot's arithmetic is the same whichever driver runs it, so distances are the same bit
+for bit for any thread count and any grouping of worlds (tested). The many-world drivers can
+also write float32 ideal readings directly (no float64 pass), as :class:`~.lidar.Lidar` does
+for an ideal sensor.
+
+Threads. :func:`cast_compiled` and :func:`cast_many_compiled` take a thread count; more than
+one is used from :data:`PARALLEL_MIN_ROBOTS` robots in the call on (below, a parallel launch
+costs more than it saves). The count is applied with ``numba.set_num_threads`` around the call
+(only when it differs from the calling thread's setting: a few microseconds), and parallel
+launches are serialised by a lock (:func:`formation_env.sim.compiled.run_parallel`). The
+``NUMBA_NUM_THREADS`` environment variable caps "all cores". In a process forked after its
+parent ran parallel code on GNU OpenMP (numba's ``omp`` layer), which numba would terminate at
+its first parallel launch, the serial drivers run instead (same results). Every function is
+cached on disk (``cache=True``, the parallel one included): a fresh process loads them in a
+fraction of a second; the first build takes 10-15 s.
+
 Used automatically when numba is installed (``Lidar(backend="auto")``); without numba the
 numpy kernel runs. ``FORMATION_ENV_LIDAR=numpy`` forces the numpy kernel.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-from formation_env.sim.compiled import AVAILABLE, maybe_jit
+from formation_env.sim.compiled import AVAILABLE, fetch_add, maybe_jit, parallel_usable, prange, run_parallel
 
-__all__ = ["AVAILABLE", "cast_compiled", "ideal_readings"]
+__all__ = [
+    "AVAILABLE",
+    "PARALLEL_MIN_ROBOTS",
+    "KernelWorld",
+    "cast_compiled",
+    "cast_many_compiled",
+    "ideal_readings",
+]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -71,15 +108,205 @@ def _fast_asin(x):  # pragma: no cover - compiled
 
 @maybe_jit(inline=True)
 def _ray_direction(
-    k, i, step, h, ch, sh, rotated, has_jitter, jitter, cos_table, sin_table
+    k, jrow, step, h, ch, sh, rotated, has_jitter, jitter, cos_table, sin_table
 ):  # pragma: no cover
-    """World-frame unit direction of robot i's ray k (heading h, optional bearing jitter)."""
+    """World-frame unit direction of ray k of a robot (heading h, bearing jitter row ``jrow``)."""
     if has_jitter:
-        a = -math.pi + k * step + jitter[i, k] + h
+        a = -math.pi + k * step + jitter[jrow, k] + h
         return math.cos(a), math.sin(a)
     if rotated:
         return ch * cos_table[k] - sh * sin_table[k], sh * cos_table[k] + ch * sin_table[k]
     return cos_table[k], sin_table[k]
+
+
+@maybe_jit
+def _grid_shape(centers, radii, cell):  # pragma: no cover - compiled
+    """Bounding box and size of the uniform grid over ``centers``: (xmin, ymin, rmax, nx, ny)."""
+    m = centers.shape[0]
+    if m == 0:
+        return 0.0, 0.0, 0.0, 0, 0
+    xmin = centers[0, 0]
+    ymin = centers[0, 1]
+    xmax = xmin
+    ymax = ymin
+    rmax = 0.0
+    for j in range(m):
+        xmin = min(xmin, centers[j, 0])
+        ymin = min(ymin, centers[j, 1])
+        xmax = max(xmax, centers[j, 0])
+        ymax = max(ymax, centers[j, 1])
+        rmax = max(rmax, radii[j])
+    nx = int((xmax - xmin) / cell) + 1
+    ny = int((ymax - ymin) / cell) + 1
+    return xmin, ymin, rmax, nx, ny
+
+
+@maybe_jit
+def _grid_fill(centers, xmin, ymin, cell, ny, counts, order):  # pragma: no cover - compiled
+    """Counting sort of the circles by cell: ``counts`` (zeros, nx * ny + 1) becomes the cell
+    start offsets into ``order`` (M,), which lists circle indices cell by cell."""
+    m = centers.shape[0]
+    keys = np.empty(m, np.int64)
+    for j in range(m):
+        key = int((centers[j, 0] - xmin) / cell) * ny + int((centers[j, 1] - ymin) / cell)
+        keys[j] = key
+        counts[key + 1] += 1
+    for c in range(counts.shape[0] - 1):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    for j in range(m):
+        order[fill[keys[j]]] = j
+        fill[keys[j]] += 1
+
+
+@maybe_jit
+def _cast_robot(
+    i,
+    jrow,
+    ox,
+    oy,
+    h,
+    rotated,
+    cos_table,
+    sin_table,
+    jitter,
+    centers,
+    radii,
+    owner,
+    seg_a,
+    seg_b,
+    range_max,
+    reach_pad,
+    margin,
+    cell,
+    xmin,
+    ymin,
+    rmax,
+    nx,
+    ny,
+    counts,
+    order,
+    cand,
+    row,
+):  # pragma: no cover - compiled
+    """Nearest hit along every ray of robot ``i`` at (ox, oy), heading ``h``, into ``row``.
+
+    ``row`` (rays,) holds ``inf`` on entry. Circles ``owner == i`` are the robot's own and
+    skipped; ``jrow`` is the robot's row of ``jitter`` (-1: no bearing jitter). ``cand`` is a
+    (7, M) scratch buffer. The grid (``xmin .. order``) comes from :func:`_grid_shape` and
+    :func:`_grid_fill` over ``centers``.
+    """
+    rays = cos_table.shape[0]
+    step = _TWO_PI / rays
+    inv_step = 1.0 / step
+    has_jitter = jrow >= 0
+    m = centers.shape[0]
+    ch = math.cos(h)
+    sh = math.sin(h)
+    cand_dx = cand[0]
+    cand_dy = cand[1]
+    cand_d2 = cand[2]
+    cand_r = cand[3]
+    cand_half = cand[4]
+    cand_center = cand[5]
+    cand_near = cand[6]
+
+    # ---- circles -------------------------------------------------------------------------
+    if m > 0:
+        reach_all = range_max + rmax + reach_pad
+        cx0 = max(math.floor((ox - reach_all - xmin) / cell), 0)
+        cx1 = min(math.floor((ox + reach_all - xmin) / cell), nx - 1)
+        cy0 = max(math.floor((oy - reach_all - ymin) / cell), 0)
+        cy1 = min(math.floor((oy + reach_all - ymin) / cell), ny - 1)
+        # Phase 1: the circles in reach (branchy, cheap).
+        found = 0
+        for cx in range(cx0, cx1 + 1):
+            for cy in range(cy0, cy1 + 1):
+                key = cx * ny + cy
+                for slot in range(counts[key], counts[key + 1]):
+                    j = order[slot]
+                    if owner[j] == i:
+                        continue
+                    dx = centers[j, 0] - ox
+                    dy = centers[j, 1] - oy
+                    d2 = dx * dx + dy * dy
+                    reach = range_max + radii[j] + reach_pad
+                    if d2 <= reach * reach:
+                        cand_dx[found] = dx
+                        cand_dy[found] = dy
+                        cand_d2[found] = d2
+                        cand_r[found] = radii[j]
+                        found += 1
+        # Phase 2: angular extent of each (straight-line arithmetic the compiler vectorises).
+        for c in range(found):
+            dist = math.sqrt(cand_d2[c])
+            cand_half[c] = _fast_asin(cand_r[c] / dist)
+            cand_center[c] = _fast_atan2(cand_dy[c], cand_dx[c]) - h + math.pi
+            cand_near[c] = dist - cand_r[c]
+        # Phase 3: rasterise onto the covered rays and intersect exactly.
+        for c in range(found):
+            dx = cand_dx[c]
+            dy = cand_dy[c]
+            r = cand_r[c]
+            nearest = cand_near[c]
+            first = math.ceil((cand_center[c] - cand_half[c]) * inv_step - margin)
+            last = math.floor((cand_center[c] + cand_half[c]) * inv_step + margin)
+            if last - first + 1 > rays:
+                last = first + rays - 1
+            if first < 0:
+                first += rays
+                last += rays
+            for kk in range(first, last + 1):
+                k = kk - rays if kk >= rays else kk
+                if row[k] <= nearest:
+                    continue  # occluded: this ray already hit something closer
+                ux, uy = _ray_direction(
+                    k, jrow, step, h, ch, sh, rotated, has_jitter, jitter, cos_table, sin_table
+                )
+                proj = ux * dx + uy * dy
+                if proj <= 0.0:
+                    continue
+                perp = abs(ux * dy - uy * dx)
+                if perp > r:
+                    continue
+                t = proj - math.sqrt((r - perp) * (r + perp))
+                if t >= 0.0 and t <= range_max and t < row[k]:
+                    row[k] = t
+
+    # ---- segments ------------------------------------------------------------------------
+    for s in range(seg_a.shape[0]):
+        ax = seg_a[s, 0] - ox
+        ay = seg_a[s, 1] - oy
+        bx = seg_b[s, 0] - ox
+        by = seg_b[s, 1] - oy
+        ex = bx - ax
+        ey = by - ay
+        along = -(ax * ex + ay * ey) / (ex * ex + ey * ey)
+        along = min(max(along, 0.0), 1.0)
+        qx = ax + along * ex
+        qy = ay + along * ey
+        if qx * qx + qy * qy > (range_max + reach_pad) ** 2:
+            continue
+        ang_a = _fast_atan2(ay, ax) - h
+        delta = _fast_atan2(by, bx) - h - ang_a
+        delta = (delta + math.pi) % _TWO_PI - math.pi
+        start = ang_a + min(delta, 0.0) + math.pi
+        first = math.ceil(start * inv_step - margin)
+        last = math.floor((start + abs(delta)) * inv_step + margin)
+        if last - first + 1 > rays:
+            last = first + rays - 1
+        for kk in range(first, last + 1):
+            k = kk % rays
+            ux, uy = _ray_direction(
+                k, jrow, step, h, ch, sh, rotated, has_jitter, jitter, cos_table, sin_table
+            )
+            denom = ux * ey - uy * ex
+            if denom == 0.0:
+                continue
+            t = (ax * ey - ay * ex) / denom
+            u = (ax * uy - ay * ux) / denom
+            if t >= 0.0 and t <= range_max and u >= 0.0 and u <= 1.0 and t < row[k]:
+                row[k] = t
 
 
 @maybe_jit
@@ -101,162 +328,204 @@ def _cast_impl(
     cell,
     out,
 ):  # pragma: no cover - compiled; covered through cast_compiled
-    n = origins.shape[0]
-    rays = cos_table.shape[0]
-    step = _TWO_PI / rays
-    inv_step = 1.0 / step
+    """One world, robot after robot: ``out`` (N, rays), ``inf`` on entry, gets the hits."""
+    xmin, ymin, rmax, nx, ny = _grid_shape(centers, radii, cell)
+    counts = np.zeros(nx * ny + 1, np.int64)
+    order = np.empty(centers.shape[0], np.int64)
+    _grid_fill(centers, xmin, ymin, cell, ny, counts, order)
+    cand = np.empty((7, centers.shape[0]))
     has_jitter = jitter.shape[0] > 0
-    m = centers.shape[0]
+    for i in range(origins.shape[0]):
+        _cast_robot(
+            i,
+            i if has_jitter else -1,
+            origins[i, 0],
+            origins[i, 1],
+            headings[i],
+            rotated,
+            cos_table,
+            sin_table,
+            jitter,
+            centers,
+            radii,
+            owner,
+            seg_a,
+            seg_b,
+            range_max,
+            reach_pad,
+            margin,
+            cell,
+            xmin,
+            ymin,
+            rmax,
+            nx,
+            ny,
+            counts,
+            order,
+            cand,
+            out[i],
+        )
 
-    # ---- uniform grid over the circles (counting sort by cell) ---------------------------
-    if m > 0:
-        xmin = centers[0, 0]
-        ymin = centers[0, 1]
-        xmax = xmin
-        ymax = ymin
-        rmax = 0.0
-        for j in range(m):
-            xmin = min(xmin, centers[j, 0])
-            ymin = min(ymin, centers[j, 1])
-            xmax = max(xmax, centers[j, 0])
-            ymax = max(ymax, centers[j, 1])
+
+@maybe_jit
+def _world_grids(centers, radii, circle_off, range_max):  # pragma: no cover - compiled
+    """The grid of every world (circles ``circle_off[w]:circle_off[w + 1]``).
+
+    Returns per-world ``cell`` (as :func:`_cell`), ``xmin, ymin, rmax, nx, ny``, the offsets
+    ``count_off`` (W + 1) of each world's cell table in ``counts``, ``counts`` and ``order``
+    (circle indices local to their world, at the world's circle offset), and the largest
+    circle count of a world.
+    """
+    worlds = circle_off.shape[0] - 1
+    cells = np.empty(worlds)
+    for w in range(worlds):
+        rmax = 0.0  # as radii.max(initial=0.0)
+        for j in range(circle_off[w], circle_off[w + 1]):
             rmax = max(rmax, radii[j])
-        nx = int((xmax - xmin) / cell) + 1
-        ny = int((ymax - ymin) / cell) + 1
-        counts = np.zeros(nx * ny + 1, np.int64)
-        keys = np.empty(m, np.int64)
-        for j in range(m):
-            key = int((centers[j, 0] - xmin) / cell) * ny + int((centers[j, 1] - ymin) / cell)
-            keys[j] = key
-            counts[key + 1] += 1
-        for c in range(nx * ny):
-            counts[c + 1] += counts[c]
-        order = np.empty(m, np.int64)
-        fill = counts[:-1].copy()
-        for j in range(m):
-            order[fill[keys[j]]] = j
-            fill[keys[j]] += 1
-    else:
-        xmin = ymin = 0.0
-        rmax = 0.0
-        nx = ny = 0
-        counts = np.zeros(1, np.int64)
-        order = np.empty(0, np.int64)
-
-    cand_dx = np.empty(m)
-    cand_dy = np.empty(m)
-    cand_d2 = np.empty(m)
-    cand_r = np.empty(m)
-    cand_half = np.empty(m)
-    cand_center = np.empty(m)
-    cand_near = np.empty(m)
-    for i in range(n):
-        ox = origins[i, 0]
-        oy = origins[i, 1]
-        h = headings[i]
-        ch = math.cos(h)
-        sh = math.sin(h)
-        row = out[i]
-
-        # ---- circles ---------------------------------------------------------------------
-        if m > 0:
-            reach_all = range_max + rmax + reach_pad
-            cx0 = max(math.floor((ox - reach_all - xmin) / cell), 0)
-            cx1 = min(math.floor((ox + reach_all - xmin) / cell), nx - 1)
-            cy0 = max(math.floor((oy - reach_all - ymin) / cell), 0)
-            cy1 = min(math.floor((oy + reach_all - ymin) / cell), ny - 1)
-            # Phase 1: the circles in reach (branchy, cheap).
-            found = 0
-            for cx in range(cx0, cx1 + 1):
-                for cy in range(cy0, cy1 + 1):
-                    key = cx * ny + cy
-                    for slot in range(counts[key], counts[key + 1]):
-                        j = order[slot]
-                        if owner[j] == i:
-                            continue
-                        dx = centers[j, 0] - ox
-                        dy = centers[j, 1] - oy
-                        d2 = dx * dx + dy * dy
-                        reach = range_max + radii[j] + reach_pad
-                        if d2 <= reach * reach:
-                            cand_dx[found] = dx
-                            cand_dy[found] = dy
-                            cand_d2[found] = d2
-                            cand_r[found] = radii[j]
-                            found += 1
-            # Phase 2: angular extent of each (straight-line arithmetic the compiler vectorises).
-            for c in range(found):
-                dist = math.sqrt(cand_d2[c])
-                cand_half[c] = _fast_asin(cand_r[c] / dist)
-                cand_center[c] = _fast_atan2(cand_dy[c], cand_dx[c]) - h + math.pi
-                cand_near[c] = dist - cand_r[c]
-            # Phase 3: rasterise onto the covered rays and intersect exactly.
-            for c in range(found):
-                dx = cand_dx[c]
-                dy = cand_dy[c]
-                r = cand_r[c]
-                nearest = cand_near[c]
-                first = math.ceil((cand_center[c] - cand_half[c]) * inv_step - margin)
-                last = math.floor((cand_center[c] + cand_half[c]) * inv_step + margin)
-                if last - first + 1 > rays:
-                    last = first + rays - 1
-                if first < 0:
-                    first += rays
-                    last += rays
-                for kk in range(first, last + 1):
-                    k = kk - rays if kk >= rays else kk
-                    if row[k] <= nearest:
-                        continue  # occluded: this ray already hit something closer
-                    ux, uy = _ray_direction(
-                        k, i, step, h, ch, sh, rotated, has_jitter, jitter, cos_table, sin_table
-                    )
-                    proj = ux * dx + uy * dy
-                    if proj <= 0.0:
-                        continue
-                    perp = abs(ux * dy - uy * dx)
-                    if perp > r:
-                        continue
-                    t = proj - math.sqrt((r - perp) * (r + perp))
-                    if t >= 0.0 and t <= range_max and t < row[k]:
-                        row[k] = t
-
-        # ---- segments --------------------------------------------------------------------
-        for s in range(seg_a.shape[0]):
-            ax = seg_a[s, 0] - ox
-            ay = seg_a[s, 1] - oy
-            bx = seg_b[s, 0] - ox
-            by = seg_b[s, 1] - oy
-            ex = bx - ax
-            ey = by - ay
-            along = -(ax * ex + ay * ey) / (ex * ex + ey * ey)
-            along = min(max(along, 0.0), 1.0)
-            qx = ax + along * ex
-            qy = ay + along * ey
-            if qx * qx + qy * qy > (range_max + reach_pad) ** 2:
-                continue
-            ang_a = _fast_atan2(ay, ax) - h
-            delta = _fast_atan2(by, bx) - h - ang_a
-            delta = (delta + math.pi) % _TWO_PI - math.pi
-            start = ang_a + min(delta, 0.0) + math.pi
-            first = math.ceil(start * inv_step - margin)
-            last = math.floor((start + abs(delta)) * inv_step + margin)
-            if last - first + 1 > rays:
-                last = first + rays - 1
-            for kk in range(first, last + 1):
-                k = kk % rays
-                ux, uy = _ray_direction(
-                    k, i, step, h, ch, sh, rotated, has_jitter, jitter, cos_table, sin_table
-                )
-                denom = ux * ey - uy * ex
-                if denom == 0.0:
-                    continue
-                t = (ax * ey - ay * ex) / denom
-                u = (ax * uy - ay * ux) / denom
-                if t >= 0.0 and t <= range_max and u >= 0.0 and u <= 1.0 and t < row[k]:
-                    row[k] = t
+        cells[w] = max(1.0, (range_max + rmax) / 8.0)
+    gx = np.zeros(worlds)
+    gy = np.zeros(worlds)
+    grmax = np.zeros(worlds)
+    gnx = np.zeros(worlds, np.int64)
+    gny = np.zeros(worlds, np.int64)
+    count_off = np.zeros(worlds + 1, np.int64)
+    cmax = 0
+    for w in range(worlds):
+        c0 = circle_off[w]
+        c1 = circle_off[w + 1]
+        gx[w], gy[w], grmax[w], gnx[w], gny[w] = _grid_shape(centers[c0:c1], radii[c0:c1], cells[w])
+        count_off[w + 1] = count_off[w] + gnx[w] * gny[w] + 1
+        cmax = max(cmax, c1 - c0)
+    counts = np.zeros(count_off[worlds], np.int64)
+    order = np.empty(centers.shape[0], np.int64)
+    for w in range(worlds):
+        c0 = circle_off[w]
+        c1 = circle_off[w + 1]
+        _grid_fill(
+            centers[c0:c1],
+            gx[w],
+            gy[w],
+            cells[w],
+            gny[w],
+            counts[count_off[w] : count_off[w + 1]],
+            order[c0:c1],
+        )
+    return cells, gx, gy, grmax, gnx, gny, count_off, counts, order, cmax
 
 
-_compiled = _cast_impl if AVAILABLE else None
+@maybe_jit
+def _cast_worlds_share(
+    worlds, params, grids, robot_world, next_robot, chunk, out64, out32
+):  # pragma: no cover
+    """One thread's share: runs of ``chunk`` robot rows (of all worlds) taken from the shared
+    counter ``next_robot[0]`` until none is left, so that a thread slowed down by another
+    process simply takes fewer.
+
+    ``worlds`` and ``params`` are the tuples :func:`cast_many_compiled` builds. Each robot is
+    cast exactly as :func:`_cast_impl` casts it in its own world. With ``readings`` the hits go
+    through a scratch row into float32 ideal readings in ``out32``, else into ``out64``
+    (``inf`` on entry).
+    """
+    (
+        origins,
+        headings,
+        rotated,
+        robot_off,
+        cos_table,
+        sin_table,
+        jitter,
+        jitter_off,
+        centers,
+        radii,
+        owner,
+        circle_off,
+        seg_a,
+        seg_b,
+        seg_start,
+        seg_stop,
+        margins,
+    ) = worlds
+    range_max, reach_pad, readings, range_min, no_return = params
+    cells, gx, gy, grmax, gnx, gny, count_off, counts, order, cmax = grids
+    rays = cos_table.shape[0]
+    total = origins.shape[0]
+    cand = np.empty((7, cmax))
+    scratch = np.empty(rays)
+    while True:
+        begin = fetch_add(next_robot, 0, chunk)
+        if begin >= total:
+            return
+        for g in range(begin, min(begin + chunk, total)):
+            w = robot_world[g]
+            i = g - robot_off[w]
+            c0 = circle_off[w]
+            c1 = circle_off[w + 1]
+            row = scratch if readings else out64[g]
+            if readings:
+                row[:] = np.inf
+            _cast_robot(
+                i,
+                jitter_off[w] + i if jitter_off[w] >= 0 else -1,
+                origins[g, 0],
+                origins[g, 1],
+                headings[g],
+                rotated[w],
+                cos_table,
+                sin_table,
+                jitter,
+                centers[c0:c1],
+                radii[c0:c1],
+                owner[c0:c1],
+                seg_a[seg_start[w] : seg_stop[w]],
+                seg_b[seg_start[w] : seg_stop[w]],
+                range_max,
+                reach_pad,
+                margins[w],
+                cells[w],
+                gx[w],
+                gy[w],
+                grmax[w],
+                gnx[w],
+                gny[w],
+                counts[count_off[w] : count_off[w + 1]],
+                order[c0:c1],
+                cand,
+                row,
+            )
+            if readings:
+                dst = out32[g]
+                for k in range(rays):
+                    d = row[k]
+                    dst[k] = d if range_min <= d <= range_max else no_return
+
+
+@maybe_jit
+def _prepare_worlds(worlds, range_max):  # pragma: no cover - compiled
+    """The grids of every world and the world index of every robot row."""
+    robot_off = worlds[3]
+    centers, radii, _, circle_off = worlds[8:12]
+    robot_world = np.empty(robot_off[-1], np.int64)
+    for w in range(robot_off.shape[0] - 1):
+        robot_world[robot_off[w] : robot_off[w + 1]] = w
+    return _world_grids(centers, radii, circle_off, range_max), robot_world
+
+
+@maybe_jit
+def _cast_worlds_serial(worlds, params, out64, out32):  # pragma: no cover - compiled
+    """Every robot of every world, one after the other (see :func:`_cast_worlds_share`)."""
+    grids, robot_world = _prepare_worlds(worlds, params[0])
+    next_robot = np.zeros(1, np.int64)
+    _cast_worlds_share(worlds, params, grids, robot_world, next_robot, robot_world.shape[0], out64, out32)
+
+
+@maybe_jit(parallel=True)
+def _cast_worlds_parallel(worlds, params, threads, chunk, out64, out32):  # pragma: no cover - compiled
+    """As :func:`_cast_worlds_serial` on ``threads`` threads, each taking ``chunk`` robots at a
+    time from a shared counter."""
+    grids, robot_world = _prepare_worlds(worlds, params[0])
+    next_robot = np.zeros(1, np.int64)
+    for _ in prange(threads):
+        _cast_worlds_share(worlds, params, grids, robot_world, next_robot, chunk, out64, out32)
 
 
 @maybe_jit
@@ -282,12 +551,68 @@ def ideal_readings(distances: np.ndarray, range_min: float, range_max: float, no
 
 _NO_JITTER = np.zeros((0, 0))
 
+#: The compiled entry points (``None`` without numba); tests replace them to prove that the
+#: numpy backend runs nothing compiled.
+_compiled = _cast_impl if AVAILABLE else None
+_compiled_worlds = _cast_worlds_serial if AVAILABLE else None
+_compiled_worlds_parallel = _cast_worlds_parallel if AVAILABLE else None
 
-def _f64(a: np.ndarray, ndim: int) -> np.ndarray:
-    """``a`` as C-contiguous float64 with ``ndim`` dimensions (no copy when it already is)."""
-    if a.dtype == np.float64 and a.flags.c_contiguous and a.ndim == ndim:
+#: From this many robots in one call on, the scan runs on several threads when more than one
+#: is asked for (below, one thread is faster: a parallel launch costs tens of microseconds).
+PARALLEL_MIN_ROBOTS = 64
+
+#: Largest run of robots a thread takes from the shared counter at a time (at most an eighth
+#: of a thread's fair share), about 0.3 ms of work at 1000 robots and 12 m range.
+_CHUNK_MAX = 16
+
+
+class KernelWorld(NamedTuple):
+    """One world's input to :func:`cast_many_compiled` (arrays as in ``WorldGeometry``).
+
+    Attributes:
+        origins: (n, 2) scan origins, m.
+        headings: (n,) headings, rad.
+        rotated: False when every heading is 0.
+        jitter: (n, rays) bearing jitter, rad, or None.
+        centers: (c, 2) circle centres, m.
+        radii: (c,) circle radii, m.
+        owner: (c,) owning robot row (0..n-1), -1 for statics.
+        seg_a: (s, 2) segment first ends, m.
+        seg_b: (s, 2) segment second ends, m.
+        margin: widening of every target's angular extent, in rays.
+    """
+
+    origins: np.ndarray
+    headings: np.ndarray
+    rotated: bool
+    jitter: np.ndarray | None
+    centers: np.ndarray
+    radii: np.ndarray
+    owner: np.ndarray
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    margin: float
+
+
+def _f64(a: np.ndarray, ndim: int, columns: int = 2) -> np.ndarray:
+    """``a`` as writable C-contiguous float64 with ``ndim`` dimensions (rows of ``columns``
+    when 2); no copy when it already is. Read-only arrays are copied: numba would compile them
+    as a separate type."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.ndim == ndim and a.flags.writeable:
         return a
-    return np.ascontiguousarray(a, dtype=np.float64).reshape((-1, 2) if ndim == 2 else (-1,))
+    return np.array(a, dtype=np.float64, order="C").reshape((-1, columns) if ndim == 2 else (-1,))
+
+
+def _i64(a: np.ndarray) -> np.ndarray:
+    """``a`` as writable C-contiguous int64 (see :func:`_f64`)."""
+    if a.dtype == np.int64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.int64, order="C")
+
+
+def _cell(range_max: float, radii: np.ndarray) -> float:
+    """Grid cell side, m: about two lattice spacings keeps the candidate loop short at any range."""
+    return max(1.0, (range_max + float(radii.max(initial=0.0))) / 8.0)
 
 
 def cast_compiled(
@@ -305,15 +630,22 @@ def cast_compiled(
     range_max: float,
     reach_pad: float,
     margin: float,
+    threads: int = 1,
 ) -> np.ndarray:
-    """First-hit distances, float64 (N, rays), ``inf`` for no hit (see :func:`lidar.cast`)."""
+    """First-hit distances, float64 (N, rays), ``inf`` for no hit (see :func:`lidar.cast`).
+
+    With ``threads`` > 1 and at least :data:`PARALLEL_MIN_ROBOTS` robots the robots are cast
+    on ``threads`` threads (:func:`cast_many_compiled` with one world); the result is the same
+    bit for bit.
+    """
     if _compiled is None:
         raise RuntimeError("numba is not installed; use the numpy LIDAR kernel")
     n, rays = len(origins), len(cos_table)
+    if threads > 1 and n >= PARALLEL_MIN_ROBOTS and parallel_usable():
+        world = KernelWorld(origins, headings, rotated, jitter, centers, radii, owner, seg_a, seg_b, margin)
+        return cast_many_compiled([world], cos_table, sin_table, range_max, reach_pad, threads)[0]
     out = np.full((n, rays), np.inf)
-    # Cells of about two lattice spacings keep the candidate loop short at any range.
-    cell = max(1.0, (range_max + float(radii.max(initial=0.0))) / 8.0)
-    jit = _NO_JITTER if jitter is None else np.ascontiguousarray(jitter, dtype=np.float64)
+    jit = _NO_JITTER if jitter is None else _f64(jitter, 2, rays)
     _compiled(
         _f64(origins, 2),
         _f64(headings, 1),
@@ -323,15 +655,110 @@ def cast_compiled(
         jit,
         _f64(centers, 2),
         _f64(radii, 1),
-        owner
-        if owner.dtype == np.int64 and owner.flags.c_contiguous
-        else np.ascontiguousarray(owner, np.int64),
+        _i64(owner),
         _f64(seg_a, 2),
         _f64(seg_b, 2),
         float(range_max),
         float(reach_pad),
         float(margin),
-        float(cell),
+        _cell(range_max, radii),
         out,
     )
     return out
+
+
+def _stack(parts: list[np.ndarray], empty: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+    """The parts stacked into one fresh writable C-contiguous array (one compiled signature
+    whatever the inputs' flags: numba compiles read-only arrays as a separate type)."""
+    if not parts:
+        return empty
+    return np.concatenate(parts).astype(dtype, copy=False)
+
+
+def _offsets(sizes: list[int]) -> np.ndarray:
+    """(len(sizes) + 1,) int64 running sums starting at 0."""
+    return np.fromiter(itertools.accumulate(sizes, initial=0), np.int64, len(sizes) + 1)
+
+
+def cast_many_compiled(
+    worlds: Sequence[KernelWorld],
+    cos_table: np.ndarray,
+    sin_table: np.ndarray,
+    range_max: float,
+    reach_pad: float,
+    threads: int = 1,
+    readings: tuple[float, float] | None = None,
+) -> list[np.ndarray]:
+    """Every world's scan in one compiled call; element ``m`` is (n_m, rays).
+
+    Without ``readings``: float64 first-hit distances, ``inf`` for no hit, each equal bit for
+    bit to :func:`cast_compiled` on that world alone. With ``readings = (range_min,
+    no_return)``: float32 ideal readings, equal to :func:`ideal_readings` of those distances
+    (``range_max`` being the cast's). The robots of all worlds are dealt round-robin to
+    ``threads`` threads when ``threads`` > 1 and there are at least
+    :data:`PARALLEL_MIN_ROBOTS` of them. Worlds keep their own circles and segments
+    (concatenated, with offsets); segment arrays shared by every world, as the walls of copies
+    of one scenario are, are passed once.
+    """
+    if _compiled_worlds is None:
+        raise RuntimeError("numba is not installed; use the numpy LIDAR kernel")
+    rays = len(cos_table)
+    count = len(worlds)
+    robot_off = _offsets([len(w.origins) for w in worlds])
+    total = int(robot_off[-1])
+    jitter_rows = []
+    jitter_off = np.full(count, -1, np.int64)
+    rows = 0
+    for m, w in enumerate(worlds):
+        if w.jitter is not None:
+            jitter_off[m] = rows
+            jitter_rows.append(w.jitter)
+            rows += len(w.jitter)
+    jitter = _stack(jitter_rows, _NO_JITTER).reshape(-1, rays) if jitter_rows else _NO_JITTER
+    no_points = np.zeros((0, 2))
+    if count and all(w.seg_a is worlds[0].seg_a and w.seg_b is worlds[0].seg_b for w in worlds):
+        seg_a = _stack([worlds[0].seg_a], no_points)
+        seg_b = _stack([worlds[0].seg_b], no_points)
+        seg_start = np.zeros(count, np.int64)
+        seg_stop = np.full(count, len(seg_a), np.int64)
+    else:
+        seg_off = _offsets([len(w.seg_a) for w in worlds])
+        seg_a = _stack([w.seg_a for w in worlds], no_points)
+        seg_b = _stack([w.seg_b for w in worlds], no_points)
+        seg_start, seg_stop = seg_off[:-1].copy(), seg_off[1:].copy()
+    packed = (
+        _stack([w.origins for w in worlds], no_points),
+        _stack([w.headings for w in worlds], np.zeros(0)),
+        np.array([bool(w.rotated) for w in worlds], dtype=np.bool_),
+        robot_off,
+        cos_table,
+        sin_table,
+        jitter,
+        jitter_off,
+        _stack([w.centers for w in worlds], no_points),
+        _stack([w.radii for w in worlds], np.zeros(0)),
+        _stack([w.owner for w in worlds], np.zeros(0, np.int64), np.int64),
+        _offsets([len(w.radii) for w in worlds]),
+        seg_a,
+        seg_b,
+        seg_start,
+        seg_stop,
+        np.array([float(w.margin) for w in worlds], dtype=np.float64),
+    )
+    if readings is None:
+        out64 = np.full((total, rays), np.inf)
+        out32 = np.empty((0, rays), np.float32)
+        params = (float(range_max), float(reach_pad), False, 0.0, 0.0)
+    else:
+        range_min, no_return = readings
+        out64 = np.empty((0, rays))
+        out32 = np.empty((total, rays), np.float32)
+        params = (float(range_max), float(reach_pad), True, float(range_min), float(no_return))
+    if total:
+        if threads > 1 and total >= PARALLEL_MIN_ROBOTS and parallel_usable():
+            chunk = min(max(total // (8 * threads), 1), _CHUNK_MAX)
+            run_parallel(_compiled_worlds_parallel, threads, packed, params, threads, chunk, out64, out32)
+        else:
+            _compiled_worlds(packed, params, out64, out32)
+    out = out32 if readings is not None else out64
+    return [out[robot_off[m] : robot_off[m + 1]] for m in range(len(worlds))]

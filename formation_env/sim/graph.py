@@ -4,10 +4,16 @@ Directed edge ``(i, j)`` exists when robot j's mast is within range of robot i's
 ``|p_i - p_j| - mast_radius <= neighbor_range``. Its error is the one a perfect sensor shows
 robot i, in the thesis's convention: ``e_ij = |p_i - p_j| - mast_radius - d_i``.
 
-Small formations (up to :data:`COMPILED_MAX_ROBOTS`) are computed by one compiled loop when
-numba is installed (one call instead of a dozen numpy calls); larger ones, or any size without
-numba, by the grid search of :mod:`formation_env.sim.spatial`. Both give the same edges in the
-same order (source ascending, then target ascending).
+Without numba the graph comes from the neighbour search of :mod:`formation_env.sim.spatial`
+(every pair while there are few, a uniform grid of cells of side ``neighbor_range +
+mast_radius`` above :data:`~formation_env.sim.spatial.DENSE_PAIRS` pairs). With numba one
+compiled call computes it: every pair for small formations (up to :data:`COMPILED_MAX_ROBOTS`),
+and above that the same search as :mod:`~formation_env.sim.spatial` (same cells, same
+candidate pairs, same test): about 0.2 ms for a 1000-robot lattice instead of about 2 ms.
+All paths give the same edges in the same order (source ascending, then target
+ascending) with the same float64 values bit for bit: ``distance = sqrt(dx * dx + dy * dy)``,
+``error = distance - mast_radius - desired[source]``, ``squared_error`` summed in edge order
+from 0.0. It runs on one thread: at 1000 robots it is about 1 % of the scan.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation_env.sim.compiled import AVAILABLE, maybe_jit
-from formation_env.sim.spatial import pairs_within
+from formation_env.sim.spatial import DENSE_PAIRS, pairs_within
 
 __all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "sensing_graph"]
 
@@ -86,6 +92,93 @@ def _dense_graph_impl(positions, desired, mast, reach):  # pragma: no cover - co
 _dense_graph = maybe_jit(_dense_graph_impl) if AVAILABLE else None
 
 
+def _search_graph_impl(positions, desired, mast, reach, dense_pairs):  # pragma: no cover - compiled
+    """The graph through the search of :func:`~formation_env.sim.spatial.pairs_within`.
+
+    Every pair (:func:`_dense_graph_impl`) where that search compares every pair (at most
+    ``dense_pairs`` pairs, or a grid of at most 25 cells); otherwise its grid: cells of side
+    ``reach`` indexed from 1 from the lowest coordinate, each robot paired with the robots in
+    its own and the eight surrounding cells, kept when ``d2 <= reach * reach``.
+    """
+    n = positions.shape[0]
+    lox = positions[0, 0]
+    loy = positions[0, 1]
+    hix = lox
+    hiy = loy
+    for i in range(n):
+        lox = min(lox, positions[i, 0])
+        loy = min(loy, positions[i, 1])
+        hix = max(hix, positions[i, 0])
+        hiy = max(hiy, positions[i, 1])
+    cell = reach
+    span0 = np.int64(math.floor((hix - lox) / cell)) + 3
+    span1 = np.int64(math.floor((hiy - loy) / cell)) + 3
+    if n * n <= dense_pairs or span0 * span1 <= 25:
+        return _dense_graph(positions, desired, mast, reach)
+    cx = np.empty(n, np.int64)
+    cy = np.empty(n, np.int64)
+    starts = np.zeros(span0 * span1 + 1, np.int64)
+    for i in range(n):
+        cx[i] = np.int64(math.floor((positions[i, 0] - lox) / cell)) + 1
+        cy[i] = np.int64(math.floor((positions[i, 1] - loy) / cell)) + 1
+        starts[cx[i] * span1 + cy[i] + 1] += 1
+    for c in range(span0 * span1):
+        starts[c + 1] += starts[c]
+    members = np.empty(n, np.int64)
+    fill = starts[:-1].copy()
+    for i in range(n):
+        key = cx[i] * span1 + cy[i]
+        members[fill[key]] = i
+        fill[key] += 1
+    cap = 0  # candidates of all robots: an upper bound of the edge count
+    for i in range(n):
+        for ox in range(-1, 2):
+            key = (cx[i] + ox) * span1 + cy[i]
+            cap += starts[key + 2] - starts[key - 1]
+    reach2 = reach * reach
+    source = np.empty(cap, np.int64)
+    target = np.empty(cap, np.int64)
+    distance = np.empty(cap)
+    error = np.empty(cap)
+    bounds = np.zeros(n + 1, np.int64)
+    squared = np.zeros(n)
+    count = 0
+    for i in range(n):
+        base = count
+        for ox in range(-1, 2):
+            for oy in range(-1, 2):
+                key = (cx[i] + ox) * span1 + cy[i] + oy
+                for slot in range(starts[key], starts[key + 1]):
+                    j = members[slot]
+                    if j == i:
+                        continue
+                    dx = positions[j, 0] - positions[i, 0]
+                    dy = positions[j, 1] - positions[i, 1]
+                    if dx * dx + dy * dy <= reach2:
+                        # insertion into target[base:count], kept ascending
+                        k = count
+                        while k > base and target[k - 1] > j:
+                            target[k] = target[k - 1]
+                            k -= 1
+                        target[k] = j
+                        count += 1
+        for k in range(base, count):
+            j = target[k]
+            dx = positions[j, 0] - positions[i, 0]
+            dy = positions[j, 1] - positions[i, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            e = d - mast - desired[i]
+            source[k] = i
+            distance[k] = d
+            error[k] = e
+            squared[i] += e * e
+        bounds[i + 1] = count
+    return source[:count], target[:count], distance[:count], error[:count], bounds, squared
+
+
+_search_graph = maybe_jit(_search_graph_impl) if AVAILABLE else None
+
+
 def sensing_graph(
     positions: np.ndarray, desired: np.ndarray, mast_radius: float, neighbor_range: float
 ) -> SensingGraph:
@@ -97,6 +190,11 @@ def sensing_graph(
     if _dense_graph is not None and 0 < n <= COMPILED_MAX_ROBOTS:
         source, target, distance, error, bounds, squared = _dense_graph(
             positions, desired, float(mast_radius), float(reach)
+        )
+        return SensingGraph(source, target, distance, error, bounds, squared)
+    if _search_graph is not None and n > 0:
+        source, target, distance, error, bounds, squared = _search_graph(
+            positions, desired, float(mast_radius), float(reach), DENSE_PAIRS
         )
         return SensingGraph(source, target, distance, error, bounds, squared)
     source, target, _, _, d2 = pairs_within(positions, positions, reach, np.arange(n))

@@ -1,0 +1,96 @@
+"""One core against all: the compiled LIDAR and ``env.step`` of a 1000-robot world, and many
+small worlds scanned in one call.
+
+Rows (medians of interleaved rounds, :func:`benchmarks.timing.interleaved_medians`, so that
+each ratio compares runs made side by side on the same, possibly busy, machine):
+
+* ``kernel``: ``Lidar.scan`` of a 1000-robot lattice (spacing 0.85 m, range 12 m, ideal
+  sensor) with ``threads=1`` and with all cores.
+* ``env_step``: ``env.step`` of the same lattice holding still (``lean_infos=True``, as
+  ``benchmarks/env_step.py``) with ``num_threads=1`` and all cores. ``serial_ms`` is what is
+  left of a one-thread step without its scan (physics, events, rewards, Python glue), which
+  more threads do not shorten.
+* ``cast_many``: 64 worlds of 7 robots, ``cast_many`` (one compiled call) against 64
+  ``cast`` calls, on one thread and on all cores.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.env_step import make_env
+from benchmarks.timing import interleaved_medians
+from formation_env.sensors.lidar import Lidar, cast, cast_many
+from formation_env.sim.compiled import max_threads
+from formation_env.sim.specs import LidarSpec
+from formation_env.sim.world import lattice_world
+
+
+def _rounds(quick: bool) -> dict:
+    return {"rounds": 3 if quick else 7, "min_seconds": 0.1 if quick else 0.3}
+
+
+def run(quick: bool = False) -> list[dict]:
+    """Measure every case; returns one row per case."""
+    every = max_threads()
+    rows = []
+    world = lattice_world(1000)
+    geometry = world.geometry()
+    spec = LidarSpec()
+    lidars = {1: Lidar(spec, threads=1), every: Lidar(spec, threads=every)}
+    med = interleaved_medians(
+        {t: (lambda lidar=lidar: lidar.scan(geometry)) for t, lidar in lidars.items()}, **_rounds(quick)
+    )
+    rows.append(
+        {
+            "case": "kernel",
+            "robots": 1000,
+            "threads": every,
+            "one_thread_ms": med[1] * 1e3,
+            "all_threads_ms": med[every] * 1e3,
+            "speedup": med[1] / med[every],
+        }
+    )
+
+    envs = {t: make_env(1000, True, num_threads=t) for t in (1, every)}
+    zeros = {a: np.zeros(2, np.float32) for a in envs[1].agents}
+    cases = {f"step_{t}": (lambda env=env: env.step(zeros)) for t, env in envs.items()}
+    scan_env = envs[1]
+    cases["scan_1"] = lambda: scan_env.lidar.scan(scan_env.world.geometry(), scan_env._sensor_rng)
+    med = interleaved_medians(cases, **_rounds(quick))
+    step_1, step_all = med["step_1"], med[f"step_{every}"]
+    serial = step_1 - med["scan_1"]
+    rows.append(
+        {
+            "case": "env_step",
+            "robots": 1000,
+            "threads": every,
+            "one_thread_steps_per_s": 1.0 / step_1,
+            "all_threads_steps_per_s": 1.0 / step_all,
+            "speedup": step_1 / step_all,
+            "one_thread_ms": step_1 * 1e3,
+            "all_threads_ms": step_all * 1e3,
+            "scan_ms": med["scan_1"] * 1e3,
+            "serial_ms": serial * 1e3,
+            "serial_fraction": serial / step_1,
+        }
+    )
+
+    small = [lattice_world(7).geometry() for _ in range(64)]
+    cases = {}
+    for t in (1, every):
+        cases[f"many_{t}"] = lambda t=t: cast_many(small, spec, threads=t)
+        cases[f"loop_{t}"] = lambda t=t: [cast(g, spec, threads=t) for g in small]
+    med = interleaved_medians(cases, **_rounds(quick))
+    for t in (1, every):
+        rows.append(
+            {
+                "case": "cast_many",
+                "robots": "64 x 7",
+                "threads": t,
+                "cast_many_ms": med[f"many_{t}"] * 1e3,
+                "separate_casts_ms": med[f"loop_{t}"] * 1e3,
+                "speedup": med[f"loop_{t}"] / med[f"many_{t}"],
+            }
+        )
+    return rows
