@@ -4,8 +4,9 @@ small worlds scanned in one call.
 Rows (medians of interleaved rounds, :func:`benchmarks.timing.interleaved_medians`, so that
 each ratio compares runs made side by side on the same, possibly busy, machine):
 
-* ``kernel``: ``Lidar.scan`` of a 1000-robot lattice (spacing 0.85 m, range 12 m, ideal
-  sensor) with ``threads=1`` and with all cores.
+* ``kernel``: ``Lidar.scan`` (float32 readings straight from the kernel) and ``cast``
+  (float64 distances) of a 1000-robot lattice (spacing 0.85 m, range 12 m, ideal sensor)
+  with ``threads=1`` and with all cores.
 * ``env_step``: ``env.step`` of the same lattice holding still (``lean_infos=True``, as
   ``benchmarks/env_step.py``) with ``num_threads=1`` and all cores. ``serial_ms`` is what is
   left of a one-thread step without its scan (physics, events, rewards, Python glue), which
@@ -38,19 +39,23 @@ def run(quick: bool = False) -> list[dict]:
     geometry = world.geometry()
     spec = LidarSpec()
     lidars = {1: Lidar(spec, threads=1), every: Lidar(spec, threads=every)}
-    med = interleaved_medians(
-        {t: (lambda lidar=lidar: lidar.scan(geometry)) for t, lidar in lidars.items()}, **_rounds(quick)
-    )
-    rows.append(
-        {
-            "case": "kernel",
-            "robots": 1000,
-            "threads": every,
-            "one_thread_ms": med[1] * 1e3,
-            "all_threads_ms": med[every] * 1e3,
-            "speedup": med[1] / med[every],
-        }
-    )
+    cases = {}
+    for t, lidar in lidars.items():
+        cases[f"scan_{t}"] = lambda lidar=lidar: lidar.scan(geometry)
+        cases[f"cast_{t}"] = lambda t=t: cast(geometry, spec, threads=t)
+    med = interleaved_medians(cases, **_rounds(quick))
+    for kind in ("scan", "cast"):
+        one, all_ = med[f"{kind}_1"], med[f"{kind}_{every}"]
+        rows.append(
+            {
+                "case": f"kernel ({'Lidar.scan, float32' if kind == 'scan' else 'cast, float64'})",
+                "robots": 1000,
+                "threads": every,
+                "one_thread_ms": one * 1e3,
+                "all_threads_ms": all_ * 1e3,
+                "speedup": one / all_,
+            }
+        )
 
     envs = {t: make_env(1000, True, num_threads=t) for t in (1, every)}
     zeros = {a: np.zeros(2, np.float32) for a in envs[1].agents}

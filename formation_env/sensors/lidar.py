@@ -161,21 +161,30 @@ def _margin(spec: LidarSpec, bearing_jitter: np.ndarray | None) -> float:
     return _MARGIN_RAYS + (lidar_kernel.APPROX_ERROR + max_jitter) / step
 
 
-def _kernel_world(geometry: WorldGeometry, spec: LidarSpec, jitter: np.ndarray | None):
-    """``geometry`` as the compiled kernel's input (:class:`lidar_kernel.KernelWorld`)."""
-    _check_jitter(geometry, spec, jitter)
-    return lidar_kernel.KernelWorld(
-        geometry.origins,
-        geometry.headings,
-        geometry.rotated,
-        jitter,
-        geometry.circle_centers,
-        geometry.circle_radii,
-        geometry.circle_owner,
-        geometry.segment_a,
-        geometry.segment_b,
-        _margin(spec, jitter),
-    )
+def _kernel_worlds(
+    geometries: list[WorldGeometry], spec: LidarSpec, jitters: list[np.ndarray | None]
+) -> list[lidar_kernel.KernelWorld]:
+    """The geometries as the compiled kernel's input (:class:`lidar_kernel.KernelWorld`)."""
+    plain = _margin(spec, None)
+    worlds = []
+    for g, jitter in zip(geometries, jitters, strict=True):
+        if jitter is not None:
+            _check_jitter(g, spec, jitter)
+        worlds.append(
+            lidar_kernel.KernelWorld(
+                g.origins,
+                g.headings,
+                g.rotated,
+                jitter,
+                g.circle_centers,
+                g.circle_radii,
+                g.circle_owner,
+                g.segment_a,
+                g.segment_b,
+                plain if jitter is None else _margin(spec, jitter),
+            )
+        )
+    return worlds
 
 
 def cast(
@@ -332,7 +341,7 @@ def cast_many(
         raise ValueError(f"jitters: {len(jitters)} entries for {len(geometries)} geometries")
     if resolve_backend(backend) == "numba":
         cos_b, sin_b = _direction_table(spec.rays)
-        worlds = [_kernel_world(g, spec, j) for g, j in zip(geometries, jitters, strict=True)]
+        worlds = _kernel_worlds(geometries, spec, jitters)
         return lidar_kernel.cast_many_compiled(worlds, cos_b, sin_b, spec.range_max, _REACH_PAD, count)
     return [_cast_numpy(g, spec, j) for g, j in zip(geometries, jitters, strict=True)]
 
@@ -421,7 +430,7 @@ class Lidar:
 
     def _ideal_many(self, geometries: list[WorldGeometry]) -> list[np.ndarray]:
         cos_b, sin_b = _direction_table(self.spec.rays)
-        worlds = [_kernel_world(g, self.spec, None) for g in geometries]
+        worlds = _kernel_worlds(geometries, self.spec, [None] * len(geometries))
         readings = (self.spec.range_min, self.spec.no_return)
         spec = self.spec
         return lidar_kernel.cast_many_compiled(

@@ -120,6 +120,15 @@ def _ray_direction(
 
 
 @maybe_jit
+def _cell_side(radii, range_max):  # pragma: no cover - compiled
+    """Grid cell side, m: about two lattice spacings keeps the candidate loop short at any range."""
+    rmax = 0.0  # as radii.max(initial=0.0)
+    for j in range(radii.shape[0]):
+        rmax = max(rmax, radii[j])
+    return max(1.0, (range_max + rmax) / 8.0)
+
+
+@maybe_jit
 def _grid_shape(centers, radii, cell):  # pragma: no cover - compiled
     """Bounding box and size of the uniform grid over ``centers``: (xmin, ymin, rmax, nx, ny)."""
     m = centers.shape[0]
@@ -325,10 +334,10 @@ def _cast_impl(
     range_max,
     reach_pad,
     margin,
-    cell,
     out,
 ):  # pragma: no cover - compiled; covered through cast_compiled
     """One world, robot after robot: ``out`` (N, rays), ``inf`` on entry, gets the hits."""
+    cell = _cell_side(radii, range_max)
     xmin, ymin, rmax, nx, ny = _grid_shape(centers, radii, cell)
     counts = np.zeros(nx * ny + 1, np.int64)
     order = np.empty(centers.shape[0], np.int64)
@@ -371,7 +380,7 @@ def _cast_impl(
 def _world_grids(centers, radii, circle_off, range_max):  # pragma: no cover - compiled
     """The grid of every world (circles ``circle_off[w]:circle_off[w + 1]``).
 
-    Returns per-world ``cell`` (as :func:`_cell`), ``xmin, ymin, rmax, nx, ny``, the offsets
+    Returns per-world ``cell`` (:func:`_cell_side`), ``xmin, ymin, rmax, nx, ny``, the offsets
     ``count_off`` (W + 1) of each world's cell table in ``counts``, ``counts`` and ``order``
     (circle indices local to their world, at the world's circle offset), and the largest
     circle count of a world.
@@ -379,10 +388,7 @@ def _world_grids(centers, radii, circle_off, range_max):  # pragma: no cover - c
     worlds = circle_off.shape[0] - 1
     cells = np.empty(worlds)
     for w in range(worlds):
-        rmax = 0.0  # as radii.max(initial=0.0)
-        for j in range(circle_off[w], circle_off[w + 1]):
-            rmax = max(rmax, radii[j])
-        cells[w] = max(1.0, (range_max + rmax) / 8.0)
+        cells[w] = _cell_side(radii[circle_off[w] : circle_off[w + 1]], range_max)
     gx = np.zeros(worlds)
     gy = np.zeros(worlds)
     grmax = np.zeros(worlds)
@@ -423,8 +429,8 @@ def _cast_worlds_share(
 
     ``worlds`` and ``params`` are the tuples :func:`cast_many_compiled` builds. Each robot is
     cast exactly as :func:`_cast_impl` casts it in its own world. With ``readings`` the hits go
-    through a scratch row into float32 ideal readings in ``out32``, else into ``out64``
-    (``inf`` on entry).
+    through a scratch row into float32 ideal readings in ``out32``, else into ``out64`` (rows
+    set to ``inf`` first).
     """
     (
         origins,
@@ -461,8 +467,7 @@ def _cast_worlds_share(
             c0 = circle_off[w]
             c1 = circle_off[w + 1]
             row = scratch if readings else out64[g]
-            if readings:
-                row[:] = np.inf
+            row[:] = np.inf
             _cast_robot(
                 i,
                 jitter_off[w] + i if jitter_off[w] >= 0 else -1,
@@ -610,11 +615,6 @@ def _i64(a: np.ndarray) -> np.ndarray:
     return np.array(a, dtype=np.int64, order="C")
 
 
-def _cell(range_max: float, radii: np.ndarray) -> float:
-    """Grid cell side, m: about two lattice spacings keeps the candidate loop short at any range."""
-    return max(1.0, (range_max + float(radii.max(initial=0.0))) / 8.0)
-
-
 def cast_compiled(
     origins: np.ndarray,
     headings: np.ndarray,
@@ -661,7 +661,6 @@ def cast_compiled(
         float(range_max),
         float(reach_pad),
         float(margin),
-        _cell(range_max, radii),
         out,
     )
     return out
@@ -704,49 +703,58 @@ def cast_many_compiled(
         raise RuntimeError("numba is not installed; use the numpy LIDAR kernel")
     rays = len(cos_table)
     count = len(worlds)
-    robot_off = _offsets([len(w.origins) for w in worlds])
-    total = int(robot_off[-1])
-    jitter_rows = []
-    jitter_off = np.full(count, -1, np.int64)
-    rows = 0
-    for m, w in enumerate(worlds):
-        if w.jitter is not None:
-            jitter_off[m] = rows
-            jitter_rows.append(w.jitter)
-            rows += len(w.jitter)
-    jitter = _stack(jitter_rows, _NO_JITTER).reshape(-1, rays) if jitter_rows else _NO_JITTER
-    no_points = np.zeros((0, 2))
-    if count and all(w.seg_a is worlds[0].seg_a and w.seg_b is worlds[0].seg_b for w in worlds):
-        seg_a = _stack([worlds[0].seg_a], no_points)
-        seg_b = _stack([worlds[0].seg_b], no_points)
-        seg_start = np.zeros(count, np.int64)
-        seg_stop = np.full(count, len(seg_a), np.int64)
+    if count:
+        origins, headings, rotated, jitters, centers, radii, owner, seg_a, seg_b, margins = zip(
+            *worlds, strict=True
+        )
     else:
-        seg_off = _offsets([len(w.seg_a) for w in worlds])
-        seg_a = _stack([w.seg_a for w in worlds], no_points)
-        seg_b = _stack([w.seg_b for w in worlds], no_points)
+        origins = headings = rotated = jitters = centers = radii = owner = seg_a = seg_b = margins = ()
+    robot_off = _offsets([len(o) for o in origins])
+    total = int(robot_off[-1])
+    jitter_off = np.full(count, -1, np.int64)
+    if any(j is not None for j in jitters):
+        jitter_rows = []
+        rows = 0
+        for m, j in enumerate(jitters):
+            if j is not None:
+                jitter_off[m] = rows
+                jitter_rows.append(j)
+                rows += len(j)
+        jitter = _stack(jitter_rows, _NO_JITTER).reshape(-1, rays)
+    else:
+        jitter = _NO_JITTER
+    no_points = np.zeros((0, 2))
+    if count and all(a is seg_a[0] for a in seg_a) and all(b is seg_b[0] for b in seg_b):
+        shared_a = _stack([seg_a[0]], no_points)
+        shared_b = _stack([seg_b[0]], no_points)
+        seg_start = np.zeros(count, np.int64)
+        seg_stop = np.full(count, len(shared_a), np.int64)
+    else:
+        seg_off = _offsets([len(a) for a in seg_a])
+        shared_a = _stack(list(seg_a), no_points)
+        shared_b = _stack(list(seg_b), no_points)
         seg_start, seg_stop = seg_off[:-1].copy(), seg_off[1:].copy()
     packed = (
-        _stack([w.origins for w in worlds], no_points),
-        _stack([w.headings for w in worlds], np.zeros(0)),
-        np.array([bool(w.rotated) for w in worlds], dtype=np.bool_),
+        _stack(list(origins), no_points),
+        _stack(list(headings), np.zeros(0)),
+        np.array(rotated, dtype=np.bool_).reshape(count),
         robot_off,
         cos_table,
         sin_table,
         jitter,
         jitter_off,
-        _stack([w.centers for w in worlds], no_points),
-        _stack([w.radii for w in worlds], np.zeros(0)),
-        _stack([w.owner for w in worlds], np.zeros(0, np.int64), np.int64),
-        _offsets([len(w.radii) for w in worlds]),
-        seg_a,
-        seg_b,
+        _stack(list(centers), no_points),
+        _stack(list(radii), np.zeros(0)),
+        _stack(list(owner), np.zeros(0, np.int64), np.int64),
+        _offsets([len(r) for r in radii]),
+        shared_a,
+        shared_b,
         seg_start,
         seg_stop,
-        np.array([float(w.margin) for w in worlds], dtype=np.float64),
+        np.array(margins, dtype=np.float64).reshape(count),
     )
     if readings is None:
-        out64 = np.full((total, rays), np.inf)
+        out64 = np.empty((total, rays))  # rows filled with inf by the kernel
         out32 = np.empty((0, rays), np.float32)
         params = (float(range_max), float(reach_pad), False, 0.0, 0.0)
     else:
