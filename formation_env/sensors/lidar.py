@@ -59,7 +59,7 @@ from formation_env.sim.spatial import pairs_within
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import WorldGeometry
 
-__all__ = ["Lidar", "cast", "cast_many", "pymunk_cast", "resolve_backend", "resolve_threads", "to_readings"]
+__all__ = ["Lidar", "cast", "cast_many", "pymunk_cast", "resolve_backend", "to_readings"]
 
 #: Candidate pairs are kept up to this much beyond reach (m); the exact test decides.
 _REACH_PAD = 1e-6
@@ -343,7 +343,7 @@ def cast_many(
         cos_b, sin_b = _direction_table(spec.rays)
         worlds = _kernel_worlds(geometries, spec, jitters)
         return lidar_kernel.cast_many_compiled(worlds, cos_b, sin_b, spec.range_max, _REACH_PAD, count)
-    return [_cast_numpy(g, spec, j) for g, j in zip(geometries, jitters, strict=True)]
+    return [cast(g, spec, j, "numpy") for g, j in zip(geometries, jitters, strict=True)]
 
 
 def to_readings(
@@ -432,9 +432,8 @@ class Lidar:
         cos_b, sin_b = _direction_table(self.spec.rays)
         worlds = _kernel_worlds(geometries, self.spec, [None] * len(geometries))
         readings = (self.spec.range_min, self.spec.no_return)
-        spec = self.spec
         return lidar_kernel.cast_many_compiled(
-            worlds, cos_b, sin_b, spec.range_max, _REACH_PAD, self.threads, readings
+            worlds, cos_b, sin_b, self.spec.range_max, _REACH_PAD, self.threads, readings
         )
 
     def scan(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:

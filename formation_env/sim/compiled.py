@@ -3,8 +3,15 @@
 numba is an optional dependency (the ``fast`` extra). :data:`AVAILABLE` says whether it is
 installed; :func:`maybe_jit` compiles a function with the project's settings (cached on disk,
 GIL released, numpy error model) or returns it unchanged, so that callers can keep a pure
-numpy fallback beside the compiled path. ``parallel=True`` functions (numba ``prange``) are
-cached too; :func:`resolve_threads` validates a thread count for them.
+numpy fallback beside the compiled path.
+
+Threads: ``maybe_jit(parallel=True)`` functions (loops over :data:`prange`) are cached too.
+:func:`resolve_threads` turns a ``threads`` argument into a count (``None``: all cores,
+:func:`max_threads`); :func:`run_parallel` calls a parallel function on that many threads;
+:func:`fetch_add` (an atomic add in compiled code) lets threads take work from a shared
+counter. :func:`parallel_usable` is False in a process forked after its parent ran parallel
+code on GNU OpenMP, where numba would terminate the child at its first parallel launch; the
+callers then take their serial compiled path.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 __all__ = [
     "AVAILABLE",
+    "fetch_add",
     "max_threads",
     "maybe_jit",
     "parallel_usable",
@@ -73,7 +81,7 @@ def parallel_usable() -> bool:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-if numba is not None:
+if numba is not None and not numba.config.DISABLE_JIT:
 
     @intrinsic
     def fetch_add(typingctx, counter, index, value):
@@ -96,10 +104,10 @@ if numba is not None:
 
         return types.int64(counter, index, value), codegen
 
-else:  # pragma: no cover - exercised only without numba
+else:  # pragma: no cover - exercised only without numba (or with NUMBA_DISABLE_JIT=1)
 
     def fetch_add(counter, index, value):
-        """``counter[index] += value``; returns the value before (no threads without numba)."""
+        """``counter[index] += value``; returns the value before (no threads run Python code)."""
         before = int(counter[index])
         counter[index] = before + value
         return before
