@@ -32,7 +32,10 @@ from formation_env.sim.specs import (
 )
 from formation_env.sim.world import World
 
-numba_only = pytest.mark.skipif(not lidar_kernel.AVAILABLE, reason="needs numba")
+#: Compiled code runs (numba installed, and not NUMBA_DISABLE_JIT=1 as under ``make mutate``,
+#: where the kernel would run as slow Python).
+COMPILED = lidar_kernel.AVAILABLE and not compiled.numba.config.DISABLE_JIT
+numba_only = pytest.mark.skipif(not COMPILED, reason="needs numba's compiled code")
 two_threads = pytest.mark.skipif(compiled.max_threads() < 2, reason="needs two threads (cores)")
 
 
@@ -116,8 +119,8 @@ def _worlds() -> list[World]:
 @pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_cast_many_equals_one_cast_per_world(backend, threads):
-    if backend == "numba" and not lidar_kernel.AVAILABLE:
-        pytest.skip("needs numba")
+    if backend == "numba" and not COMPILED:
+        pytest.skip("needs numba's compiled code")
     geometries = [w.geometry() for w in _worlds()]
     spec = LidarSpec(rays=90, range_max=6.0)
     rng = np.random.default_rng(8)

@@ -563,7 +563,10 @@ _compiled_worlds = _cast_worlds_serial if AVAILABLE else None
 _compiled_worlds_parallel = _cast_worlds_parallel if AVAILABLE else None
 
 #: From this many robots in one call on, the scan runs on several threads when more than one
-#: is asked for (below, one thread is faster: a parallel launch costs tens of microseconds).
+#: is asked for. Below, one thread is as fast: a parallel call costs 30-50 us more (packing
+#: and launch). Measured on 2 cores (lattice, 360 rays): a single ``cast`` breaks even at
+#: about 64 robots and is 1.2-1.4x faster at 96; ``env.step`` is 1.07x faster at 64 robots,
+#: 1.13x at 96, 1.2x at 128, 1.28x at 200.
 PARALLEL_MIN_ROBOTS = 64
 
 #: Largest run of robots a thread takes from the shared counter at a time (at most an eighth
