@@ -114,7 +114,7 @@ from formation_env.scenario.tasks import REWARDS, StepContext
 from formation_env.sensors.lidar import Lidar, pymunk_cast, to_readings
 from formation_env.sim.graph import sensing_graph
 from formation_env.sim.specs import LidarSpec
-from formation_env.sim.world import World
+from formation_env.sim.world import World, WorldGeometry
 
 __all__ = ["FormationParallelEnv"]
 
@@ -518,8 +518,13 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             rows = to_readings(distances, self.config.lidar, self._sensor_rng, backend="numpy")
         else:
             rows = self.lidar.scan(geometry, self._sensor_rng)
-        self._scan_rows = rows  # (n, rays) float32 in world.names order
-        self._scans = dict(zip(world.names, rows, strict=True))
+        self._store_scan(geometry, rows)
+
+    def _store_scan(self, geometry: WorldGeometry, rows: np.ndarray) -> None:
+        """Keep a scan of the world now: readings (n, rays) float32 in ``world.names`` order
+        (also what the vector env hands over after scanning many worlds at once)."""
+        self._scan_rows = rows
+        self._scans = dict(zip(self.world.names, rows, strict=True))
         self._positions = geometry.origins
 
     def _collisions(self) -> dict[str, bool]:

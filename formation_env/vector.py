@@ -599,12 +599,22 @@ class FormationVectorEnv:
         return commands
 
     def _scan(self, worlds: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """Scan the given worlds; returns their readings (N, rays) float32 and robot centres
-        (N, 2) m, concatenated in ``worlds`` order (each world's rows also kept by its env)."""
-        for w in worlds:
-            self.worlds[w]._scan()
+        """Scan the given worlds in one batched kernel call (:meth:`Lidar.scan_many`).
+
+        Returns their readings (N, rays) float32 and robot centres (N, 2) m, concatenated in
+        ``worlds`` order; each world's env also keeps its own rows, as its ``_scan`` would.
+        """
         if not worlds:
             return np.zeros((0, self.config.lidar.rays), np.float32), np.zeros((0, 2))
-        readings = np.concatenate([self.worlds[w]._scan_rows for w in worlds])
-        positions = np.concatenate([self.worlds[w]._positions for w in worlds])
+        envs = [self.worlds[w] for w in worlds]
+        if self._lidar is None:  # the per-ray pymunk reference: world by world
+            for env in envs:
+                env._scan()
+        else:
+            geometries = [env.world.geometry() for env in envs]
+            rows = self._lidar.scan_many(geometries, [env._sensor_rng for env in envs])
+            for env, geometry, readings in zip(envs, geometries, rows, strict=True):
+                env._store_scan(geometry, readings)
+        readings = np.concatenate([env._scan_rows for env in envs])
+        positions = np.concatenate([env._positions for env in envs])
         return readings, positions
