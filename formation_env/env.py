@@ -210,7 +210,9 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self.event_log: list[dict] = []
         self._renderer = None
         self._last_obs: dict[str, np.ndarray] = {}
-        self._scans: dict[str, np.ndarray] = {}
+        self._scan_rows = np.zeros((0, cfg.lidar.rays), np.float32)
+        self._scan_names: list[str] = []
+        self._scans_by_name: dict[str, np.ndarray] | None = {}
         #: The true sensing graph of the last reset/step (what ``render`` draws as edges).
         self._last_truth: _Truth | None = None
         self._steps = 0
@@ -382,7 +384,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         world = self.world
         world_commands = self._to_world(commands)
         world.set_commands(self.agents, world_commands)
-        scripted = self.events.scripted_commands(world, self._scans)
+        scripted = self.events.scripted_commands(world, self._scans) if self.events.scripted else {}
         for name, velocity in scripted.items():
             world.set_command(name, velocity)
         self._commanded = (self.agents, world_commands, scripted)
@@ -398,7 +400,8 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         then those that joined), the ids that left, and whether time ran out.
         """
         world, time = self.world, self.world.time
-        changes.extend(self.events.update_scripted(world, time, self._scans))
+        if self.events.scripted:
+            changes.extend(self.events.update_scripted(world, time, self._scans))
         if changes.removed:
             self._scan()
         stepped = acting + [a for a in changes.joined if a not in acting]
@@ -524,8 +527,16 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         """Keep a scan of the world now: readings (n, rays) float32 in ``world.names`` order
         (also what the vector env hands over after scanning many worlds at once)."""
         self._scan_rows = rows
-        self._scans = dict(zip(self.world.names, rows, strict=True))
+        self._scan_names = self.world.names
+        self._scans_by_name = None  # built on first use (see _scans)
         self._positions = geometry.origins
+
+    @property
+    def _scans(self) -> dict[str, np.ndarray]:
+        """The last scan by robot name (built on first use: the vector env rarely needs it)."""
+        if self._scans_by_name is None:
+            self._scans_by_name = dict(zip(self._scan_names, self._scan_rows, strict=True))
+        return self._scans_by_name
 
     def _collisions(self) -> dict[str, bool]:
         """Contacts of every robot in the world now; kept as :attr:`collisions`."""

@@ -63,10 +63,14 @@ truncated) or when no robot is left under policy control. With ``autoreset_mode=
 the world ignores its actions and starts a new episode: the returned row is that episode's
 first observation, rewards 0, terminated and truncated False, ``info["reset"][m]`` True. With
 ``"same-step"`` (what stable-baselines3 expects) the ending step returns the new episode's
-first observation at once, and the final one in ``info["final_obs"]`` (M, K, rays), with
-``info["_final_obs"]`` (M,) marking the worlds that ended and ``info["final_info"]`` holding
-the final step's ``active``, ``agent_id``, ``collision``, ``time``, ``events`` (and
-``position``); rewards, terminated and truncated are the final step's.
+first observation at once (``info["reset"][m]`` True); in a call where some world ended,
+``info["final_obs"]`` (M, K, rays) holds the final observations, ``info["_final_obs"]`` (M,)
+marks the worlds that ended, and ``info["final_info"]`` holds the final step's ``active``,
+``agent_id``, ``collision``, ``time``, ``events`` (and ``position``); rewards, terminated and
+truncated are the final step's. Like Gymnasium's, these keys are absent when no world ended.
+
+Arrays. Every call returns fresh arrays; the env keeps a reference to the observation array
+it returned (a robot that despawns reports its slot's last observation), so modify a copy.
 
 Seeding. ``reset(seed=int)`` derives one seed per world from one ``SeedSequence``
 (``env.world_seeds``); ``reset(seed=[s_0, ..., s_{M-1}])`` gives world m the seed ``s_m``
@@ -106,6 +110,10 @@ from formation_env.sim.graph import neighbor_sums_flat
 from formation_env.sim.ids import agent_index
 
 __all__ = ["AUTORESET_MODES", "FormationVectorEnv"]
+
+#: From this many worlds stepping at once their scans are one batched kernel call; below it
+#: one call per world is cheaper (the batched call packs the worlds' arrays first).
+_BATCH_SCAN_MIN = 4
 
 #: Accepted values of ``autoreset_mode``.
 AUTORESET_MODES: tuple[str, ...] = ("next-step", "same-step")
@@ -174,6 +182,7 @@ class _Gather:
     acting: np.ndarray
     ids: np.ndarray
     desired: np.ndarray  # (N,) desired distances of the worlds' robots, m
+    identity: bool  # slot j of the flat (M * K) rows holds scan row j: the scan is the answer
 
 
 class FormationVectorEnv:
@@ -280,7 +289,7 @@ class FormationVectorEnv:
             self._reset_world(w, seeds[w], out)
         self._has_reset = True
         self._obs = out["obs"]
-        return self._obs.copy(), self._as_info(out, np.ones(self.num_worlds, dtype=bool))
+        return self._obs, self._as_info(out, np.ones(self.num_worlds, dtype=bool))
 
     def step(self, actions: Any):
         """Advance every world one control period.
@@ -357,19 +366,22 @@ class FormationVectorEnv:
             self._obs = out["obs"]
             info = self._as_info(out, resetting)
         else:
-            final = {key: value.copy() for key, value in out.items() if key != "events"}
-            final["events"] = tuple(out["events"])
-            for w in np.flatnonzero(ended).tolist():
-                self._clear_rows(w, out)
-                self._reset_world(w, None, out)
+            final = None
+            if ended.any():
+                final = {key: value.copy() for key, value in out.items() if key != "events"}
+                final["events"] = tuple(out["events"])
+                for w in np.flatnonzero(ended).tolist():
+                    self._clear_rows(w, out)
+                    self._reset_world(w, None, out)
             self._done[:] = False
             self._obs = out["obs"]
             info = self._as_info(out, ended)
-            info["final_obs"] = np.where(ended[:, None, None], final.pop("obs"), np.float32(0.0))
-            info["_final_obs"] = ended.copy()
-            info["final_info"] = final
-            info["_final_info"] = ended.copy()
-        return self._obs.copy(), rewards, terminated, truncated, info
+            if final is not None:
+                info["final_obs"] = np.where(ended[:, None, None], final.pop("obs"), np.float32(0.0))
+                info["_final_obs"] = ended.copy()
+                info["final_info"] = final
+                info["_final_info"] = ended.copy()
+        return self._obs, rewards, terminated, truncated, info
 
     def close(self) -> None:
         """Release the worlds."""
@@ -459,6 +471,10 @@ class FormationVectorEnv:
             acting=acting,
             ids=np.concatenate([layout.ids for layout in layouts]),
             desired=np.concatenate(desired) if desired else np.zeros(0),
+            identity=len(flat_slot) == self.num_worlds * k
+            and int(starts[-1]) == len(flat_slot)
+            and bool((flat_slot == np.arange(len(flat_slot))).all())
+            and bool((where + offset == np.arange(len(flat_slot))).all()),
         )
         return gather
 
@@ -482,12 +498,16 @@ class FormationVectorEnv:
         cfg = self.config
         m, k = self.num_worlds, self.num_slots
         slot, row, present = g.flat_slot, g.flat_row, g.present
-        obs = out["obs"].reshape(m * k, -1)
         contact = np.concatenate([self.worlds[w].world.contact_flags() for w in worlds])
-        if g.all_present:
+        if g.identity:  # every slot of every world holds its world's row in order: no gather
+            out["obs"] = readings.reshape(m, k, -1)
+            collision = contact
+        elif g.all_present:
+            obs = out["obs"].reshape(m * k, -1)
             obs[slot] = readings[row]
             collision = contact[row] if len(contact) else np.zeros(len(slot), dtype=bool)
         else:
+            obs = out["obs"].reshape(m * k, -1)
             obs[slot[present]] = readings[row[present]]
             obs[slot[~present]] = self._obs.reshape(m * k, -1)[slot[~present]]
             collision = (contact[row] if len(contact) else False) & present
@@ -607,7 +627,7 @@ class FormationVectorEnv:
         if not worlds:
             return np.zeros((0, self.config.lidar.rays), np.float32), np.zeros((0, 2))
         envs = [self.worlds[w] for w in worlds]
-        if self._lidar is None:  # the per-ray pymunk reference: world by world
+        if self._lidar is None or len(envs) < _BATCH_SCAN_MIN:  # pymunk reference, or few worlds
             for env in envs:
                 env._scan()
         else:

@@ -316,3 +316,27 @@ def test_spaces_and_clipping():
     obs, rewards, *_ = env.step(big)
     o, r, *_ = ref.step({a: np.full(2, 9.0, np.float32) for a in ref.agents})
     assert np.array_equal(obs[0, 0], o["nexus_1"]) and rewards[0, 0] == r["nexus_1"]
+
+
+# --------------------------------------------------------------------------- kernels and threads
+@pytest.mark.parametrize("kwargs", [{"num_threads": 1}, {"num_threads": 2}, {"lidar_backend": "numpy"}])
+def test_batched_scans_equal_world_by_world_scans_for_any_thread_count_and_kernel(kwargs):
+    """8 worlds (batched scans) against 8 ParallelEnvs (one scan each), noisy churn."""
+    case = CASES[-1]
+    vec = FormationVectorEnv(case[0], num_worlds=8, seed=2, **kwargs, **case[1])
+    obs, info = vec.reset()
+    refs = [formation_env.parallel_env(case[0], **case[1]) for _ in range(8)]
+    ref_obs = [ref.reset(seed=vec.world_seeds[m])[0] for m, ref in enumerate(refs)]
+    rng = np.random.default_rng(1)
+    for _ in range(25):
+        actions = rng.uniform(-0.3, 0.3, vec.action_space.shape).astype(np.float32)
+        before = info["agent_id"].copy()
+        obs, rewards, *_, info = vec.step(actions)
+        for m, ref in enumerate(refs):
+            if not ref.agents:
+                continue
+            act = {a: actions[m, _slot_of(before[m], a)] for a in ref.agents}
+            ref_obs[m], r, *_ = ref.step(act)
+            for agent, scan in ref_obs[m].items():
+                s = _slot_of(info["agent_id"][m], agent)
+                assert np.array_equal(obs[m, s], scan) and rewards[m, s] == r[agent]

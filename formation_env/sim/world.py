@@ -35,7 +35,6 @@ it would hand the space around between modules.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -212,6 +211,7 @@ class World:
         self._robots: dict[str, Robot] = {}
         self._batch = pymunk.batch.Buffer()
         self._batch_rows: _BatchRows | None = None
+        self._circle_layouts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._next_group = 1
         self._static_body = self.space.static_body
         self.arena = arena
@@ -565,9 +565,15 @@ class World:
             rotated=rows.rotated,
         )
 
-    @functools.lru_cache(maxsize=4)  # noqa: B019 - a handful of robot counts per world
     def _circle_layout(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Radii and owners of the ray-reflecting circles for ``n`` robots (read-only)."""
+        """Radii and owners of the ray-reflecting circles for ``n`` robots (read-only).
+
+        Cached per world and robot count (a class-wide ``lru_cache`` would be shared by every
+        world, and many worlds side by side, as in the vector env, would evict each other).
+        """
+        cached = self._circle_layouts.get(n)
+        if cached is not None:
+            return cached
         spec = self.robot_spec
         radii = [np.full(n, spec.mast_radius)]
         owner = [np.arange(n)]
@@ -579,6 +585,7 @@ class World:
         radii_arr, owner_arr = np.concatenate(radii), np.concatenate(owner)
         radii_arr.flags.writeable = False
         owner_arr.flags.writeable = False
+        self._circle_layouts[n] = (radii_arr, owner_arr)
         return radii_arr, owner_arr
 
     def query_filter(self, name: str) -> pymunk.ShapeFilter:
