@@ -11,6 +11,8 @@ each ratio compares runs made side by side on the same, possibly busy, machine):
   ``benchmarks/env_step.py``) with ``num_threads=1`` and all cores. ``serial_ms`` is what is
   left of a one-thread step without its scan (physics, events, rewards, Python glue), which
   more threads do not shorten.
+* ``vector_env_step``: the same 1000-robot world as a ``FormationVectorEnv`` with one world
+  (arrays in and out: no per-agent dicts), ``num_threads=1`` and all cores.
 * ``cast_many``: 64 worlds of 7 robots, ``cast_many`` (one compiled call) against 64
   ``cast`` calls, on one thread and on all cores.
 """
@@ -78,6 +80,31 @@ def run(quick: bool = False) -> list[dict]:
             "scan_ms": med["scan_1"] * 1e3,
             "serial_ms": serial * 1e3,
             "serial_fraction": serial / step_1,
+        }
+    )
+
+    from benchmarks.vector_env import config as lattice_config
+    from formation_env.vector import FormationVectorEnv
+
+    vectors = {
+        t: FormationVectorEnv(lattice_config(1000), num_worlds=1, seed=0, num_threads=t) for t in (1, every)
+    }
+    for vec in vectors.values():
+        vec.reset()
+    still = np.zeros(vectors[1].action_space.shape, np.float32)
+    cases = {f"vec_{t}": (lambda vec=vec: vec.step(still)) for t, vec in vectors.items()}
+    med = interleaved_medians(cases, **_rounds(quick))
+    one, all_ = med["vec_1"], med[f"vec_{every}"]
+    rows.append(
+        {
+            "case": "vector_env_step",
+            "robots": 1000,
+            "threads": every,
+            "one_thread_steps_per_s": 1.0 / one,
+            "all_threads_steps_per_s": 1.0 / all_,
+            "speedup": one / all_,
+            "one_thread_ms": one * 1e3,
+            "all_threads_ms": all_ * 1e3,
         }
     )
 
