@@ -22,7 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import env_step, kernel_throughput, threads, vector_env, vmas_reference, world_lidar
+from benchmarks import (
+    env_step,
+    kernel_throughput,
+    sb3_adapter,
+    threads,
+    vector_env,
+    vmas_reference,
+    world_lidar,
+)
 from benchmarks.timing import write_json_atomic
 
 #: Naive pymunk scan cost per robot (us) on the reference machine ``*_at_reference`` scales to.
@@ -142,6 +150,15 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(_table([vector["memory"]]))
     _took(results, "vector_env")
+
+    _section(
+        results,
+        "sb3_adapter",
+        "SB3 adapter (rows per (world, slot))",
+        lambda: sb3_adapter.run(quick=args.quick),
+    )
+    print(_table(results["sb3_adapter"]))
+    _took(results, "sb3_adapter")
 
     write_json_atomic(args.out, results)
     print(f"\nwritten {args.out}")

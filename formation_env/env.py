@@ -45,7 +45,8 @@ to the exit script) is in all five dicts with ``terminated=True`` that step and 
 are in the world and in every scan. An id is never reused within an episode.
 
 Reward (``task`` section, :mod:`formation_env.scenario.tasks`). Task ``formation``:
-``r_i = -w_e sum_j e_ij^2 - w_u |a_i|^2 - w_c collision_i`` over i's true neighbours.
+``r_i = -w_e sum_j e_ij^2 - w_u |a_i|^2 - w_c collision_i - w_n max(0, min_neighbors - n_i)``
+over i's ``n_i`` true neighbours (``w_n = isolation_weight``, 0 by default).
 
 Termination and truncation. An agent terminates when it leaves; every agent is truncated when
 simulated time reaches ``world.max_time``.

@@ -227,6 +227,7 @@ class FormationVectorEnv:
                     f"from spawn events and random joins: {', '.join(self.possible_agents)})"
                 )
         self.autoreset_mode = autoreset_mode
+        self.render_mode = None  # no render modes (worlds render through their ParallelEnvs)
         self.metadata = dict(self.metadata, autoreset_mode=autoreset_mode)
         self.info_positions = bool(info_positions)
         self.num_threads = num_threads

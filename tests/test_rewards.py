@@ -196,3 +196,35 @@ def test_default_weights_are_the_documented_ones():
     assert rewards["nexus_2"] == pytest.approx(-(0.1**2), abs=1e-12)  # e = 0.95 - 0.85 = 0.1
     assert rewards["nexus_3"] == pytest.approx(-(0.1**2), abs=1e-12)
     assert rewards["nexus_4"] == pytest.approx(-0.01 * 0.25, abs=1e-6)  # moved 0.05 m, still alone
+
+
+@pytest.mark.parametrize("min_neighbors", [1, 2, 3])
+def test_isolation_term_pays_per_missing_neighbor_below_the_minimum(min_neighbors, graph_path):
+    """nexus_1-2-3 in a row 0.85 m apart (neighbours: 1, 2, 1 with a 1.0 m range), nexus_4 alone
+    far away; every robot at its desired distance so only the isolation term remains."""
+    task = {
+        "error_weight": 0.7,
+        "effort_weight": 0.0,
+        "collision_weight": 0.0,
+        "isolation_weight": 0.25,
+        "min_neighbors": min_neighbors,
+    }
+    env = _env(
+        [
+            _robot("nexus_1", 0, 0),
+            _robot("nexus_2", 0.85, 0),
+            _robot("nexus_3", 1.7, 0),
+            _robot("nexus_4", 6.0, 0),
+        ],
+        task=task,
+        formation={"distance": 0.8, "neighbor_range": 1.0},
+    )
+    env.reset(seed=0)
+    _, rewards, _, _, infos = env.step({})
+    counts = {a: len(infos[a]["neighbors"]) for a in rewards}
+    assert counts == {"nexus_1": 1, "nexus_2": 2, "nexus_3": 1, "nexus_4": 0}
+    for agent, reward in rewards.items():
+        e2 = sum(n["error"] ** 2 for n in infos[agent]["neighbors"].values())
+        missing = max(0, min_neighbors - counts[agent])
+        assert reward == pytest.approx(-0.7 * e2 - 0.25 * missing, abs=1e-12)
+    assert rewards["nexus_4"] == -0.25 * min_neighbors  # nobody in range: the whole minimum is missing

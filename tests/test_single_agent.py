@@ -233,3 +233,25 @@ def test_segment_objects_splits_by_gap_and_range_jump() -> None:
     bearings = -np.pi + np.radians([358, 359, 0, 1])  # rays 358, 359, 0, 1
     assert behind == pytest.approx([3 * np.cos(bearings).mean(), 3 * np.sin(bearings).mean()])
     assert len(segment_objects(np.zeros(360))) == 0
+
+
+def test_batched_objects_encoding_equals_the_row_by_row_one():
+    """The compiled batch encoder (used to train the shared policy) against encode_objects."""
+    from formation_env.vector import FormationVectorEnv
+    from formation_env.wrappers.observation import encode_objects, encode_objects_batch
+
+    vec = FormationVectorEnv("random_churn", num_worlds=4, seed=0, lidar={"noise_std": 0.01, "dropout": 0.1})
+    obs, _ = vec.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        obs, *_ = vec.step(rng.uniform(-0.4, 0.4, vec.action_space.shape).astype(np.float32))
+        flat = obs.reshape(-1, obs.shape[-1])
+        for objects in (1, 6):
+            expected = np.stack([encode_objects(scan, objects) for scan in flat])
+            assert np.array_equal(encode_objects_batch(flat, objects), expected)
+    wrap = np.zeros((1, 360), np.float32)
+    wrap[0, [0, 1, 358, 359]] = 1.0  # one object across index 0, and an empty scan
+    both = np.vstack([wrap, np.zeros((1, 360), np.float32)])
+    encoded = encode_objects_batch(both, 2)
+    assert encoded[0, 0] == 1.0 and encoded[0, 3] == 0.0 and not encoded[1].any()  # one object, merged
+    assert np.array_equal(encoded, np.stack([encode_objects(scan, 2) for scan in both]))

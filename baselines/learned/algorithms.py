@@ -35,6 +35,8 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
+from baselines.learned.masked import MaskedPPO
+
 __all__ = [
     "ACTIVATIONS",
     "ALGORITHMS",
@@ -46,7 +48,7 @@ __all__ = [
 ]
 
 #: Algorithms by config name.
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "masked_ppo": MaskedPPO}
 
 #: Activation functions of the hidden layers by config name.
 ACTIVATIONS: dict[str, type[torch.nn.Module]] = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}

@@ -26,9 +26,10 @@ import argparse
 import shlex
 import sys
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from baselines.learned.config import TrainConfig, load_train_config
+from baselines.learned.formation import is_formation_config, load_formation_config, train_formation
 from baselines.learned.rundir import RunDirError
 from baselines.learned.trainer import TrainingInterrupted, train
 from formation_env.config import ConfigError
@@ -120,11 +121,42 @@ def _error_lines(exc: BaseException) -> list[str]:
     return [str(exc).replace("\n", "; ")]
 
 
+def _main_formation(args: argparse.Namespace, source: Any, command: str) -> int:
+    """``train.py`` for task ``formation`` (:mod:`baselines.learned.formation`)."""
+    sets = list(args.set)
+    if args.total_timesteps is not None:
+        sets.append(f"total_timesteps={args.total_timesteps}")
+    if args.seed is not None:
+        sets.append(f"seed={args.seed}")
+    config = load_formation_config(source, sets)
+    out = Path(args.out) if args.out else Path("runs") / config.name
+    try:
+        report = train_formation(
+            config,
+            out,
+            resume=args.resume,
+            force=args.force,
+            command=command,
+            echo=None if args.quiet else print,
+        )
+    except FileExistsError as exc:
+        raise CliError(str(exc)) from None
+    if report.get("interrupted"):
+        return 130
+    print(f"{PROG}: formation: {report['timesteps']} rows in {report['wall_s']:.0f} s; {out / 'eval.json'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (module docstring)."""
     args = build_parser().parse_args(argv)
     command = shlex.join(["python", PROG, *(sys.argv[1:] if argv is None else argv)])
     try:
+        source = (
+            args.config if args.config is not None else (Path(args.out) / "config.yaml" if args.out else None)
+        )
+        if source is not None and is_formation_config(source):
+            return _main_formation(args, source, command)
         config = _load(args)
         out = Path(args.out) if args.out else Path("runs") / config.name
         result = train(

@@ -76,12 +76,15 @@ def _cell(value: float) -> str:
 
 
 def write_curve(path: str | Path, rows: list[dict[str, float]]) -> Path:
-    """Write ``rows`` as CSV with a header, atomically; returns ``path``."""
+    """Write ``rows`` as CSV with a header, atomically; returns ``path``. The columns are
+    :data:`COLUMNS`, or the first row's own keys for a curve of other figures (the
+    ``formation`` task's)."""
+    columns = list(rows[0]) if rows and set(rows[0]) != set(COLUMNS) else list(COLUMNS)
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(COLUMNS)
+    writer.writerow(columns)
     for row in rows:
-        writer.writerow([_cell(row[c]) for c in COLUMNS])
+        writer.writerow([_cell(row[c]) for c in columns])
     return write_text_atomic(path, buffer.getvalue())
 
 
@@ -93,7 +96,7 @@ def read_curve(path: str | Path) -> list[dict[str, float]]:
         return []
     with path.open(encoding="utf-8", newline="") as fh:
         return [
-            {c: int(row[c]) if c == "timesteps" else float(row[c]) for c in COLUMNS}
+            {c: int(value) if c == "timesteps" else float(value) for c, value in row.items()}
             for row in csv.DictReader(fh)
         ]
 

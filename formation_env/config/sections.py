@@ -251,6 +251,10 @@ class TaskConfig(StrictModel):
     error_weight: Float = Field(1.0, ge=0, description="weight of the formation error term")
     effort_weight: Float = Field(0.01, ge=0, description="w_u, weight of the control effort")
     collision_weight: Float = Field(1.0, ge=0, description="w_c, weight of a collision")
+    isolation_weight: Float = Field(
+        0.0, ge=0, description="w_n, weight per missing true neighbour below min_neighbors (0: off)"
+    )
+    min_neighbors: Int = Field(2, ge=0, description="true neighbours a robot should keep (isolation term)")
 
 
 class PolicyConfig(StrictModel):

@@ -25,10 +25,13 @@ trained model sees the same vector in training and in any scenario it runs in.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from gymnasium import spaces
 
 from formation_env.sensors.scan import ray_bearings
+from formation_env.sim.compiled import AVAILABLE, maybe_jit
 
 __all__ = [
     "ENCODINGS",
@@ -36,6 +39,7 @@ __all__ = [
     "MAX_JUMP",
     "ObservationHistory",
     "encode_objects",
+    "encode_objects_batch",
     "observation_space",
     "segment_objects",
 ]
@@ -86,6 +90,85 @@ def encode_objects(scan: np.ndarray, objects: int, no_return: float = 0.0) -> np
         out[: len(order), 0] = 1.0
         out[: len(order), 1:] = offsets[order]
     return out.ravel()
+
+
+def _encode_batch_impl(scans, objects, no_return, cos_b, sin_b, max_gap, max_jump, out):  # pragma: no cover
+    # encode_objects row by row in compiled code: segment the hits into objects (index gap and
+    # range jump, a run across index 0 merged), mean hit point per object, nearest first.
+    n, rays = scans.shape
+    hits = np.empty(rays, np.int64)
+    group = np.empty(rays, np.int64)
+    sx = np.empty(rays)
+    sy = np.empty(rays)
+    cnt = np.empty(rays, np.int64)
+    dist = np.empty(rays)
+    for r in range(n):
+        k = 0
+        for i in range(rays):
+            if scans[r, i] != no_return:
+                hits[k] = i
+                k += 1
+        if k == 0:
+            continue
+        g = 0
+        group[0] = 0
+        for j in range(1, k):
+            a = np.float64(scans[r, hits[j - 1]])
+            b = np.float64(scans[r, hits[j]])
+            if hits[j] - hits[j - 1] > max_gap or abs(b - a) >= max_jump:
+                g += 1
+            group[j] = g
+        groups = g + 1
+        first = np.float64(scans[r, hits[0]])
+        last = np.float64(scans[r, hits[k - 1]])
+        if groups > 1 and hits[0] + rays - hits[k - 1] <= max_gap and abs(first - last) < max_jump:
+            for j in range(k):  # the last run joins the first; the others keep their order
+                if group[j] == groups - 1:
+                    group[j] = 0
+            groups -= 1
+        for q in range(groups):
+            sx[q] = 0.0
+            sy[q] = 0.0
+            cnt[q] = 0
+        for j in range(k):
+            rng = np.float64(scans[r, hits[j]])
+            q = group[j]
+            sx[q] += rng * cos_b[hits[j]]
+            sy[q] += rng * sin_b[hits[j]]
+            cnt[q] += 1
+        for q in range(groups):
+            sx[q] /= cnt[q]
+            sy[q] /= cnt[q]
+            dist[q] = math.hypot(sx[q], sy[q])
+        order = np.argsort(dist[:groups], kind="mergesort")
+        for m in range(min(objects, groups)):
+            q = order[m]
+            out[r, 3 * m] = 1.0
+            out[r, 3 * m + 1] = sx[q]
+            out[r, 3 * m + 2] = sy[q]
+
+
+_encode_batch = maybe_jit(_encode_batch_impl) if AVAILABLE else None
+
+
+def encode_objects_batch(scans: np.ndarray, objects: int, no_return: float = 0.0) -> np.ndarray:
+    """:func:`encode_objects` of every row of ``scans`` ((n, rays), m): (n, 3 * objects) float32.
+
+    Compiled when numba is installed (the vector env's rows are encoded this way in training);
+    equal to the row-by-row function to float32 rounding (per-object means are summed in
+    another order than numpy's). Without numba it is that function, row by row.
+    """
+    scans = np.ascontiguousarray(scans, dtype=np.float32)
+    out = np.zeros((len(scans), 3 * objects), np.float32)
+    if _encode_batch is None:
+        for r, scan in enumerate(scans):
+            out[r] = encode_objects(scan, objects, no_return)
+        return out
+    angles = ray_bearings(scans.shape[1])
+    _encode_batch(
+        scans, int(objects), float(no_return), np.cos(angles), np.sin(angles), MAX_GAP, float(MAX_JUMP), out
+    )
+    return out
 
 
 def observation_space(
