@@ -1,6 +1,7 @@
 """Collect finished training runs into ``results/train/``: the files the README cites.
 
 ``python -m benchmarks.training_results runs/join_near runs/leave ... --out results/train``
+(a run of task ``formation`` is collected by :mod:`benchmarks.formation_results` instead)
 copies, per run, ``eval.json``, ``config.yaml``, ``learning_curve.csv``,
 ``learning_curve.png`` and ``model.zip`` (the inference archive, loadable as
 ``--policy results/train/<run>/model.zip``) into ``OUT/<run>/`` (``<run>`` the run
@@ -18,6 +19,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from benchmarks import formation_results
 from formation_env.util.atomic import write_bytes_atomic, write_text_atomic
 
 __all__ = ["collect", "summary_table"]
@@ -98,6 +100,16 @@ def main(argv: list[str] | None = None) -> int:
     missing = [str(r) for r in args.runs if not (r / "eval.json").is_file()]
     if missing:
         parser.exit(2, f"error: no eval.json in {', '.join(missing)} (is the run finished?)\n")
+    shared = [
+        r
+        for r in args.runs
+        if json.loads((r / "eval.json").read_text(encoding="utf-8")).get("task") == "formation"
+    ]
+    for run in shared:  # task formation (the shared policy): its own files and summary
+        print(formation_results.collect(run, args.out))
+    args.runs = [r for r in args.runs if r not in shared]
+    if not args.runs:
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
     print(collect(args.runs, args.out))
     return 0

@@ -16,6 +16,9 @@ module                          contents
                                 ``train.py`` runs (config, envs, callbacks, outputs in
                                 ``config``, ``envs``, ``callbacks``, ``checkpoints``,
                                 ``evaluation``, ``timing``, ``outputs``, ``rundir``, ...)
+``baselines.learned.masked``    :class:`MaskedPPO`: PPO that trains only on rows holding a
+                                robot (the shared policy over slots)
+``baselines.learned.formation`` task ``formation``: the shared policy's training loop
 ``baselines.learned.cli``       the ``train.py`` command line
 ==============================  ==========================================================
 """
