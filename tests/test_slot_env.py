@@ -81,9 +81,20 @@ def test_bad_actions_name_the_slot():
         SlotParallelEnv(FormationVectorEnv("basic_4", num_worlds=2))
 
 
-def test_libraries_assuming_a_fixed_agent_set_run_rollouts_through_it():
-    supersuit = pytest.importorskip("supersuit", reason="supersuit is not installed")
-    env = supersuit.pettingzoo_env_to_vec_env_v1(SlotParallelEnv("random_churn", **CHURN))
-    env.reset(seed=0)
+def test_supersuit_and_sb3_train_through_the_slots():
+    """SuperSuit's vector wrapper asserts a fixed agent set; through the slots it runs, past an
+    episode end, and SB3's PPO learns on it."""
+    supersuit = pytest.importorskip("supersuit", reason="supersuit is not installed (the dev extra has it)")
+    pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed")
+    from stable_baselines3 import PPO
+
+    vec = supersuit.pettingzoo_env_to_vec_env_v1(SlotParallelEnv("random_churn", **CHURN))
+    vec.reset(seed=0)
     for _ in range(70):  # past the end of the 60-step episode: the vector wrapper resets
-        env.step(np.zeros((env.num_envs, 2), np.float32))
+        vec.step(np.zeros((vec.num_envs, 2), np.float32))
+    env = supersuit.concat_vec_envs_v1(vec, 1, num_cpus=0, base_class="stable_baselines3")
+    model = PPO(
+        "MlpPolicy", env, n_steps=16, batch_size=40, n_epochs=1, device="cpu"
+    )  # no seed=: SuperSuit 3.11's wrapper has no seed()
+    model.learn(total_timesteps=16 * env.num_envs * 2)
+    assert model.num_timesteps == 16 * 10 * 2

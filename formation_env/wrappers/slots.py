@@ -38,6 +38,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
 from formation_env.vector import FormationVectorEnv
@@ -45,7 +46,7 @@ from formation_env.vector import FormationVectorEnv
 __all__ = ["SlotParallelEnv"]
 
 
-class SlotParallelEnv(ParallelEnv):
+class SlotParallelEnv(ParallelEnv, EzPickle):
     """The formation as a ParallelEnv over fixed slots (see the module docstring)."""
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -55,6 +56,7 @@ class SlotParallelEnv(ParallelEnv):
     }
 
     def __init__(self, env: Any = None, slots: int | None = None, **kwargs: Any) -> None:
+        EzPickle.__init__(self, env, slots, **kwargs)  # pickled as its arguments (copies rebuild the world)
         if isinstance(env, FormationVectorEnv):
             if env.num_worlds != 1 or slots is not None or kwargs:
                 raise ValueError(
@@ -74,6 +76,7 @@ class SlotParallelEnv(ParallelEnv):
             for a in self.possible_agents
         }
         self.agents: list[str] = []
+        self.render_mode = None
         self._actions = np.zeros((1, k, 2), np.float32)
 
     def observation_space(self, agent: str) -> spaces.Box:
