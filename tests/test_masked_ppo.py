@@ -165,3 +165,42 @@ def test_a_masked_ppo_smoke_run_learns_and_saves(tmp_path):
         loaded.rollout_buffer_class, MaskedRolloutBuffer
     )
     assert isinstance(PPO, type)
+
+
+def test_rows_on_a_scripted_timeline():
+    """Despawn of nexus_2 at 0.5 s (row 1), spawns of nexus_4/5 at 1.0 s into rows 1 and 3,
+    truncation at 2.0 s with a same-step reset: every row's flags, terminal observation and
+    robot-life length exactly."""
+    scripted = {
+        "name": "slot_timeline",
+        "world": {"max_time": 2.0},
+        "agents": {"lattice": {"n": 3}},
+        "events": [
+            {"type": "despawn", "time": 0.5, "name": "nexus_2"},
+            {"type": "spawn", "time": 1.0, "name": "nexus_4", "position": [0.0, -3.0]},
+            {"type": "spawn", "time": 1.0, "name": "nexus_5", "position": [3.0, 3.0]},
+        ],
+    }
+    env = SB3VecEnv(scripted, num_worlds=1, seed=0)
+    obs = env.reset()
+    assert env.num_envs == 5 and env.active.tolist() == [True, True, True, False, False]
+    before = obs[1].copy()
+    for step in range(1, 21):
+        obs, rewards, dones, infos = env.step(np.zeros((5, 2), np.float32))
+        active = [info["active"] for info in infos]
+        if step == 5:  # nexus_2 despawns: its row ends with its last scan, idle from now on
+            assert dones.tolist() == [False, True, False, False, False]
+            assert np.array_equal(infos[1]["terminal_observation"], before)
+            assert not infos[1]["TimeLimit.truncated"] and infos[1]["episode"]["l"] == 5
+            assert not obs[1].any() and active == [True, False, True, False, False]
+        elif step == 10:  # the joiners take rows 1 and 3; their first reward follows their first action
+            assert not dones.any() and active == [True, True, True, True, False]
+            assert obs[1].any() and obs[3].any() and rewards[1] == 0.0 and rewards[3] == 0.0
+        elif step == 20:  # time runs out: every robot's life ends truncated, the world restarts
+            assert dones.tolist() == [True, True, True, True, False]
+            assert all(infos[i]["TimeLimit.truncated"] for i in range(4))
+            assert [infos[i]["episode"]["l"] for i in range(4)] == [20, 10, 20, 10]
+            assert active == [True, True, True, False, False]  # the new episode's three robots
+        else:
+            assert not dones.any(), step
+        before = obs[1].copy()
