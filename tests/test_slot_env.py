@@ -98,3 +98,19 @@ def test_supersuit_and_sb3_train_through_the_slots():
     )  # no seed=: SuperSuit 3.11's wrapper has no seed()
     model.learn(total_timesteps=16 * env.num_envs * 2)
     assert model.num_timesteps == 16 * 10 * 2
+
+
+def test_torchrl_pettingzoo_wrapper_runs_rollouts_through_the_slots():
+    """TorchRL reads every agent at reset; with fixed slots it rolls out across joins, leaves
+    and an episode end (it resets by itself)."""
+    pytest.importorskip("torchrl", reason="torchrl is not installed (the dev extra has it)")
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
+    env = PettingZooWrapper(
+        SlotParallelEnv("random_churn", **CHURN), use_mask=True, categorical_actions=False
+    )
+    rollout = env.rollout(70, break_when_any_done=False)
+    ids = rollout["next", "slot", "info", "agent_id"]
+    assert rollout["slot", "observation"].shape == (70, 10, 360)
+    assert ids.shape == (70, 10) and bool((ids[:, 6:] > 0).any())  # joiners reached spare slots
+    assert bool(rollout["next", "done"].any())  # the 60-step episode ended inside the rollout
