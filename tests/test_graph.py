@@ -110,3 +110,33 @@ def test_compiled_search_equals_the_numpy_path_bit_for_bit(layout):
     for field in ("source", "target", "distance", "error", "bounds", "squared_error"):
         np.testing.assert_array_equal(getattr(search, field), getattr(reference, field), err_msg=field)
         assert getattr(search, field).dtype == getattr(reference, field).dtype, field
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_neighbor_sums_of_many_worlds_equal_each_worlds_graph(compiled, monkeypatch):
+    """Worlds of 0, 1, 3, 7 and 120 robots concatenated, against sensing_graph world by world."""
+    from formation_env.sim import graph as graph_module
+
+    if not compiled:
+        monkeypatch.setattr(graph_module, "_neighbor_sums", None)
+    rng = np.random.default_rng(4)
+    sizes = [0, 1, 3, 7, 120]
+    worlds = [rng.uniform(-4, 4, (n, 2)) for n in sizes]
+    desired = [rng.uniform(0.7, 0.9, n) for n in sizes]
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    squared, count = graph_module.neighbor_sums_flat(
+        np.concatenate(worlds), np.concatenate(desired), starts, 0.05, 1.2
+    )
+    for w, (p, d) in enumerate(zip(worlds, desired, strict=True)):
+        lo, hi = starts[w], starts[w + 1]
+        if hi == lo:
+            continue
+        g = graph_module.sensing_graph(p, d, 0.05, 1.2)
+        assert np.array_equal(squared[lo:hi], g.squared_error) and np.array_equal(
+            count[lo:hi], g.neighbor_count
+        )
+    # without the concatenated sizes all small, the big world forces the per-world path:
+    small = graph_module.neighbor_sums_flat(
+        np.concatenate(worlds[:4]), np.concatenate(desired[:4]), starts[:5], 0.05, 1.2
+    )
+    assert np.array_equal(small[0], squared[: starts[4]])

@@ -15,8 +15,8 @@ ascending) with the same float64 values bit for bit: ``distance = sqrt(dx * dx +
 ``error = distance - mast_radius - desired[source]``, ``squared_error`` summed in edge order
 from 0.0. It runs on one thread: at 1000 robots it is about 1 % of the scan.
 
-:func:`neighbor_sums` gives only the per-robot sums (``sum_j e_ij^2`` and the neighbour count)
-of many worlds in one call, as the vector env's rewards need them; each world's numbers are
+:func:`neighbor_sums_flat` gives only the per-robot sums (``sum_j e_ij^2`` and the neighbour
+count) of many worlds in one call, as the vector env's rewards need them; each world's numbers are
 bit-identical to its own :func:`sensing_graph` (same loop, same summation order).
 """
 
@@ -30,7 +30,7 @@ import numpy as np
 from formation_env.sim.compiled import AVAILABLE, maybe_jit
 from formation_env.sim.spatial import DENSE_PAIRS, pairs_within
 
-__all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "neighbor_sums", "neighbor_sums_flat", "sensing_graph"]
+__all__ = ["COMPILED_MAX_ROBOTS", "SensingGraph", "neighbor_sums_flat", "sensing_graph"]
 
 #: Up to this many robots the compiled dense loop is used (when numba is installed).
 COMPILED_MAX_ROBOTS = 96
@@ -242,54 +242,21 @@ def _neighbor_sums_impl(positions, desired, starts, mast, reach, squared, count)
 _neighbor_sums = maybe_jit(_neighbor_sums_impl) if AVAILABLE else None
 
 
-def neighbor_sums(
-    positions: list[np.ndarray], desired: list[np.ndarray], mast_radius: float, neighbor_range: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-robot ``sum_j e_ij^2`` (m^2) and neighbour counts of many worlds at once.
-
-    Args:
-        positions: per world, the (n_w, 2) robot centres, m.
-        desired: per world, the (n_w,) desired distances d_i, m.
-
-    Returns:
-        ``(squared, count, starts)``: (N,) float64 and (N,) int64 over the worlds' robots
-        concatenated, and (W + 1,) row offsets (world w is ``starts[w]:starts[w + 1]``). Each
-        world's rows equal its :func:`sensing_graph`'s ``squared_error`` and
-        ``neighbor_count`` bit for bit.
-    """
-    sizes = np.array([len(p) for p in positions], dtype=np.int64)
-    starts = np.zeros(len(sizes) + 1, dtype=np.int64)
-    np.cumsum(sizes, out=starts[1:])
-    total = int(starts[-1])
-    squared = np.zeros(total)
-    count = np.zeros(total, dtype=np.int64)
-    if total == 0:
-        return squared, count, starts
-    small = sizes <= COMPILED_MAX_ROBOTS
-    if _neighbor_sums is not None and small.all():
-        _neighbor_sums(
-            np.concatenate(positions).astype(np.float64, copy=False),
-            np.concatenate(desired).astype(np.float64, copy=False),
-            starts,
-            float(mast_radius),
-            float(neighbor_range + mast_radius),
-            squared,
-            count,
-        )
-        return squared, count, starts
-    for w, (p, d) in enumerate(zip(positions, desired, strict=True)):
-        if len(p):
-            graph = sensing_graph(p, d, mast_radius, neighbor_range)
-            squared[starts[w] : starts[w + 1]] = graph.squared_error
-            count[starts[w] : starts[w + 1]] = graph.neighbor_count
-    return squared, count, starts
-
-
 def neighbor_sums_flat(
     positions: np.ndarray, desired: np.ndarray, starts: np.ndarray, mast_radius: float, neighbor_range: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`neighbor_sums` of worlds already concatenated: ``positions`` (N, 2) m and
-    ``desired`` (N,) m, world w in rows ``starts[w]:starts[w + 1]``; returns ``(squared, count)``."""
+    """Per-robot ``sum_j e_ij^2`` (m^2) and neighbour counts of many worlds at once.
+
+    Args:
+        positions: (N, 2) robot centres of the worlds concatenated, m.
+        desired: (N,) desired distances d_i, m.
+        starts: (W + 1,) row offsets: world w is ``starts[w]:starts[w + 1]``.
+
+    Returns:
+        ``(squared, count)``, (N,) float64 and int64; each world's rows equal its own
+        :func:`sensing_graph`'s ``squared_error`` and ``neighbor_count`` bit for bit (worlds
+        of more than :data:`COMPILED_MAX_ROBOTS` robots, or no numba: computed by it).
+    """
     sizes = np.diff(starts)
     total = int(starts[-1])
     squared = np.zeros(total)
