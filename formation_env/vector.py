@@ -485,14 +485,14 @@ class FormationVectorEnv:
         layouts: list[_Layout],
         readings: np.ndarray,
         positions: np.ndarray,
-        commands: np.ndarray,
+        commands: np.ndarray | None,
         out: dict[str, Any],
-        rewards: np.ndarray,
+        rewards: np.ndarray | None,
     ) -> None:
         """Observations, infos and rewards of the stepped worlds' reported robots, all at once.
 
         ``readings`` (N, rays) and ``positions`` (N, 2) are the worlds' robots concatenated in
-        ``worlds`` order. A robot no longer in the world (despawned this step) keeps its slot's
+        ``worlds`` order; ``rewards`` None (a reset): no rewards are computed. A robot no longer in the world (despawned this step) keeps its slot's
         previous observation, as the ParallelEnv reports its last scan.
         """
         g = self._gather_index(worlds, layouts)
@@ -518,6 +518,8 @@ class FormationVectorEnv:
         if self.info_positions:
             out["position"].reshape(m * k, 2)[slot[present]] = positions[row[present]]
         out["time"][worlds] = [self.worlds[w].world.time for w in worlds]
+        if rewards is None:
+            return
 
         squared_all, count_all = neighbor_sums_flat(
             positions, g.desired, g.starts, cfg.robot.mast_radius, cfg.formation.neighbor_range
@@ -561,9 +563,9 @@ class FormationVectorEnv:
             [layout],
             env._scan_rows,
             env._positions,
-            np.zeros((self.num_worlds, self.num_slots, 2)),
+            None,
             out,
-            np.zeros((self.num_worlds, self.num_slots)),
+            None,
         )
         self._gather = None
         out["events"][w] = list(env.event_log)

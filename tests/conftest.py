@@ -19,6 +19,23 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
+# --------------------------------------------------------------------------- slot timeline
+@pytest.fixture
+def slot_timeline() -> dict:
+    """Three robots; nexus_2 despawns at 0.5 s, nexus_4 and nexus_5 spawn at 1.0 s, 2 s long
+    (the scripted timeline of the vector env's and the SB3 adapter's slot-trace tests)."""
+    return {
+        "name": "slot_timeline",
+        "world": {"max_time": 2.0},
+        "agents": {"lattice": {"n": 3}},
+        "events": [
+            {"type": "despawn", "time": 0.5, "name": "nexus_2"},
+            {"type": "spawn", "time": 1.0, "name": "nexus_4", "position": [0.0, -3.0]},
+            {"type": "spawn", "time": 1.0, "name": "nexus_5", "position": [3.0, 3.0]},
+        ],
+    }
+
+
 # --------------------------------------------------------------------------- tiny trained models
 # Shared by tests/test_learned_policy.py and tests/test_policy_specs.py. stable-baselines3 and
 # torch (the 'train' extra) are imported inside the fixtures, so other tests never load them.

@@ -167,21 +167,11 @@ def test_a_masked_ppo_smoke_run_learns_and_saves(tmp_path):
     assert isinstance(PPO, type)
 
 
-def test_rows_on_a_scripted_timeline():
+def test_rows_on_a_scripted_timeline(slot_timeline):
     """Despawn of nexus_2 at 0.5 s (row 1), spawns of nexus_4/5 at 1.0 s into rows 1 and 3,
     truncation at 2.0 s with a same-step reset: every row's flags, terminal observation and
     robot-life length exactly."""
-    scripted = {
-        "name": "slot_timeline",
-        "world": {"max_time": 2.0},
-        "agents": {"lattice": {"n": 3}},
-        "events": [
-            {"type": "despawn", "time": 0.5, "name": "nexus_2"},
-            {"type": "spawn", "time": 1.0, "name": "nexus_4", "position": [0.0, -3.0]},
-            {"type": "spawn", "time": 1.0, "name": "nexus_5", "position": [3.0, 3.0]},
-        ],
-    }
-    env = SB3VecEnv(scripted, num_worlds=1, seed=0)
+    env = SB3VecEnv(slot_timeline, num_worlds=1, seed=0)
     obs = env.reset()
     assert env.num_envs == 5 and env.active.tolist() == [True, True, True, False, False]
     before = obs[1].copy()

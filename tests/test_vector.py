@@ -183,21 +183,9 @@ def test_churn_case_exercises_joins_and_leaves():
 
 
 # --------------------------------------------------------------------------- slots on a timeline
-SCRIPTED = {
-    "name": "slot_timeline",
-    "world": {"max_time": 2.0},
-    "agents": {"lattice": {"n": 3}},
-    "events": [
-        {"type": "despawn", "time": 0.5, "name": "nexus_2"},
-        {"type": "spawn", "time": 1.0, "name": "nexus_4", "position": [0.0, -3.0]},
-        {"type": "spawn", "time": 1.0, "name": "nexus_5", "position": [3.0, 3.0]},
-    ],
-}
-
-
-def test_slot_trace_on_a_scripted_timeline():
+def test_slot_trace_on_a_scripted_timeline(slot_timeline):
     """Despawn at 0.5 s frees slot 1; spawns at 1.0 s take slots 1 then 3; truncation at 2.0 s."""
-    vec = FormationVectorEnv(SCRIPTED, num_worlds=2, seed=0)
+    vec = FormationVectorEnv(slot_timeline, num_worlds=2, seed=0)
     assert vec.num_slots == 5
     obs, info = vec.reset()
     assert info["agent_id"].tolist() == [[1, 2, 3, 0, 0]] * 2 and info["reset"].all()

@@ -71,6 +71,7 @@ from baselines.learned.callbacks import EveryNSteps, StopOnFlag
 from baselines.learned.checkpoints import list_checkpoints, load_checkpoint, write_checkpoint
 from baselines.learned.config import NetworkConfig, NormalizeConfig, SeedRange
 from baselines.learned.curve import write_curve
+from baselines.learned.evaluation import json_ready
 from baselines.learned.model_io import save_model
 from baselines.learned.signals import StopFlag, stop_on_signals
 from formation_env import parallel_env
@@ -316,18 +317,6 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- training
-def _json(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json(v) for v in value]
-    if isinstance(value, np.generic):
-        return _json(value.item())
-    return value
-
-
 def train_formation(
     config: FormationTrainConfig,
     out: str | Path,
@@ -464,6 +453,6 @@ def train_formation(
             per[scenario] = evaluate_formation(factory, scenario, [None])[0]
         report["results"][name] = per
         echo(f"test {name}: churn {per['churn']['summary']}")
-    write_text_atomic(out / "eval.json", json.dumps(_json(report), indent=2))
+    write_text_atomic(out / "eval.json", json.dumps(json_ready(report), indent=2))
     rows.close()
     return report

@@ -217,26 +217,15 @@ def sensing_graph(
 
 
 def _neighbor_sums_impl(positions, desired, starts, mast, reach, squared, count):  # pragma: no cover
-    # The per-robot sums of _dense_graph_impl, world by world (rows starts[w]:starts[w + 1]).
-    reach2 = reach * reach
+    # The compiled dense graph of each world (rows starts[w]:starts[w + 1]), keeping its sums.
     for w in range(starts.shape[0] - 1):
         lo = starts[w]
         hi = starts[w + 1]
-        for i in range(lo, hi):
-            total = 0.0
-            found = 0
-            for j in range(lo, hi):
-                if i == j:
-                    continue
-                dx = positions[j, 0] - positions[i, 0]
-                dy = positions[j, 1] - positions[i, 1]
-                d2 = dx * dx + dy * dy
-                if d2 <= reach2:
-                    e = math.sqrt(d2) - mast - desired[i]
-                    total += e * e
-                    found += 1
-            squared[i] = total
-            count[i] = found
+        if hi > lo:
+            _, _, _, _, bounds, sums = _dense_graph(positions[lo:hi], desired[lo:hi], mast, reach)
+            for k in range(hi - lo):
+                squared[lo + k] = sums[k]
+                count[lo + k] = bounds[k + 1] - bounds[k]
 
 
 _neighbor_sums = maybe_jit(_neighbor_sums_impl) if AVAILABLE else None
