@@ -5,6 +5,9 @@
     ``config.yaml`` (the resolved scenario), the figures and an animation in ``DIR``.
 ``formation-env reproduce [--out runs/thesis] [--only NAME ...]``
     every scenario of ``configs/thesis/`` plus the estimator ablation, and ``index.md``.
+``formation-env benchmark --policies SPEC[,SPEC...] --scenarios PATH|DIR[,...] --seeds 0-19 --out runs/bench [--jobs N] [--force]``
+    every policy on every scenario with every seed (:mod:`formation_env.experiments.benchmark`):
+    ``cells.csv``, ``summary.csv``, ``summary.md`` and ``figures/``; resumes a killed sweep.
 ``formation-env scan [--robots N] [--out FILE.png]``
     one robot's scan of a small lattice.
 
@@ -29,10 +32,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
 from formation_env.config import ConfigError, load_config
+from formation_env.experiments.benchmark import (
+    SweepPlan,
+    parse_policies,
+    parse_scenarios,
+    parse_seeds,
+    run_sweep,
+)
 from formation_env.experiments.reproduce import UnknownExperimentError, reproduce
 from formation_env.experiments.runner import ResultExistsError, run_experiment
 from formation_env.experiments.scan import write_lattice_scan
@@ -111,6 +122,38 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _jobs(text: str) -> int:
+    """``--jobs``: an integer >= 1."""
+    return _robot_count(text)
+
+
+def _command_line(argv: list[str] | None) -> str:
+    words = sys.argv[1:] if argv is None else argv
+    return "formation-env " + " ".join(shlex.quote(w) for w in words)
+
+
+def _cmd_benchmark(args: argparse.Namespace) -> int:
+    plan = SweepPlan(parse_policies(args.policies), parse_scenarios(args.scenarios), parse_seeds(args.seeds))
+
+    def log(line: str) -> None:
+        print(f"formation-env: {line}", file=sys.stderr)
+
+    result = run_sweep(
+        plan,
+        Path(args.out),
+        jobs=args.jobs,
+        force=args.force,
+        progress=not args.quiet,
+        command=args.command_line,
+        log=log,
+    )
+    print(
+        f"wrote {result.out}: {result.total} cells ({result.ran} run, {result.reused} reused) "
+        f"in {result.wall_time:.1f} s; see {result.out / 'summary.md'}"
+    )
+    return 0
+
+
 def _cmd_scan(args: argparse.Namespace) -> int:
     make_directories(Path(args.out).parent, args.out)  # a WriteError before any drawing
     out = write_lattice_scan(args.robots, Path(args.out))
@@ -170,6 +213,39 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_reproduce)
 
+    bench = sub.add_parser(
+        "benchmark",
+        help="run policies side by side on scenarios and seeds; tables, intervals, figures",
+        description="Run every (policy, scenario, seed) cell, in parallel and resumably, and write "
+        "cells.csv, summary.csv, summary.md and figures/ into --out.",
+    )
+    bench.add_argument(
+        "--policies",
+        required=True,
+        action="append",
+        metavar="SPEC[,SPEC...]",
+        help="policy specs, comma-separated (repeatable): a registered name (thesis, "
+        "thesis-estimator, zero, random, scripted-exit), a shipped model (learned:join_near, "
+        "learned:formation), a model path, MODEL@ROLE+POLICY (e.g. learned:join_near@learner+thesis), "
+        "or 'scenario' (each scenario's own policy); options after a colon: thesis:perception=robust,v_min=0",
+    )
+    bench.add_argument(
+        "--scenarios",
+        required=True,
+        action="append",
+        metavar="PATH|DIR[,...]",
+        help="scenario files, shipped names (thesis/addition) or folders (configs/bench, or bench), "
+        "comma-separated (repeatable)",
+    )
+    bench.add_argument("--seeds", default="0-19", help="episode seeds: 0-19, 3, 0-4,10 (default 0-19)")
+    bench.add_argument("--out", default="runs/bench", help="output folder (default runs/bench)")
+    bench.add_argument(
+        "--jobs", type=_jobs, default=None, help="worker processes (default: the number of cores)"
+    )
+    bench.add_argument("--force", action="store_true", help="run every cell again, even up-to-date ones")
+    bench.add_argument("--quiet", action="store_true", help="no progress bar")
+    bench.set_defaults(func=_cmd_benchmark)
+
     scan = sub.add_parser(
         "scan",
         help="draw one robot's LIDAR scan of a small lattice to a PNG",
@@ -202,6 +278,7 @@ def _error_lines(exc: BaseException) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
+    args.command_line = _command_line(argv)
     try:
         return args.func(args)
     except (CliError, ConfigError, ValueError, KeyError, OSError) as exc:

@@ -21,10 +21,18 @@ spec                           policy
 ``runs/x/model.zip``           a trained model (an existing file, or any name ending in
                                ``.zip``): the ``learned`` entry, ``learned(env, path=spec)``;
                                needs the ``train`` extra (``formation-env[train]``)
+``learned:NAME``               a model that ships with the project (``learned:join_near``,
+                               ``learned:formation``; :func:`pretrained_models` lists them)
 ``MODEL@ROLE+REST``            :class:`RoleMappedPolicy`: ``MODEL`` (a model path, or a
                                registered name) drives one robot, ``REST`` (a registered name
                                or model path) every other one, with ``options``
 =============================  ===============================================================
+
+A spec may end in ``:KEY=VALUE[,KEY=VALUE...]``, options for the policy it builds (for a role
+mapping, for its ``REST``): ``thesis:perception=robust,v_min=0``. Values are read as YAML
+scalars (``0`` an int, ``robust`` a string, ``null`` None). :func:`split_options` separates
+them; :func:`split_spec_list` splits a comma-separated list of specs whose options also use
+commas (``thesis:perception=robust,v_min=0,zero`` is two specs).
 
 ``ROLE`` is ``learner``, the robot the scenario's ``policy.learner`` names (an error when it
 names none), or an agent id among the scenario's possible agents:
@@ -35,12 +43,14 @@ existing file is always a model path, even if it contains ``@``. Malformed specs
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -52,9 +62,15 @@ __all__ = [
     "parse_role_spec",
     "policy_names",
     "policy_parts",
+    "pretrained_models",
+    "split_options",
+    "split_spec_list",
 ]
 
 ENTRY_POINT_GROUP = "formation_env.policies"
+#: Entry points holding ``{name: model path}`` dicts of shipped models (``learned:NAME``).
+PRETRAINED_GROUP = "formation_env.pretrained"
+PRETRAINED_PREFIX = "learned:"
 #: The entry that loads trained models (``baselines.learned.policy:sb3_factory``).
 LEARNED = "learned"
 #: The role that names the scenario's ``policy.learner``.
@@ -69,6 +85,79 @@ def _entries() -> dict[str, Any]:
 def policy_names() -> list[str]:
     """Names of every registered policy, sorted."""
     return sorted(_entries())
+
+
+def pretrained_models() -> dict[str, Path]:
+    """``{name: model file}`` of every shipped model (``learned:NAME``), from every package
+    that registers a ``formation_env.pretrained`` entry point; sorted by name."""
+    models: dict[str, Path] = {}
+    for entry in entry_points(group=PRETRAINED_GROUP):
+        models.update({str(k): Path(v) for k, v in dict(entry.load()).items()})
+    return dict(sorted(models.items()))
+
+
+def _pretrained(spec: str) -> Path | None:
+    """The file of ``learned:NAME``; None for any other spec.
+
+    Raises:
+        ValueError: no shipped model has that name (the message lists the shipped ones).
+    """
+    if not spec.startswith(PRETRAINED_PREFIX):
+        return None
+    name = spec[len(PRETRAINED_PREFIX) :]
+    models = pretrained_models()
+    if name not in models:
+        shipped = ", ".join(PRETRAINED_PREFIX + n for n in models) or "none (install baselines)"
+        raise ValueError(f"policy {spec!r}: no shipped model {name!r}; shipped models: {shipped}")
+    return models[name]
+
+
+_OPTION = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*=")
+
+
+def _option_value(text: str) -> Any:
+    try:
+        return yaml.safe_load(text) if text else ""
+    except yaml.YAMLError:
+        return text
+
+
+def split_options(spec: str) -> tuple[str, dict[str, Any]]:
+    """``"thesis:perception=robust,v_min=0"`` -> ``("thesis", {"perception": "robust", "v_min": 0})``.
+
+    The options are the text after the last ``:`` when it is ``KEY=VALUE`` pairs; anything
+    else (``learned:formation``, a plain name, an existing file) has none.
+
+    Raises:
+        ValueError: an option without ``=`` or with an empty or repeated key.
+    """
+    base, colon, tail = spec.rpartition(":")
+    if not colon or not base or "=" not in tail or Path(spec).exists():
+        return spec, {}
+    options: dict[str, Any] = {}
+    for item in tail.split(","):
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise ValueError(f"policy {spec!r}: options are KEY=VALUE[,KEY=VALUE...], got {item!r}")
+        if key in options:
+            raise ValueError(f"policy {spec!r}: option {key!r} is given twice")
+        options[key] = _option_value(value.strip())
+    return base, options
+
+
+def split_spec_list(text: str) -> list[str]:
+    """Split ``"a,b:k=1,j=2,c"`` into specs (``["a", "b:k=1,j=2", "c"]``): an item that is a
+    bare ``KEY=VALUE`` continues the options of the spec before it."""
+    specs: list[str] = []
+    for item in (part.strip() for part in text.split(",")):
+        if not item:
+            continue
+        if specs and _OPTION.match(item) and ":" not in item and "=" in specs[-1].rpartition(":")[2]:
+            specs[-1] += "," + item
+        else:
+            specs.append(item)
+    return specs
 
 
 def _unknown(name: str) -> ValueError:
@@ -101,22 +190,35 @@ def parse_role_spec(spec: str) -> RoleSpec | None:
 
 
 def _is_model_path(spec: str) -> bool:
-    """A plain spec that names a model file rather than a registered policy."""
+    """A plain spec that names a model file (or a shipped model) rather than a registered policy."""
+    if spec.startswith(PRETRAINED_PREFIX) and spec not in _entries():
+        return True
     return spec not in _entries() and (Path(spec).exists() or spec.endswith(".zip"))
 
 
 @dataclass(frozen=True)
 class PolicyPart:
-    """One registered policy a spec builds: its entry name and the model file it loads."""
+    """One registered policy a spec builds: its entry name, the model file it loads, and the
+    name the model goes by in result keys (the spec's own text: ``learned:formation``, or the
+    path as given)."""
 
     entry: str
     model: Path | None = None
+    label: str | None = None
+
+    @property
+    def model_label(self) -> str:
+        """How result keys name the model (``label``, else the path as given)."""
+        return self.label if self.label is not None else str(self.model)
 
 
 def _plain_part(spec: str, options: dict[str, Any]) -> PolicyPart:
     if spec in _entries():
         path = options.get("path") if spec == LEARNED else None
         return PolicyPart(spec, None if path is None else Path(path))
+    shipped = _pretrained(spec) if spec not in _entries() else None
+    if shipped is not None:
+        return PolicyPart(LEARNED, shipped, spec)
     if _is_model_path(spec):
         return PolicyPart(LEARNED, Path(spec))
     raise _unknown(spec)
@@ -204,6 +306,9 @@ def _make_plain(spec: str, env: Any, options: dict[str, Any]) -> Any:
     entry = _entries().get(spec)
     if entry is not None:
         return entry.load()(env, **options)
+    shipped = _pretrained(spec)
+    if shipped is not None:
+        return _learned_factory(spec)(env, path=shipped, **options)
     if _is_model_path(spec):
         return _learned_factory(spec)(env, path=spec, **options)
     raise _unknown(spec)

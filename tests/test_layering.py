@@ -51,6 +51,7 @@ BASELINES_ALLOWED: dict[str, frozenset[str]] = {
     "trivial": frozenset({"base"}),
     "thesis": frozenset({"base"}),
     "scripted": frozenset({"base"}),
+    "pretrained": frozenset(),
     "learned": frozenset({"base", "thesis", "trivial", "scripted"}),
 }
 
@@ -61,6 +62,11 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
     ("formation_env.experiments.runner", "formation_env.viz.plots"): "matplotlib is optional",
     ("formation_env.experiments.runner", "formation_env.viz.animation"): "pygame is optional",
     ("formation_env.experiments.scan", "formation_env.viz.scan_plot"): "matplotlib is optional",
+    (
+        "formation_env.experiments.benchmark.report",
+        "formation_env.viz.benchmark_plot",
+    ): "matplotlib is optional",
+    ("formation_env.experiments.benchmark.report", "formation_env.viz.figure_io"): "matplotlib is optional",
 }
 
 #: Third-party packages only ``integrations`` and ``baselines`` may import.

@@ -11,7 +11,6 @@ pytest.importorskip("stable_baselines3")
 
 from baselines.learned.cli import main
 from baselines.learned.formation import load_formation_config
-from baselines.learned.model_io import ModelLoadError
 from baselines.learned.policy import SB3Policy
 from formation_env import parallel_env
 
@@ -85,9 +84,10 @@ def test_train_resume_and_use_the_shared_policy(tmp_path, capsys):
     obs, _ = env.reset(seed=0)
     actions = policy.act(obs)
     assert set(actions) == set(env.agents) and all(np.all(np.abs(a) <= 0.6) for a in actions.values())
+    # each robot runs the network on its own scan: more robots than training slots is fine
     big = parallel_env({"name": "big", "agents": {"lattice": {"n": 14}}})
-    with pytest.raises(ModelLoadError, match=r"trained with 12 slots but scenario big can have 14 robots"):
-        SB3Policy(out / "model.zip", big)
+    obs, _ = big.reset(seed=0)
+    assert set(SB3Policy(out / "model.zip", big).act(obs)) == set(big.agents)
     assert main(["--config", "formation", "--out", str(out), "--quiet", *TINY]) == 2
     assert "holds a run" in capsys.readouterr().err
 

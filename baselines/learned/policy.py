@@ -91,15 +91,6 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
                     self.model.path,
                     f"the model observes scans of {self.rays} rays but scenario {scenario} has {rays} rays (lidar.rays)",
                 )
-            slots = self.model.manifest.get("slots")  # a shared (formation) policy's training slots
-            robots = len(getattr(env, "possible_agents", []) or [])
-            if slots is not None and robots > int(slots):
-                scenario = getattr(getattr(env, "config", None), "name", "the env")
-                raise ModelLoadError(
-                    self.model.path,
-                    f"the model was trained with {int(slots)} slots but scenario {scenario} can have "
-                    f"{robots} robots at once",
-                )
             speed = getattr(env, "max_speed", None)
             if speed is not None:
                 self.max_speed = float(speed)

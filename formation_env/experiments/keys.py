@@ -36,7 +36,8 @@ no NaN) of these parts::
   libraries the numbers come from.
 * ``models`` holds the SHA-256 of every model file the spec loads (:func:`file_digest`), so a
   retrained model invalidates the results made with the old one; the path is kept as given in
-  the spec (it is part of the name), so moving a model also changes the key.
+  the spec (it is part of the name), so moving a model also changes the key. A shipped model
+  (``learned:formation``) is named by that spec, not by where the package is installed.
 
 Not hashed, on purpose: where the result is written and where the config file lives (only its
 resolved content counts), the progress-bar and replay options (they shape outputs, not
@@ -196,7 +197,7 @@ def _model_digests(policy: str, parts: list[PolicyPart]) -> dict[str, str]:
         if part.model is None:
             continue
         try:
-            digests[str(part.model)] = file_digest(part.model)
+            digests[part.model_label] = file_digest(part.model)
         except OSError as exc:
             raise ValueError(
                 f"policy {policy!r}: model {part.model} cannot be read ({exc.strerror or exc})"

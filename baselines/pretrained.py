@@ -1,0 +1,38 @@
+"""The models that ship with the project, by name: ``learned:join_near``, ``learned:formation`` ...
+
+Each is a model trained by ``train.py`` and committed in ``results/train/<name>/`` beside the
+resolved ``config.yaml`` and the ``eval.json`` of its held-out evaluation (the README's
+"Learning to join and to leave" and "One shared policy while robots come and go" say how each
+was trained and what it reached). ``baselines/_models`` links to ``results/train`` so that
+wheels carry the files as package data.
+
+========================  ===================================================================
+name                      what the model does (observation: the 6 nearest objects of the
+                          robot's own scan)
+========================  ===================================================================
+``join_near``             drives one robot into a formation it already senses (PPO)
+``join_far``              finds a formation from 2-5 m away, out of range, and joins it
+``leave``                 drives one robot out of sensing range of a formation's boundary
+``formation``             the shared policy: every robot runs it (MaskedPPO over slots)
+========================  ===================================================================
+
+:data:`MODELS` maps each name to its ``model.zip``; :mod:`formation_env.policies` finds it
+through the ``formation_env.pretrained`` entry point of this package, so a spec
+``learned:NAME`` works wherever a policy name does (``formation-env run --policy
+learned:formation``, ``learned:join_near@learner+thesis``). Loading one needs the ``train``
+extra (stable-baselines3, torch); this module imports neither.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["MODELS", "MODEL_DIR"]
+
+#: Where the shipped models are (a link to the repository's ``results/train``).
+MODEL_DIR = Path(__file__).resolve().parent / "_models"
+
+#: ``{name: model.zip}`` of every shipped model.
+MODELS: dict[str, Path] = {
+    name: MODEL_DIR / name / "model.zip" for name in ("join_near", "join_far", "leave", "formation")
+}

@@ -1,0 +1,277 @@
+"""Run a sweep: every cell of a plan, in parallel worker processes, resumable, then the outputs.
+
+:func:`run_sweep` does, in order:
+
+1. **Check** (nothing is written yet): every policy is built once on every scenario from a
+   detached view (:func:`~formation_env.experiments.benchmark.cells.build_policy`), so an
+   unknown name, a bad option, an unreadable model or a role the scenario lacks stops the
+   sweep with a ``ValueError`` naming it; every cell's input key is computed
+   (:func:`formation_env.experiments.keys.result_key`: resolved config, policy spec and
+   options, model file hashes, seed, the code of the env and of the policy's package).
+2. **Resume**: a cell whose file ``cells/<policy>/<scenario>/<seed>.json`` holds a row with
+   the same key is reused; one with another key (the code, the config or a model changed) runs
+   again. ``force`` runs every cell.
+3. **Run** the missing cells: in this process for ``jobs == 1``, else in ``jobs`` worker
+   processes (``spawn``). Each finished cell is written at once, atomically, by this process,
+   so a killed sweep loses only the cells in flight. A cell depends only on its inputs, so
+   the outputs are identical for any ``jobs`` and any finishing order.
+4. **Write** ``sweep.json`` (the plan and the command), ``cells.csv``, ``summary.csv``,
+   ``summary.md`` and ``figures/`` (:mod:`~formation_env.experiments.benchmark.report`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+import re
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from formation_env.env import FormationParallelEnv
+from formation_env.experiments.benchmark.cells import ROW_FIELDS, Cell, build_policy, run_cell
+from formation_env.experiments.benchmark.plan import SweepPlan
+from formation_env.experiments.benchmark.report import write_outputs
+from formation_env.experiments.keys import result_key
+from formation_env.util.atomic import make_directories, write_text_atomic
+
+__all__ = ["CELLS_FOLDER", "SweepResult", "cell_path", "check_plan", "plan_cells", "read_cell", "run_sweep"]
+
+#: Folder of the per-cell files inside a sweep's output.
+CELLS_FOLDER = "cells"
+_SAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` did.
+
+    Attributes:
+        out: the output folder.
+        total: cells in the plan; ran: cells computed now; reused: cells read back;
+            stale: reused files that were out of date and ran again (counted in ``ran``).
+        wall_time: s, the whole call; paths: ``{name: path}`` of the outputs.
+    """
+
+    out: Path
+    total: int
+    ran: int = 0
+    reused: int = 0
+    stale: int = 0
+    wall_time: float = 0.0
+    paths: dict[str, Path] = field(default_factory=dict)
+
+
+def _slug(text: str) -> str:
+    """A file-name-safe, unique folder name for a policy label or scenario name."""
+    readable = _SAFE.sub("_", text).strip("_")[:48] or "policy"
+    if readable == text:
+        return text
+    return f"{readable}-{hashlib.sha256(text.encode('utf-8')).hexdigest()[:8]}"
+
+
+def cell_path(out: Path, cell: Cell) -> Path:
+    """``out/cells/<policy>/<scenario>/<seed>.json``."""
+    return Path(out) / CELLS_FOLDER / _slug(cell.policy) / _slug(cell.scenario) / f"{cell.seed}.json"
+
+
+def check_plan(plan: SweepPlan) -> None:
+    """Build every policy on every scenario once (nothing runs).
+
+    Raises:
+        ValueError: one line naming the policy and, where it depends on it, the scenario.
+    """
+    for entry in plan.policies:
+        for scenario in plan.scenarios:
+            spec, options = entry.resolved(scenario.config)
+            env = FormationParallelEnv(scenario.config, num_threads=1)
+            try:
+                build_policy(spec, options, env)
+            except ValueError as exc:
+                text = str(exc)
+                where = "" if scenario.name in text else f" (scenario {scenario.name})"
+                raise ValueError(f"--policies: {entry.label}: {text}{where}") from None
+            finally:
+                env.close()
+
+
+def plan_cells(plan: SweepPlan) -> list[Cell]:
+    """Every cell of ``plan`` with its input key, in sweep order (policy, scenario, seed)."""
+    cells = []
+    for entry in plan.policies:
+        for scenario in plan.scenarios:
+            spec, options = entry.resolved(scenario.config)
+            for seed in plan.seeds:
+                key = result_key(scenario.config, spec, options, seed).digest
+                cells.append(Cell(entry.label, spec, options, scenario.name, scenario.config, seed, key))
+    return cells
+
+
+def read_cell(path: Path) -> dict[str, Any] | None:
+    """The stored record ``{"key", "row", "wall_time"}`` of a cell file; None if unreadable."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    row = record.get("row") if isinstance(record, dict) else None
+    if not isinstance(row, dict) or any(f not in row for f in ROW_FIELDS):
+        return None
+    return record
+
+
+def _write_cell(out: Path, cell: Cell, row: dict[str, Any], wall_time: float) -> None:
+    record = {"key": cell.key, "row": row, "wall_time": round(wall_time, 3)}
+    write_text_atomic(cell_path(out, cell), json.dumps(record, indent=1, allow_nan=False) + "\n")
+
+
+def _timed_cell(cell: Cell) -> tuple[dict[str, Any], float]:
+    start = time.perf_counter()
+    row = run_cell(cell)
+    return row, time.perf_counter() - start
+
+
+def run_local(cells: list[Cell], jobs: int, on_done: Callable[[Cell, dict[str, Any], float], None]) -> None:
+    """Run ``cells`` here (``jobs == 1``) or in ``jobs`` spawned worker processes; call
+    ``on_done(cell, row, wall_time)`` in this process as each one finishes."""
+    if jobs <= 1 or len(cells) <= 1:
+        for cell in cells:
+            on_done(cell, *_timed_cell(cell))
+        return
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=context) as pool:
+        pending: dict[Future, Cell] = {pool.submit(_timed_cell, cell): cell for cell in cells}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    cell = pending.pop(future)
+                    on_done(cell, *future.result())
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc="benchmark", unit="cell", disable=None if enabled else True, leave=True)
+
+
+Runner = Callable[[list[Cell], Callable[[Cell, dict[str, Any], float], None]], None]
+
+
+def run_sweep(
+    plan: SweepPlan,
+    out: Path,
+    *,
+    jobs: int | None = None,
+    force: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+    figures: bool = True,
+    runner: Runner | None = None,
+    log: Callable[[str], None] | None = None,
+) -> SweepResult:
+    """Run ``plan`` into ``out`` (module docstring).
+
+    Args:
+        plan: the cells.
+        out: output folder (created after the check).
+        jobs: worker processes; None = the machine's core count.
+        force: run every cell, even those with an up-to-date file.
+        progress: a progress bar on stderr (only when it is a terminal).
+        command: the command line to print in ``summary.md``.
+        figures: also write ``figures/`` (needs matplotlib).
+        runner: runs the missing cells instead of :func:`run_local`
+            (``runner(cells, on_done)``; the Ray backend).
+        log: where to say how many cells are reused and stale (one line each).
+
+    Raises:
+        ValueError: a policy that cannot be built on a scenario (nothing is written).
+        WriteError: ``out`` cannot be written.
+    """
+    start = time.perf_counter()
+    check_plan(plan)
+    cells = plan_cells(plan)
+    out = Path(out)
+    make_directories(out, out)
+    result = SweepResult(out, len(cells))
+    rows: dict[tuple[str, str, int], dict[str, Any]] = {}
+    missing = []
+    for cell in cells:
+        record = None if force else read_cell(cell_path(out, cell))
+        if record is not None and record.get("key") == cell.key:
+            rows[(cell.policy, cell.scenario, cell.seed)] = record["row"]
+            result.reused += 1
+        else:
+            result.stale += record is not None
+            missing.append(cell)
+    if log is not None and (result.reused or result.stale):
+        log(f"{result.reused} of {len(cells)} cells up to date, reused")
+        if result.stale:
+            log(
+                f"{result.stale} cells out of date (config, policy, model, seed or code changed); running again"
+            )
+    write_text_atomic(out / "sweep.json", _sweep_json(plan, command))
+    bar = _progress(len(missing), progress)
+
+    def on_done(cell: Cell, row: dict[str, Any], wall_time: float) -> None:
+        _write_cell(out, cell, row, wall_time)
+        rows[(cell.policy, cell.scenario, cell.seed)] = row
+        result.ran += 1
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if missing:
+            if runner is not None:
+                runner(missing, on_done)
+            else:
+                run_local(missing, jobs or os.cpu_count() or 1, on_done)
+    finally:
+        if bar is not None:
+            bar.close()
+    result.paths = write_outputs(
+        out,
+        list(rows.values()),
+        [p.label for p in plan.policies],
+        [s.name for s in plan.scenarios],
+        plan.seeds,
+        command=command,
+        figures=figures,
+    )
+    result.wall_time = time.perf_counter() - start
+    return result
+
+
+def _sweep_json(plan: SweepPlan, command: str | None) -> str:
+    return (
+        json.dumps(
+            {
+                "command": command,
+                "policies": [{"label": p.label, "spec": p.base, "options": p.options} for p in plan.policies],
+                "scenarios": [{"name": s.name, "source": s.source} for s in plan.scenarios],
+                "seeds": list(plan.seeds),
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+
+
+def iter_rows(out: Path, cells: Iterable[Cell]) -> list[dict[str, Any]]:
+    """The stored rows of ``cells`` in ``out`` (those with an up-to-date file)."""
+    rows = []
+    for cell in cells:
+        record = read_cell(cell_path(out, cell))
+        if record is not None and record.get("key") == cell.key:
+            rows.append(record["row"])
+    return rows
