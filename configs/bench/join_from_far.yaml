@@ -7,3 +7,4 @@ agents:
   lattice: {n: 3}
 events:
   - {type: spawn, time: 10.0, name: nexus_4, position: [0.3, 3.8], approach: {speed: 0.3}}
+policy: {name: thesis, learner: nexus_4}  # --policy MODEL@learner+thesis: the model drives the newcomer once its approach ends

@@ -9,3 +9,4 @@ events:
   - {type: spawn, time: 15.0, name: nexus_8, position: [2.6, 0.0], approach: {speed: 0.3}}
   - {type: spawn, time: 15.0, name: nexus_9, position: [-1.3, 2.25], approach: {speed: 0.3}}
   - {type: spawn, time: 15.0, name: nexus_10, position: [-1.3, -2.25], approach: {speed: 0.3}}
+policy: {name: thesis, learner: nexus_8}  # --policy MODEL@learner+thesis: the model drives nexus_8 once it has arrived

@@ -7,7 +7,8 @@
   95 % Wilson interval (``success_low``, ``success_high``), and for every other metric
   ``<metric>_mean``, ``_low``, ``_high`` (95 % percentile bootstrap of the mean over the seeds
   where it is defined, :mod:`~formation_env.experiments.benchmark.stats`) and ``_n`` (how
-  many seeds define it).
+  many seeds define it); ``not_applicable``: why a policy was not run on a scenario (empty
+  when it was).
 * ``summary.md``: the headline metrics as scenario x policy tables.
 * ``figures/<metric>.png``: :func:`formation_env.viz.benchmark_plot.metric_figure`.
 
@@ -94,13 +95,18 @@ def summary_fields() -> list[str]:
     for metric in METRICS:
         if metric != "success":
             fields += [f"{metric}_{part}" for part in ("mean", "low", "high", "n")]
-    return fields
+    return [*fields, "not_applicable"]
 
 
 def summarize(
-    rows: Sequence[dict[str, Any]], policies: Sequence[str], scenarios: Sequence[str]
+    rows: Sequence[dict[str, Any]],
+    policies: Sequence[str],
+    scenarios: Sequence[str],
+    skipped: dict[tuple[str, str], str] | None = None,
 ) -> list[dict[str, Any]]:
-    """One ``summary.csv`` row per (policy, scenario) in sweep order (module docstring)."""
+    """One ``summary.csv`` row per (policy, scenario) in sweep order (module docstring); a pair
+    in ``skipped`` has ``n`` 0, empty figures and its reason in ``not_applicable``."""
+    skipped = skipped or {}
     out = []
     for policy in policies:
         for scenario in scenarios:
@@ -115,6 +121,7 @@ def summarize(
                 "success_rate": wins / n if n else None,
                 "success_low": low if n else None,
                 "success_high": high if n else None,
+                "not_applicable": skipped.get((policy, scenario), ""),
             }
             for metric in METRICS:
                 if metric == "success":
@@ -177,13 +184,20 @@ def summary_markdown(
     )
     if command:
         lines += ["", f"Regenerate: `{command}`"]
+    skipped = [s for s in summary if s.get("not_applicable")]
+    if skipped:
+        lines += ["", "Not applicable (not run, `–` below):"]
+        lines += [f"- `{s['policy']}` on {s['scenario']}: {s['not_applicable']}" for s in skipped]
     for metric in HEADLINE:
         title, unit, _ = METRIC_INFO[metric]
         lines += ["", f"## {title}" + (f" ({unit})" if unit else ""), ""]
         lines.append("| scenario | " + " | ".join(f"`{p}`" for p in policies) + " |")
         lines.append("|---|" + "---|" * len(policies))
         for scenario in scenarios:
-            cells = [_formatted(by_key[(p, scenario)], metric) for p in policies]
+            cells = [
+                "–" if by_key[(p, scenario)].get("not_applicable") else _formatted(by_key[(p, scenario)], metric)
+                for p in policies
+            ]
             lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -214,11 +228,12 @@ def write_outputs(
     *,
     command: str | None = None,
     figures: bool = True,
+    skipped: dict[tuple[str, str], str] | None = None,
 ) -> dict[str, Path]:
     """Write every output of a finished sweep into ``out``; returns ``{name: path}``."""
     order = {(p, s): k for k, (p, s) in enumerate((p, s) for p in policies for s in scenarios)}
     rows = sorted(rows, key=lambda r: (order[(r["policy"], r["scenario"])], int(r["seed"])))
-    summary = summarize(rows, policies, scenarios)
+    summary = summarize(rows, policies, scenarios, skipped)
     paths = {
         "cells.csv": write_text_atomic(out / "cells.csv", csv_text(rows, ROW_FIELDS)),
         "summary.csv": write_text_atomic(out / "summary.csv", csv_text(summary, summary_fields())),

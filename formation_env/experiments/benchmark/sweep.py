@@ -4,8 +4,9 @@
 
 1. **Check** (nothing is written yet): every policy is built once on every scenario from a
    detached view (:func:`~formation_env.experiments.benchmark.cells.build_policy`), so an
-   unknown name, a bad option, an unreadable model or a role the scenario lacks stops the
-   sweep with a ``ValueError`` naming it; every cell's input key is computed
+   unknown name, a bad option or an unreadable model stops the sweep with a ``ValueError``
+   naming it; a policy that fails on some scenarios only (a role the scenario lacks) does not
+   apply there (:func:`check_plan`); every cell's input key is computed
    (:func:`formation_env.experiments.keys.result_key`: resolved config, policy spec and
    options, model file hashes, seed, the code of the env and of the policy's package).
 2. **Resume**: a cell whose file ``cells/<policy>/<scenario>/<seed>.json`` holds a row with
@@ -53,7 +54,7 @@ class SweepResult:
 
     Attributes:
         out: the output folder.
-        total: cells in the plan; ran: cells computed now; reused: cells read back;
+        total: cells to run or reuse (the plan's, less those that do not apply); ran: cells computed now; reused: cells read back;
             stale: reused files that were out of date and ran again (counted in ``ran``).
         wall_time: s, the whole call; paths: ``{name: path}`` of the outputs.
     """
@@ -65,6 +66,8 @@ class SweepResult:
     stale: int = 0
     wall_time: float = 0.0
     paths: dict[str, Path] = field(default_factory=dict)
+    #: ``{(policy, scenario): reason}`` of the pairs that do not apply (no cells).
+    skipped: dict[tuple[str, str], str] = field(default_factory=dict)
 
 
 def _slug(text: str) -> str:
@@ -80,31 +83,48 @@ def cell_path(out: Path, cell: Cell) -> Path:
     return Path(out) / CELLS_FOLDER / _slug(cell.policy) / _slug(cell.scenario) / f"{cell.seed}.json"
 
 
-def check_plan(plan: SweepPlan) -> None:
-    """Build every policy on every scenario once (nothing runs).
+def check_plan(plan: SweepPlan) -> dict[tuple[str, str], str]:
+    """Build every policy on every scenario once (nothing runs); the pairs that do not apply.
+
+    A policy that cannot be built on *any* scenario of the plan (an unknown name, bad options,
+    a model that cannot be read) is an error. One that fails only on some scenarios (a role
+    mapping on a scenario without ``policy.learner``, the estimator on robots with different
+    headings) does not apply there: those cells are not run and the summary says why.
+
+    Returns:
+        ``{(policy label, scenario name): reason}`` of the pairs that do not apply.
 
     Raises:
-        ValueError: one line naming the policy and, where it depends on it, the scenario.
+        ValueError: one line naming the policy and the problem.
     """
+    skipped: dict[tuple[str, str], str] = {}
     for entry in plan.policies:
+        problems = {}
         for scenario in plan.scenarios:
             spec, options = entry.resolved(scenario.config)
             env = FormationParallelEnv(scenario.config, num_threads=1)
             try:
                 build_policy(spec, options, env)
             except ValueError as exc:
-                text = str(exc)
-                where = "" if scenario.name in text else f" (scenario {scenario.name})"
-                raise ValueError(f"--policies: {entry.label}: {text}{where}") from None
+                problems[scenario.name] = str(exc).replace("\n", "; ")
             finally:
                 env.close()
+        if len(problems) == len(plan.scenarios):
+            name, text = next(iter(problems.items()))
+            where = "" if len(plan.scenarios) > 1 or name in text else f" (scenario {name})"
+            raise ValueError(f"--policies: {entry.label}: {text}{where}")
+        skipped.update({(entry.label, name): text for name, text in problems.items()})
+    return skipped
 
 
-def plan_cells(plan: SweepPlan) -> list[Cell]:
-    """Every cell of ``plan`` with its input key, in sweep order (policy, scenario, seed)."""
+def plan_cells(plan: SweepPlan, skipped: dict[tuple[str, str], str] | None = None) -> list[Cell]:
+    """Every cell of ``plan`` with its input key, in sweep order (policy, scenario, seed),
+    leaving out the ``skipped`` (policy, scenario) pairs."""
     cells = []
     for entry in plan.policies:
         for scenario in plan.scenarios:
+            if skipped and (entry.label, scenario.name) in skipped:
+                continue
             spec, options = entry.resolved(scenario.config)
             for seed in plan.seeds:
                 key = result_key(scenario.config, spec, options, seed).digest
@@ -199,11 +219,14 @@ def run_sweep(
         WriteError: ``out`` cannot be written.
     """
     start = time.perf_counter()
-    check_plan(plan)
-    cells = plan_cells(plan)
+    skipped = check_plan(plan)
+    cells = plan_cells(plan, skipped)
     out = Path(out)
     make_directories(out, out)
-    result = SweepResult(out, len(cells))
+    result = SweepResult(out, len(cells), skipped=skipped)
+    if log is not None:
+        for (policy, scenario), reason in skipped.items():
+            log(f"{policy} does not apply to {scenario}, not run: {reason}")
     rows: dict[tuple[str, str, int], dict[str, Any]] = {}
     missing = []
     for cell in cells:
@@ -220,7 +243,7 @@ def run_sweep(
             log(
                 f"{result.stale} cells out of date (config, policy, model, seed or code changed); running again"
             )
-    write_text_atomic(out / "sweep.json", _sweep_json(plan, command))
+    write_text_atomic(out / "sweep.json", _sweep_json(plan, command, skipped))
     bar = _progress(len(missing), progress)
 
     def on_done(cell: Cell, row: dict[str, Any], wall_time: float) -> None:
@@ -247,12 +270,13 @@ def run_sweep(
         plan.seeds,
         command=command,
         figures=figures,
+        skipped=skipped,
     )
     result.wall_time = time.perf_counter() - start
     return result
 
 
-def _sweep_json(plan: SweepPlan, command: str | None) -> str:
+def _sweep_json(plan: SweepPlan, command: str | None, skipped: dict[tuple[str, str], str]) -> str:
     return (
         json.dumps(
             {
@@ -260,6 +284,7 @@ def _sweep_json(plan: SweepPlan, command: str | None) -> str:
                 "policies": [{"label": p.label, "spec": p.base, "options": p.options} for p in plan.policies],
                 "scenarios": [{"name": s.name, "source": s.source} for s in plan.scenarios],
                 "seeds": list(plan.seeds),
+                "not_applicable": [{"policy": p, "scenario": s, "reason": r} for (p, s), r in skipped.items()],
             },
             indent=2,
         )
