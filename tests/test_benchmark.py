@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import gc
-import json
 import math
 import os
 import signal
@@ -84,7 +83,10 @@ def test_seeds_parse_ranges_lists_and_refuse_bad_items():
 
 
 def test_policy_specs_with_options_split_on_the_right_commas():
-    assert split_options("thesis:perception=robust,v_min=0") == ("thesis", {"perception": "robust", "v_min": 0})
+    assert split_options("thesis:perception=robust,v_min=0") == (
+        "thesis",
+        {"perception": "robust", "v_min": 0},
+    )
     assert split_options("learned:formation") == ("learned:formation", {})
     assert split_spec_list("thesis:perception=robust,v_min=0,zero,learned:join_near@learner+thesis") == [
         "thesis:perception=robust,v_min=0",
@@ -152,8 +154,13 @@ def _metrics(**changes) -> dict:
         "collisions": {"total": 0},
         "rigidity": {"rigid": True},
         "events": [
-            {"executed": True, "resettling_time": 1.5, "incumbent_max_displacement": {"a": 0.1, "b": 0.3},
-             "peak_abs_error_neighbor_edges": 0.2, "peak_abs_error_remote_edges": float("nan")},
+            {
+                "executed": True,
+                "resettling_time": 1.5,
+                "incumbent_max_displacement": {"a": 0.1, "b": 0.3},
+                "peak_abs_error_neighbor_edges": 0.2,
+                "peak_abs_error_remote_edges": float("nan"),
+            },
         ],
         "separation": {"min_gap": 0.2},
         "centroid": {"drift_speed": 0.0},
@@ -247,7 +254,7 @@ def test_act_gets_fresh_copies_of_the_scans_only(monkeypatch):
     obs, _ = env.reset(seed=0)
     before = {a: o.copy() for a, o in obs.items()}
     policy.act(obs)
-    (given, rest, extra), = seen
+    ((given, rest, extra),) = seen
     assert rest == () and extra == {} and set(given) == set(env.agents)
     assert all(isinstance(v, np.ndarray) and not np.shares_memory(v, obs[a]) for a, v in given.items())
     assert all(np.array_equal(obs[a], before[a]) for a in obs)
@@ -260,7 +267,21 @@ def _bench(*args: str) -> int:
 
 def test_two_policies_two_scenarios_two_seeds_end_to_end(scenarios, tmp_path, capsys):
     out = tmp_path / "bench"
-    assert _bench("--policies", "thesis,zero", "--scenarios", scenarios, "--seeds", "0-1", "--out", str(out), "--jobs", "1") == 0
+    assert (
+        _bench(
+            "--policies",
+            "thesis,zero",
+            "--scenarios",
+            scenarios,
+            "--seeds",
+            "0-1",
+            "--out",
+            str(out),
+            "--jobs",
+            "1",
+        )
+        == 0
+    )
     assert "8 cells (8 run, 0 reused)" in capsys.readouterr().out
     rows = _csv(out / "cells.csv")
     assert [(r["policy"], r["scenario"], r["seed"]) for r in rows] == [
@@ -271,7 +292,9 @@ def test_two_policies_two_scenarios_two_seeds_end_to_end(scenarios, tmp_path, ca
         (p, s, "2") for p in ("thesis", "zero") for s in ("join", "square")
     ]
     by = {(r["policy"], r["scenario"]): r for r in summary}
-    square = [float(r["steady_rms_error"]) for r in rows if r["policy"] == "thesis" and r["scenario"] == "square"]
+    square = [
+        float(r["steady_rms_error"]) for r in rows if r["policy"] == "thesis" and r["scenario"] == "square"
+    ]
     assert float(by[("thesis", "square")]["steady_rms_error_mean"]) == pytest.approx(np.mean(square))
     assert square[0] != square[1]  # lab noise: the seeds differ
     # zero never moves: the joiner stays where it appeared and nothing collides
@@ -279,12 +302,23 @@ def test_two_policies_two_scenarios_two_seeds_end_to_end(scenarios, tmp_path, ca
     text = (out / "summary.md").read_text()
     assert "| join |" in text and "`zero`" in text and "formation-env benchmark" in text
     assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(
-        f"{m}.png" for m in ("success", "steady_rms_error", "settling_time", "collisions", "resettling_time",
-                             "peak_displacement", "peak_edge_error")
+        f"{m}.png"
+        for m in (
+            "success",
+            "steady_rms_error",
+            "settling_time",
+            "collisions",
+            "resettling_time",
+            "peak_displacement",
+            "peak_edge_error",
+        )
     )
     # a rerun reuses every cell and writes the same files
     before = (out / "cells.csv").read_bytes(), (out / "summary.csv").read_bytes()
-    assert _bench("--policies", "thesis,zero", "--scenarios", scenarios, "--seeds", "0-1", "--out", str(out)) == 0
+    assert (
+        _bench("--policies", "thesis,zero", "--scenarios", scenarios, "--seeds", "0-1", "--out", str(out))
+        == 0
+    )
     assert "(0 run, 8 reused)" in capsys.readouterr().out
     assert ((out / "cells.csv").read_bytes(), (out / "summary.csv").read_bytes()) == before
 
@@ -303,10 +337,22 @@ def test_jobs_1_and_jobs_2_give_identical_csvs(scenarios, tmp_path):
 
 def test_a_killed_sweep_resumes_with_only_the_missing_cells(scenarios, tmp_path):
     out = tmp_path / "killed"
-    args = ["--policies", "thesis,random", "--scenarios", scenarios, "--seeds", "0-2", "--jobs", "1", "--quiet"]
+    args = [
+        "--policies",
+        "thesis,random",
+        "--scenarios",
+        scenarios,
+        "--seeds",
+        "0-2",
+        "--jobs",
+        "1",
+        "--quiet",
+    ]
     proc = subprocess.Popen(
         [sys.executable, "-m", "formation_env", "benchmark", *args, "--out", str(out)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env={**os.environ, "PYTHONHASHSEED": "0"},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "PYTHONHASHSEED": "0"},
     )
     deadline = time.monotonic() + 120
     while len(list(out.glob("cells/*/*/*.json"))) < 3 and time.monotonic() < deadline:
@@ -339,7 +385,9 @@ def test_a_changed_model_reruns_only_its_cells(scenarios, tmp_path):
 
     model = tmp_path / "model.zip"
     model.write_bytes(MODELS["join_near"].read_bytes())
-    plan = SweepPlan(parse_policies(f"thesis,{model}@learner+thesis"), parse_scenarios(f"{scenarios}/join.yaml"), (0, 1))
+    plan = SweepPlan(
+        parse_policies(f"thesis,{model}@learner+thesis"), parse_scenarios(f"{scenarios}/join.yaml"), (0, 1)
+    )
     run_sweep(plan, tmp_path / "b", jobs=1, progress=False, figures=False)
     model.write_bytes(MODELS["join_far"].read_bytes())  # retrained
     lines = []

@@ -15,6 +15,13 @@ but not selected by ``only`` stays in the index, marked out of date.
 ``index.md`` (:mod:`formation_env.experiments.report`) puts each experiment's metrics beside
 what the thesis reports.
 
+The **learned-vs-controller comparison** (:data:`COMPARISON`) is a small benchmark sweep
+(:mod:`formation_env.experiments.benchmark`) of the shipped models against the thesis
+controller on the addition and extraction scenarios, ideal and lab, written to
+``learned_vs_controller/`` (its ``summary.md``, ``cells.csv``, figures) and summarized in
+``index.md``; it resumes cell by cell like any sweep. Without the ``train`` extra (no torch)
+it is skipped and the index says so.
+
 The ablation separates the estimator from the anti-shake dead zone: with mismatched desired
 distances, pure gradient control moves the disputed pair at a steady speed whatever the gain,
 and the 0.02 m/s dead zone alone can mask that motion.
@@ -29,6 +36,14 @@ from pathlib import Path
 from typing import Any
 
 from formation_env.config import CONFIG_DIR, ScenarioConfig, load_config
+from formation_env.experiments.benchmark import (
+    SweepPlan,
+    parse_policies,
+    parse_scenarios,
+    parse_seeds,
+    run_sweep,
+)
+from formation_env.experiments.benchmark.report import comparison_section
 from formation_env.experiments.report import render_index
 from formation_env.experiments.runner import existing_result, experiment_key, run_experiment
 from formation_env.util.atomic import make_directories, write_text_atomic
@@ -37,6 +52,14 @@ __all__ = ["ABLATION", "Ablation", "UnknownExperimentError", "reproduce", "thesi
 
 #: The scenario the ablation runs on.
 ABLATION_SCENARIO = "estimator_mismatch"
+#: Name of the learned-vs-controller comparison (its folder and its ``--only`` name).
+COMPARISON_NAME = "learned_vs_controller"
+#: The comparison sweep: ``formation-env benchmark`` arguments.
+COMPARISON = {
+    "policies": "thesis,learned:join_near@learner+thesis,learned:formation",
+    "scenarios": "thesis/addition,thesis/addition_lab,thesis/extraction,thesis/extraction_lab",
+    "seeds": "0-2",
+}
 
 
 class UnknownExperimentError(ValueError):
@@ -174,6 +197,8 @@ def reproduce(
     names = {c.name for c in configs}
     if mismatch is not None:
         names |= {f"ablation/{a.name}" for a in ABLATION} | {"ablation"}
+    if config_dir is None:
+        names.add(COMPARISON_NAME)
     unknown = sorted(set(only or ()) - names)
     if unknown:
         raise UnknownExperimentError(unknown, sorted(names))
@@ -221,5 +246,23 @@ def reproduce(
         [(ab.label, m, stale.get(f"ablation/{ab.name}")) for ab, m in ablation],
         ABLATION_SCENARIO,
     )
+    if config_dir is None and wanted(COMPARISON_NAME):
+        text += "\n" + _comparison(out / COMPARISON_NAME, force=force, progress=progress, log=log)
     write_text_atomic(index, text)
     return index
+
+
+def _comparison(out: Path, *, force: bool, progress: bool, log: Callable[[str], None]) -> str:
+    """Run (or resume) the comparison sweep; its section of ``index.md``."""
+    command = "formation-env benchmark " + " ".join(f"--{k} {v}" for k, v in COMPARISON.items())
+    plan = SweepPlan(
+        parse_policies(COMPARISON["policies"]),
+        parse_scenarios(COMPARISON["scenarios"]),
+        parse_seeds(COMPARISON["seeds"]),
+    )
+    try:
+        result = run_sweep(plan, out, force=force, progress=progress, command=command + f" --out {out.name}")
+    except ValueError as exc:  # the shipped models need the 'train' extra (torch)
+        log(f"{COMPARISON_NAME}: skipped: {exc}")
+        return f"## Learned policies vs the thesis controller\n\nSkipped: {exc}\n"
+    return comparison_section(result.out / "summary.csv", command)

@@ -31,6 +31,7 @@ from formation_env.util.atomic import write_text_atomic
 __all__ = [
     "FIGURE_METRICS",
     "HEADLINE",
+    "comparison_section",
     "csv_text",
     "summarize",
     "summary_fields",
@@ -162,6 +163,10 @@ def _formatted(summary: dict[str, Any], metric: str) -> str:
     return text
 
 
+def _count(n: int, one: str, many: str | None = None) -> str:
+    return f"{n} {one if n == 1 else many or one + 's'}"
+
+
 def summary_markdown(
     summary: Sequence[dict[str, Any]],
     policies: Sequence[str],
@@ -195,10 +200,43 @@ def summary_markdown(
         lines.append("|---|" + "---|" * len(policies))
         for scenario in scenarios:
             cells = [
-                "–" if by_key[(p, scenario)].get("not_applicable") else _formatted(by_key[(p, scenario)], metric)
+                "–"
+                if by_key[(p, scenario)].get("not_applicable")
+                else _formatted(by_key[(p, scenario)], metric)
                 for p in policies
             ]
             lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def comparison_section(summary_csv: Path, command: str) -> str:
+    """The ``index.md`` section of the reproduction's learned-vs-controller sweep: per scenario
+    and policy, success, steady RMS, settling time and the others' peak displacement."""
+    with open(summary_csv, newline="") as fh:
+        summary = list(csv.DictReader(fh))
+    folder = summary_csv.parent.name
+    lines = [
+        "## Learned policies vs the thesis controller",
+        "",
+        f"The shipped models beside the thesis controller on the same episodes (`{folder}/`:",
+        f"`summary.md`, `cells.csv`, `figures/`; regenerate: `{command} --out {folder}`).",
+        "`learned:join_near@learner+thesis`: the trained joiner drives the scenario's learner",
+        "(nexus_2) and the thesis controller the rest; `learned:formation`: every robot runs the",
+        "shared policy. Means over the seeds (95 % interval where the seeds differ).",
+        "",
+        "| scenario | policy | success | steady RMS (m) | settling time (s) | others' peak displacement (m) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in sorted(summary, key=lambda r: r["scenario"]):
+        text_fields = ("policy", "scenario", "not_applicable")
+        parsed = {k: v if k in text_fields else (float(v) if v else None) for k, v in row.items()}
+        if parsed.get("not_applicable"):
+            continue
+        cells = [
+            _formatted(parsed, m)
+            for m in ("success", "steady_rms_error", "settling_time", "peak_displacement")
+        ]
+        lines.append(f"| {row['scenario']} | `{row['policy']}` | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

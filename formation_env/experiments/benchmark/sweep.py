@@ -117,6 +117,19 @@ def check_plan(plan: SweepPlan) -> dict[tuple[str, str], str]:
     return skipped
 
 
+def _skipped_lines(skipped: dict[tuple[str, str], str]) -> list[str]:
+    """One line per (policy, reason): ``P does not apply to 3 scenarios (a, b, c): reason``."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for (policy, scenario), reason in skipped.items():
+        groups.setdefault((policy, reason.replace(scenario, "SCENARIO")), []).append(scenario)
+    lines = []
+    for (policy, reason), names in groups.items():
+        where = names[0] if len(names) == 1 else f"{len(names)} scenarios ({', '.join(names)})"
+        text = reason.replace("SCENARIO", names[0]) if len(names) == 1 else reason.replace("scenario SCENARIO", "the scenario")
+        lines.append(f"{policy} does not apply to {where}, not run: {text}")
+    return lines
+
+
 def plan_cells(plan: SweepPlan, skipped: dict[tuple[str, str], str] | None = None) -> list[Cell]:
     """Every cell of ``plan`` with its input key, in sweep order (policy, scenario, seed),
     leaving out the ``skipped`` (policy, scenario) pairs."""
@@ -225,8 +238,8 @@ def run_sweep(
     make_directories(out, out)
     result = SweepResult(out, len(cells), skipped=skipped)
     if log is not None:
-        for (policy, scenario), reason in skipped.items():
-            log(f"{policy} does not apply to {scenario}, not run: {reason}")
+        for line in _skipped_lines(skipped):
+            log(line)
     rows: dict[tuple[str, str, int], dict[str, Any]] = {}
     missing = []
     for cell in cells:
@@ -284,7 +297,9 @@ def _sweep_json(plan: SweepPlan, command: str | None, skipped: dict[tuple[str, s
                 "policies": [{"label": p.label, "spec": p.base, "options": p.options} for p in plan.policies],
                 "scenarios": [{"name": s.name, "source": s.source} for s in plan.scenarios],
                 "seeds": list(plan.seeds),
-                "not_applicable": [{"policy": p, "scenario": s, "reason": r} for (p, s), r in skipped.items()],
+                "not_applicable": [
+                    {"policy": p, "scenario": s, "reason": r} for (p, s), r in skipped.items()
+                ],
             },
             indent=2,
         )
