@@ -7,8 +7,11 @@ import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+import formation_env
 
 from formation_env.config import CONFIG_DIR, load_config
 from formation_env.experiments.keys import (
@@ -105,3 +108,32 @@ def test_key_does_not_depend_on_where_config_and_results_live(tmp_path):
         keys.append(text)
         assert read_key(out) is not None and read_key(out).digest == json.loads(text)["key"]
     assert keys[0] == keys[1]
+
+
+def test_excluded_paths_leave_the_digest_alone_and_result_code_does_not(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "viz").mkdir(parents=True)
+    (pkg / "env.py").write_text("a = 1\n")
+    (pkg / "cli.py").write_text("b = 1\n")
+    (pkg / "viz" / "plot.py").write_text("c = 1\n")
+    exclude = ("cli.py", "viz/")
+    base = source_digest(pkg, exclude)
+    (pkg / "cli.py").write_text("b = 2\n")
+    (pkg / "viz" / "plot.py").write_text("c = 2\n")
+    (pkg / "viz" / "new.py").write_text("d = 1\n")
+    assert source_digest(pkg, exclude) == base
+    (pkg / "env.py").write_text("a = 2\n")
+    assert source_digest(pkg, exclude) != base
+
+
+def test_the_env_code_hash_leaves_out_only_orchestration_and_presentation():
+    from formation_env.experiments.keys import NOT_RESULT_CODE
+
+    root = Path(formation_env.__file__).parent
+    for rel in NOT_RESULT_CODE:
+        assert (root / rel).exists(), rel
+    # what computes an episode or its metrics is hashed
+    hashed = ("env.py", "vector.py", "sim/", "sensors/", "scenario/", "config/", "analysis/",
+              "policies.py", "experiments/rollout.py", "experiments/benchmark/cells.py",
+              "experiments/benchmark/sandbox.py", "wrappers/")
+    assert not any(h == e or h.startswith(e) for h in hashed for e in NOT_RESULT_CODE if e.endswith("/") or h == e)

@@ -205,3 +205,35 @@ def test_config_and_ablation_options_reach_the_controller(tmp_path, monkeypatch)
     assert (
         'Policy: `thesis-estimator` {"estimator": "appendix", "c2": 2.9, "v_min": 0.02}' in index.read_text()
     )
+
+
+def test_the_report_compares_learned_policies_with_the_controller(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from formation_env.experiments import reproduce as module
+
+    monkeypatch.setitem(module.COMPARISON, "scenarios", "thesis/addition")
+    monkeypatch.setitem(module.COMPARISON, "seeds", "0")
+    index = module.reproduce(tmp_path, only=["learned_vs_controller"], progress=False, log=lambda _: None)
+    text = index.read_text()
+    assert "## Learned policies vs the thesis controller" in text
+    rows = [line for line in text.splitlines() if line.startswith("| addition |")]
+    assert [row.split("|")[2].strip() for row in rows] == [
+        "`thesis`",
+        "`learned:join_near@learner+thesis`",
+        "`learned:formation`",
+    ]
+    cells = (tmp_path / "learned_vs_controller" / "cells.csv").read_text().splitlines()
+    assert len(cells) == 1 + 3
+    # the thesis row quotes the same steady RMS as the thesis experiment's own metrics
+    thesis = next(line for line in cells[1:] if line.startswith("thesis,"))
+    assert f"{float(thesis.split(',')[6]):.4f}" in rows[0]
+
+
+def test_without_the_models_the_comparison_is_skipped_and_said_so(tmp_path, monkeypatch):
+    from formation_env.experiments import reproduce as module
+
+    monkeypatch.setitem(module.COMPARISON, "policies", "learned:not_shipped")
+    lines = []
+    text = module.reproduce(tmp_path, only=["learned_vs_controller"], progress=False, log=lines.append).read_text()
+    assert "Skipped: --policies: learned:not_shipped" in text
+    assert lines and "skipped" in lines[0]

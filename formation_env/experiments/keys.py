@@ -26,7 +26,10 @@ no NaN) of these parts::
 * ``source_sha256`` of a package (:func:`source_digest`) covers every ``*.py`` file under the
   package's folder, in order of their POSIX paths relative to that folder, each hashed as
   ``path NUL bytes NUL``; ``__pycache__`` and symbolic links (``formation_env/_configs``) are
-  skipped. Editing any module of the environment or of the policy's package (for the shipped
+  skipped. For ``formation_env`` the modules that only orchestrate or present results and
+  never compute an episode are left out (:data:`NOT_RESULT_CODE`: the command line, the
+  drawings, the library adapters, report writers, the sweep's scheduling), so editing a
+  report's wording or adding an adapter keeps every result up to date. Editing any module of the environment or of the policy's package (for the shipped
   policies ``baselines``, e.g. its thesis controller) changes the key; moving the checkout
   does not.
 * The policy's package is the top-level package of its entry point's module
@@ -72,6 +75,7 @@ from formation_env.util.atomic import write_text_atomic
 __all__ = [
     "KEY_FILE",
     "KEY_VERSION",
+    "NOT_RESULT_CODE",
     "KeyStatus",
     "ResultKey",
     "file_digest",
@@ -86,7 +90,24 @@ __all__ = [
 #: File name of the stored key inside a result directory.
 KEY_FILE = "key.json"
 #: Version of the key's layout; changing what is hashed bumps it (and reruns everything).
-KEY_VERSION = 1
+KEY_VERSION = 2
+#: Paths under ``formation_env/`` (files, or folders ending in ``/``) outside the key's code
+#: hash: they schedule, draw or write results but never change an episode or its metrics.
+NOT_RESULT_CODE = (
+    "__main__.py",
+    "cli.py",
+    "viz/",
+    "integrations/",
+    "experiments/progress.py",
+    "experiments/report.py",
+    "experiments/reproduce.py",
+    "experiments/scan.py",
+    "experiments/benchmark/__init__.py",
+    "experiments/benchmark/plan.py",
+    "experiments/benchmark/report.py",
+    "experiments/benchmark/stats.py",
+    "experiments/benchmark/sweep.py",
+)
 _ENV_PACKAGE = "formation_env"
 _DEPENDENCIES = ("numpy", "pymunk")
 #: Libraries a trained model's actions also come from (keyed only for specs with a model).
@@ -119,12 +140,13 @@ class ResultKey:
         return json.dumps({"key": self.digest, "parts": self.parts}, indent=2, sort_keys=True) + "\n"
 
 
-def source_digest(folder: Path) -> str:
+def source_digest(folder: Path, exclude: tuple[str, ...] = ()) -> str:
     """SHA-256 hex of the ``*.py`` files under ``folder`` (or of one file), by relative path.
 
     Files are taken in order of their POSIX paths relative to ``folder``, each hashed as
     ``path NUL bytes NUL``; ``__pycache__`` and symbolic links are skipped, so the digest
-    depends on the sources only, not on where the folder is.
+    depends on the sources only, not on where the folder is. ``exclude``: relative paths of
+    files, or of folders when they end in ``/``, to leave out.
     """
     folder = Path(folder)
     if folder.is_file():
@@ -137,8 +159,11 @@ def source_digest(folder: Path) -> str:
                 path = Path(root, name)
                 if name.endswith(".py") and not path.is_symlink():
                     files.append((path.relative_to(folder).as_posix(), path))
+    def excluded(rel: str) -> bool:
+        return any(rel == e or (e.endswith("/") and rel.startswith(e)) for e in exclude)
+
     h = hashlib.sha256()
-    for rel, path in sorted(files):
+    for rel, path in sorted(f for f in files if not excluded(f[0])):
         h.update(rel.encode("utf-8") + b"\0")
         h.update(path.read_bytes() + b"\0")
     return h.hexdigest()
@@ -170,7 +195,8 @@ def _package_code_cached(package: str) -> tuple[str, str]:
     else:
         raise ValueError(f"package {package!r}: has no source files to key")
     distributions = packages_distributions().get(package, [])
-    return (_version(distributions[0]) if distributions else "unknown", source_digest(source))
+    exclude = NOT_RESULT_CODE if package == _ENV_PACKAGE else ()
+    return (_version(distributions[0]) if distributions else "unknown", source_digest(source, exclude))
 
 
 def _entry_package(entry_name: str) -> str:
