@@ -5,9 +5,10 @@
     ``config.yaml`` (the resolved scenario), the figures and an animation in ``DIR``.
 ``formation-env reproduce [--out runs/thesis] [--only NAME ...]``
     every scenario of ``configs/thesis/`` plus the estimator ablation, and ``index.md``.
-``formation-env benchmark --policies SPEC[,SPEC...] --scenarios PATH|DIR[,...] --seeds 0-19 --out runs/bench [--jobs N] [--force]``
+``formation-env benchmark --policies SPEC[,SPEC...] --scenarios PATH|DIR[,...] --seeds 0-19 --out runs/bench [--jobs N] [--force] [--backend local|ray] [--address ADDR]``
     every policy on every scenario with every seed (:mod:`formation_env.experiments.benchmark`):
     ``cells.csv``, ``summary.csv``, ``summary.md`` and ``figures/``; resumes a killed sweep.
+    ``--backend ray`` runs the cells as Ray tasks (:mod:`formation_env.integrations.ray_sweep`).
 ``formation-env scan [--robots N] [--out FILE.png]``
     one robot's scan of a small lattice.
 
@@ -138,9 +139,17 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     def log(line: str) -> None:
         print(f"formation-env: {line}", file=sys.stderr)
 
+    runner = None
+    if args.backend == "ray":
+        from formation_env.integrations.ray_sweep import ray_runner  # ray: the optional 'ray' extra
+
+        runner = ray_runner(args.address, num_cpus=args.jobs)
+    elif args.address is not None:
+        raise CliError("--address: only with --backend ray")
     result = run_sweep(
         plan,
         Path(args.out),
+        runner=runner,
         jobs=args.jobs,
         force=args.force,
         progress=not args.quiet,
@@ -241,6 +250,19 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--out", default="runs/bench", help="output folder (default runs/bench)")
     bench.add_argument(
         "--jobs", type=_jobs, default=None, help="worker processes (default: the number of cores)"
+    )
+    bench.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: worker processes on this machine (default); ray: one Ray task per cell "
+        "(needs the 'ray' extra), on a local Ray instance or the cluster at --address",
+    )
+    bench.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: a running Ray head (HOST:PORT from `ray start --head`, or auto); "
+        "default: start a local instance with --jobs CPUs",
     )
     bench.add_argument("--force", action="store_true", help="run every cell again, even up-to-date ones")
     bench.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 import formation_env
-
 from formation_env.config import CONFIG_DIR, load_config
 from formation_env.experiments.keys import (
     KEY_FILE,
@@ -133,7 +132,20 @@ def test_the_env_code_hash_leaves_out_only_orchestration_and_presentation():
     for rel in NOT_RESULT_CODE:
         assert (root / rel).exists(), rel
     # what computes an episode or its metrics is hashed
-    hashed = ("env.py", "vector.py", "sim/", "sensors/", "scenario/", "config/", "analysis/",
-              "policies.py", "experiments/rollout.py", "experiments/benchmark/cells.py",
-              "experiments/benchmark/sandbox.py", "wrappers/")
-    assert not any(h == e or h.startswith(e) for h in hashed for e in NOT_RESULT_CODE if e.endswith("/") or h == e)
+    hashed = (
+        "env.py",
+        "vector.py",
+        "sim/",
+        "sensors/",
+        "scenario/",
+        "config/",
+        "analysis/",
+        "policies.py",
+        "experiments/rollout.py",
+        "experiments/benchmark/cells.py",
+        "experiments/benchmark/sandbox.py",
+        "wrappers/",
+    )
+    assert not any(
+        h == e or h.startswith(e) for h in hashed for e in NOT_RESULT_CODE if e.endswith("/") or h == e
+    )

@@ -35,9 +35,9 @@ ALLOWED: dict[str, frozenset[str]] = {
     "vector": frozenset({*_CORE, "env"}),
     "wrappers": frozenset({*_CORE, "env", "vector", "policies"}),
     "policies": frozenset({"config", "sim", "util"}),
-    "integrations": frozenset({*_CORE, "env", "vector", "wrappers", "policies"}),
+    "integrations": frozenset({*_CORE, "env", "vector", "wrappers", "policies", "experiments"}),
     "experiments": frozenset({*_CORE, "env", "vector", "wrappers", "analysis", "viz", "policies"}),
-    "cli": frozenset({"experiments", "config", "policies", "util"}),
+    "cli": frozenset({"experiments", "config", "policies", "util", "integrations"}),
     "root": frozenset({"config", "env", "vector", "cli"}),
     # experiments: baselines.learned judges models with experiments.learner_eval
     "baselines": frozenset(

@@ -234,6 +234,8 @@ def test_without_the_models_the_comparison_is_skipped_and_said_so(tmp_path, monk
 
     monkeypatch.setitem(module.COMPARISON, "policies", "learned:not_shipped")
     lines = []
-    text = module.reproduce(tmp_path, only=["learned_vs_controller"], progress=False, log=lines.append).read_text()
+    text = module.reproduce(
+        tmp_path, only=["learned_vs_controller"], progress=False, log=lines.append
+    ).read_text()
     assert "Skipped: --policies: learned:not_shipped" in text
     assert lines and "skipped" in lines[0]

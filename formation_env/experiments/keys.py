@@ -159,6 +159,7 @@ def source_digest(folder: Path, exclude: tuple[str, ...] = ()) -> str:
                 path = Path(root, name)
                 if name.endswith(".py") and not path.is_symlink():
                     files.append((path.relative_to(folder).as_posix(), path))
+
     def excluded(rel: str) -> bool:
         return any(rel == e or (e.endswith("/") and rel.startswith(e)) for e in exclude)
 

@@ -41,7 +41,17 @@ from formation_env.experiments.benchmark.report import write_outputs
 from formation_env.experiments.keys import result_key
 from formation_env.util.atomic import make_directories, write_text_atomic
 
-__all__ = ["CELLS_FOLDER", "SweepResult", "cell_path", "check_plan", "plan_cells", "read_cell", "run_sweep"]
+__all__ = [
+    "CELLS_FOLDER",
+    "SweepResult",
+    "cell_path",
+    "check_plan",
+    "plan_cells",
+    "read_cell",
+    "run_local",
+    "run_sweep",
+    "timed_cell",
+]
 
 #: Folder of the per-cell files inside a sweep's output.
 CELLS_FOLDER = "cells"
@@ -125,7 +135,11 @@ def _skipped_lines(skipped: dict[tuple[str, str], str]) -> list[str]:
     lines = []
     for (policy, reason), names in groups.items():
         where = names[0] if len(names) == 1 else f"{len(names)} scenarios ({', '.join(names)})"
-        text = reason.replace("SCENARIO", names[0]) if len(names) == 1 else reason.replace("scenario SCENARIO", "the scenario")
+        text = (
+            reason.replace("SCENARIO", names[0])
+            if len(names) == 1
+            else reason.replace("scenario SCENARIO", "the scenario")
+        )
         lines.append(f"{policy} does not apply to {where}, not run: {text}")
     return lines
 
@@ -162,7 +176,8 @@ def _write_cell(out: Path, cell: Cell, row: dict[str, Any], wall_time: float) ->
     write_text_atomic(cell_path(out, cell), json.dumps(record, indent=1, allow_nan=False) + "\n")
 
 
-def _timed_cell(cell: Cell) -> tuple[dict[str, Any], float]:
+def timed_cell(cell: Cell) -> tuple[dict[str, Any], float]:
+    """(row, wall time in s) of one cell (what a worker runs)."""
     start = time.perf_counter()
     row = run_cell(cell)
     return row, time.perf_counter() - start
@@ -173,11 +188,11 @@ def run_local(cells: list[Cell], jobs: int, on_done: Callable[[Cell, dict[str, A
     ``on_done(cell, row, wall_time)`` in this process as each one finishes."""
     if jobs <= 1 or len(cells) <= 1:
         for cell in cells:
-            on_done(cell, *_timed_cell(cell))
+            on_done(cell, *timed_cell(cell))
         return
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=context) as pool:
-        pending: dict[Future, Cell] = {pool.submit(_timed_cell, cell): cell for cell in cells}
+        pending: dict[Future, Cell] = {pool.submit(timed_cell, cell): cell for cell in cells}
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)

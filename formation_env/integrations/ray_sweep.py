@@ -1,0 +1,130 @@
+"""Benchmark cells as Ray tasks: ``formation-env benchmark --backend ray [--address ADDR]``.
+
+:func:`ray_runner` returns a runner for :func:`formation_env.experiments.benchmark.run_sweep`:
+every missing cell becomes one Ray task (``num_cpus=1``), and as each task finishes its row
+comes back to the driver, which writes the cell file exactly as the local backend does
+(atomically, keyed by its input hash). So a sweep started on one backend resumes on the
+other, a mix of local and Ray cells gives the same ``cells.csv``, and an interrupted driver
+loses only the cells in flight.
+
+* **Where**: without ``address`` a local Ray instance is started for the sweep, sized to the
+  machine (``num_cpus`` = the core count, no dashboard) and shut down after it. With
+  ``address`` (``HOST:PORT`` of a head started by ``ray start --head``, or ``auto``) the
+  driver joins that cluster and leaves it running; every node must have this project
+  installed (the same version: a cell's key names the code).
+* **Dead workers**: a task whose worker process dies (killed, out of memory, a lost node) is
+  retried by Ray up to ``max_retries`` times, so the cell is not lost; an exception raised by
+  the cell itself is not retried and stops the sweep, as it does locally.
+* **Bad address**: ``HOST:PORT`` where nothing listens raises :class:`RayUnavailable` after a
+  2-second connection attempt, before Ray is asked (Ray itself would keep retrying).
+
+Ray is imported only when a runner is made; ``import formation_env`` never imports it.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from collections.abc import Callable
+from typing import Any
+
+from formation_env.experiments.benchmark.cells import Cell
+from formation_env.experiments.benchmark.sweep import timed_cell
+
+__all__ = ["RayUnavailable", "check_address", "ray_runner"]
+
+#: Retries of a cell whose worker died (Ray's ``max_retries``).
+MAX_RETRIES = 3
+_CONNECT_TIMEOUT = 2.0  # s
+
+
+class RayUnavailable(ValueError):
+    """Ray is not installed, or nothing listens at ``--address``; ``str()`` is one line."""
+
+
+def check_address(address: str, timeout: float = _CONNECT_TIMEOUT) -> None:
+    """Raise :class:`RayUnavailable` unless something accepts a TCP connection at ``address``
+    (``HOST:PORT`` or ``ray://HOST:PORT``; ``auto`` is left to Ray)."""
+    if address == "auto":
+        return
+    bare = address.split("://", 1)[-1]
+    host, colon, port = bare.rpartition(":")
+    if not colon or not host or not port.isdigit():
+        raise RayUnavailable(f"--address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379) or auto")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise RayUnavailable(
+            f"--address {address}: no Ray head answers there ({exc.strerror or exc}); start one with "
+            "`ray start --head` and pass the address it prints"
+        ) from None
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError as exc:
+        raise RayUnavailable(
+            f"--backend ray needs Ray: install formation-env[ray] (the 'ray' extra) ({exc})"
+        ) from None
+    return ray
+
+
+def ray_runner(
+    address: str | None = None,
+    *,
+    num_cpus: int | None = None,
+    max_retries: int = MAX_RETRIES,
+    cell_function: Callable[[Cell], tuple[dict[str, Any], float]] = timed_cell,
+) -> Callable[[list[Cell], Callable[[Cell, dict[str, Any], float], None]], None]:
+    """A ``run_sweep`` runner that runs cells as Ray tasks (module docstring).
+
+    Args:
+        address: a running cluster's head (``HOST:PORT``, ``auto``); None = a local instance
+            for the sweep.
+        num_cpus: CPUs of the local instance (default: the core count); ignored with
+            ``address``.
+        max_retries: retries of a cell whose worker died.
+        cell_function: what a task runs for a cell (``(row, wall_time)``; tests substitute one).
+
+    Raises:
+        RayUnavailable: Ray is not installed, or ``address`` does not answer (raised here,
+            before any cell runs).
+    """
+    ray = _import_ray()
+    if address is not None:
+        check_address(address)
+
+    def run(cells: list[Cell], on_done: Callable[[Cell, dict[str, Any], float], None]) -> None:
+        started = not ray.is_initialized()
+        if started:
+            if address is None:
+                ray.init(
+                    address="local",  # a new instance, even if `ray start` runs one here
+                    num_cpus=num_cpus or os.cpu_count() or 1,
+                    include_dashboard=False,
+                    log_to_driver=False,
+                    configure_logging=False,
+                )
+            else:
+                ray.init(address=address, log_to_driver=False, configure_logging=False)
+        pending: dict[Any, Cell] = {}
+        try:
+            task = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(cell_function)
+            pending.update({task.remote(cell): cell for cell in cells})
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                for ref in done:
+                    cell = pending.pop(ref)
+                    row, wall_time = ray.get(ref)
+                    on_done(cell, row, wall_time)
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+        finally:
+            if started:
+                ray.shutdown()
+
+    return run

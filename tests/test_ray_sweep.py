@@ -1,0 +1,145 @@
+"""``formation-env benchmark --backend ray``: cells as Ray tasks on a real local Ray instance
+(``num_cpus=2``, started here, shut down after), checked against the local backend's CSVs."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from formation_env import cli  # noqa: E402
+from formation_env.experiments.benchmark import SweepPlan, parse_policies, parse_scenarios, run_sweep  # noqa: E402
+from formation_env.experiments.benchmark.sweep import timed_cell  # noqa: E402
+from formation_env.integrations.ray_sweep import ray_runner  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray.init(
+        address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False
+    )
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture
+def scenario(tmp_path) -> str:
+    text = (ROOT / "configs" / "thesis" / "basic_4_lab.yaml").read_text()
+    path = tmp_path / "short.yaml"
+    path.write_text(text.replace("name: basic_4_lab", "name: short") + "\nworld: {max_time: 3.0}\n")
+    return str(path)
+
+
+def _plan(scenario: str, seeds=(0, 1)) -> SweepPlan:
+    return SweepPlan(parse_policies("thesis,zero"), parse_scenarios(scenario), tuple(seeds))
+
+
+def test_ray_cells_give_the_local_csv_and_mix_with_local_ones(local_ray, scenario, tmp_path):
+    local = run_sweep(_plan(scenario), tmp_path / "local", jobs=1, progress=False, figures=False)
+    on_ray = run_sweep(
+        _plan(scenario, (0,)), tmp_path / "mixed", runner=ray_runner(), progress=False, figures=False
+    )
+    assert on_ray.ran == 2
+    # resume on the other backend: seed 0's cells came from Ray, seed 1's run here
+    mixed = run_sweep(_plan(scenario), tmp_path / "mixed", jobs=1, progress=False, figures=False)
+    assert (mixed.ran, mixed.reused) == (2, 2)
+    assert (tmp_path / "mixed" / "cells.csv").read_bytes() == (local.out / "cells.csv").read_bytes()
+    everything = run_sweep(
+        _plan(scenario), tmp_path / "ray", runner=ray_runner(), progress=False, figures=False
+    )
+    assert everything.ran == 4
+    assert (tmp_path / "ray" / "cells.csv").read_bytes() == (local.out / "cells.csv").read_bytes()
+    assert ray.is_initialized()  # a runner leaves an instance it did not start running
+
+
+def test_a_killed_worker_loses_no_cell(local_ray, scenario, tmp_path):
+    marks = tmp_path / "marks"
+    marks.mkdir()
+
+    def dies_once(cell):
+        mark = Path(marks) / f"{cell.policy}-{cell.seed}"
+        if not mark.exists():
+            mark.write_text(str(os.getpid()))
+            os._exit(1)  # the worker process dies mid-task, as if killed
+        return timed_cell(cell)
+
+    result = run_sweep(
+        _plan(scenario),
+        tmp_path / "ray",
+        runner=ray_runner(cell_function=dies_once),
+        progress=False,
+        figures=False,
+    )
+    assert result.ran == 4 and len(list(marks.iterdir())) == 4  # every cell's first worker died
+    local = run_sweep(_plan(scenario), tmp_path / "local", jobs=1, progress=False, figures=False)
+    assert (tmp_path / "ray" / "cells.csv").read_bytes() == (local.out / "cells.csv").read_bytes()
+
+
+def test_the_cli_runs_a_two_cell_sweep_on_ray(scenario, tmp_path, capsys):
+    args = ["benchmark", "--quiet", "--policies", "thesis", "--scenarios", scenario, "--seeds", "0-1"]
+    assert cli.main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray", "--jobs", "2"]) == 0
+    assert "2 cells (2 run, 0 reused)" in capsys.readouterr().out
+    assert cli.main([*args, "--out", str(tmp_path / "local"), "--jobs", "1"]) == 0
+    assert (tmp_path / "ray" / "cells.csv").read_bytes() == (tmp_path / "local" / "cells.csv").read_bytes()
+
+
+def test_an_address_where_nothing_listens_is_one_line_and_exit_2(tmp_path):
+    import socket
+
+    with socket.socket() as s:  # a port that was free a moment ago
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "out"
+    start = time.monotonic()
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "formation_env",
+            "benchmark",
+            "--policies",
+            "thesis",
+            "--scenarios",
+            "thesis/basic_4",
+            "--seeds",
+            "0",
+            "--out",
+            str(out),
+            "--backend",
+            "ray",
+            "--address",
+            f"127.0.0.1:{port}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert time.monotonic() - start < 30
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"127.0.0.1:{port}" in lines[0] and "ray start --head" in lines[0]
+    assert not out.exists()
+    assert (
+        cli.main(
+            [
+                "benchmark",
+                "--policies",
+                "thesis",
+                "--scenarios",
+                "thesis/basic_4",
+                "--out",
+                str(out),
+                "--address",
+                "127.0.0.1:1",
+            ]
+        )
+        == 2
+    )  # --address without --backend ray
