@@ -1,0 +1,337 @@
+"""RLlib: the MultiAgentEnv against the ParallelEnv over whole churn episodes, RLlib's env
+checker, PPO iterations on a real local Ray instance, and ``train.py --backend rllib`` end to
+end (fresh run, resume, an unreachable ``--address``, refused tasks)."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ray")
+
+from formation_env import parallel_env
+from formation_env.integrations.rllib import (
+    ENV_NAME,
+    FormationMultiAgentEnv,
+    learner_agents,
+    make_env,
+    register,
+    role_policy_mapping,
+    shared_policy_mapping,
+)
+from formation_env.wrappers.observation import encode_objects_batch
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: A 4-second churn episode with several joins and leaves (the shipped ones last 40-90 s).
+SHORT_CHURN = {
+    "name": "short_churn",
+    "world": {"max_time": 4.0},
+    "agents": {"lattice": {"n": 4, "jitter": 0.1}},
+    "events": [
+        {
+            "type": "random",
+            "join_rate": 2.0,
+            "leave_rate": 1.0,
+            "max_joins": 3,
+            "max_leaves": 2,
+            "start": 0.5,
+            "stop": 3.5,
+            "join_mode": "lattice",
+            "leave_mode": "exit",
+        }
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """A real local Ray instance for this module (2 CPUs), shut down afterwards."""
+    import ray
+
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    register()
+    yield ray
+    ray.shutdown()
+
+
+def _run_side_by_side(config, seed: int, observation: str = "scan") -> dict[str, int]:
+    """Step the MultiAgentEnv and the ParallelEnv with the same seed and random actions over
+    a whole episode, checking RLlib's episode semantics step by step; returns counts."""
+    env = FormationMultiAgentEnv(config, observation=observation)
+    ref = parallel_env(config, lean_infos=True, num_threads=1)
+    obs, _ = env.reset(seed=seed)
+    ref_obs, _ = ref.reset(seed=seed)
+    assert list(obs) == list(ref_obs) == ref.agents == env.agents
+    rng = np.random.default_rng(seed)
+    alive, gone = set(obs), set()
+    counts = {"steps": 0, "joins": 0, "leaves": 0}
+
+    def expect(observations, reference) -> None:
+        for agent, value in observations.items():
+            assert env.observation_spaces[agent].contains(value), agent
+            want = reference[agent]
+            if observation == "objects":
+                want = encode_objects_batch(want[None], env.objects, env.no_return)[0]
+            np.testing.assert_array_equal(value, want)
+
+    expect(obs, ref_obs)
+    while True:
+        actions = {a: rng.uniform(-0.8, 0.8, 2).astype(np.float32) for a in alive}
+        obs, rewards, terminateds, truncateds, _ = env.step(actions)
+        ref_obs, ref_rewards, ref_term, ref_trunc, _ = ref.step(actions)
+        counts["steps"] += 1
+        assert "__all__" in terminateds and "__all__" in truncateds
+        assert list(obs) == list(ref_obs)  # joiners included, in the step they spawn
+        assert set(rewards) == set(obs) == set(terminateds) - {"__all__"} == set(truncateds) - {"__all__"}
+        assert rewards == pytest.approx(ref_rewards)
+        expect(obs, ref_obs)
+        joined = set(obs) - alive
+        assert not joined & gone, "an id came back after it left"
+        counts["joins"] += len(joined)
+        for agent in joined:  # a joiner is new to the ParallelEnv too: not an agent before
+            assert agent in env.possible_agents
+        left = {a for a in obs if terminateds[a]}
+        assert left == {a for a in ref_obs if ref_term[a]}
+        counts["leaves"] += len(left)
+        gone |= left
+        alive = (alive | joined) - left
+        assert set(env.agents) == set(ref.agents) == (set() if truncateds["__all__"] else alive)
+        if terminateds["__all__"] or truncateds["__all__"]:
+            assert not ref.agents
+            assert truncateds["__all__"] == any(ref_trunc.values())
+            break
+        assert ref.agents
+    return counts
+
+
+def test_core_imports_no_ray() -> None:
+    probe = textwrap.dedent(
+        """
+        import sys
+        import formation_env, formation_env.integrations, formation_env.wrappers
+        env = formation_env.parallel_env("examples/random_churn")
+        env.reset(seed=0)
+        print(",".join(sorted(m for m in sys.modules if m.split(".")[0] == "ray")))
+        """
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=ROOT
+    )
+    assert result.stdout.strip() == ""
+
+
+def test_whole_churn_episode_matches_the_parallel_env() -> None:
+    counts = _run_side_by_side("examples/random_churn", seed=3)
+    assert counts["steps"] == 900  # 90 s
+    assert counts["joins"] >= 1 and counts["leaves"] >= 1
+
+
+def test_objects_encoding_as_the_sb3_formation_task() -> None:
+    counts = _run_side_by_side(SHORT_CHURN, seed=1, observation="objects")
+    assert counts["joins"] >= 1 and counts["leaves"] >= 1
+    env = FormationMultiAgentEnv(SHORT_CHURN, observation={"encoding": "objects", "objects": 4})
+    assert env.observation_spaces["nexus_1"].shape == (12,)
+    assert set(env.observation_spaces) == set(env.action_spaces) == set(env.possible_agents)
+
+
+def test_everyone_leaving_terminates_the_episode() -> None:
+    config = {
+        **SHORT_CHURN,
+        "world": {"max_time": 30.0},
+        "agents": {"lattice": {"n": 2, "jitter": 0.0}},
+        "events": [
+            {"type": "despawn", "name": "nexus_1", "time": 0.3},
+            {"type": "despawn", "name": "nexus_2", "time": 0.5},
+        ],
+    }
+    env = FormationMultiAgentEnv(config)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        obs, _, terminateds, truncateds, _ = env.step({})
+        steps += 1
+        if terminateds["__all__"] or steps == 10:
+            break
+    assert steps == 5 and list(obs) == ["nexus_2"] and terminateds["nexus_2"] and not truncateds["__all__"]
+
+
+def test_rllib_env_checker_passes() -> None:
+    from ray.rllib.utils.pre_checks.env import check_multiagent_environments
+
+    check_multiagent_environments(
+        make_env({"config": "train/scenarios/churn_train.yaml", "observation": "objects"})
+    )
+    check_multiagent_environments(FormationMultiAgentEnv("examples/random_churn"))
+
+
+def test_bad_observation_option() -> None:
+    with pytest.raises(ValueError, match="observation: 'pixels'"):
+        FormationMultiAgentEnv("thesis/basic_4", observation="pixels")
+
+
+def test_policy_mappings() -> None:
+    assert shared_policy_mapping("nexus_7", None) == "shared"
+    mapping = role_policy_mapping("thesis/addition")  # policy.learner: nexus_2
+    assert [mapping(a) for a in ("nexus_1", "nexus_2", "nexus_3")] == ["others", "learner", "others"]
+    joiners = learner_agents("examples/random_churn")  # no learner named: the robots that join
+    assert joiners == {"nexus_7", "nexus_8", "nexus_9", "nexus_10"}
+    import pickle
+
+    assert pickle.loads(pickle.dumps(mapping))("nexus_2") == "learner"
+
+
+def test_ppo_iterations_with_a_shared_policy(ray_instance) -> None:
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+    config = (
+        PPOConfig()
+        .environment(ENV_NAME, env_config={"config": SHORT_CHURN, "observation": "objects"})
+        .env_runners(num_env_runners=1, num_envs_per_env_runner=1, rollout_fragment_length="auto")
+        .learners(num_learners=0)
+        .multi_agent(policies={"shared"}, policy_mapping_fn=shared_policy_mapping)
+        .training(train_batch_size_per_learner=120, minibatch_size=64, num_epochs=1, lr=3e-4)
+        .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=[32, 32]))
+        .debugging(seed=0)
+    )
+    algo = config.build_algo()
+    try:
+        started = time.perf_counter()
+        results = [algo.train() for _ in range(2)]
+        elapsed = time.perf_counter() - started
+    finally:
+        algo.stop()
+    runners = results[-1]["env_runners"]
+    assert runners["num_env_steps_sampled_lifetime"] >= 240
+    sampled = set(runners["num_agent_steps_sampled_lifetime"])
+    assert sampled - {"nexus_1", "nexus_2", "nexus_3", "nexus_4"}, "no joiner was sampled"
+    assert runners["num_episodes_lifetime"] >= 4  # 40-step episodes
+    stats = results[-1]["learners"]["shared"]
+    assert np.isfinite(stats["total_loss"])
+    print(f"2 PPO iterations: {elapsed:.1f} s, {runners['num_env_steps_sampled_lifetime']:.0f} env steps")
+
+
+# --------------------------------------------------------------------------- train.py --backend rllib
+TINY = [
+    "--set", "num_worlds=1",
+    "--set", "hyperparameters.n_steps=40",
+    "--set", "hyperparameters.batch_size=40",
+    "--set", "hyperparameters.n_epochs=1",
+    "--set", "network.net_arch=[32,32]",
+    "--set", "scenario_overrides=[world.max_time=4.0]",
+    "--set", f"evaluation.churn={json.dumps(SHORT_CHURN)}",
+    "--set", "evaluation.validation_seeds=[10000,10001]",
+    "--set", "evaluation.test_seeds=[20000,20002]",
+    "--set", "evaluation.scenarios=[thesis/basic_4]",
+    "--set", "evaluation.every=960",
+    "--set", "checkpoint.every=960",
+]  # fmt: skip
+
+
+def _train_py(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "PYTHONHASHSEED": "0"}
+    return subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env=env,
+    )
+
+
+def test_train_py_rllib_end_to_end_and_resume(tmp_path) -> None:
+    out = tmp_path / "run"
+    # 12 possible agents in churn_train: 960 rows = 80 env steps = 2 iterations of 40.
+    done = _train_py(
+        "--config",
+        "formation",
+        "--backend",
+        "rllib",
+        "--out",
+        str(out),
+        "--total-timesteps",
+        "960",
+        "--quiet",
+        *TINY,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "formation (rllib): 960 rows (80 env steps" in done.stdout
+    for name in ("config.yaml", "rllib.json", "eval.json", "learning_curve.csv"):
+        assert (out / name).is_file(), name
+    first = out / "checkpoints" / "step_960"
+    assert (first / "rllib_checkpoint.json").is_file()
+    assert json.loads((first / "state.json").read_text())["iterations"] == 2
+    report = json.loads((out / "eval.json").read_text())
+    assert report["backend"] == "rllib" and set(report["results"]) == {"learned", "thesis"}
+    assert report["results"]["learned"]["churn"]["summary"]["episodes"] == 2
+    assert report["results"]["thesis"]["thesis/basic_4"]["steady_rms"] > 0
+    settings = json.loads((out / "rllib.json").read_text())
+    assert settings["ppo"]["train_batch_size_per_learner"] == 40 and settings["slots"] == 12
+    assert settings["not_mapped"] == ["normalize.observations", "normalize.rewards"]
+
+    again = _train_py(
+        "--resume", "--out", str(out), "--backend", "rllib", "--total-timesteps", "1440", "--quiet"
+    )
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "1440 rows (120 env steps" in again.stdout
+    assert json.loads((out / "checkpoints" / "step_1440" / "state.json").read_text())["iterations"] == 3
+    assert [row.split(",")[0] for row in (out / "learning_curve.csv").read_text().splitlines()[1:]] == [
+        "0",
+        "960",
+        "1440",
+    ]
+    # The SB3 backend refuses to resume it, naming the backend.
+    sb3 = _train_py("--resume", "--out", str(out))
+    assert sb3.returncode == 2 and "--backend rllib" in sb3.stderr
+
+
+def test_unreachable_address_exits_2_with_one_line(tmp_path) -> None:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]  # closed again below: nothing listens there
+    started = time.perf_counter()
+    result = _train_py(
+        "--config", "formation", "--backend", "rllib", "--address", f"127.0.0.1:{port}",
+        "--out", str(tmp_path / "run"), timeout=60,
+    )  # fmt: skip
+    elapsed = time.perf_counter() - started
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"train.py: error: --address 127.0.0.1:{port}:"), (
+        result.stderr
+    )
+    assert elapsed < 30
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--config", "join_near", "--backend", "rllib"], "--backend rllib trains task formation only"),
+        (["--config", "formation", "--address", "auto"], "--address needs --backend rllib"),
+        (
+            ["--config", "formation", "--backend", "rllib", "--set", "hyperparameters.target_kl=0.01"],
+            "target_kl",
+        ),
+        (["--config", "formation", "--backend", "rllib", "--address", "nohost"], "expected HOST:PORT"),
+    ],
+)
+def test_bad_requests_exit_2(tmp_path, capsys, args, message) -> None:
+    from baselines.learned.cli import main
+
+    assert main([*args, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "run").exists()
