@@ -61,6 +61,7 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
     ("formation_env.experiments.runner", "formation_env.viz.plots"): "matplotlib is optional",
     ("formation_env.experiments.runner", "formation_env.viz.animation"): "pygame is optional",
     ("formation_env.experiments.scan", "formation_env.viz.scan_plot"): "matplotlib is optional",
+    ("baselines.learned.rllib_trainer", "formation_env.integrations.rllib"): "ray is optional",
 }
 
 #: Third-party packages only ``integrations`` and ``baselines`` may import.

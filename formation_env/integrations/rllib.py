@@ -41,7 +41,7 @@ Episode semantics (what RLlib's ``MultiAgentEpisode`` sees):
   (bool), so episodes stay small (``lean_infos=False`` gives positions, neighbours, events).
 * ``reset(seed=s)`` gives the ParallelEnv's episode for seed ``s`` bit for bit;
   ``reset(seed=None)`` continues the env's generator (RLlib seeds only the first reset of each
-  env runner when ``config.debugging(seed=...)`` is set).
+  env runner, with ``seed + worker_index``, when ``config.debugging(seed=...)`` is set).
 
 Example (no Ray cluster needed to step the env; training: ``train.py --backend rllib``)::
 
@@ -81,6 +81,7 @@ import numpy as np
 from gymnasium import spaces
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
 
+from formation_env.config import load_config
 from formation_env.config.loader import CONFIG_DIR
 from formation_env.env import FormationParallelEnv
 from formation_env.wrappers.observation import ENCODINGS, encode_objects_batch
@@ -118,7 +119,9 @@ class FormationMultiAgentEnv(MultiAgentEnv):
             accepted too.
         objects: nearest objects per scan with ``"objects"``.
         lean_infos: keep only ``collision`` in the infos (the ParallelEnv's argument).
-        lidar_backend, num_threads: the ParallelEnv's arguments.
+        lidar_backend: the ParallelEnv's argument.
+        num_threads: threads of the compiled scan of a big world (the ParallelEnv's argument);
+            1 by default here, since Ray runs many envs side by side.
         **sections: top-level config sections deep-merged over ``config``.
 
     Raises:
@@ -227,8 +230,6 @@ def learner_agents(config: Any) -> frozenset[str]:
     through an event (``possible_agents`` minus the initial robots)."""
     cfg = config if hasattr(config, "possible_agents") and hasattr(config, "policy") else None
     if cfg is None:
-        from formation_env.config import load_config
-
         cfg = load_config(config)
     learner = cfg.policy.learner
     if learner is not None:
