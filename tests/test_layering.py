@@ -67,6 +67,7 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
         "formation_env.viz.benchmark_plot",
     ): "matplotlib is optional",
     ("formation_env.experiments.benchmark.report", "formation_env.viz.figure_io"): "matplotlib is optional",
+    ("baselines.learned.rllib_trainer", "formation_env.integrations.rllib"): "ray is optional",
 }
 
 #: Third-party packages only ``integrations`` and ``baselines`` may import.
