@@ -68,6 +68,7 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
     ): "matplotlib is optional",
     ("formation_env.experiments.benchmark.report", "formation_env.viz.figure_io"): "matplotlib is optional",
     ("baselines.learned.rllib_trainer", "formation_env.integrations.rllib"): "ray is optional",
+    ("formation_env.cli", "formation_env.integrations.ray_sweep"): "ray is optional",
 }
 
 #: Third-party packages only ``integrations`` and ``baselines`` may import.
