@@ -15,7 +15,35 @@ only the sensor spec, control period, action bound and each agent's own desired 
 the env, never positions. ``baselines`` imports ``formation_env``, never the reverse.
 """
 
-from baselines.base import PerAgentPolicy, Policy
+#: Modules of this package that train models but never act, left out of the code hash of
+#: result keys (:mod:`formation_env.experiments.keys`): retraining code changes no result.
+#: ``tests/test_keys.py`` checks that building and running every registered policy imports
+#: none of them.
+NOT_RESULT_CODE = tuple(
+    f"learned/{name}.py"
+    for name in (
+        "algorithms",
+        "callbacks",
+        "checkpoints",
+        "cli",
+        "config",
+        "curve",
+        "envs",
+        "evaluation",
+        "formation",
+        "masked",
+        "outputs",
+        "preflight",
+        "ray_session",
+        "rllib_trainer",
+        "rundir",
+        "signals",
+        "timing",
+        "trainer",
+    )
+)
+
+from baselines.base import PerAgentPolicy, Policy  # noqa: E402
 from baselines.thesis import (
     AppendixEstimator,
     CorrectedEstimator,
@@ -35,6 +63,7 @@ from baselines.thesis import (
 from baselines.trivial import RandomPolicy, ZeroPolicy
 
 __all__ = [
+    "NOT_RESULT_CODE",
     "AppendixEstimator",
     "CorrectedEstimator",
     "DeadZoneMemory",

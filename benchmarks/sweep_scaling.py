@@ -24,7 +24,13 @@ import time
 from pathlib import Path
 
 from benchmarks.timing import write_json_atomic
-from formation_env.experiments.benchmark import SweepPlan, parse_policies, parse_scenarios, parse_seeds, run_sweep
+from formation_env.experiments.benchmark import (
+    SweepPlan,
+    parse_policies,
+    parse_scenarios,
+    parse_seeds,
+    run_sweep,
+)
 
 POLICIES = "thesis,learned:formation"
 SCENARIOS = "thesis/basic_4_lab,thesis/addition_lab"
@@ -58,7 +64,12 @@ def measure(seeds: str = "0-11", rounds: int = 2, backends: tuple[str, ...] = ("
                 csv = text
                 print(f"{backend:5s} x{workers}: {times[(backend, workers)][-1]:.1f} s", flush=True)
     rows = [
-        {"backend": b, "workers": w, "median_s": round(statistics.median(t), 2), "rounds_s": [round(x, 2) for x in t]}
+        {
+            "backend": b,
+            "workers": w,
+            "median_s": round(statistics.median(t), 2),
+            "rounds_s": [round(x, 2) for x in t],
+        }
         for (b, w), t in times.items()
     ]
     return {"cells": plan.size, "policies": POLICIES, "scenarios": SCENARIOS, "seeds": seeds, "rows": rows}
@@ -76,7 +87,12 @@ def figure(result: dict, path: Path) -> Path:
         rows = [r for r in result["rows"] if r["backend"] == backend]
         ax.plot([r["workers"] for r in rows], [r["median_s"] for r in rows], "o-", label=backend)
         for r in rows:
-            ax.annotate(f"{r['median_s']:.0f} s", (r["workers"], r["median_s"]), textcoords="offset points", xytext=(6, 4))
+            ax.annotate(
+                f"{r['median_s']:.0f} s",
+                (r["workers"], r["median_s"]),
+                textcoords="offset points",
+                xytext=(6, 4),
+            )
     ax.set_xticks([1, 2])
     ax.set_xlabel("workers (CPUs)")
     ax.set_ylabel("sweep wall time, median (s)")
@@ -89,7 +105,9 @@ def figure(result: dict, path: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", type=Path, default=Path("benchmarks/sweep_scaling.json"))
     parser.add_argument("--figure", type=Path, default=Path("docs/figures/sweep_scaling.png"))
     parser.add_argument("--seeds", default="0-11")

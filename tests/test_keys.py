@@ -149,3 +149,27 @@ def test_the_env_code_hash_leaves_out_only_orchestration_and_presentation():
     assert not any(
         h == e or h.startswith(e) for h in hashed for e in NOT_RESULT_CODE if e.endswith("/") or h == e
     )
+
+
+def test_no_policy_imports_the_training_code_left_out_of_the_hash(tmp_path):
+    """Build and run every registered policy (and a shipped model) in a fresh process: none
+    of ``baselines.NOT_RESULT_CODE`` may be loaded, so leaving it out of keys is sound."""
+    pytest.importorskip("stable_baselines3")
+    script = (
+        "import sys, baselines, formation_env\n"
+        "from pathlib import Path\n"
+        "from formation_env.policies import make_policy, policy_names\n"
+        "env = formation_env.parallel_env('thesis/addition')\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "for name in [n for n in policy_names() if n != 'learned'] + ['learned:formation', "
+        "'learned:join_near@learner+thesis']:\n"
+        "    policy = make_policy(name, env)\n"
+        "    policy.reset(0)\n"
+        "    policy.act(obs)\n"
+        "root = Path(baselines.__file__).parent\n"
+        "loaded = {Path(m.__file__).relative_to(root).as_posix() for m in list(sys.modules.values())\n"
+        "          if getattr(m, '__file__', None) and Path(m.__file__).is_relative_to(root)}\n"
+        "print(sorted(loaded & set(baselines.NOT_RESULT_CODE)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

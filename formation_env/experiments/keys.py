@@ -29,7 +29,9 @@ no NaN) of these parts::
   skipped. For ``formation_env`` the modules that only orchestrate or present results and
   never compute an episode are left out (:data:`NOT_RESULT_CODE`: the command line, the
   drawings, the library adapters, report writers, the sweep's scheduling), so editing a
-  report's wording or adding an adapter keeps every result up to date. Editing any module of the environment or of the policy's package (for the shipped
+  report's wording or adding an adapter keeps every result up to date. A policy's package
+  may list its own such modules as ``NOT_RESULT_CODE`` (``baselines`` lists its training
+  code: retraining code is not acting code). Editing any module of the environment or of the policy's package (for the shipped
   policies ``baselines``, e.g. its thesis controller) changes the key; moving the checkout
   does not.
 * The policy's package is the top-level package of its entry point's module
@@ -59,6 +61,7 @@ True
 from __future__ import annotations
 
 import hashlib
+import importlib
 import importlib.util
 import json
 import os
@@ -196,7 +199,10 @@ def _package_code_cached(package: str) -> tuple[str, str]:
     else:
         raise ValueError(f"package {package!r}: has no source files to key")
     distributions = packages_distributions().get(package, [])
-    exclude = NOT_RESULT_CODE if package == _ENV_PACKAGE else ()
+    if package == _ENV_PACKAGE:
+        exclude = NOT_RESULT_CODE
+    else:  # a policy package may name its own modules that never act (training code)
+        exclude = tuple(getattr(importlib.import_module(package), "NOT_RESULT_CODE", ()))
     return (_version(distributions[0]) if distributions else "unknown", source_digest(source, exclude))
 
 
