@@ -15,6 +15,25 @@ only the sensor spec, control period, action bound and each agent's own desired 
 the env, never positions. ``baselines`` imports ``formation_env``, never the reverse.
 """
 
+from baselines.base import PerAgentPolicy, Policy
+from baselines.thesis import (
+    AppendixEstimator,
+    CorrectedEstimator,
+    DeadZoneMemory,
+    EstimatorOutput,
+    GradientLaw,
+    Neighbors,
+    Perception,
+    ThesisController,
+    estimates_neighbor,
+    gradient_velocity,
+    limit,
+    make_estimator,
+    perceive,
+    thesis_index_bearing,
+)
+from baselines.trivial import RandomPolicy, ZeroPolicy
+
 #: Modules of this package that train models but never act, left out of the code hash of
 #: result keys (:mod:`formation_env.experiments.keys`): retraining code changes no result.
 #: ``tests/test_keys.py`` checks that building and running every registered policy imports
@@ -42,25 +61,6 @@ NOT_RESULT_CODE = tuple(
         "trainer",
     )
 )
-
-from baselines.base import PerAgentPolicy, Policy  # noqa: E402
-from baselines.thesis import (
-    AppendixEstimator,
-    CorrectedEstimator,
-    DeadZoneMemory,
-    EstimatorOutput,
-    GradientLaw,
-    Neighbors,
-    Perception,
-    ThesisController,
-    estimates_neighbor,
-    gradient_velocity,
-    limit,
-    make_estimator,
-    perceive,
-    thesis_index_bearing,
-)
-from baselines.trivial import RandomPolicy, ZeroPolicy
 
 __all__ = [
     "NOT_RESULT_CODE",
