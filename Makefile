@@ -36,6 +36,7 @@ $(BENCH_STAMP): $(STAMP) pyproject.toml
 
 bench: $(BENCH_STAMP)
 	$(BIN)/python -m benchmarks.run --out benchmarks/results.json
+	$(BIN)/python -m benchmarks.sweep_scaling --out benchmarks/sweep_scaling.json --figure docs/figures/sweep_scaling.png
 
 # The README's training results (not part of `make test`; ~45 min per task on one core, two
 # tasks at a time on two cores): trains each task afresh into runs/<task>/, then copies the

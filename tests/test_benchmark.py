@@ -157,7 +157,7 @@ def _metrics(**changes) -> dict:
             {
                 "executed": True,
                 "resettling_time": 1.5,
-                "incumbent_max_displacement": {"a": 0.1, "b": 0.3},
+                "formation_max_displacement": {"a": 0.1, "b": 0.3},
                 "peak_abs_error_neighbor_edges": 0.2,
                 "peak_abs_error_remote_edges": float("nan"),
             },

@@ -572,3 +572,22 @@ def test_control_effort_constant_command():
     rec = make_recording(t, p, 0.8, commands=u, controlled=controlled)
     assert control_effort(rec)["per_agent"]["nexus_1"] == pytest.approx(0.05 * 2.1)
     assert control_effort(rec, control_dt=0.5)["per_agent"]["nexus_1"] == pytest.approx(0.125)
+
+
+def test_formation_displacement_leaves_out_robots_on_a_script():
+    rec = _event_scenario()
+    controlled = rec.controlled.copy()
+    controlled[:, 3] = False  # nexus_4 is on a scripted approach the whole time
+    scripted = make_recording(
+        rec.times,
+        rec.positions,
+        0.8,
+        controlled=controlled,
+        events=rec.events,
+        meta={**META, "neighbor_range": 1.0},
+    )
+    spawn = event_metrics(scripted, tol=0.05)[0]
+    assert spawn["incumbent_max_displacement"]["nexus_4"] == pytest.approx(0.02)
+    assert spawn["formation_max_displacement"] == pytest.approx(
+        {"nexus_1": 0.0, "nexus_2": 0.1, "nexus_3": 0.0}
+    )

@@ -217,17 +217,21 @@ def _edge_count(es: EdgeSeries, mask: NDArray[np.bool_]) -> int:
     return len(set(zip(lo.tolist(), hi.tolist(), strict=True)))
 
 
-def _incumbent_displacement(rec: Recording, rows: NDArray[np.intp], col: int | None) -> dict[str, float]:
-    """``{id: m}``: farthest each robot present at ``rows[0]`` (but ``col``) gets from there."""
+def _incumbent_displacement(
+    rec: Recording, rows: NDArray[np.intp], col: int | None, *, controlled_only: bool = False
+) -> dict[str, float]:
+    """``{id: m}``: farthest each robot present at ``rows[0]`` (but ``col``) gets from there;
+    ``controlled_only``: only the robots under policy control at ``rows[0]``."""
     if rows.size == 0:
         return {}
+    among = rec.controlled[rows[0]] if controlled_only else rec.present[rows[0]]
     offsets = rec.positions[rows] - rec.positions[rows[0]][None]
     d2 = np.sum(offsets**2, axis=-1)
     farthest = np.where(np.isnan(d2), -1.0, d2).max(axis=0)
     return {
         name: math.sqrt(farthest[k])
         for k, name in enumerate(rec.agents)
-        if k != col and rec.present[rows[0], k] and farthest[k] >= 0
+        if k != col and among[k] and farthest[k] >= 0
     }
 
 
@@ -259,6 +263,8 @@ def event_metrics(
       counted robot pairs each group had in the window (0: that peak is NaN);
     * ``resettling_time`` (s from the event, on the control grid);
     * ``incumbent_max_displacement`` (``{id: m}``): every other robot present at the event;
+      ``formation_max_displacement`` (``{id: m}``): the same for the other robots under policy
+      control at the event (the formation, without robots on a scripted approach or exit);
     * ``rigidity`` at the window's last row (dict, or None for an empty window).
     """
     mast = meta_float(rec, "mast_radius", mast_radius)
@@ -308,6 +314,7 @@ def event_metrics(
                 "edge_counts": {name: _edge_count(es, mask) for name, mask in groups.items()},
                 "resettling_time": settling_time(rec.times, series, tol, t_ev, t_next, grid),
                 "incumbent_max_displacement": _incumbent_displacement(rec, rows, col),
+                "formation_max_displacement": _incumbent_displacement(rec, rows, col, controlled_only=True),
                 "rigidity": (
                     rigidity(rec.positions[rows[-1]], mast, sensing_range, nodes[rows[-1]], rank_rtol)
                     if rows.size
@@ -343,6 +350,7 @@ def _not_executed_entry(event: Mapping[str, Any]) -> dict[str, Any]:
         edge_counts={"agent": 0, "neighbor": 0, "remote": 0},
         resettling_time=math.nan,
         incumbent_max_displacement={},
+        formation_max_displacement={},
         rigidity=None,
     )
     return entry

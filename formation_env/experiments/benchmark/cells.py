@@ -19,8 +19,8 @@ Row fields (``docs/metrics.md``, "Benchmark cells", defines each):
   ``collisions`` (collision onsets), ``min_gap`` (m, closest body-to-body gap);
 * ``events``, ``events_missed`` (scheduled but not executed), ``events_resettled``,
   ``resettling_time`` (s, mean over the re-settled events), and the disturbance an event
-  causes: ``peak_displacement`` (m, the farthest any other robot moved during an event's
-  window) and ``peak_edge_error`` (m, the largest ``|e|`` on the other robots' edges then).
+  causes: ``peak_displacement`` (m, the farthest any other robot under policy control at the
+  event moved during the event's window) and ``peak_edge_error`` (m, the largest ``|e|`` on the other robots' edges then).
 
 Undefined values are empty (None).
 """
@@ -150,7 +150,7 @@ def cell_row(metrics: dict[str, Any]) -> dict[str, Any]:
     executed = [e for e in events if e.get("executed", True)]
     times = [_number(e.get("resettling_time")) for e in executed]
     resettled = [t for t in times if t is not None]
-    displacement = [max((e.get("incumbent_max_displacement") or {}).values(), default=None) for e in executed]
+    displacement = [max((e.get("formation_max_displacement") or {}).values(), default=None) for e in executed]
     edge = [
         _max([e.get("peak_abs_error_neighbor_edges"), e.get("peak_abs_error_remote_edges")]) for e in executed
     ]
