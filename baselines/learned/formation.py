@@ -92,6 +92,7 @@ __all__ = [
     "evaluate_formation",
     "is_formation_config",
     "load_formation_config",
+    "test_results",
     "train_formation",
 ]
 
@@ -316,6 +317,22 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def test_results(policy_for: Any, ev: Any, echo: Any) -> dict[str, Any]:
+    """``{"learned": ..., "thesis": ...}``: the trained policy (``policy_for(env)``) and the thesis
+    controller on the held-out churn episodes (``ev.churn``, seeds ``ev.test_seeds``) and on each
+    of ``ev.scenarios`` (one episode); ``echo`` gets one line per policy."""
+    policies = {"learned": policy_for, "thesis": lambda env: make_policy("thesis", env)}
+    results: dict[str, Any] = {}
+    for name, factory in policies.items():
+        churn_rows = evaluate_formation(factory, ev.churn, range(*ev.test_seeds))
+        per: dict[str, Any] = {"churn": {"summary": aggregate(churn_rows), "episodes": churn_rows}}
+        for scenario in ev.scenarios:
+            per[scenario] = evaluate_formation(factory, scenario, [None])[0]
+        results[name] = per
+        echo(f"test {name}: churn {per['churn']['summary']}")
+    return results
+
+
 # --------------------------------------------------------------------------- training
 def train_formation(
     config: FormationTrainConfig,
@@ -441,18 +458,7 @@ def train_formation(
         "test_seeds": list(ev.test_seeds),
         "results": {},
     }
-    policies = {
-        "learned": lambda env: make_policy(str(out / "model.zip"), env),
-        "thesis": lambda env: make_policy("thesis", env),
-    }
-    for name, factory in policies.items():
-        per = {}
-        churn_rows = evaluate_formation(factory, ev.churn, range(*ev.test_seeds))
-        per["churn"] = {"summary": aggregate(churn_rows), "episodes": churn_rows}
-        for scenario in ev.scenarios:
-            per[scenario] = evaluate_formation(factory, scenario, [None])[0]
-        report["results"][name] = per
-        echo(f"test {name}: churn {per['churn']['summary']}")
+    report["results"] = test_results(lambda env: make_policy(str(out / "model.zip"), env), ev, echo)
     write_text_atomic(out / "eval.json", json.dumps(json_ready(report), indent=2))
     rows.close()
     return report

@@ -75,12 +75,12 @@ from baselines.learned.formation import (
     FormationTrainConfig,
     aggregate,
     evaluate_formation,
+    test_results,
     training_scenario,
 )
 from baselines.learned.ray_session import check_address, start_ray, stop_ray
 from baselines.learned.rundir import RunDirError, check_out, remove_run
 from baselines.learned.signals import StopFlag, stop_on_signals
-from formation_env.policies import make_policy
 from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = [
@@ -526,15 +526,7 @@ def _train(
         "test_seeds": list(ev.test_seeds),
         "results": {},
     }
-    policies = {"learned": policy_for, "thesis": lambda env: make_policy("thesis", env)}
-    for name, factory in policies.items():
-        per: dict[str, Any] = {}
-        churn_rows = evaluate_formation(factory, ev.churn, range(*ev.test_seeds))
-        per["churn"] = {"summary": aggregate(churn_rows), "episodes": churn_rows}
-        for scenario in ev.scenarios:
-            per[scenario] = evaluate_formation(factory, scenario, [None])[0]
-        report["results"][name] = per
-        echo(f"test {name}: churn {per['churn']['summary']}")
+    report["results"] = test_results(policy_for, ev, echo)
     write_text_atomic(out / "eval.json", json.dumps(json_ready(report), indent=2))
     algo.stop()
     return report
