@@ -265,12 +265,10 @@ def run_sweep(
         else:
             result.stale += record is not None
             missing.append(cell)
-    if log is not None and (result.reused or result.stale):
+    if log is not None and result.reused:
         log(f"{result.reused} of {len(cells)} cells up to date, reused")
-        if result.stale:
-            log(
-                f"{result.stale} cells out of date (config, policy, model, seed or code changed); running again"
-            )
+    if log is not None and result.stale:
+        log(f"{result.stale} cells out of date (config, policy, model, seed or code changed); running again")
     write_text_atomic(out / "sweep.json", _sweep_json(plan, command, skipped))
     bar = _progress(len(missing), progress)
 
