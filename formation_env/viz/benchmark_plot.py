@@ -1,10 +1,11 @@
 """A benchmark metric as a figure: policies side by side per scenario, with their intervals.
 
-:func:`metric_figure` draws one horizontal bar per (scenario, policy): the bar is the mean
-over the cell's seeds (for ``success``, the success rate), the whisker its 95 % interval
-(bootstrap for means, Wilson for rates), grouped by scenario (top to bottom in sweep order)
-with one colour per policy. Missing values (a metric undefined on every seed) leave a gap and
-an ``n/a`` label.
+:func:`metric_figure` draws one bar per (scenario, policy): the bar is the mean over the
+cell's seeds (for ``success``, the success rate), the whisker its 95 % interval (bootstrap
+for means, Wilson for rates). Scenarios run along the x axis in sweep order, at most
+:data:`PER_PANEL` per panel, panels stacked; one colour per policy, legend on top. A pair
+that was not run (absent from ``values``) leaves a gap; a metric undefined on every seed
+(NaN) leaves a gap marked ``n/a``.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from matplotlib.figure import Figure
 
 from formation_env.viz.style import FONT_PX, SMALL_FONT_PX
 
-__all__ = ["metric_figure"]
+__all__ = ["PER_PANEL", "metric_figure"]
 
+#: Scenarios per panel.
+PER_PANEL = 8
 _PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#17becf")
 _PT = 72 / 100  # points per pixel at the figures' 100 dpi
 
@@ -33,38 +36,40 @@ def metric_figure(
     """The figure of one metric.
 
     Args:
-        values: ``{(policy, scenario): (value, low, high)}``; NaN or absent: undefined.
+        values: ``{(policy, scenario): (value, low, high)}``; NaN: undefined; absent: not run.
         policies, scenarios: the order of bars and groups.
         title: figure title; unit: the axis unit (``"m"``, ``"s"``, ``""``).
     """
-    group = len(policies) + 1
-    height = max(3.0, 0.22 * group * len(scenarios) + 1.5)
-    fig = Figure(figsize=(10.4, height))
-    ax = fig.add_subplot(1, 1, 1)
-    for p, policy in enumerate(policies):
-        ys, xs, lo, hi, gaps = [], [], [], [], []
-        for s, scenario in enumerate(scenarios):
-            y = s * group + p
-            value, low, high = values.get((policy, scenario), (math.nan,) * 3)
-            if not math.isfinite(value):
-                gaps.append(y)
-                continue
-            ys.append(y)
-            xs.append(value)
-            lo.append(max(0.0, value - low) if math.isfinite(low) else 0.0)
-            hi.append(max(0.0, high - value) if math.isfinite(high) else 0.0)
-        color = _PALETTE[p % len(_PALETTE)]
-        ax.barh(
-            ys, xs, height=0.8, color=color, label=policy, xerr=[lo, hi], error_kw={"lw": 1, "capsize": 2}
-        )
-        for y in gaps:
-            ax.text(0, y, " n/a", va="center", fontsize=SMALL_FONT_PX * _PT * 0.7, color=color)
-    ax.set_yticks([s * group + (len(policies) - 1) / 2 for s in range(len(scenarios))])
-    ax.set_yticklabels(list(scenarios), fontsize=SMALL_FONT_PX * _PT * 0.8)
-    ax.invert_yaxis()
-    ax.set_xlabel(f"{title} ({unit})" if unit else title, fontsize=FONT_PX * _PT * 0.8)
-    ax.set_title(f"{title}: mean over seeds, 95 % interval", fontsize=FONT_PX * _PT * 0.9)
-    ax.grid(axis="x", alpha=0.3)
-    ax.legend(fontsize=SMALL_FONT_PX * _PT * 0.7, loc="best")
-    fig.tight_layout()
+    panels = [list(scenarios[k : k + PER_PANEL]) for k in range(0, len(scenarios), PER_PANEL)] or [[]]
+    fig = Figure(figsize=(10.4, 0.9 + 2.7 * len(panels)))
+    width = 0.8 / max(len(policies), 1)
+    small = SMALL_FONT_PX * _PT * 0.75
+    axes = fig.subplots(len(panels), 1, squeeze=False)[:, 0]
+    for ax, names in zip(axes, panels, strict=True):
+        for p, policy in enumerate(policies):
+            color = _PALETTE[p % len(_PALETTE)]
+            xs, ys, lo, hi = [], [], [], []
+            for s, scenario in enumerate(names):
+                if (policy, scenario) not in values:
+                    continue
+                x = s - 0.4 + width * (p + 0.5)
+                value, low, high = values[(policy, scenario)]
+                if not math.isfinite(value):
+                    ax.text(x, 0, "n/a", rotation=90, ha="center", va="bottom", fontsize=small * 0.8, color=color)
+                    continue
+                xs.append(x)
+                ys.append(value)
+                lo.append(max(0.0, value - low) if math.isfinite(low) else 0.0)
+                hi.append(max(0.0, high - value) if math.isfinite(high) else 0.0)
+            ax.bar(xs, ys, width=width * 0.9, color=color, label=policy if ax is axes[0] else None,
+                   yerr=[lo, hi], error_kw={"lw": 0.8, "capsize": 1.5})
+        ax.set_xticks(range(len(names)))
+        ax.set_xticklabels(names, fontsize=small, rotation=15)
+        ax.set_xlim(-0.5, PER_PANEL - 0.5)
+        ax.set_ylabel(unit or title, fontsize=small)
+        ax.tick_params(axis="y", labelsize=small)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(f"{title}: mean over seeds, 95 % interval", fontsize=FONT_PX * _PT * 0.85)
+    fig.legend(loc="upper center", bbox_to_anchor=(0.5, 0.97), ncol=min(len(policies), 3), fontsize=small, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.95 - 0.025 * math.ceil(len(policies) / 3)))
     return fig

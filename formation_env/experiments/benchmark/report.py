@@ -251,7 +251,7 @@ def write_figures(
     written = []
     for metric in FIGURE_METRICS:
         title, unit, _ = METRIC_INFO[metric]
-        values = {key: _interval(s, metric) for key, s in by_key.items()}
+        values = {key: _interval(s, metric) for key, s in by_key.items() if not s.get("not_applicable")}
         fig = metric_figure(values, policies, scenarios, title=title, unit=unit)
         written.append(save_figure(fig, folder / f"{metric}.png"))
     return written
