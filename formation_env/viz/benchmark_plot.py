@@ -55,14 +55,23 @@ def metric_figure(
                 x = s - 0.4 + width * (p + 0.5)
                 value, low, high = values[(policy, scenario)]
                 if not math.isfinite(value):
-                    ax.text(x, 0, "n/a", rotation=90, ha="center", va="bottom", fontsize=small * 0.8, color=color)
+                    ax.text(
+                        x, 0, "n/a", rotation=90, ha="center", va="bottom", fontsize=small * 0.8, color=color
+                    )
                     continue
                 xs.append(x)
                 ys.append(value)
                 lo.append(max(0.0, value - low) if math.isfinite(low) else 0.0)
                 hi.append(max(0.0, high - value) if math.isfinite(high) else 0.0)
-            ax.bar(xs, ys, width=width * 0.9, color=color, label=policy if ax is axes[0] else None,
-                   yerr=[lo, hi], error_kw={"lw": 0.8, "capsize": 1.5})
+            ax.bar(
+                xs,
+                ys,
+                width=width * 0.9,
+                color=color,
+                label=policy if ax is axes[0] else None,
+                yerr=[lo, hi],
+                error_kw={"lw": 0.8, "capsize": 1.5},
+            )
         ax.set_xticks(range(len(names)))
         ax.set_xticklabels(names, fontsize=small, rotation=15)
         ax.set_xlim(-0.5, PER_PANEL - 0.5)
@@ -70,6 +79,12 @@ def metric_figure(
         ax.tick_params(axis="y", labelsize=small)
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle(f"{title}: mean over seeds, 95 % interval", fontsize=FONT_PX * _PT * 0.85)
-    fig.legend(loc="upper center", bbox_to_anchor=(0.5, 0.97), ncol=min(len(policies), 3), fontsize=small, frameon=False)
+    fig.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.97),
+        ncol=min(len(policies), 3),
+        fontsize=small,
+        frameon=False,
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.95 - 0.025 * math.ceil(len(policies) / 3)))
     return fig
