@@ -28,6 +28,7 @@ from formation_env.analysis.metrics import compute_metrics
 from formation_env.config import ScenarioConfig, load_config
 from formation_env.env import FormationParallelEnv
 from formation_env.experiments.benchmark import (
+    METRICS,
     PlanError,
     PolicyEnvView,
     SweepPlan,
@@ -301,18 +302,7 @@ def test_two_policies_two_scenarios_two_seeds_end_to_end(scenarios, tmp_path, ca
     assert all(r["collisions"] == "0" for r in rows if r["policy"] == "zero")
     text = (out / "summary.md").read_text()
     assert "| join |" in text and "`zero`" in text and "formation-env benchmark" in text
-    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(
-        f"{m}.png"
-        for m in (
-            "success",
-            "steady_rms_error",
-            "settling_time",
-            "collisions",
-            "resettling_time",
-            "peak_displacement",
-            "peak_edge_error",
-        )
-    )
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(f"{m}.png" for m in METRICS)
     # a rerun reuses every cell and writes the same files
     before = (out / "cells.csv").read_bytes(), (out / "summary.csv").read_bytes()
     assert (

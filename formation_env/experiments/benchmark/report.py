@@ -60,16 +60,8 @@ METRIC_INFO: dict[str, tuple[str, str, str]] = {
 }
 #: The metrics ``summary.md`` tabulates.
 HEADLINE = ("success", "steady_rms_error", "settling_time", "collisions", "peak_displacement")
-#: The metrics that get a figure.
-FIGURE_METRICS = (
-    "success",
-    "steady_rms_error",
-    "settling_time",
-    "collisions",
-    "resettling_time",
-    "peak_displacement",
-    "peak_edge_error",
-)
+#: The metrics that get a figure: every one.
+FIGURE_METRICS = METRICS
 
 
 def _cell_text(value: Any) -> str:
