@@ -56,15 +56,16 @@ class Checkpoint:
         return json.loads((self.path / "state.json").read_text(encoding="utf-8"))
 
 
-def list_checkpoints(out: str | Path) -> list[Checkpoint]:
-    """The complete checkpoints of run ``out``, oldest first."""
+def list_checkpoints(out: str | Path, marker: str = "model.zip") -> list[Checkpoint]:
+    """The complete checkpoints of run ``out``, oldest first: ``step_<n>`` folders holding
+    ``state.json`` and ``marker`` (``rllib_checkpoint.json`` for the RLlib backend's)."""
     folder = Path(out) / CHECKPOINTS
     if not folder.is_dir():
         return []
     found = []
     for path in folder.iterdir():
         match = _NAME.match(path.name)
-        if match and (path / "model.zip").is_file() and (path / "state.json").is_file():
+        if match and (path / marker).is_file() and (path / "state.json").is_file():
             found.append(Checkpoint(path, int(match.group(1))))
     return sorted(found, key=lambda c: c.step)
 

@@ -62,13 +62,13 @@ import shlex
 import shutil
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from baselines.learned.checkpoints import CHECKPOINTS, Checkpoint, list_checkpoints
 from baselines.learned.curve import read_curve, write_curve
 from baselines.learned.evaluation import json_ready
 from baselines.learned.formation import (
@@ -85,7 +85,6 @@ from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = [
     "SB3_PPO_DEFAULTS",
-    "RLlibCheckpoint",
     "RLlibPolicy",
     "RLlibRequestError",
     "build_ppo_config",
@@ -94,8 +93,6 @@ __all__ = [
     "train_formation_rllib",
 ]
 
-#: Folder of ``OUT`` holding the RLlib checkpoints.
-CHECKPOINTS = "checkpoints"
 #: SB3 PPO's defaults of the hyperparameters this backend maps.
 SB3_PPO_DEFAULTS: dict[str, float] = {
     "learning_rate": 3e-4,
@@ -223,39 +220,17 @@ def _set_log_std(algo: Any, value: float) -> None:
 
 
 # --------------------------------------------------------------------------- checkpoints
-@dataclass(frozen=True)
-class RLlibCheckpoint:
-    """A complete RLlib checkpoint of a run (``OUT/checkpoints/step_<rows>/``)."""
-
-    path: Path
-    rows: int
-
-    @property
-    def state(self) -> dict[str, Any]:
-        """``state.json``: ``env_steps``, ``agent_steps``, ``rows``, ``iterations``, ``wall_s``."""
-        return json.loads((self.path / "state.json").read_text(encoding="utf-8"))
+#: The file RLlib's ``save_to_path`` writes into every complete checkpoint.
+RLLIB_MARKER = "rllib_checkpoint.json"
 
 
-def list_rllib_checkpoints(out: str | Path) -> list[RLlibCheckpoint]:
+def list_rllib_checkpoints(out: str | Path) -> list[Checkpoint]:
     """The complete RLlib checkpoints of run ``out`` (``rllib_checkpoint.json`` and
-    ``state.json`` present), oldest first."""
-    folder = Path(out) / CHECKPOINTS
-    if not folder.is_dir():
-        return []
-    found = []
-    for path in folder.iterdir():
-        name = path.name
-        if (
-            name.startswith("step_")
-            and name[5:].isdigit()
-            and (path / "state.json").is_file()
-            and (path / "rllib_checkpoint.json").is_file()
-        ):
-            found.append(RLlibCheckpoint(path, int(name[5:])))
-    return sorted(found, key=lambda c: c.rows)
+    ``state.json`` present), oldest first; ``step`` counts rows."""
+    return list_checkpoints(out, RLLIB_MARKER)
 
 
-def _write_checkpoint(out: Path, algo: Any, state: dict[str, Any], keep: int) -> RLlibCheckpoint:
+def _write_checkpoint(out: Path, algo: Any, state: dict[str, Any], keep: int) -> Checkpoint:
     """``algo.save_to_path`` into a hidden sibling, ``state.json`` beside it, then renamed to
     ``step_<rows>`` (complete whenever it exists); only the newest ``keep`` stay."""
     folder = make_directories(out / CHECKPOINTS)
@@ -268,10 +243,10 @@ def _write_checkpoint(out: Path, algo: Any, state: dict[str, Any], keep: int) ->
     tmp.rename(final)
     for old in list_rllib_checkpoints(out)[:-keep]:
         shutil.rmtree(old.path, ignore_errors=True)
-    return RLlibCheckpoint(final, int(state["rows"]))
+    return Checkpoint(final, int(state["rows"]))
 
 
-def _check_run_dir(out: Path, *, resume: bool, force: bool) -> RLlibCheckpoint | None:
+def _check_run_dir(out: Path, *, resume: bool, force: bool) -> Checkpoint | None:
     """The SB3 backend's ``--out`` rules (:func:`baselines.learned.rundir.check_out`), with
     RLlib checkpoints for ``--resume``."""
     if not resume:
@@ -403,7 +378,7 @@ def train_formation_rllib(
 def _train(
     config: FormationTrainConfig,
     out: Path,
-    checkpoint: RLlibCheckpoint | None,
+    checkpoint: Checkpoint | None,
     ppo: Any,
     settings: dict[str, Any],
     k: int,
@@ -475,7 +450,7 @@ def _train(
             f"{row['collision_steps']:.1f}, re-settled {row['resettled_fraction']:.2f}"
         )
 
-    def save() -> RLlibCheckpoint:
+    def save() -> Checkpoint:
         state["wall_s"] = round(time.perf_counter() - started, 1)
         return _write_checkpoint(out, algo, dict(state), config.checkpoint.keep)
 

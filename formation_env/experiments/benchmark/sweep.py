@@ -28,7 +28,7 @@ import multiprocessing
 import os
 import re
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,7 +38,7 @@ from formation_env.env import FormationParallelEnv
 from formation_env.experiments.benchmark.cells import ROW_FIELDS, Cell, build_policy, run_cell
 from formation_env.experiments.benchmark.plan import SweepPlan
 from formation_env.experiments.benchmark.report import write_outputs
-from formation_env.experiments.keys import result_key
+from formation_env.experiments.keys import ResultKey, result_key
 from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = [
@@ -153,8 +153,10 @@ def plan_cells(plan: SweepPlan, skipped: dict[tuple[str, str], str] | None = Non
             if skipped and (entry.label, scenario.name) in skipped:
                 continue
             spec, options = entry.resolved(scenario.config)
+            # the scenario, code and model files are hashed once per pair; only the seed varies
+            pair = result_key(scenario.config, spec, options, None)
             for seed in plan.seeds:
-                key = result_key(scenario.config, spec, options, seed).digest
+                key = ResultKey.of({**pair.parts, "seed": int(seed)}).digest
                 cells.append(Cell(entry.label, spec, options, scenario.name, scenario.config, seed, key))
     return cells
 
@@ -318,13 +320,3 @@ def _sweep_json(plan: SweepPlan, command: str | None, skipped: dict[tuple[str, s
         )
         + "\n"
     )
-
-
-def iter_rows(out: Path, cells: Iterable[Cell]) -> list[dict[str, Any]]:
-    """The stored rows of ``cells`` in ``out`` (those with an up-to-date file)."""
-    rows = []
-    for cell in cells:
-        record = read_cell(cell_path(out, cell))
-        if record is not None and record.get("key") == cell.key:
-            rows.append(record["row"])
-    return rows
