@@ -3,8 +3,9 @@
 ``formation-env run CONFIG [--policy NAME|PATH|PATH@ROLE+NAME] [--seed N] [--set key=value ...] --out DIR``
     one episode: ``metrics.json``, ``recording.npz`` (see :mod:`formation_env.analysis.recording`),
     ``config.yaml`` (the resolved scenario), the figures and an animation in ``DIR``.
-``formation-env reproduce [--out runs/thesis] [--only NAME ...]``
-    every scenario of ``configs/thesis/`` plus the estimator ablation, and ``index.md``.
+``formation-env reproduce [--out runs/thesis] [--only NAME ...] [--jobs N]``
+    every scenario of ``configs/thesis/`` plus the estimator ablation, and ``index.md``;
+    ``--jobs`` experiments at once (default the core count), each whole in one worker process.
 ``formation-env benchmark --policies SPEC[,SPEC...] --scenarios PATH|DIR[,...] --seeds 0-19 --out runs/bench [--jobs N] [--force] [--backend local|ray] [--address ADDR]``
     every policy on every scenario with every seed (:mod:`formation_env.experiments.benchmark`):
     ``cells.csv``, ``summary.csv``, ``summary.md`` and ``figures/``; resumes a killed sweep.
@@ -33,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -115,7 +117,10 @@ def _not_executed_line(event: dict) -> str:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     try:
-        index = reproduce(Path(args.out), only=args.only, force=args.force, progress=not args.quiet)
+        workers = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+        index = reproduce(
+            Path(args.out), only=args.only, force=args.force, progress=not args.quiet, workers=workers
+        )
     except UnknownExperimentError as exc:
         unknown, known = ", ".join(exc.unknown), ", ".join(exc.known)
         raise CliError(f"--only: unknown experiments {unknown}; choose from {known}") from None
@@ -218,6 +223,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument(
         "--force", action="store_true", help="re-run the selected experiments even when up to date"
+    )
+    rep.add_argument(
+        "--jobs",
+        type=_jobs,
+        default=None,
+        help="experiments run at once, one worker process each (default: the core count; "
+        "results do not depend on it)",
     )
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_reproduce)

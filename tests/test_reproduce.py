@@ -239,3 +239,21 @@ def test_without_the_models_the_comparison_is_skipped_and_said_so(tmp_path, monk
     ).read_text()
     assert "Skipped: --policies: learned:not_shipped" in text
     assert lines and "skipped" in lines[0]
+
+
+def test_experiments_in_worker_processes_give_the_same_results(tmp_path):
+    """``workers=2`` runs each experiment whole in a spawned process: every metrics file, key
+    and the index equal a run here, and each finished experiment is one line on the log."""
+    configs = tmp_path / "configs"
+    _short_copy(configs, "basic_4", max_time=2.0)
+    _short_copy(configs, "basic_4_second", max_time=1.5)
+    here, there = tmp_path / "here", tmp_path / "there"
+    reproduce(here, config_dir=configs, progress=False, log=lambda _: None)
+    lines: list[str] = []
+    reproduce(there, config_dir=configs, progress=False, log=lines.append, workers=2)
+    assert sorted(line.split(": ")[0] for line in lines) == ["basic_4", "basic_4_second"]
+    assert sorted(line.split(": ")[1] for line in lines) == ["done (1 of 2)", "done (2 of 2)"]
+    for name in ("basic_4", "basic_4_second"):
+        for file in ("metrics.json", "key.json", "config.yaml"):
+            assert (here / name / file).read_bytes() == (there / name / file).read_bytes()
+    assert (here / "index.md").read_text() == (there / "index.md").read_text()

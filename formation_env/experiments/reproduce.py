@@ -29,8 +29,10 @@ and the 0.02 m/s dead zone alone can mask that motion.
 
 from __future__ import annotations
 
+import multiprocessing
 import sys
 from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -133,32 +135,61 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def _run_or_reuse(
-    label: str,
-    target: Path,
-    config: ScenarioConfig,
-    *,
-    wanted: bool,
-    force: bool,
-    log: Callable[[str], None],
-    stale: dict[str, str],
-    **run: Any,
-) -> dict[str, Any] | None:
-    """The metrics of ``label``: reused when up to date, run when selected and needed.
+@dataclass(frozen=True)
+class _Job:
+    """One experiment of a reproduction: where it goes and how :func:`run_experiment` runs it."""
 
-    Returns None when there is no result and ``label`` is not selected. An out-of-date result
-    that is not selected is returned and noted in ``stale``.
-    """
-    options = {k: run[k] for k in ("policy", "policy_options") if k in run}
-    metrics, status = existing_result(target, experiment_key(config, **options))
+    label: str
+    target: Path
+    config: ScenarioConfig
+    run: dict[str, Any]
+
+
+def _decide(
+    job: _Job, *, wanted: bool, force: bool, log: Callable[[str], None], stale: dict[str, str]
+) -> tuple[bool, dict[str, Any] | None]:
+    """``(run it, metrics to use if not)`` for ``job``: reused when up to date, run when
+    selected and needed. An out-of-date result that is not selected is kept and noted in
+    ``stale``; a job with no result that is not selected gives ``(False, None)``."""
+    options = {k: job.run[k] for k in ("policy", "policy_options") if k in job.run}
+    metrics, status = existing_result(job.target, experiment_key(job.config, **options))
     if wanted and (force or not status.up_to_date):
         if metrics is not None and not force:
-            log(f"{label}: {status.reason}; running again")
-        return run_experiment(config, target, force=True, **run)
+            log(f"{job.label}: {status.reason}; running again")
+        return True, None
     if metrics is not None and not status.up_to_date:
-        log(f"{label}: {status.reason}; not selected, so index.md marks it out of date")
-        stale[label] = status.reason
-    return metrics
+        log(f"{job.label}: {status.reason}; not selected, so index.md marks it out of date")
+        stale[job.label] = status.reason
+    return False, metrics
+
+
+def _run_job(job: _Job, progress: bool) -> dict[str, Any]:
+    """Run ``job`` (what a worker process calls); returns its metrics."""
+    return run_experiment(job.config, job.target, force=True, progress=progress, **job.run)
+
+
+def _run_jobs(jobs: list[_Job], workers: int, progress: bool, log: Callable[[str], None]) -> dict[str, Any]:
+    """Metrics of each job by label: here one after the other (``workers <= 1``), else in
+    ``workers`` spawned processes, each experiment whole in one of them (so results do not
+    depend on ``workers``). With workers, each finished experiment is one line on ``log``."""
+    if workers <= 1 or len(jobs) <= 1:
+        return {job.label: _run_job(job, progress) for job in jobs}
+    results: dict[str, Any] = {}
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        pending = {pool.submit(_run_job, job, False): job for job in jobs}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    job = pending.pop(future)
+                    results[job.label] = future.result()
+                    log(f"{job.label}: done ({len(results)} of {len(jobs)})")
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+    return results
 
 
 def reproduce(
@@ -169,6 +200,7 @@ def reproduce(
     progress: bool = True,
     config_dir: Path | None = None,
     log: Callable[[str], None] = _stderr,
+    workers: int = 1,
 ) -> Path:
     """Run what is missing or out of date under ``out`` and (re)write ``out/index.md``.
 
@@ -183,6 +215,9 @@ def reproduce(
         config_dir: folder of the experiment YAML files; default ``configs/thesis/``. The
             ablation runs when it holds ``estimator_mismatch``.
         log: where the one-line notes on out-of-date results go (default: stderr).
+        workers: experiments run at once, each in its own spawned process (1: all here, one
+            after the other); the results do not depend on it. The comparison sweep runs
+            after them with as many worker processes.
 
     Returns:
         The path of ``index.md``.
@@ -208,38 +243,25 @@ def reproduce(
         return not only or name in only or (name.startswith("ablation/") and "ablation" in only)
 
     stale: dict[str, str] = {}
-    experiments = []
-    for cfg in configs:
-        metrics = _run_or_reuse(
-            cfg.name,
-            out / cfg.name,
-            cfg,
-            wanted=wanted(cfg.name),
-            force=force,
-            log=log,
-            stale=stale,
-            progress=progress,
-        )
-        if metrics is not None:
-            experiments.append((cfg, metrics))
-    ablation = []
+    jobs = [_Job(cfg.name, out / cfg.name, cfg, {}) for cfg in configs]
     for ab in ABLATION if mismatch is not None else ():
-        label = f"ablation/{ab.name}"
-        metrics = _run_or_reuse(
-            label,
-            out / "ablation" / ab.name,
-            mismatch,
-            wanted=wanted(label),
-            force=force,
-            log=log,
-            stale=stale,
-            policy=ab.policy,
-            policy_options=ab.options,
-            animate=False,
-            progress=progress,
-        )
-        if metrics is not None:
-            ablation.append((ab, metrics))
+        run = {"policy": ab.policy, "policy_options": ab.options, "animate": False}
+        jobs.append(_Job(f"ablation/{ab.name}", out / "ablation" / ab.name, mismatch, run))
+    metrics_of: dict[str, Any] = {}
+    to_run = []
+    for job in jobs:
+        needed, metrics = _decide(job, wanted=wanted(job.label), force=force, log=log, stale=stale)
+        if needed:
+            to_run.append(job)
+        elif metrics is not None:
+            metrics_of[job.label] = metrics
+    metrics_of.update(_run_jobs(to_run, workers, progress, log))
+    experiments = [(cfg, metrics_of[cfg.name]) for cfg in configs if cfg.name in metrics_of]
+    ablation = [
+        (ab, metrics_of[f"ablation/{ab.name}"])
+        for ab in (ABLATION if mismatch is not None else ())
+        if f"ablation/{ab.name}" in metrics_of
+    ]
     index = out / "index.md"
     text = render_index(
         [(cfg, m, stale.get(cfg.name)) for cfg, m in experiments],
@@ -247,12 +269,14 @@ def reproduce(
         ABLATION_SCENARIO,
     )
     if config_dir is None and wanted(COMPARISON_NAME):
-        text += "\n" + _comparison(out / COMPARISON_NAME, force=force, progress=progress, log=log)
+        text += "\n" + _comparison(
+            out / COMPARISON_NAME, force=force, progress=progress, log=log, jobs=workers
+        )
     write_text_atomic(index, text)
     return index
 
 
-def _comparison(out: Path, *, force: bool, progress: bool, log: Callable[[str], None]) -> str:
+def _comparison(out: Path, *, force: bool, progress: bool, log: Callable[[str], None], jobs: int) -> str:
     """Run (or resume) the comparison sweep; its section of ``index.md``."""
     command = "formation-env benchmark " + " ".join(f"--{k} {v}" for k, v in COMPARISON.items())
     plan = SweepPlan(
@@ -261,7 +285,9 @@ def _comparison(out: Path, *, force: bool, progress: bool, log: Callable[[str], 
         parse_seeds(COMPARISON["seeds"]),
     )
     try:
-        result = run_sweep(plan, out, force=force, progress=progress, command=command + f" --out {out.name}")
+        result = run_sweep(
+            plan, out, jobs=jobs, force=force, progress=progress, command=command + f" --out {out.name}"
+        )
     except ValueError as exc:  # the shipped models need the 'train' extra (torch)
         log(f"{COMPARISON_NAME}: skipped: {exc}")
         return f"## Learned policies vs the thesis controller\n\nSkipped: {exc}\n"
