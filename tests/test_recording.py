@@ -351,3 +351,71 @@ def test_heading_must_stay_fixed_and_statics_must_be_specs():
         Recording(**_fields(), arena={"width": 1.0})
     with pytest.raises(ValueError, match="headings: expected shape"):
         Recording(**_fields(), headings=np.zeros(2))
+
+
+# ---------------------------------------------------------------------- bulk appends
+def _columns(rows: dict[str, AgentRow]) -> dict:
+    """``rows`` as the arrays of :meth:`RecordingBuilder.append_arrays`."""
+    get = lambda field: [getattr(r, field) for r in rows.values()]  # noqa: E731
+    return dict(
+        names=list(rows),
+        positions=np.array(get("position"), dtype=float),
+        velocities=np.array(get("velocity"), dtype=float),
+        commands=np.array(get("command"), dtype=float),
+        controlled=np.array(get("controlled")),
+        collisions=np.array(get("collision")),
+        desired=np.array(get("desired"), dtype=float),
+        headings=np.array(get("heading"), dtype=float),
+        perceived_error=[np.asarray(e, dtype=float) for e in get("perceived_error")],
+        perceived_bearing=[np.asarray(e, dtype=float) for e in get("perceived_bearing")],
+    )
+
+
+def test_bulk_append_builds_the_same_recording_as_rows(tmp_path):
+    """Robots joining, leaving and coming back, perceived neighbours of varying counts: the
+    arrays path and the rows path give recordings equal bit for bit."""
+    rng = np.random.default_rng(3)
+    rows_b, bulk_b = RecordingBuilder(), RecordingBuilder()
+    for k in range(6):
+        names = ["nexus_1", "nexus_3"] + (["nexus_2"] if 1 <= k <= 3 else [])
+        rows = {}
+        for name in names:
+            n = int(rng.integers(0, 4))
+            rows[name] = AgentRow(
+                position=rng.normal(size=2),
+                velocity=rng.normal(size=2),
+                command=rng.normal(size=2) if k < 5 else (NAN, NAN),
+                controlled=name != "nexus_3",
+                collision=bool(k % 2),
+                desired=0.8 if name != "nexus_2" else 0.9,
+                perceived_error=rng.normal(size=n),
+                perceived_bearing=rng.normal(size=n),
+                heading=0.5 if name == "nexus_3" else NAN,
+            )
+        rows_b.append(0.1 * k, rows)
+        bulk_b.append_arrays(0.1 * k, **_columns(rows))
+    _assert_bit_equal(rows_b.build(), bulk_b.build())
+
+
+@pytest.mark.parametrize(
+    ("row", "message"),
+    [
+        (AgentRow(position=(NAN, 0.0), desired=0.8), r"rows\[b\].position: must be finite"),
+        (
+            AgentRow(position=(0, 0), perceived_error=[1.0], perceived_bearing=[], desired=0.8),
+            r"rows\[b\].perceived_bearing",
+        ),
+        (AgentRow(position=(0, 0), desired=NAN), r"desired\[b\]: must be finite"),
+        (AgentRow(position=(0, 0), desired=0.9), r"desired\[b\]: changed from 0.8 to 0.9"),
+        (AgentRow(position=(0, 0), desired=0.8, heading=1.0), r"rows\[b\].heading: must be finite and fixed"),
+    ],
+)
+def test_bulk_append_bad_arrays_raise_naming_robot_and_field(row, message):
+    b = RecordingBuilder()
+    first = {"b": AgentRow(position=(0, 0), desired=0.8, heading=0.5)}
+    b.append_arrays(0.0, **_columns(first))
+    with pytest.raises(ValueError, match=message):
+        b.append_arrays(0.1, **_columns({"a": AgentRow(position=(0, 0), desired=0.7), "b": row}))
+    assert len(b) == 1 and b.agents == ["b"]  # nothing of the failed step was kept
+    with pytest.raises(ValueError, match=r"desired: expected one entry per robot \(1\), got 2"):
+        b.append_arrays(0.2, **{**_columns(first), "desired": np.array([0.8, 0.8])})

@@ -167,6 +167,79 @@ def _check_shape(name: str, arr: np.ndarray, expected: tuple[int | None, ...]) -
         raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
 
 
+def _rows_of(
+    names: Sequence[str],
+    positions: ArrayLike,
+    velocities: ArrayLike,
+    commands: ArrayLike,
+    controlled: ArrayLike,
+    collisions: ArrayLike,
+    desired: ArrayLike,
+    headings: ArrayLike,
+    perceived_error: Sequence[ArrayLike] | None,
+    perceived_bearing: Sequence[ArrayLike] | None,
+) -> dict[str, AgentRow]:
+    """The :class:`AgentRow` of each robot of :meth:`RecordingBuilder.append_arrays`'s arrays
+    (for its per-row checks); arrays of another length than ``names`` raise ``ValueError``."""
+    columns = {
+        "positions": positions,
+        "velocities": velocities,
+        "commands": commands,
+        "controlled": controlled,
+        "collisions": collisions,
+        "desired": desired,
+        "headings": headings,
+        "perceived_error": perceived_error,
+        "perceived_bearing": perceived_bearing,
+    }
+    for field_name, value in columns.items():
+        if value is not None and len(value) != len(names):
+            raise ValueError(f"{field_name}: expected one entry per robot ({len(names)}), got {len(value)}")
+    return {
+        name: AgentRow(
+            position=positions[k],
+            velocity=velocities[k],
+            command=commands[k],
+            controlled=bool(controlled[k]),
+            collision=bool(collisions[k]),
+            desired=desired[k],
+            perceived_error=() if perceived_error is None else perceived_error[k],
+            perceived_bearing=() if perceived_bearing is None else perceived_bearing[k],
+            heading=headings[k],
+        )
+        for k, name in enumerate(names)
+    }
+
+
+def _bulk_ok(
+    names: Sequence[str],
+    positions: ArrayLike,
+    velocities: ArrayLike,
+    commands: ArrayLike,
+    desired: ArrayLike,
+    headings: ArrayLike,
+) -> bool:
+    """Whether :meth:`RecordingBuilder.append_arrays` can take its arrays as they are: right
+    shapes, finite positions and desired distances, finite-or-NaN headings, str ids."""
+    m = len(names)
+    try:
+        p, v, u = (np.asarray(a, dtype=np.float64) for a in (positions, velocities, commands))
+        d, h = np.asarray(desired, dtype=np.float64), np.asarray(headings, dtype=np.float64)
+    except (TypeError, ValueError):
+        return False
+    return (
+        all(isinstance(n, str) for n in names)
+        and p.shape == (m, 2)
+        and v.shape == (m, 2)
+        and u.shape == (m, 2)
+        and d.shape == (m,)
+        and h.shape == (m,)
+        and bool(np.isfinite(p).all())
+        and bool(np.isfinite(d).all())
+        and not bool(np.isinf(h).any())
+    )
+
+
 def _check_statics(arena: Any, obstacles: Any) -> tuple[Arena | None, list[Obstacle]]:
     """``arena`` and ``obstacles`` as specs; raises ``ValueError`` naming the bad one."""
     if arena is not None and not isinstance(arena, Arena):
@@ -526,6 +599,108 @@ class RecordingBuilder:
         self._agents.extend(new)
         self._width = max([self._width, *(e.shape[0] for e in perr)])
         self._steps.append(_Step(t, cols, pos, vel, cmd, ctrl, coll, perr, pbear))
+
+    def append_arrays(
+        self,
+        time: float,
+        names: Sequence[str],
+        positions: ArrayLike,
+        velocities: ArrayLike,
+        commands: ArrayLike,
+        controlled: ArrayLike,
+        collisions: ArrayLike,
+        desired: ArrayLike,
+        headings: ArrayLike,
+        perceived_error: Sequence[ArrayLike] | None = None,
+        perceived_bearing: Sequence[ArrayLike] | None = None,
+    ) -> None:
+        """Record one step from arrays over ``names`` (m robots), as :meth:`append` does from rows.
+
+        ``positions`` (m, 2) m, ``velocities`` (m, 2) m/s and ``commands`` (m, 2) m/s (NaN: not
+        commanded) are world frame; ``controlled``, ``collisions`` (m,) bool; ``desired`` (m,)
+        m; ``headings`` (m,) rad (NaN: unknown); ``perceived_error``/``perceived_bearing``: one
+        array per robot (m / rad, equal lengths) or None (nothing perceived). The same checks
+        as :meth:`append`, on whole arrays; a failed call leaves the builder unchanged.
+        """
+        if not _bulk_ok(names, positions, velocities, commands, desired, headings):
+            self.append(
+                time,
+                _rows_of(
+                    names,
+                    positions,
+                    velocities,
+                    commands,
+                    controlled,
+                    collisions,
+                    desired,
+                    headings,
+                    perceived_error,
+                    perceived_bearing,
+                ),
+            )
+            return  # (append raised, naming the robot and the field)
+        t = float(time)
+        if not math.isfinite(t):
+            raise ValueError(f"time: must be finite, got {time!r}")
+        if self._steps and t < self._steps[-1].time:
+            raise ValueError(f"time: {t} is before the previous step {self._steps[-1].time}")
+        m = len(names)
+        empty = np.zeros(0)
+        perr = (
+            [empty] * m
+            if perceived_error is None
+            else [np.asarray(e, dtype=np.float64) for e in perceived_error]
+        )
+        pbear = (
+            [empty] * m
+            if perceived_bearing is None
+            else [np.asarray(b, dtype=np.float64) for b in perceived_bearing]
+        )
+        for name, e, b in zip(names, perr, pbear, strict=True):
+            if e.ndim != 1 or b.shape != e.shape:
+                raise ValueError(
+                    f"rows[{name}].perceived_bearing: expected shape ({e.shape[0]},), got {b.shape}"
+                )
+            if self.max_neighbors is not None and e.shape[0] > self.max_neighbors:
+                raise ValueError(
+                    f"rows[{name}].perceived_error: {e.shape[0]} neighbors exceed max_neighbors={self.max_neighbors}"
+                )
+        d = np.asarray(desired, dtype=np.float64)
+        h = np.asarray(headings, dtype=np.float64)
+        for k, name in enumerate(names):
+            old = self._desired.get(name)
+            if old is not None and old != d[k]:
+                self.set_desired(name, float(d[k]))  # raises with the right message
+            old_h = self._headings.get(name)
+            if not math.isnan(h[k]) and old_h is not None and old_h != h[k]:
+                raise ValueError(
+                    f"rows[{name}].heading: must be finite and fixed, got {h[k]} (before: {old_h})"
+                )
+        new: dict[str, int] = {}
+        cols = np.empty(m, dtype=np.intp)
+        for k, name in enumerate(names):
+            col = self._column.get(name)
+            cols[k] = col if col is not None else new.setdefault(name, len(self._agents) + len(new))
+        for k, name in enumerate(names):
+            self._desired[name] = float(d[k])
+            if not math.isnan(h[k]):
+                self._headings[name] = float(h[k])
+        self._column.update(new)
+        self._agents.extend(new)
+        self._width = max([self._width, *(e.shape[0] for e in perr)])
+        self._steps.append(
+            _Step(
+                t,
+                cols,
+                np.array(positions, dtype=np.float64),
+                np.array(velocities, dtype=np.float64),
+                np.array(commands, dtype=np.float64),
+                np.array(controlled, dtype=bool),
+                np.array(collisions, dtype=bool),
+                perr,
+                pbear,
+            )
+        )
 
     def build(self) -> Recording:
         """Assemble the :class:`Recording` (the builder stays usable)."""

@@ -184,7 +184,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     try:
         policy = build_policy(cell.spec, cell.options, env)
         _single_thread_torch()
-        recording = run_episode(env, policy, cell.seed)
+        recording = run_episode(env, policy, cell.seed, perception=False)
     finally:
         env.close()
     row = {"policy": cell.policy, "scenario": cell.scenario, "seed": cell.seed, "key": cell.key}
