@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $(TORCH)
 	$(BIN)/python -m pip install --quiet -e ".[fast,render,train,dev,ray]" "$(TORCH)"
+	$(BIN)/python -m formation_env.experiments.warmup
 	@touch $(STAMP)
 
 demo: $(STAMP)
