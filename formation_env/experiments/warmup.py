@@ -66,9 +66,9 @@ def _vector() -> None:
     from formation_env.vector import FormationVectorEnv
 
     env = FormationVectorEnv("examples/lattice_7", num_worlds=8, seed=0)
-    obs, _ = env.reset()
+    env.reset()
     for _ in range(5):
-        obs, *_ = env.step(np.zeros((env.num_worlds, env.num_slots, 2)))
+        env.step(np.zeros((env.num_worlds, env.num_slots, 2)))
     env.close()
 
 
