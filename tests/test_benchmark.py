@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import gc
-import math
 import os
 import signal
 import subprocess
@@ -35,10 +34,10 @@ from formation_env.experiments.benchmark import (
     parse_policies,
     parse_scenarios,
     parse_seeds,
+    report,
     run_sweep,
 )
 from formation_env.experiments.benchmark.cells import build_policy, cell_row
-from formation_env.experiments.benchmark.stats import bootstrap_mean_ci, stable_seed, wilson_interval
 from formation_env.experiments.benchmark.sweep import plan_cells
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy, split_options, split_spec_list
@@ -124,26 +123,7 @@ def test_scenarios_from_folders_names_and_files(scenarios):
         parse_scenarios("thesis/nope")
 
 
-# --------------------------------------------------------------------------- statistics
-def test_wilson_interval_matches_hand_worked_values():
-    # 8 of 10: centre (0.8 + 1.92^2/20) / (1 + 1.96^2/10) = 0.7167, half-width 0.2266
-    low, high = wilson_interval(8, 10)
-    assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
-    assert wilson_interval(0, 20)[0] == 0.0 and wilson_interval(0, 20)[1] == pytest.approx(0.1611, abs=1e-4)
-
-
-def test_bootstrap_is_deterministic_and_brackets_the_mean():
-    values = [0.1, 0.4, 0.2, 0.9, 0.3, 0.5]
-    seed = stable_seed("thesis", "basic_4", "steady_rms_error")
-    mean, low, high = bootstrap_mean_ci(values, seed)
-    assert mean == pytest.approx(np.mean(values)) and low < mean < high
-    assert bootstrap_mean_ci(values, seed) == (mean, low, high)
-    # the interval of the mean shrinks like 1/sqrt(n): 4x the data, about half the width
-    wide = high - low
-    _, low4, high4 = bootstrap_mean_ci(values * 4, seed)
-    assert 0.35 * wide < high4 - low4 < 0.65 * wide
-    assert bootstrap_mean_ci([0.2, 0.2], seed) == (0.2, 0.2, 0.2)
-    assert all(math.isnan(v) for v in bootstrap_mean_ci([], seed))
+# statistics: tests/test_stats.py
 
 
 # --------------------------------------------------------------------------- one cell
@@ -432,3 +412,63 @@ def test_scenario_policy_runs_each_scenarios_own_section(tmp_path):
     plan = SweepPlan(parse_policies("scenario"), parse_scenarios("bench/mismatch_estimator_on"), (0,))
     (cell,) = plan_cells(plan)
     assert cell.spec == "thesis-estimator" and cell.options["estimator"] == "appendix"
+
+
+# --------------------------------------------------------------------------- paired summary
+def _synthetic_rows() -> list[dict]:
+    """Rows of two policies on one scenario, five seeds: ``b`` lower than ``a`` on every
+    seed by 0.01 m (so the paired difference is exactly -0.01), successes 4 vs 1."""
+    rows = []
+    for seed in range(5):
+        base = {m: None for m in METRICS}
+        a = dict(base, policy="a", scenario="s", seed=seed, key="k", success=int(seed == 0))
+        a["steady_rms_error"] = 0.02 + 0.003 * seed
+        b = dict(base, policy="b", scenario="s", seed=seed, key="k", success=int(seed < 4))
+        b["steady_rms_error"] = a["steady_rms_error"] - 0.01
+        rows += [a, b]
+    return rows
+
+
+def test_summary_pairs_each_policy_with_the_first_on_the_same_seeds():
+    summary = {r["policy"]: r for r in report.summarize(_synthetic_rows(), ["a", "b"], ["s"])}
+    a, b = summary["a"], summary["b"]
+    assert "reference" not in a and "steady_rms_error_diff" not in a  # the reference itself
+    assert b["reference"] == "a"
+    assert (b["success_wins"], b["success_losses"]) == (3, 0)
+    assert b["success_p"] == pytest.approx(0.25)  # McNemar exact: 2 * 0.5^3
+    assert b["steady_rms_error_diff"] == pytest.approx(-0.01)
+    assert b["steady_rms_error_diff_low"] == pytest.approx(-0.01)  # every seed the same difference
+    assert b["steady_rms_error_diff_p"] == pytest.approx(0.0625)  # Wilcoxon: 2 / 2^5
+    assert "settling_time_diff" not in b  # undefined on every seed: nothing paired
+    text = report.summary_markdown(list(summary.values()), ["a", "b"], ["s"], range(5))
+    assert "## Paired with `a`" in text
+    assert "| s | +3 / −0 (p 0.25) |" in text and "| s | -0.0100 p 0.06 |" in text
+    fields = report.summary_fields()
+    assert {"reference", "success_p", "steady_rms_error_diff_p"} <= set(fields)
+
+
+def test_figures_are_replaced_as_a_whole(tmp_path, monkeypatch):
+    """A sweep killed while drawing its figures leaves the previous sweep's figures and
+    summary.md together: the new figures go to a fresh folder, renamed into place whole,
+    and summary.md is written after it."""
+    rows = _synthetic_rows()
+    report.write_outputs(tmp_path, rows, ["a", "b"], ["s"], range(5))
+    before = {p.name: p.read_bytes() for p in (tmp_path / "figures").iterdir()}
+    summary_before = (tmp_path / "summary.md").read_bytes()
+    from formation_env.viz import figure_io
+
+    real, drawn = figure_io.save_figure, []
+
+    def dying(fig, path):
+        if drawn:
+            raise KeyboardInterrupt  # the second figure of the new sweep is never finished
+        drawn.append(path)
+        return real(fig, path)
+
+    monkeypatch.setattr(figure_io, "save_figure", dying)
+    changed = [dict(r, steady_rms_error=0.5) if r["steady_rms_error"] is not None else r for r in rows]
+    with pytest.raises(KeyboardInterrupt):
+        report.write_outputs(tmp_path, changed, ["a", "b"], ["s"], range(5))
+    assert {p.name: p.read_bytes() for p in (tmp_path / "figures").iterdir()} == before
+    assert (tmp_path / "summary.md").read_bytes() == summary_before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary left

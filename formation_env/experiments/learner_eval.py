@@ -21,13 +21,13 @@ them apart).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
+from formation_env.experiments.benchmark.stats import wilson_interval
 from formation_env.policies import make_policy
 from formation_env.wrappers.single_agent import SingleAgentEnv
 
@@ -131,16 +131,6 @@ def run_episode(env: SingleAgentEnv, driver: Any, seed: int) -> EpisodeResult:
 def evaluate(env: SingleAgentEnv, driver: Any, seeds: Iterable[int]) -> list[EpisodeResult]:
     """:func:`run_episode` for each seed, in order."""
     return [run_episode(env, driver, int(seed)) for seed in seeds]
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate (``(0, 1)`` when ``n == 0``)."""
-    if n == 0:
-        return 0.0, 1.0
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def summarize(results: list[EpisodeResult]) -> dict[str, Any]:

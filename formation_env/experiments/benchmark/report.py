@@ -8,11 +8,19 @@
   ``<metric>_mean``, ``_low``, ``_high`` (95 % percentile bootstrap of the mean over the seeds
   where it is defined, :mod:`~formation_env.experiments.benchmark.stats`) and ``_n`` (how
   many seeds define it); ``not_applicable``: why a policy was not run on a scenario (empty
-  when it was).
-* ``summary.md``: the headline metrics as scenario x policy tables.
+  when it was). **Paired with the reference policy** (the first of the sweep's policies) on
+  the same (scenario, seed) cells, in every other policy's rows: ``reference`` (its label),
+  ``success_wins`` / ``success_losses`` (seeds where only this policy / only the reference
+  succeeded) and ``success_p`` (McNemar's exact test), and per metric ``<metric>_diff``,
+  ``_diff_low``, ``_diff_high`` (mean of ``policy - reference`` over the seeds where both are
+  defined, with its 95 % interval) and ``_diff_p`` (Wilcoxon signed-rank).
+* ``summary.md``: the headline metrics as scenario x policy tables, then the same metrics
+  paired with the reference.
 * ``figures/<metric>.png``: :func:`formation_env.viz.benchmark_plot.metric_figure`.
 
-Every file is written atomically (temporary file, then rename).
+Every file is written atomically (temporary file, then rename); ``figures/`` is written as a
+whole (a new folder renamed into place after its last figure, before ``summary.md``), so a
+sweep killed while drawing leaves the previous sweep's figures and summary together.
 """
 
 from __future__ import annotations
@@ -25,7 +33,13 @@ from pathlib import Path
 from typing import Any
 
 from formation_env.experiments.benchmark.cells import METRICS, ROW_FIELDS
-from formation_env.experiments.benchmark.stats import bootstrap_mean_ci, stable_seed, wilson_interval
+from formation_env.experiments.benchmark.stats import (
+    mcnemar_exact,
+    mean_interval,
+    paired_difference,
+    stable_seed,
+    wilson_interval,
+)
 from formation_env.util.atomic import write_text_atomic
 
 __all__ = [
@@ -82,13 +96,55 @@ def csv_text(rows: Sequence[dict[str, Any]], fields: Sequence[str]) -> str:
     return out.getvalue()
 
 
+#: Paired columns of each metric but success in ``summary.csv``.
+PAIRED_PARTS = ("diff", "diff_low", "diff_high", "diff_p")
+
+
 def summary_fields() -> list[str]:
     """Columns of ``summary.csv``."""
     fields = ["policy", "scenario", "n", "success_rate", "success_low", "success_high"]
     for metric in METRICS:
         if metric != "success":
             fields += [f"{metric}_{part}" for part in ("mean", "low", "high", "n")]
+    fields += ["reference", "success_wins", "success_losses", "success_p"]
+    for metric in METRICS:
+        if metric != "success":
+            fields += [f"{metric}_{part}" for part in PAIRED_PARTS]
     return [*fields, "not_applicable"]
+
+
+def _paired(
+    cells: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any]], policy: str, scenario: str
+) -> dict[str, Any]:
+    """The paired columns of ``policy``'s row on ``scenario`` against the reference's cells."""
+    theirs = {int(r["seed"]): r for r in reference}
+    pairs = [
+        (r, theirs[int(r["seed"])])
+        for r in sorted(cells, key=lambda r: int(r["seed"]))
+        if int(r["seed"]) in theirs
+    ]
+    if not pairs:
+        return {}
+    wins, losses, p = mcnemar_exact(
+        [bool(int(a["success"])) for a, _ in pairs], [bool(int(b["success"])) for _, b in pairs]
+    )
+    out: dict[str, Any] = {"success_wins": wins, "success_losses": losses, "success_p": p}
+    for metric in METRICS:
+        if metric == "success":
+            continue
+        mine = [None if a.get(metric) is None else float(a[metric]) for a, _ in pairs]
+        ref = [None if b.get(metric) is None else float(b[metric]) for _, b in pairs]
+        result = paired_difference(mine, ref, stable_seed(policy, scenario, metric, "paired"))
+        if result.n:
+            out.update(
+                {
+                    f"{metric}_diff": result.mean,
+                    f"{metric}_diff_low": result.low,
+                    f"{metric}_diff_high": result.high,
+                    f"{metric}_diff_p": result.p_value,
+                }
+            )
+    return out
 
 
 def summarize(
@@ -98,12 +154,17 @@ def summarize(
     skipped: dict[tuple[str, str], str] | None = None,
 ) -> list[dict[str, Any]]:
     """One ``summary.csv`` row per (policy, scenario) in sweep order (module docstring); a pair
-    in ``skipped`` has ``n`` 0, empty figures and its reason in ``not_applicable``."""
+    in ``skipped`` has ``n`` 0, empty figures and its reason in ``not_applicable``. The first
+    of ``policies`` is the reference of the paired columns."""
     skipped = skipped or {}
+    reference = policies[0] if policies else None
+    by_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        by_pair.setdefault((r["policy"], r["scenario"]), []).append(r)
     out = []
     for policy in policies:
         for scenario in scenarios:
-            cells = [r for r in rows if r["policy"] == policy and r["scenario"] == scenario]
+            cells = by_pair.get((policy, scenario), [])
             n = len(cells)
             wins = sum(int(r["success"]) for r in cells)
             low, high = wilson_interval(wins, n)
@@ -120,7 +181,7 @@ def summarize(
                 if metric == "success":
                     continue
                 values = [float(r[metric]) for r in cells if r.get(metric) is not None]
-                mean, lo, hi = bootstrap_mean_ci(values, stable_seed(policy, scenario, metric))
+                mean, lo, hi = mean_interval(values, stable_seed(policy, scenario, metric))
                 summary.update(
                     {
                         f"{metric}_mean": mean,
@@ -129,6 +190,9 @@ def summarize(
                         f"{metric}_n": len(values),
                     }
                 )
+            if policy != reference and cells:
+                summary["reference"] = reference
+                summary.update(_paired(cells, by_pair.get((reference, scenario), []), policy, scenario))
             out.append(summary)
     return out
 
@@ -176,8 +240,9 @@ def summary_markdown(
     )
     lines.append(
         f"{len(policies)} policies x {len(scenarios)} scenarios x {len(seeds)} seeds ({seed_text}). "
-        "Each entry: the mean over the seeds and its 95 % interval (bootstrap; Wilson for the "
-        'success rate); metrics are defined in docs/metrics.md ("Benchmark cells").'
+        "Each entry: the mean over the seeds and its 95 % interval (studentized bootstrap widened to "
+        "Student's t where that is wider; Wilson for the success rate); metrics are defined in "
+        'docs/metrics.md ("Benchmark cells").'
     )
     if command:
         lines += ["", f"Regenerate: `{command}`"]
@@ -198,7 +263,64 @@ def summary_markdown(
                 for p in policies
             ]
             lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
+    lines += _paired_markdown(by_key, policies, scenarios)
     return "\n".join(lines) + "\n"
+
+
+#: A paired comparison below this p-value is marked in ``summary.md``.
+SIGNIFICANT = 0.05
+
+
+def _paired_text(summary: dict[str, Any], metric: str) -> str:
+    """One ``summary.md`` entry of the paired tables (``–`` where nothing was paired)."""
+    if summary.get("not_applicable") or summary.get("reference") is None:
+        return "–"
+    if metric == "success":
+        wins, losses, p = summary.get("success_wins"), summary.get("success_losses"), summary.get("success_p")
+        if wins is None:
+            return "–"
+        text = f"+{wins} / −{losses}"
+        return f"**{text}** (p {p:.3f})" if p < SIGNIFICANT else f"{text} (p {p:.2f})"
+    mean = summary.get(f"{metric}_diff")
+    if mean is None:
+        return "–"
+    fmt = METRIC_INFO[metric][2]
+    signed = lambda v: ("+" if v > 0 else "") + fmt.format(v)  # noqa: E731
+    low, high, p = (summary[f"{metric}_diff_{part}"] for part in ("low", "high", "p"))
+    text = signed(mean)
+    if signed(low) != text or signed(high) != text:  # an interval that shows at this precision
+        text += f" ({signed(low)} to {signed(high)})"
+    return f"**{text}** p {p:.3f}" if p < SIGNIFICANT else f"{text} p {p:.2f}"
+
+
+def _paired_markdown(
+    by_key: dict[tuple[str, str], dict[str, Any]], policies: Sequence[str], scenarios: Sequence[str]
+) -> list[str]:
+    """The paired section of ``summary.md``: each headline metric, policy minus reference."""
+    if len(policies) < 2:
+        return []
+    reference, others = policies[0], policies[1:]
+    lines = [
+        "",
+        f"## Paired with `{reference}`",
+        "",
+        f"Each policy against `{reference}` on the same (scenario, seed) episodes. Success: seeds "
+        f"where only the policy succeeded / only `{reference}` did, and McNemar's exact p. Other "
+        "metrics: mean per-seed difference (policy minus reference) with its 95 % interval and the "
+        f"Wilcoxon signed-rank p. **Bold**: p < {SIGNIFICANT}.",
+    ]
+    for metric in HEADLINE:
+        title, unit, _ = METRIC_INFO[metric]
+        lines += ["", f"### {title}" + (f" ({unit})" if unit else ""), ""]
+        lines.append("| scenario | " + " | ".join(f"`{p}`" for p in others) + " |")
+        lines.append("|---|" + "---|" * len(others))
+        for scenario in scenarios:
+            lines.append(
+                f"| {scenario} | "
+                + " | ".join(_paired_text(by_key[(p, scenario)], metric) for p in others)
+                + " |"
+            )
+    return lines
 
 
 def comparison_section(summary_csv: Path, command: str) -> str:
@@ -220,7 +342,7 @@ def comparison_section(summary_csv: Path, command: str) -> str:
         "|---|---|---|---|---|---|",
     ]
     for row in sorted(summary, key=lambda r: r["scenario"]):
-        text_fields = ("policy", "scenario", "not_applicable")
+        text_fields = ("policy", "scenario", "reference", "not_applicable")
         parsed = {k: v if k in text_fields else (float(v) if v else None) for k, v in row.items()}
         if parsed.get("not_applicable"):
             continue
@@ -264,14 +386,16 @@ def write_outputs(
     order = {(p, s): k for k, (p, s) in enumerate((p, s) for p in policies for s in scenarios)}
     rows = sorted(rows, key=lambda r: (order[(r["policy"], r["scenario"])], int(r["seed"])))
     summary = summarize(rows, policies, scenarios, skipped)
-    paths = {
-        "cells.csv": write_text_atomic(out / "cells.csv", csv_text(rows, ROW_FIELDS)),
-        "summary.csv": write_text_atomic(out / "summary.csv", csv_text(summary, summary_fields())),
-        "summary.md": write_text_atomic(
-            out / "summary.md", summary_markdown(summary, policies, scenarios, seeds, command)
-        ),
-    }
-    if figures:
-        for path in write_figures(summary, policies, scenarios, out / "figures"):
-            paths[f"figures/{path.name}"] = path
-    return paths
+    paths = {"cells.csv": write_text_atomic(out / "cells.csv", csv_text(rows, ROW_FIELDS))}
+    if figures:  # the whole folder replaces the old one, then the summary that goes with it
+        from formation_env.experiments.runner import atomic_directory
+
+        with atomic_directory(out / "figures", force=True) as tmp:
+            written = write_figures(summary, policies, scenarios, tmp)
+        for path in written:
+            paths[f"figures/{path.name}"] = out / "figures" / path.name
+    paths["summary.csv"] = write_text_atomic(out / "summary.csv", csv_text(summary, summary_fields()))
+    paths["summary.md"] = write_text_atomic(
+        out / "summary.md", summary_markdown(summary, policies, scenarios, seeds, command)
+    )
+    return dict(sorted(paths.items(), key=lambda kv: (kv[0].startswith("figures/"), kv[0])))
