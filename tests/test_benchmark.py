@@ -472,3 +472,29 @@ def test_figures_are_replaced_as_a_whole(tmp_path, monkeypatch):
     assert {p.name: p.read_bytes() for p in (tmp_path / "figures").iterdir()} == before
     assert (tmp_path / "summary.md").read_bytes() == summary_before
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary left
+
+
+def test_a_rerun_with_every_cell_up_to_date_starts_no_worker_and_writes_nothing(
+    scenarios, tmp_path, monkeypatch
+):
+    """No worker process is started, nothing is computed or drawn, no output is rewritten; a
+    changed command (or any input of the outputs) writes them again."""
+    from formation_env.experiments.benchmark import sweep
+
+    out = tmp_path / "bench"
+    args = ["--policies", "thesis,zero", "--scenarios", scenarios, "--seeds", "0", "--out", str(out)]
+    assert _bench(*args, "--jobs", "1") == 0
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+
+    def refuse(*_a, **_k):
+        raise AssertionError("nothing should run")
+
+    monkeypatch.setattr(sweep, "run_local", refuse)
+    monkeypatch.setattr(report, "summarize", refuse)
+    monkeypatch.setattr(report, "write_figures", refuse)
+    assert _bench(*args, "--jobs", "1") == 0
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == stamps
+    monkeypatch.undo()
+    (out / "figures" / "collisions.png").unlink()  # an output gone: all are written again
+    assert _bench(*args, "--jobs", "1") == 0
+    assert (out / "figures" / "collisions.png").is_file()

@@ -101,10 +101,12 @@ NOT_RESULT_CODE = (
     "cli.py",
     "viz/",
     "integrations/",
+    "experiments/keys.py",
     "experiments/progress.py",
     "experiments/report.py",
     "experiments/reproduce.py",
     "experiments/scan.py",
+    "experiments/warmup.py",
     "experiments/benchmark/__init__.py",
     "experiments/benchmark/plan.py",
     "experiments/benchmark/report.py",
@@ -198,12 +200,31 @@ def _package_code_cached(package: str) -> tuple[str, str]:
         source = Path(spec.origin)
     else:
         raise ValueError(f"package {package!r}: has no source files to key")
-    distributions = packages_distributions().get(package, [])
+    release = _release(package)
     if package == _ENV_PACKAGE:
         exclude = NOT_RESULT_CODE
     else:  # a policy package may name its own modules that never act (training code)
         exclude = tuple(getattr(importlib.import_module(package), "NOT_RESULT_CODE", ()))
-    return (_version(distributions[0]) if distributions else "unknown", source_digest(source, exclude))
+    return release, source_digest(source, exclude)
+
+
+def _release(package: str) -> str:
+    """The installed version of the distribution that ships top-level ``package``.
+
+    Looked up first through the policy entry points (each knows its distribution) and the
+    package's own name, and only then through ``packages_distributions()``, which reads the
+    metadata of every installed distribution (half a second with torch and ray installed).
+    """
+    for entry in entry_points(group=ENTRY_POINT_GROUP):
+        if entry.module.split(".")[0] == package and entry.dist is not None:
+            return entry.dist.version
+    for name in (package, package.replace("_", "-")):
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            continue
+    distributions = packages_distributions().get(package, [])
+    return _version(distributions[0]) if distributions else "unknown"
 
 
 def _entry_package(entry_name: str) -> str:

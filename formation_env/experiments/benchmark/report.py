@@ -18,7 +18,9 @@
   paired with the reference.
 * ``figures/<metric>.png``: :func:`formation_env.viz.benchmark_plot.metric_figure`.
 
-Every file is written atomically (temporary file, then rename); ``figures/`` is written as a
+``outputs.json`` records a digest of what the outputs were made from; a rerun whose cells,
+plan and code are unchanged writes nothing. Every file is written atomically (temporary
+file, then rename); ``figures/`` is written as a
 whole (a new folder renamed into place after its last figure, before ``summary.md``), so a
 sweep killed while drawing leaves the previous sweep's figures and summary together.
 """
@@ -26,7 +28,9 @@ sweep killed while drawing leaves the previous sweep's figures and summary toget
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
+import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -382,11 +386,23 @@ def write_outputs(
     figures: bool = True,
     skipped: dict[tuple[str, str], str] | None = None,
 ) -> dict[str, Path]:
-    """Write every output of a finished sweep into ``out``; returns ``{name: path}``."""
+    """Write every output of a finished sweep into ``out``; returns ``{name: path}``.
+
+    Outputs that are up to date are not written again: ``outputs.json`` keeps a digest of what
+    they were made from (the cells, the plan, the command and this module's code); when it
+    matches and every file is there, nothing is computed or drawn.
+    """
     order = {(p, s): k for k, (p, s) in enumerate((p, s) for p in policies for s in scenarios)}
     rows = sorted(rows, key=lambda r: (order[(r["policy"], r["scenario"])], int(r["seed"])))
+    cells_text = csv_text(rows, ROW_FIELDS)
+    names = ["cells.csv", "summary.csv", "summary.md"]
+    if figures:
+        names += [f"figures/{metric}.png" for metric in FIGURE_METRICS]
+    digest = _outputs_digest(cells_text, policies, scenarios, seeds, command, skipped, names)
+    if _outputs_up_to_date(out, digest, names):
+        return {name: out / name for name in names}
     summary = summarize(rows, policies, scenarios, skipped)
-    paths = {"cells.csv": write_text_atomic(out / "cells.csv", csv_text(rows, ROW_FIELDS))}
+    paths = {"cells.csv": write_text_atomic(out / "cells.csv", cells_text)}
     if figures:  # the whole folder replaces the old one, then the summary that goes with it
         from formation_env.experiments.runner import atomic_directory
 
@@ -398,4 +414,49 @@ def write_outputs(
     paths["summary.md"] = write_text_atomic(
         out / "summary.md", summary_markdown(summary, policies, scenarios, seeds, command)
     )
+    write_text_atomic(
+        out / OUTPUTS_RECORD, json.dumps({"inputs_sha256": digest, "files": names}, indent=1) + "\n"
+    )
     return dict(sorted(paths.items(), key=lambda kv: (kv[0].startswith("figures/"), kv[0])))
+
+
+#: The record of what a sweep's outputs were made from (:func:`write_outputs`).
+OUTPUTS_RECORD = "outputs.json"
+
+
+def _outputs_digest(
+    cells_text: str,
+    policies: Sequence[str],
+    scenarios: Sequence[str],
+    seeds: Sequence[int],
+    command: str | None,
+    skipped: dict[tuple[str, str], str] | None,
+    names: Sequence[str],
+) -> str:
+    """SHA-256 of everything the outputs depend on, the code that draws them included."""
+    h = hashlib.sha256()
+    plan = {
+        "policies": list(policies),
+        "scenarios": list(scenarios),
+        "seeds": [int(s) for s in seeds],
+        "command": command,
+        "skipped": sorted([p, s, r] for (p, s), r in (skipped or {}).items()),
+        "files": list(names),
+    }
+    h.update(json.dumps(plan, sort_keys=True).encode("utf-8") + b"\0" + cells_text.encode("utf-8"))
+    here = Path(__file__).resolve().parent
+    for code in (here / "report.py", here / "stats.py", here.parents[1] / "viz" / "benchmark_plot.py"):
+        h.update(b"\0" + code.read_bytes())
+    return h.hexdigest()
+
+
+def _outputs_up_to_date(out: Path, digest: str, names: Sequence[str]) -> bool:
+    try:
+        record = json.loads((out / OUTPUTS_RECORD).read_text())
+    except (OSError, ValueError):
+        return False
+    return (
+        isinstance(record, dict)
+        and record.get("inputs_sha256") == digest
+        and all((out / name).is_file() for name in names)
+    )

@@ -38,7 +38,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as scipy_stats
 
 __all__ = [
     "BOOTSTRAP_RESAMPLES",
@@ -60,6 +59,14 @@ CONFIDENCE = 0.95
 #: usable t-statistic: values equal but for rounding (settling times on the 0.1 s grid,
 #: computed twice) would otherwise give t-statistics of 1e15 and intervals to match.
 _MIN_SPREAD = 1e-3
+
+
+def _scipy_stats():
+    """``scipy.stats``, imported on first use (it takes about a second to import, and a sweep
+    whose outputs are up to date computes no statistics at all)."""
+    from scipy import stats
+
+    return stats
 
 
 def stable_seed(*parts: str) -> int:
@@ -86,7 +93,7 @@ def t_interval(
     if x.size == 1 or np.all(x == x[0]):
         return mean, mean, mean
     half = (
-        float(scipy_stats.t.ppf(0.5 + confidence / 2.0, x.size - 1))
+        float(_scipy_stats().t.ppf(0.5 + confidence / 2.0, x.size - 1))
         * float(x.std(ddof=1))
         / math.sqrt(x.size)
     )
@@ -140,8 +147,10 @@ def wilson_interval(successes: int, n: int, *, confidence: float = CONFIDENCE) -
         return 0.0, 1.0
     if not 0 <= successes <= n:
         raise ValueError(f"successes: must lie in 0..{n}, got {successes}")
-    ci = scipy_stats.binomtest(int(successes), int(n)).proportion_ci(
-        confidence_level=confidence, method="wilson"
+    ci = (
+        _scipy_stats()
+        .binomtest(int(successes), int(n))
+        .proportion_ci(confidence_level=confidence, method="wilson")
     )
     return max(0.0, float(ci.low)), min(1.0, float(ci.high))
 
@@ -186,7 +195,7 @@ def paired_difference(
     if np.all(d == 0):
         p = 1.0
     else:
-        p = float(scipy_stats.wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
+        p = float(_scipy_stats().wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
     return PairedDifference(len(diffs), mean, low, high, p)
 
 
@@ -205,4 +214,4 @@ def mcnemar_exact(successes: Sequence[bool], reference: Sequence[bool]) -> tuple
     losses = sum(1 for a, b in zip(successes, reference, strict=True) if b and not a)
     if wins + losses == 0:
         return 0, 0, 1.0
-    return wins, losses, float(scipy_stats.binomtest(wins, wins + losses, 0.5).pvalue)
+    return wins, losses, float(_scipy_stats().binomtest(wins, wins + losses, 0.5).pvalue)

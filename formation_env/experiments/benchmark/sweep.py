@@ -271,7 +271,9 @@ def run_sweep(
         log(f"{result.reused} of {len(cells)} cells up to date, reused")
     if log is not None and result.stale:
         log(f"{result.stale} cells out of date (config, policy, model, seed or code changed); running again")
-    write_text_atomic(out / "sweep.json", _sweep_json(plan, command, skipped))
+    plan_text = _sweep_json(plan, command, skipped)
+    if _read_text(out / "sweep.json") != plan_text:  # an unchanged plan is not rewritten
+        write_text_atomic(out / "sweep.json", plan_text)
     bar = _progress(len(missing), progress)
 
     def on_done(cell: Cell, row: dict[str, Any], wall_time: float) -> None:
@@ -302,6 +304,13 @@ def run_sweep(
     )
     result.wall_time = time.perf_counter() - start
     return result
+
+
+def _read_text(path: Path) -> str | None:
+    try:
+        return path.read_text()
+    except (OSError, UnicodeDecodeError):
+        return None
 
 
 def _sweep_json(plan: SweepPlan, command: str | None, skipped: dict[tuple[str, str], str]) -> str:
