@@ -745,3 +745,15 @@ def test_free_boundary_slots_of_larger_patches() -> None:
     gaps = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))[np.triu_indices(len(xy), 1)]
     assert gaps.min() > 0.5
     assert free_boundary_slots(np.zeros((1, 2)), spacing) == []
+
+
+def test_a_binary_file_is_refused_naming_the_file(tmp_path: Path) -> None:
+    """A PNG given as a config: one ConfigError naming the file and the first bad byte, not a
+    bare UnicodeDecodeError."""
+    path = tmp_path / "figure.yaml"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
+    with pytest.raises(
+        ConfigError, match=r"figure\.yaml.*not a YAML text file: byte 0x89 at offset 0"
+    ) as info:
+        load_config(path)
+    assert isinstance(info.value, ValueError)

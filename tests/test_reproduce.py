@@ -213,9 +213,16 @@ def test_the_report_compares_learned_policies_with_the_controller(tmp_path, monk
 
     monkeypatch.setitem(module.COMPARISON, "scenarios", "thesis/addition")
     monkeypatch.setitem(module.COMPARISON, "seeds", "0")
-    index = module.reproduce(tmp_path, only=["learned_vs_controller"], progress=False, log=lambda _: None)
+    monkeypatch.chdir(tmp_path)  # reproduce --out runs, typed in tmp_path
+    index = module.reproduce(Path("runs"), only=["learned_vs_controller"], progress=False, log=lambda _: None)
+    tmp_path = tmp_path / "runs"
     text = index.read_text()
     assert "## Learned policies vs the thesis controller" in text
+    # the regenerate command runs from where reproduce was run
+    assert "--seeds 0 --out runs/learned_vs_controller`" in text
+    assert (
+        "--out runs/learned_vs_controller`" in (tmp_path / "learned_vs_controller" / "summary.md").read_text()
+    )
     rows = [line for line in text.splitlines() if line.startswith("| addition |")]
     assert [row.split("|")[2].strip() for row in rows] == [
         "`thesis`",

@@ -145,6 +145,12 @@ def _read_yaml(path: Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read config file: {exc.strerror or exc}", source=path) from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"not a YAML text file: byte 0x{exc.object[exc.start]:02x} at offset {exc.start} is not UTF-8 "
+            "(a binary file?)",
+            source=path,
+        ) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

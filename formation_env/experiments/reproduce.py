@@ -276,6 +276,16 @@ def reproduce(
     return index
 
 
+def _shown(path: Path) -> str:
+    """``path`` as a command typed in the current folder would name it: relative to it when
+    inside it, else absolute."""
+    absolute = path.resolve()
+    try:
+        return absolute.relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return str(absolute)
+
+
 def _comparison(out: Path, *, force: bool, progress: bool, log: Callable[[str], None], jobs: int) -> str:
     """Run (or resume) the comparison sweep; its section of ``index.md``."""
     command = "formation-env benchmark " + " ".join(f"--{k} {v}" for k, v in COMPARISON.items())
@@ -284,10 +294,9 @@ def _comparison(out: Path, *, force: bool, progress: bool, log: Callable[[str], 
         parse_scenarios(COMPARISON["scenarios"]),
         parse_seeds(COMPARISON["seeds"]),
     )
+    command += f" --out {_shown(out)}"  # runnable from where reproduce was run
     try:
-        result = run_sweep(
-            plan, out, jobs=jobs, force=force, progress=progress, command=command + f" --out {out.name}"
-        )
+        result = run_sweep(plan, out, jobs=jobs, force=force, progress=progress, command=command)
     except ValueError as exc:  # the shipped models need the 'train' extra (torch)
         log(f"{COMPARISON_NAME}: skipped: {exc}")
         return f"## Learned policies vs the thesis controller\n\nSkipped: {exc}\n"

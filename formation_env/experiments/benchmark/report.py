@@ -329,7 +329,8 @@ def _paired_markdown(
 
 def comparison_section(summary_csv: Path, command: str) -> str:
     """The ``index.md`` section of the reproduction's learned-vs-controller sweep: per scenario
-    and policy, success, steady RMS, settling time and the others' peak displacement."""
+    and policy, success, steady RMS, settling time and the others' peak displacement.
+    ``command`` is the sweep's full command line, ``--out`` included."""
     with open(summary_csv, newline="") as fh:
         summary = list(csv.DictReader(fh))
     folder = summary_csv.parent.name
@@ -337,7 +338,7 @@ def comparison_section(summary_csv: Path, command: str) -> str:
         "## Learned policies vs the thesis controller",
         "",
         f"The shipped models beside the thesis controller on the same episodes (`{folder}/`:",
-        f"`summary.md`, `cells.csv`, `figures/`; regenerate: `{command} --out {folder}`).",
+        f"`summary.md`, `cells.csv`, `figures/`; regenerate: `{command}`).",
         "`learned:join_near@learner+thesis`: the trained joiner drives the scenario's learner",
         "(nexus_2) and the thesis controller the rest; `learned:formation`: every robot runs the",
         "shared policy. Means over the seeds (95 % interval where the seeds differ).",
