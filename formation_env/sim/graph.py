@@ -93,7 +93,13 @@ def _dense_graph_impl(positions, desired, mast, reach):  # pragma: no cover - co
     return source[:count], target[:count], distance[:count], error[:count], bounds, squared
 
 
-_dense_graph = maybe_jit(_dense_graph_impl) if AVAILABLE else None
+#: The compiled dense loop. Compiled callers (:func:`_neighbor_sums_impl`) name this one, which
+#: nothing replaces; :func:`sensing_graph` dispatches through ``_dense_graph``, which tests may
+#: set to None to take the fallback path. (numba freezes a global's value when it compiles a
+#: caller: had the callers named ``_dense_graph``, a caller compiled, and cached, while a test
+#: had it patched would keep the patch.)
+_dense_graph_kernel = maybe_jit(_dense_graph_impl) if AVAILABLE else None
+_dense_graph = _dense_graph_kernel
 
 
 def _search_graph_impl(positions, desired, mast, reach, dense_pairs):  # pragma: no cover - compiled
@@ -118,7 +124,7 @@ def _search_graph_impl(positions, desired, mast, reach, dense_pairs):  # pragma:
     span0 = np.int64(math.floor((hix - lox) / cell)) + 3
     span1 = np.int64(math.floor((hiy - loy) / cell)) + 3
     if n * n <= dense_pairs or span0 * span1 <= 25:
-        return _dense_graph(positions, desired, mast, reach)
+        return _dense_graph_kernel(positions, desired, mast, reach)
     cx = np.empty(n, np.int64)
     cy = np.empty(n, np.int64)
     starts = np.zeros(span0 * span1 + 1, np.int64)
@@ -222,7 +228,7 @@ def _neighbor_sums_impl(positions, desired, starts, mast, reach, squared, count)
         lo = starts[w]
         hi = starts[w + 1]
         if hi > lo:
-            _, _, _, _, bounds, sums = _dense_graph(positions[lo:hi], desired[lo:hi], mast, reach)
+            _, _, _, _, bounds, sums = _dense_graph_kernel(positions[lo:hi], desired[lo:hi], mast, reach)
             for k in range(hi - lo):
                 squared[lo + k] = sums[k]
                 count[lo + k] = bounds[k + 1] - bounds[k]
