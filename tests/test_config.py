@@ -757,3 +757,37 @@ def test_a_binary_file_is_refused_naming_the_file(tmp_path: Path) -> None:
     ) as info:
         load_config(path)
     assert isinstance(info.value, ValueError)
+
+
+def test_every_problem_comes_in_one_round(tmp_path: Path) -> None:
+    """Field errors (a negative distance, an unknown event type) no longer hide the id checks:
+    a duplicate id, a reused spawn name and an unknown event target are reported with them."""
+    path = tmp_path / "rounds.yaml"
+    path.write_text(
+        "name: rounds\n"
+        "agents:\n"
+        "  - {name: nexus_1, position: [0, 0]}\n"
+        "  - {name: nexus_1, position: [1, 0]}\n"
+        "  - {name: nexus_3, position: [0, 1], distance: -1}\n"
+        "events:\n"
+        "  - {type: spawn, time: 1.0, name: nexus_1, position: [2, 2]}\n"
+        "  - {type: teleport, time: 2.0, name: nexus_3}\n"
+        "  - {type: despawn, time: 3.0, name: nexus_7}\n"
+    )
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    paths = [p for p, _ in info.value.problems]
+    assert sorted(paths) == sorted(
+        ["agents[2].distance", "events[1].type", "agents[1].name", "events[0].name", "events[2].name"]
+    )
+    messages = dict(info.value.problems)
+    assert "duplicate id nexus_1" in messages["agents[1].name"]
+    assert "already exists" in messages["events[0].name"]
+    assert "unknown robot nexus_7" in messages["events[2].name"]
+    # the same file without its field errors reports the id problems once each
+    path.write_text(path.read_text().replace(", distance: -1", "").replace("teleport", "exit"))
+    with pytest.raises(ConfigError) as again:
+        load_config(path)
+    assert sorted(p for p, _ in again.value.problems) == sorted(
+        ["agents[1].name", "events[0].name", "events[2].name"]
+    )

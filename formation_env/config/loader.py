@@ -33,6 +33,7 @@ from pydantic import BaseModel, ValidationError
 
 from formation_env.config.errors import ConfigError, Origin, format_loc, problems_from
 from formation_env.config.scenario import ScenarioConfig
+from formation_env.config.validation import check_identities_raw
 
 __all__ = ["CONFIG_DIR", "DEFAULT_CONFIG", "TRAIN_FOLDER", "list_configs", "load_config", "load_yaml_model"]
 
@@ -347,6 +348,9 @@ def _override_and_validate(
         return model.model_validate(data)
     except ValidationError as exc:
         problems = problems_from(exc, model)
+        if model is ScenarioConfig:  # the id checks, which field errors would otherwise hide
+            seen = set(problems)
+            problems += [p for p in check_identities_raw(data) if p not in seen]
         origins = [provenance.origins(path) for path, _ in problems]
         raise ConfigError(problems, source=source, origins=origins, kind=kind) from None
 

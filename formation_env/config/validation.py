@@ -8,6 +8,7 @@ sees every problem of a file at once. Geometry comes from :mod:`formation_env.si
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,7 +26,16 @@ from formation_env.config.sections import (
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.specs import LidarSpec, RobotSpec
 
-__all__ = ["check_agents", "check_events", "check_formation", "check_spawns_at_start", "scripted_events"]
+__all__ = [
+    "TimelineEntry",
+    "check_agents",
+    "check_events",
+    "check_formation",
+    "check_identities_raw",
+    "check_spawns_at_start",
+    "check_timeline",
+    "scripted_events",
+]
 
 #: ``(field_path, message)``.
 Problem = tuple[str, str]
@@ -163,21 +173,43 @@ def check_events(
             problem = check_placement(e.position, robot.body_radius, world.arena, world.obstacles)
             if problem:
                 out.append((f"events[{k}].position", f"{e.name} at {problem}"))
-    # Walk the timeline: every id is born once (initially or by a spawn) and leaves once.
-    initial = {}
+    where_initial = "agents.lattice" if lattice else None
+    timeline = [TimelineEntry(index[id(e)], e.type, e.name, e.time) for e in scripted_events(events)]
+    out += check_timeline(initial_names, timeline, where_initial)
+    out.sort(key=lambda problem: int(problem[0].split("[", 1)[1].split("]", 1)[0]))
+    return out
+
+
+@dataclass(frozen=True)
+class TimelineEntry:
+    """A scripted event as the id checks see it: its index in ``events``, type, robot, time (s)."""
+
+    index: int
+    type: str
+    name: str
+    time: float
+
+
+def check_timeline(
+    initial_names: list[str], timeline: list[TimelineEntry], where_initial: str | None = None
+) -> list[Problem]:
+    """Every id is born once (initially or by a spawn), never reused, and leaves once; a
+    despawn or exit names a robot that exists at its time. ``timeline`` is sorted by time
+    (equal times in list order); ``where_initial`` names where the initial robots come from
+    (``agents.lattice``; None: ``agents[k]``)."""
+    out: list[Problem] = []
+    initial: dict[str, int] = {}
     for k, name in enumerate(initial_names):
         initial.setdefault(name, k)
-    where_initial = "agents.lattice" if lattice else None
     born: dict[str, str] = {n: (where_initial or f"agents[{k}]") for n, k in initial.items()}
     spawned_at: dict[str, tuple[int, float]] = {}
-    for e in events:
-        if isinstance(e, SpawnEvent):
-            spawned_at.setdefault(e.name, (index[id(e)], e.time))
+    for e in sorted(timeline, key=lambda e: e.index):
+        if e.type == "spawn":
+            spawned_at.setdefault(e.name, (e.index, e.time))
     left: dict[str, str] = {}
-    for e in scripted_events(events):
-        k = index[id(e)]
-        path = f"events[{k}].name"
-        if isinstance(e, SpawnEvent):
+    for e in timeline:
+        path = f"events[{e.index}].name"
+        if e.type == "spawn":
             if e.name in born:
                 out.append(
                     (
@@ -186,7 +218,7 @@ def check_events(
                     )
                 )
             else:
-                born[e.name] = f"spawned by events[{k}] at t={e.time:g} s"
+                born[e.name] = f"spawned by events[{e.index}] at t={e.time:g} s"
             continue
         if e.name not in born:
             if e.name in spawned_at:
@@ -208,9 +240,51 @@ def check_events(
         elif e.name in left:
             out.append((path, f"{e.name} already left ({left[e.name]})"))
         else:
-            left[e.name] = f"{e.type} events[{k}] at t={e.time:g} s"
-    out.sort(key=lambda problem: int(problem[0].split("[", 1)[1].split("]", 1)[0]))
+            left[e.name] = f"{e.type} events[{e.index}] at t={e.time:g} s"
     return out
+
+
+def check_identities_raw(data: object) -> list[Problem]:
+    """The id checks of a scenario (duplicate initial ids, the event timeline) on its raw data,
+    before or despite field errors, so that one round of errors shows them all.
+
+    Entries whose fields are not what they should be (a missing name, a time that is not a
+    number, an unknown event type) are skipped here: the field validation reports them.
+    """
+    if not isinstance(data, dict):
+        return []
+    out: list[Problem] = []
+    agents = data.get("agents")
+    names: list[str] = []
+    where_initial = None
+    if isinstance(agents, list):
+        first: dict[str, int] = {}
+        for k, agent in enumerate(agents):
+            name = agent.get("name") if isinstance(agent, dict) else None
+            if not isinstance(name, str):
+                continue
+            if name in first:
+                out.append((f"agents[{k}].name", f"duplicate id {name} (also agents[{first[name]}])"))
+            else:
+                first[name] = k
+            names.append(name)
+    elif isinstance(agents, dict) and "lattice" in agents:
+        return out  # generated ids (nexus_1..n): the validated config checks the timeline
+    events = data.get("events")
+    if not isinstance(events, list):
+        return out
+    timeline = []
+    for k, e in enumerate(events):
+        if not isinstance(e, dict):
+            continue
+        kind, name, time = e.get("type", "spawn"), e.get("name"), e.get("time")
+        if kind not in ("spawn", "despawn", "exit") or not isinstance(name, str):
+            continue
+        if isinstance(time, bool) or not isinstance(time, (int, float)) or not math.isfinite(time):
+            continue
+        timeline.append(TimelineEntry(k, kind, name, float(time)))
+    timeline.sort(key=lambda e: e.time)
+    return out + check_timeline(names, timeline, where_initial)
 
 
 def check_spawns_at_start(
