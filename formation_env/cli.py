@@ -66,9 +66,12 @@ def _parse_seed(text: str | None) -> int | None:
     if text is None:
         return None
     try:
-        return int(text)
+        seed = int(text)
     except ValueError:
-        raise CliError(f"--seed: expected an integer, got {text!r}") from None
+        raise CliError(f"--seed: expected a non-negative integer, got {text!r}") from None
+    if seed < 0:
+        raise CliError(f"--seed: expected a non-negative integer, got {seed}")
+    return seed
 
 
 def _robot_count(text: str) -> int:
@@ -84,6 +87,8 @@ def _robot_count(text: str) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     config = load_config(args.config, overrides=args.set or ())
+    for warning in config.sensing_warnings():
+        print(f"formation-env: warning: {warning}", file=sys.stderr)
     try:
         metrics = run_experiment(
             config,
@@ -102,6 +107,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "drift_speed": metrics.get("centroid", {}).get("drift_speed"),
         "collisions": metrics.get("collisions", {}).get("total"),
     }
+    collided = {a: n for a, n in metrics.get("collisions", {}).get("per_agent", {}).items() if n}
+    if collided:
+        summary["collisions_per_robot"] = collided
+    executed = [e for e in metrics.get("events", []) if e.get("executed", True) is not False]
+    summary["events"] = [
+        f"{e['type']} {e.get('agent') or ''} at {e['time']:.1f} s".replace("  ", " ") for e in executed
+    ]
     print(f"wrote {args.out}: {json.dumps(summary)}")
     for event in metrics.get("events", []):
         if event.get("executed", True) is False:

@@ -96,6 +96,7 @@ def test_refusal_says_whether_the_existing_result_is_up_to_date(tmp_path, capsys
         (["run", "basic_4", "--set", "lidar.nosie_std=1"], "lidar.nosie_std"),
         (["run", "basic_4", "--set", "world.max_time"], "world.max_time"),
         (["run", "basic_4", "--seed", "x"], "--seed"),
+        (["run", "basic_4", "--seed", "-1"], "--seed: expected a non-negative integer, got -1"),
         (["reproduce", "--only", "nope"], "--only: unknown experiments nope; choose from "),
     ],
 )
@@ -158,3 +159,51 @@ def test_scenario_policy_options_reach_the_controller(tmp_path):
     assert off["policy"] == {"name": "thesis-estimator", "options": {**MISMATCH_OPTIONS, "v_min": 0}}
     assert 1e-3 < off["centroid"]["drift_speed"] < plain["centroid"]["drift_speed"]
     assert np.abs(off_rec.commands[-11:-1]).max() > 1e-4  # nothing zeroes the commands: still moving
+
+
+def test_the_one_line_result_names_the_events_that_happened(tmp_path, capsys):
+    """``thesis/addition`` cut to 31 s: the spawn at 30 s is in the line, and no robot is
+    listed as colliding."""
+    out = tmp_path / "add"
+    assert (
+        main(
+            [
+                "run",
+                "thesis/addition",
+                "--set",
+                "world.max_time=31",
+                "--out",
+                str(out),
+                "--quiet",
+                "--no-animation",
+            ]
+        )
+        == 0
+    )
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    result = json.loads(line.split(": ", 1)[1])
+    assert result["events"] == ["spawn nexus_2 at 30.0 s"]
+    assert "collisions_per_robot" not in result  # nobody collided
+
+
+def test_an_obstacle_within_sensing_range_is_a_warning(tmp_path, capsys):
+    """``bench/lookalike_posts`` puts posts inside the robots' sensing range on purpose: run
+    says so before the episode, naming the robot and the obstacle, and runs it anyway."""
+    out = tmp_path / "posts"
+    args = [
+        "run",
+        "bench/lookalike_posts",
+        "--set",
+        "world.max_time=1",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-animation",
+    ]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    warnings = [line for line in err.splitlines() if line.startswith("formation-env: warning: ")]
+    assert warnings and all("within formation.neighbor_range" in w for w in warnings)
+    assert any("nexus_3 starts 0.81 m from world.obstacles[0]" in w for w in warnings)
+    assert (out / "metrics.json").is_file()
+    assert load_config("thesis/addition").sensing_warnings() == []  # no obstacle, no warning

@@ -34,6 +34,7 @@ from formation_env.config.validation import (
     check_events,
     check_formation,
     check_spawns_at_start,
+    obstacles_in_sensing_range,
     scripted_events,
 )
 from formation_env.sim.ids import agent_index
@@ -136,6 +137,17 @@ class ScenarioConfig(StrictModel):
         robots += [e for e in self.events if isinstance(e, SpawnEvent)]
         own = {r.name: float(r.heading) for r in robots if r.heading is not None}
         return {name: own.get(name, self.world.heading) for name in self.possible_agents()}
+
+    def sensing_warnings(self) -> list[str]:
+        """Things that are valid but probably not meant: initial robots with an obstacle within
+        sensing range (:func:`~formation_env.config.validation.obstacles_in_sensing_range`).
+        ``formation-env run`` prints them before the episode."""
+        return obstacles_in_sensing_range(
+            self.initial_names(),
+            self._nominal_positions(),
+            list(self.world.obstacles),
+            self.formation.neighbor_range,
+        )
 
     def _nominal_positions(self) -> np.ndarray:
         """Initial centres without jitter, shape (n, 2), m."""

@@ -34,6 +34,7 @@ __all__ = [
     "check_identities_raw",
     "check_spawns_at_start",
     "check_timeline",
+    "obstacles_in_sensing_range",
     "scripted_events",
 ]
 
@@ -285,6 +286,28 @@ def check_identities_raw(data: object) -> list[Problem]:
         timeline.append(TimelineEntry(k, kind, name, float(time)))
     timeline.sort(key=lambda e: e.time)
     return out + check_timeline(names, timeline, where_initial)
+
+
+def obstacles_in_sensing_range(
+    names: list[str], positions: np.ndarray, obstacles: list, neighbor_range: float
+) -> list[str]:
+    """Warnings (not errors) for robots that start with an obstacle within ``neighbor_range``
+    (m) of their centre: the LIDAR sees the obstacle like a neighbour's mast, so a formation
+    controller counts it as one (the formation may never settle, and a scripted exit may steer
+    into it). ``positions`` (n, 2) m, world frame."""
+    from formation_env.sim.geometry import describe_obstacle, obstacle_clearance
+
+    out = []
+    for name, p in zip(names, np.asarray(positions, dtype=float), strict=True):
+        for k, obstacle in enumerate(obstacles):
+            reading = obstacle_clearance(p, obstacle)
+            if reading <= neighbor_range:
+                out.append(
+                    f"{name} starts {reading:.2f} m from world.obstacles[{k}] ({describe_obstacle(obstacle)}), "
+                    f"within formation.neighbor_range ({neighbor_range:g} m): its LIDAR will see the obstacle "
+                    "as a neighbour"
+                )
+    return out
 
 
 def check_spawns_at_start(
