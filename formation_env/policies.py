@@ -55,6 +55,7 @@ import yaml
 __all__ = [
     "ENTRY_POINT_GROUP",
     "LEARNED",
+    "ModelFileError",
     "PolicyPart",
     "RoleMappedPolicy",
     "RoleSpec",
@@ -189,6 +190,24 @@ def parse_role_spec(spec: str) -> RoleSpec | None:
     return RoleSpec(model, role, rest)
 
 
+class ModelFileError(ValueError):
+    """A model file cannot be used; ``str()`` is one line ``"PATH: PROBLEM"``.
+
+    Raised here for a model path that names no file (before anything heavy is imported);
+    ``baselines.learned.model_io.ModelLoadError``, for files that cannot be loaded, is a
+    subclass.
+
+    Attributes:
+        path: the model file.
+        problem: what is wrong, without the path.
+    """
+
+    def __init__(self, path: str | Path, problem: str) -> None:
+        self.path = Path(path)
+        self.problem = " ".join(str(problem).split())
+        super().__init__(f"{self.path}: {self.problem}")
+
+
 def _is_model_path(spec: str) -> bool:
     """A plain spec that names a model file (or a shipped model) rather than a registered policy."""
     if spec.startswith(PRETRAINED_PREFIX) and spec not in _entries():
@@ -310,6 +329,8 @@ def _make_plain(spec: str, env: Any, options: dict[str, Any]) -> Any:
     if shipped is not None:
         return _learned_factory(spec)(env, path=shipped, **options)
     if _is_model_path(spec):
+        if not Path(spec).is_file():  # said at once: the learned factory imports torch first
+            raise ModelFileError(spec, "no such model file")
         return _learned_factory(spec)(env, path=spec, **options)
     raise _unknown(spec)
 

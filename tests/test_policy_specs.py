@@ -16,6 +16,7 @@ from formation_env import cli
 from formation_env.config import load_config
 from formation_env.experiments.keys import key_status_of, result_key
 from formation_env.policies import (
+    ModelFileError,
     PolicyPart,
     RoleMappedPolicy,
     RoleSpec,
@@ -25,7 +26,7 @@ from formation_env.policies import (
 )
 
 pytest.importorskip("stable_baselines3")
-from baselines.learned import ModelLoadError, SB3Policy
+from baselines.learned import SB3Policy
 
 
 @pytest.fixture
@@ -146,7 +147,7 @@ def test_role_mapping_errors_name_the_problem(model_path, tmp_path):
     ):
         make_policy(spec, addition)
     missing = tmp_path / "missing.zip"
-    with pytest.raises(ModelLoadError) as info:
+    with pytest.raises(ModelFileError) as info:  # said before torch is imported
         make_policy(f"{missing}@learner+thesis", addition)
     assert str(info.value) == f"{missing}: no such model file"
 

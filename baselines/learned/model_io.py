@@ -53,6 +53,7 @@ from torch import nn
 
 from baselines.learned.manifest import FORMAT, ManifestError, check_manifest, observation_size
 from baselines.learned.normalizer import ObservationNormalizer
+from formation_env.policies import ModelFileError
 from formation_env.util.atomic import atomic_path
 from formation_env.wrappers.observation import observation_space
 
@@ -82,18 +83,13 @@ _ALGORITHMS: dict[type, str] = {PPO: "ppo", SAC: "sac"}
 _ACTOR_PREFIX = {"ppo": "", "sac": "actor."}
 
 
-class ModelLoadError(ValueError):
+class ModelLoadError(ModelFileError):
     """A model file cannot be loaded; ``str()`` is one line ``"PATH: PROBLEM"``.
 
     Attributes:
         path: the model file.
-        problem: what is wrong, without the path.
+        problem: what is wrong, without the path (one line, whatever torch or zipfile said).
     """
-
-    def __init__(self, path: str | Path, problem: str) -> None:
-        self.path = Path(path)
-        self.problem = " ".join(str(problem).split())  # one line, whatever torch or zipfile said
-        super().__init__(f"{self.path}: {self.problem}")
 
 
 # --------------------------------------------------------------------------- saving

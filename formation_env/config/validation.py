@@ -23,7 +23,7 @@ from formation_env.config.sections import (
     SpawnEvent,
     WorldConfig,
 )
-from formation_env.sim.geometry import check_placement
+from formation_env.sim.geometry import check_placement, describe_obstacle, obstacle_clearance
 from formation_env.sim.specs import LidarSpec, RobotSpec
 
 __all__ = [
@@ -295,8 +295,6 @@ def obstacles_in_sensing_range(
     (m) of their centre: the LIDAR sees the obstacle like a neighbour's mast, so a formation
     controller counts it as one (the formation may never settle, and a scripted exit may steer
     into it). ``positions`` (n, 2) m, world frame."""
-    from formation_env.sim.geometry import describe_obstacle, obstacle_clearance
-
     out = []
     for name, p in zip(names, np.asarray(positions, dtype=float), strict=True):
         for k, obstacle in enumerate(obstacles):

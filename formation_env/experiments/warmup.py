@@ -27,6 +27,7 @@ import numpy as np
 from formation_env.config import load_config
 from formation_env.env import FormationParallelEnv
 from formation_env.policies import make_policy
+from formation_env.vector import FormationVectorEnv
 
 __all__ = ["WARMUPS", "main", "warm_up"]
 
@@ -63,8 +64,6 @@ def _lab_noise() -> None:
 
 
 def _vector() -> None:
-    from formation_env.vector import FormationVectorEnv
-
     env = FormationVectorEnv("examples/lattice_7", num_worlds=8, seed=0)
     env.reset()
     for _ in range(5):

@@ -44,6 +44,7 @@ from formation_env.experiments.benchmark.stats import (
     stable_seed,
     wilson_interval,
 )
+from formation_env.experiments.runner import atomic_directory
 from formation_env.util.atomic import write_text_atomic
 
 __all__ = [
@@ -405,8 +406,6 @@ def write_outputs(
     summary = summarize(rows, policies, scenarios, skipped)
     paths = {"cells.csv": write_text_atomic(out / "cells.csv", cells_text)}
     if figures:  # the whole folder replaces the old one, then the summary that goes with it
-        from formation_env.experiments.runner import atomic_directory
-
         with atomic_directory(out / "figures", force=True) as tmp:
             written = write_figures(summary, policies, scenarios, tmp)
         for path in written:
