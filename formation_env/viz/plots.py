@@ -203,6 +203,8 @@ def _event_marks(ax: Axes, groups: list[tuple[float, list[dict[str, Any]]]], ren
             color=color,
             clip_on=True,
             gid="event",
+            zorder=6,  # above the legend (5): a label is never hidden under it
+            bbox={"boxstyle": "square,pad=0.1", "facecolor": "white", "edgecolor": "none", "alpha": 0.75},
         )
         if placed:
             previous, members = placed[-1]
