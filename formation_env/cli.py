@@ -38,6 +38,7 @@ import sys
 from pathlib import Path
 
 from formation_env.config import ConfigError, load_config
+from formation_env.config.errors import cli_error_lines
 from formation_env.experiments.benchmark import (
     SweepPlan,
     parse_policies,
@@ -48,13 +49,9 @@ from formation_env.experiments.benchmark import (
 from formation_env.experiments.reproduce import UnknownExperimentError, reproduce
 from formation_env.experiments.runner import ResultExistsError, run_experiment
 from formation_env.experiments.scan import write_lattice_scan
-from formation_env.util.atomic import WriteError, make_directories
+from formation_env.util.atomic import make_directories
 
 __all__ = ["build_parser", "main"]
-
-#: How the CLI names the origins of config problems: an override is a ``--set``.
-_ORIGIN_LABELS = {"override": "--set"}
-
 
 class CliError(Exception):
     """A problem to report in one line (exit status 2)."""
@@ -163,6 +160,54 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Entry-point group of the subcommands other packages provide (``train``: ``baselines``).
+COMMANDS_GROUP = "formation_env.commands"
+
+
+def _plugin_command(name: str):
+    """The ``formation_env.commands`` entry ``name`` (``train``: the train extra)."""
+    from importlib.metadata import entry_points
+
+    for entry in entry_points(group=COMMANDS_GROUP):
+        if entry.name == name:
+            return entry.load()
+    raise CliError(
+        f"formation-env {name} needs the train extra (stable-baselines3, torch) with the baselines "
+        "package: pip install 'formation-env[train]'"
+    )
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from formation_env.experiments.learner_eval import evaluate_policy
+    from formation_env.util.atomic import write_text_atomic
+
+    results = evaluate_policy(args.model, args.task, parse_seeds(args.seeds))
+    width = max(len(name) for name in results)
+    print(f"{'policy':<{width}}  success (95 % CI)   time to success  peak displacement  collisions")
+    for name, entry in results.items():
+        s = entry["summary"]
+        low, high = s["success_ci95"]
+        print(
+            f"{name:<{width}}  {s['success_rate']:.2f} ({low:.2f}-{high:.2f})    "
+            f"{s['time_to_success_median']:>8.2f} s       {s['peak_displacement_mean']:.3f} m            "
+            f"{s['collision_rate']:.2f}"
+        )
+    if args.out:
+        def clean(value):
+            if isinstance(value, float) and value != value:
+                return None
+            if isinstance(value, dict):
+                return {k: clean(v) for k, v in value.items()}
+            if isinstance(value, list):
+                return [clean(v) for v in value]
+            return value
+
+        report = {"model": args.model, "task": args.task, "seeds": args.seeds, "results": clean(results)}
+        write_text_atomic(Path(args.out), json.dumps(report, indent=2) + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
 def _cmd_scan(args: argparse.Namespace) -> int:
     make_directories(Path(args.out).parent, args.out)  # a WriteError before any drawing
     out = write_lattice_scan(args.robots, Path(args.out))
@@ -268,6 +313,28 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--quiet", action="store_true", help="no progress bar")
     bench.set_defaults(func=_cmd_benchmark)
 
+    train = sub.add_parser(
+        "train",
+        help="train a policy (the train extra; formation-env train --help lists its options)",
+        description="Train a policy on a learner task or the shared formation policy; the options "
+        "are those of train.py (formation-env train --help).",
+        add_help=False,
+    )
+    train.set_defaults(func=None)
+
+    ev = sub.add_parser(
+        "evaluate",
+        help="a model on a learner task beside its comparison controllers, on chosen seeds",
+        description="Run MODEL as the learner of a learner task, and the task's comparison "
+        "controllers (thesis; scripted-exit for leave tasks), on the same episode seeds; print "
+        "success, time to success, disturbance and collisions.",
+    )
+    ev.add_argument("model", help="a model file (runs/x/model.zip), a shipped model (learned:join_near) or a policy name")
+    ev.add_argument("--task", required=True, help="a learner task: shipped name (join_near), YAML path")
+    ev.add_argument("--seeds", default="0-19", help="episode seeds: 0-19, 3, 0-4,10 (default 0-19)")
+    ev.add_argument("--out", help="also write the summaries and episodes as JSON to this file")
+    ev.set_defaults(func=_cmd_evaluate)
+
     scan = sub.add_parser(
         "scan",
         help="draw one robot's LIDAR scan of a small lattice to a PNG",
@@ -282,29 +349,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _error_lines(exc: BaseException) -> list[str]:
-    """What to print for ``exc``: one line, or a header and one line per config problem."""
-    if isinstance(exc, ConfigError):
-        return exc.format(_ORIGIN_LABELS).splitlines()
-    if isinstance(exc, WriteError):
-        return [f"--out: {exc}"]
-    if isinstance(exc, KeyError) and exc.args:
-        message = str(exc.args[0])  # str(KeyError) would add quotes around the message
-    elif isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
-        message = f"{exc.filename}: {exc.strerror}"
-    else:
-        message = str(exc)
-    return [message.replace("\n", "; ")]
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
+    words = sys.argv[1:] if argv is None else list(argv)
+    if words[:1] == ["train"]:  # every option belongs to the plugin's own parser
+        try:
+            return int(_plugin_command("train")(words[1:]))
+        except CliError as exc:
+            print(f"formation-env: error: {exc}", file=sys.stderr)
+            return 2
     args = build_parser().parse_args(argv)
     args.command_line = _command_line(argv)
     try:
         return args.func(args)
     except (CliError, ConfigError, ValueError, KeyError, OSError) as exc:
-        first, *rest = _error_lines(exc)
+        first, *rest = cli_error_lines(exc)
         print(f"formation-env: error: {first}", file=sys.stderr)
         for line in rest:
             print(line, file=sys.stderr)

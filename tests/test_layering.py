@@ -67,7 +67,9 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
         "formation_env.viz.benchmark_plot",
     ): "matplotlib is optional",
     ("formation_env.experiments.benchmark.report", "formation_env.viz.figure_io"): "matplotlib is optional",
-    ("baselines.learned.rllib_trainer", "formation_env.integrations.rllib"): "ray is optional",
+    ("baselines.learned.rllib_backend", "formation_env.integrations.rllib"): "ray is optional",
+    ("baselines.learned.cli", "baselines.learned.sb3_backend"): "stable-baselines3 is optional (rllib)",
+    ("baselines.learned.cli", "baselines.learned.rllib_backend"): "ray is optional",
     ("formation_env.cli", "formation_env.integrations.ray_sweep"): "ray is optional",
 }
 

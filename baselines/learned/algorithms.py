@@ -1,70 +1,93 @@
-"""The stable-baselines3 algorithms a train config may name, and their hyperparameters.
+"""The algorithms a train config may name: one registry read by config validation, model
+building, the manifest and :mod:`baselines.learned.model_io`.
 
-=========  =====================================  ==========================================
-name       class                                  hyperparameters
-=========  =====================================  ==========================================
-``ppo``    :class:`stable_baselines3.PPO`         ``learning_rate``, ``n_steps``, ``batch_size``,
-                                                  ``n_epochs``, ``gamma``, ``gae_lambda``, ...
-``sac``    :class:`stable_baselines3.SAC`         ``learning_rate``, ``buffer_size``,
-                                                  ``learning_starts``, ``batch_size``, ``tau``, ...
-=========  =====================================  ==========================================
+==============  ===========================================  ========  ======  ============  ===========
+name            class                                        manifest  critic  actor prefix  task kinds
+==============  ===========================================  ========  ======  ============  ===========
+``ppo``         :class:`stable_baselines3.PPO`               ``ppo``   ``vf``  ``""``        learner
+``sac``         :class:`stable_baselines3.SAC`               ``sac``   ``qf``  ``actor.``    learner
+``masked_ppo``  :class:`baselines.learned.masked.MaskedPPO`  ``ppo``   ``vf``  ``""``        both
+==============  ===========================================  ========  ======  ============  ===========
+
+``manifest`` is the network family a model file records (a MaskedPPO model acts as a PPO
+one), ``critic`` the critic's key in a dict ``net_arch``, ``actor prefix`` the prefix of the
+acting network's entries in SB3's ``policy.pth``. Classes are imported only when asked for
+(:meth:`Algorithm.load`), so this module, and the config checks, need no SB3.
 
 A config's ``hyperparameters`` are keyword arguments of the class's constructor, checked
-against its signature by :func:`hyperparameter_problems`: an unknown name is an error (with a
-did-you-mean), and so is a value whose type the annotation does not admit among the types a
-YAML file can hold (an ``int`` parameter given ``"abc"``, a schedule or a class). The
-constructor arguments the trainer sets itself are :data:`RESERVED`, each with where to set it
-instead. Values that pass are then tried by building the model on a throwaway env
-(:func:`build_model`), which catches what only the constructor checks (``batch_size: 1``).
-
-The network (``net_arch``, ``activation``) goes through :func:`policy_kwargs`; the policy is
-always ``MlpPolicy`` (the observation is a flat vector of ranges, m).
+against its signature by :func:`hyperparameter_problems` (when SB3 is installed): an unknown
+name is an error (with a did-you-mean), and so is a value its annotation does not admit among
+YAML's types. ``learning_rate`` (and ``clip_range``) may be ``lin_X``: a linear schedule from
+``X`` to 0 (:func:`constructor_value`). The constructor arguments the trainer sets are
+:data:`RESERVED`.
 """
 
 from __future__ import annotations
 
 import collections.abc
 import difflib
+import importlib
 import inspect
+import re
 import types
 import typing
+from dataclasses import dataclass
 from typing import Any, Union
 
-import torch
-from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.vec_env import VecEnv
-
-from baselines.learned.masked import MaskedPPO
-
 __all__ = [
-    "ACTIVATIONS",
     "ALGORITHMS",
     "RESERVED",
+    "Algorithm",
+    "algorithm_of",
     "build_model",
-    "hyperparameter_names",
+    "config_problems",
+    "constructor_value",
     "hyperparameter_problems",
     "policy_kwargs",
 ]
 
-#: Algorithms by config name.
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "masked_ppo": MaskedPPO}
 
-#: Activation functions of the hidden layers by config name.
-ACTIVATIONS: dict[str, type[torch.nn.Module]] = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+@dataclass(frozen=True)
+class Algorithm:
+    """One registry row (module docstring)."""
+
+    name: str
+    target: str  #: ``module:Class``
+    manifest: str
+    critic: str
+    actor_prefix: str
+    kinds: tuple[str, ...]
+
+    def load(self) -> type:
+        """The class (imports SB3)."""
+        module, _, attr = self.target.partition(":")
+        return getattr(importlib.import_module(module), attr)
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    a.name: a
+    for a in (
+        Algorithm("ppo", "stable_baselines3:PPO", "ppo", "vf", "", ("learner",)),
+        Algorithm("sac", "stable_baselines3:SAC", "sac", "qf", "actor.", ("learner",)),
+        Algorithm("masked_ppo", "baselines.learned.masked:MaskedPPO", "ppo", "vf", "", ("learner", "formation")),
+    )
+}
+#: The families a manifest may name, with their critic key and actor prefix.
+MANIFEST_FAMILIES = {a.manifest: a for a in reversed(ALGORITHMS.values())}
 
 #: Constructor arguments the trainer sets, and where a config sets them instead.
 RESERVED: dict[str, str] = {
     "policy": "set by the trainer (MlpPolicy)",
-    "env": "set by the trainer (the task's envs, n_envs, vec_env)",
+    "env": "set by the trainer (the task's envs)",
     "seed": "use the train config's seed",
     "policy_kwargs": "use the network section (net_arch, activation)",
     "tensorboard_log": "set by the trainer (OUT/tensorboard)",
     "verbose": "set by the trainer",
     "_init_setup_model": "set by the trainer",
 }
-
-#: What each admitted annotation type accepts from YAML (bool is never a number).
+#: Hyperparameters that take a schedule ``lin_X``.
+SCHEDULED = ("learning_rate", "clip_range")
+_LINEAR = re.compile(r"^lin_([0-9.eE+-]+)$")
 _YAML_TYPES: dict[Any, tuple[type, ...]] = {
     int: (int,),
     float: (int, float),
@@ -76,14 +99,23 @@ _YAML_TYPES: dict[Any, tuple[type, ...]] = {
 }
 
 
-def hyperparameter_names(algorithm: str) -> list[str]:
-    """Constructor arguments of ``algorithm`` a config may set (not :data:`RESERVED`)."""
-    parameters = inspect.signature(ALGORITHMS[algorithm].__init__).parameters
-    return [name for name in parameters if name != "self" and name not in RESERVED]
+def algorithm_of(model: Any) -> Algorithm:
+    """The registry row of an SB3 model (the most specific class it is an instance of)."""
+    rows = [a for a in ALGORITHMS.values() if isinstance(model, a.load())]
+    if not rows:
+        raise ValueError(f"model: expected one of {', '.join(ALGORITHMS)}, got {type(model).__name__}")
+    return max(rows, key=lambda a: len(a.load().__mro__))
+
+
+def _linear(text: Any) -> float | None:
+    match = _LINEAR.match(text) if isinstance(text, str) else None
+    try:
+        return float(match.group(1)) if match else None
+    except ValueError:
+        return None
 
 
 def _leaves(annotation: Any) -> list[Any]:
-    """The member types of an annotation, unions unwrapped, generics as their origin."""
     origin = typing.get_origin(annotation)
     if origin is Union or origin is types.UnionType:
         return [leaf for arg in typing.get_args(annotation) for leaf in _leaves(arg)]
@@ -91,7 +123,6 @@ def _leaves(annotation: Any) -> list[Any]:
 
 
 def _accepted(annotation: Any) -> tuple[list[str], tuple[type, ...]]:
-    """Names and Python types of the YAML-representable members of ``annotation``."""
     names: list[str] = []
     accepted: tuple[type, ...] = ()
     for leaf in _leaves(annotation):
@@ -102,70 +133,84 @@ def _accepted(annotation: Any) -> tuple[list[str], tuple[type, ...]]:
     return names, accepted
 
 
-def _admits(accepted: tuple[type, ...], value: Any) -> bool:
-    if isinstance(value, bool):
-        return bool in accepted
-    return isinstance(value, accepted)
-
-
 def hyperparameter_problems(algorithm: str, hyperparameters: dict[str, Any]) -> list[tuple[str, str]]:
-    """``(field_path, message)`` for every hyperparameter ``algorithm``'s constructor does not
-    take, that the trainer sets, or whose value its annotation does not admit."""
-    cls = ALGORITHMS[algorithm]
+    """``(field, message)`` for every hyperparameter the constructor does not take, that the
+    trainer sets, or whose value its annotation does not admit (SB3 needed)."""
+    cls = ALGORITHMS[algorithm].load()
     parameters = inspect.signature(cls.__init__).parameters
-    known = hyperparameter_names(algorithm)
+    known = [n for n in parameters if n != "self" and n not in RESERVED]
     problems = []
     for name, value in hyperparameters.items():
         path = f"hyperparameters.{name}"
         if name in RESERVED:
             problems.append((path, f"cannot be set here: {RESERVED[name]}"))
-            continue
-        if name not in known:
+        elif name not in known:
             close = difflib.get_close_matches(name, known, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            problems.append(
-                (path, f"not a hyperparameter of {cls.__name__}{hint}; it takes {', '.join(known)}")
-            )
-            continue
-        names, accepted = _accepted(parameters[name].annotation)
-        if not accepted or (accepted == (type(None),) and value is not None):
-            problems.append((path, "cannot be set from a config (it takes a Python object)"))
-        elif not _admits(accepted, value):
-            problems.append((path, f"expected {' or '.join(names)}, got {value!r}"))
+            problems.append((path, f"not a hyperparameter of {cls.__name__}{hint}; it takes {', '.join(known)}"))
+        elif name in SCHEDULED and isinstance(value, str):
+            if _linear(value) is None or _linear(value) <= 0:
+                problems.append((path, f"expected a number or a schedule lin_X (X > 0), got {value!r}"))
+        else:
+            names, accepted = _accepted(parameters[name].annotation)
+            ok = (bool in accepted) if isinstance(value, bool) else isinstance(value, accepted)
+            if not accepted or (accepted == (type(None),) and value is not None):
+                problems.append((path, "cannot be set from a config (it takes a Python object)"))
+            elif not ok:
+                problems.append((path, f"expected {' or '.join(names)}, got {value!r}"))
     return problems
 
 
-def policy_kwargs(
-    net_arch: list[int] | dict[str, list[int]], activation: str, log_std_init: float | None = None
-) -> dict[str, Any]:
-    """SB3's ``policy_kwargs`` for a network section."""
-    arch = list(net_arch) if isinstance(net_arch, list) else {k: list(v) for k, v in net_arch.items()}
-    kwargs: dict[str, Any] = {"net_arch": arch, "activation_fn": ACTIVATIONS[activation]}
-    if log_std_init is not None:
-        kwargs["log_std_init"] = float(log_std_init)
-    return kwargs
+def config_problems(
+    algorithm: str, kind: str, hyperparameters: dict[str, Any], net_arch: Any
+) -> list[tuple[str, str]]:
+    """Every problem of ``algorithm`` with these settings on a task of ``kind``."""
+    if algorithm not in ALGORITHMS:
+        return [("algorithm", f"unknown algorithm {algorithm!r}; supported: {', '.join(ALGORITHMS)}")]
+    row = ALGORITHMS[algorithm]
+    problems = []
+    if kind not in row.kinds:
+        takes = [a.name for a in ALGORITHMS.values() if kind in a.kinds]
+        problems.append(("algorithm", f"{algorithm} does not train task kind {kind}; use {' or '.join(takes)}"))
+    if isinstance(net_arch, dict):
+        wrong = sorted(set(net_arch) - {"pi", row.critic})
+        if wrong:
+            problems.append(("network.net_arch", f"{algorithm} takes the keys pi and {row.critic}, got {wrong}"))
+    try:
+        problems += hyperparameter_problems(algorithm, hyperparameters)
+    except ImportError:  # no SB3 (the rllib backend): its own mapping checks the names
+        pass
+    return problems
 
 
-def _constructor_value(value: Any) -> Any:
-    """YAML lists as the tuples SB3 expects (``train_freq: [1, step]``)."""
+def constructor_value(name: str, value: Any) -> Any:
+    """A config value as the constructor takes it: ``lin_X`` a schedule, lists as tuples."""
+    rate = _linear(value) if name in SCHEDULED else None
+    if rate is not None:
+        return lambda progress_remaining: progress_remaining * rate
     return tuple(value) if isinstance(value, list) else value
 
 
-def build_model(
-    algorithm: str,
-    env: VecEnv,
-    hyperparameters: dict[str, Any],
-    net_arch: list[int] | dict[str, list[int]],
-    activation: str,
-    log_std_init: float | None = None,
-) -> BaseAlgorithm:
-    """A new ``algorithm`` model on ``env`` (``MlpPolicy``, verbose 0, no tensorboard: the
-    trainer sets a logger). The global random generators should be seeded before.
+def policy_kwargs(network: Any) -> dict[str, Any]:
+    """SB3's ``policy_kwargs`` for a ``network`` section."""
+    import torch
+
+    arch = network.net_arch
+    arch = list(arch) if isinstance(arch, list) else {k: list(v) for k, v in arch.items()}
+    activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[network.activation]
+    kwargs: dict[str, Any] = {"net_arch": arch, "activation_fn": activation}
+    if network.log_std_init is not None:
+        kwargs["log_std_init"] = float(network.log_std_init)
+    return kwargs
+
+
+def build_model(algorithm: str, env: Any, hyperparameters: dict[str, Any], network: Any) -> Any:
+    """A new ``algorithm`` model on ``env`` (``MlpPolicy``, verbose 0; seed the global
+    generators before).
 
     Raises:
         TypeError, ValueError, AssertionError: what SB3's constructor raises for bad values.
     """
-    kwargs = {name: _constructor_value(value) for name, value in hyperparameters.items()}
-    return ALGORITHMS[algorithm](
-        "MlpPolicy", env, policy_kwargs=policy_kwargs(net_arch, activation, log_std_init), verbose=0, **kwargs
-    )
+    kwargs = {name: constructor_value(name, value) for name, value in hyperparameters.items()}
+    cls = ALGORITHMS[algorithm].load()
+    return cls("MlpPolicy", env, policy_kwargs=policy_kwargs(network), verbose=0, **kwargs)

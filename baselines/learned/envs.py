@@ -1,19 +1,23 @@
-"""The training envs: ``n_envs`` learner envs, seeded apart, timed, optionally normalised.
+"""The SB3 backends' training envs, each built through one function.
 
-Stack, innermost first::
+Learner tasks (:func:`make_vec_env`), innermost first::
 
     SingleAgentEnv(task)            the learner's view; the incumbents' controller runs inside
     FirstResetSeed(seed_rank)       the first reset uses the rank's training seed
-    Monitor(info_keywords=("is_success",))   episode return, length and success for SB3
+    Monitor(info_keywords=("is_success",))
     DummyVecEnv | SubprocVecEnv     in-process, or one worker process per env
     TimedVecEnv                     wall time spent in step_async + step_wait + reset, s
-    VecNormalize (optional)         running observation / reward normalisation
 
-Subprocess workers ignore SIGINT and SIGTERM (set inside the env factory, in the worker), so
-Ctrl-C in a terminal, which signals the whole process group, reaches only the trainer, which
-then writes a checkpoint and closes the workers itself; a worker whose trainer died ends when
-its pipe closes. :class:`TimedVecEnv` sits directly on the vector env, so its clock measures
-the simulation (and the process round trips), not the normalisation.
+Task ``formation`` (:func:`make_rows_env`): :class:`formation_env.integrations.sb3.SB3VecEnv`
+(one row per (world, slot)) under :class:`EncodedRows` (each row's scan encoded as one
+:class:`~formation_env.wrappers.ObservationHistory` frame, actions scaled from ``[-1, 1]``
+to m/s), then :class:`TimedVecEnv`. ``VecNormalize`` goes on top (:func:`make_normalizer`).
+
+Subprocess workers ignore SIGINT and SIGTERM, so Ctrl-C reaches only the trainer, which
+writes a checkpoint and closes the workers itself.
+
+:func:`probe_spaces` gives the spaces of either without building a world, for the model
+probe of the preflight.
 """
 
 from __future__ import annotations
@@ -24,14 +28,18 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium
+import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
-from baselines.learned.config import TrainConfig, training_seed
-from formation_env.config.learner import LearnerTaskConfig
+from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, TrainConfig, training_seed
+from baselines.learned.evaluation import row_encoder
+from formation_env.integrations.sb3 import SB3VecEnv
 from formation_env.wrappers import SingleAgentEnv
+from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch, observation_space
 
-__all__ = ["EnvFactory", "FirstResetSeed", "TimedVecEnv", "make_normalizer", "make_vec_env"]
+__all__ = ["EncodedRows", "TimedVecEnv", "make_normalizer", "make_rows_env", "make_vec_env", "probe_spaces"]
 
 
 class FirstResetSeed(gymnasium.Wrapper):
@@ -43,31 +51,21 @@ class FirstResetSeed(gymnasium.Wrapper):
         self._pending: int | None = int(seed)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if seed is None:
-            seed, self._pending = self._pending, None
-        else:
-            self._pending = None
+        seed, self._pending = (self._pending if seed is None else seed), None
         return self.env.reset(seed=seed, options=options)
 
 
 class EnvFactory:
-    """Builds training env ``rank`` (a picklable callable for SB3's vector envs).
+    """Builds training env ``rank`` (picklable, for SB3's vector envs)."""
 
-    Args:
-        task: the resolved learner task.
-        seed: the rank's first episode seed (:func:`~baselines.learned.config.training_seed`).
-        in_worker: the factory runs in a subprocess worker: ignore SIGINT and SIGTERM there.
-    """
-
-    def __init__(self, task: LearnerTaskConfig, seed: int, in_worker: bool) -> None:
+    def __init__(self, task: Any, seed: int, in_worker: bool) -> None:
         self.task, self.seed, self.in_worker = task, int(seed), in_worker
 
     def __call__(self) -> gymnasium.Env:
         if self.in_worker:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        env = FirstResetSeed(SingleAgentEnv(self.task), self.seed)
-        return Monitor(env, info_keywords=("is_success",))
+        return Monitor(FirstResetSeed(SingleAgentEnv(self.task), self.seed), info_keywords=("is_success",))
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -75,7 +73,6 @@ class TimedVecEnv(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv) -> None:
         super().__init__(venv)
-        #: Wall time in ``step_async``, ``step_wait`` and ``reset`` so far, s.
         self.seconds = 0.0
 
     def _timed(self, call: Callable[..., Any], *args: Any) -> Any:
@@ -96,29 +93,76 @@ class TimedVecEnv(VecEnvWrapper):
 
 
 def make_vec_env(
-    config: TrainConfig, task: LearnerTaskConfig, start_step: int = 0, avoid: Sequence[tuple[int, int]] = ()
+    config: LearnerTrainConfig, task: Any, start_step: int = 0, avoid: Sequence[tuple[int, int]] = ()
 ) -> TimedVecEnv:
-    """``config.n_envs`` envs of ``task`` as a :class:`TimedVecEnv` (module docstring), env
-    ``rank`` seeded with ``training_seed(config.seed, rank, start_step, avoid)``."""
+    """The learner backend's training env: ``config.n_envs`` envs of ``task``, env ``rank``
+    seeded with ``training_seed(config.seed, rank, start_step, avoid)``."""
+    if config.num_worlds > 1:  # TODO(learner vector env): M worlds per env plug in here
+        raise NotImplementedError("num_worlds > 1 needs the learner vector env")
     subproc = config.vec_env_kind == "subproc"
     factories = [
         EnvFactory(task, training_seed(config.seed, rank, start_step, avoid), in_worker=subproc)
         for rank in range(config.n_envs)
     ]
-    venv: VecEnv = SubprocVecEnv(factories) if subproc else DummyVecEnv(factories)
-    return TimedVecEnv(venv)
+    return TimedVecEnv(SubprocVecEnv(factories) if subproc else DummyVecEnv(factories))
+
+
+class EncodedRows(VecEnvWrapper):
+    """Encodes every row's scan (one frame) and scales actions from ``[-1, 1]`` to m/s; idle
+    rows stay zero."""
+
+    def __init__(self, venv: SB3VecEnv, encoder: ObservationHistory) -> None:
+        cfg = venv.vector.config
+        self.encoder, self.max_speed = encoder, float(cfg.robot.max_speed)
+        obs_space = _row_space(cfg, encoder)
+        super().__init__(venv, observation_space=obs_space, action_space=spaces.Box(-1.0, 1.0, (2,), np.float32))
+
+    def encode(self, obs: np.ndarray) -> np.ndarray:
+        """(n, rays) scans -> (n, frame) rows; an all-zero (idle) row encodes to zeros."""
+        if self.encoder.encoding == "scan":
+            return np.asarray(obs, np.float32)
+        return encode_objects_batch(obs, self.encoder.objects, self.encoder.no_return)
+
+    def reset(self) -> np.ndarray:
+        return self.encode(self.venv.reset())
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(np.clip(np.asarray(actions, np.float32), -1.0, 1.0) * self.max_speed)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for info in infos:
+            if "terminal_observation" in info:
+                info["terminal_observation"] = self.encode(info["terminal_observation"][None])[0]
+        return self.encode(obs), rewards, dones, infos
+
+
+def _row_space(scenario: Any, encoder: ObservationHistory) -> spaces.Box:
+    lidar = scenario.lidar
+    low, high = min(0.0, lidar.no_return), max(lidar.range_max, lidar.no_return)
+    return observation_space(lidar.rays, 1, False, low, high, encoder.encoding, encoder.objects)
+
+
+def make_rows_env(config: FormationTrainConfig, scenario: Any, start_step: int = 0) -> TimedVecEnv:
+    """The masked backend's training env: ``config.num_worlds`` worlds of ``scenario``."""
+    seed = training_seed(config.seed, 0, start_step) % 2**32
+    venv = SB3VecEnv(scenario, num_worlds=config.num_worlds, seed=seed, num_threads=1)
+    return TimedVecEnv(EncodedRows(venv, row_encoder(scenario, config)))
+
+
+def probe_spaces(config: TrainConfig, target: Any) -> tuple[spaces.Box, spaces.Box]:
+    """``(observation space, action space)`` of the training env, no world built."""
+    actions = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    if isinstance(config, FormationTrainConfig):
+        return _row_space(target, row_encoder(target, config)), actions
+    return SingleAgentEnv(target).observation_space, actions
 
 
 def make_normalizer(config: TrainConfig, venv: VecEnv) -> VecNormalize | None:
-    """A new ``VecNormalize`` over ``venv`` as ``config.normalize`` asks, or None (neither
-    observations nor rewards normalised)."""
+    """A new ``VecNormalize`` over ``venv`` as ``config.normalize`` asks, or None."""
     spec = config.normalize
     if not (spec.observations or spec.rewards):
         return None
     return VecNormalize(
-        venv,
-        norm_obs=spec.observations,
-        norm_reward=spec.rewards,
-        clip_obs=spec.clip_obs,
-        gamma=config.gamma,
+        venv, norm_obs=spec.observations, norm_reward=spec.rewards, clip_obs=spec.clip_obs, gamma=config.gamma
     )

@@ -46,16 +46,32 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["ACTIVATIONS", "ALGORITHMS", "FORMAT", "ManifestError", "check_manifest", "observation_size"]
+from baselines.learned.algorithms import MANIFEST_FAMILIES
+
+__all__ = [
+    "ACTIVATIONS",
+    "FORMAT",
+    "MANIFEST_MEMBER",
+    "NORMALIZER_MEMBER",
+    "WEIGHTS_MEMBER",
+    "ManifestError",
+    "check_manifest",
+    "observation_size",
+]
+
+#: Archive member holding the manifest (JSON).
+MANIFEST_MEMBER = "formation_env.json"
+#: Archive member holding the observation statistics (``.npz``, optional).
+NORMALIZER_MEMBER = "normalizer.npz"
+#: Archive member holding the acting network's state dict (``torch.save``).
+WEIGHTS_MEMBER = "policy.pth"
+#: A manifest is a few hundred bytes; anything above this is not one.
+_MANIFEST_LIMIT = 1 << 20
 
 #: Version of the manifest layout this module reads and writes.
 FORMAT = 1
-#: Algorithms a manifest may name.
-ALGORITHMS = ("ppo", "sac")
 #: Activation functions a manifest may name (the torch classes are in ``model_io``).
 ACTIVATIONS = ("tanh", "relu")
-#: The critic's key in a dict ``net_arch``, per algorithm.
-_CRITIC_KEY = {"ppo": "vf", "sac": "qf"}
 
 
 class ManifestError(ValueError):
@@ -137,7 +153,7 @@ def _layers(value: Any, field: str) -> list[int]:
 def _net_arch(value: Any, algorithm: str) -> list[int] | dict[str, list[int]]:
     field = "network.net_arch"
     if isinstance(value, dict):
-        keys = ("pi", _CRITIC_KEY[algorithm])
+        keys = ("pi", MANIFEST_FAMILIES[algorithm].critic)
         if sorted(value) != sorted(keys):
             raise ManifestError(
                 field, f"a dict net_arch of {algorithm} has exactly the keys {keys}, got {value!r}"
@@ -158,8 +174,8 @@ def check_manifest(manifest: Any) -> dict[str, Any]:
     if _get(manifest, "format") != FORMAT or isinstance(manifest["format"], bool):
         raise ManifestError("format", f"expected {FORMAT}, got {manifest['format']!r}")
     algorithm = _get(manifest, "algorithm")
-    if algorithm not in ALGORITHMS:
-        raise ManifestError("algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+    if algorithm not in MANIFEST_FAMILIES:
+        raise ManifestError("algorithm", f"expected one of {', '.join(MANIFEST_FAMILIES)}, got {algorithm!r}")
 
     obs = _section(manifest, "observation")
     rays = _int(obs, "rays", "observation.")

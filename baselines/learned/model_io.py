@@ -45,13 +45,22 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
-from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor, get_actor_critic_arch
 from stable_baselines3.sac.policies import Actor, SACPolicy
 from torch import nn
 
-from baselines.learned.manifest import FORMAT, ManifestError, check_manifest, observation_size
+from baselines.learned.algorithms import MANIFEST_FAMILIES, algorithm_of
+from baselines.learned.manifest import (
+    _MANIFEST_LIMIT,
+    FORMAT,
+    MANIFEST_MEMBER,
+    NORMALIZER_MEMBER,
+    WEIGHTS_MEMBER,
+    ManifestError,
+    check_manifest,
+    observation_size,
+)
 from baselines.learned.normalizer import ObservationNormalizer
 from formation_env.util.atomic import atomic_path
 from formation_env.wrappers.observation import observation_space
@@ -67,19 +76,7 @@ __all__ = [
     "save_model",
 ]
 
-#: Archive member holding the manifest (JSON).
-MANIFEST_MEMBER = "formation_env.json"
-#: Archive member holding the observation statistics (``.npz``, optional).
-NORMALIZER_MEMBER = "normalizer.npz"
-#: Archive member holding the policy's state dict (written by SB3 with ``torch.save``).
-WEIGHTS_MEMBER = "policy.pth"
-#: A manifest is a few hundred bytes; anything above this is not one.
-_MANIFEST_LIMIT = 1 << 20
-
 _ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
-_ALGORITHMS: dict[type, str] = {PPO: "ppo", SAC: "sac"}
-#: Prefix of the acting network's entries in ``policy.pth``: all of it for PPO, the actor for SAC.
-_ACTOR_PREFIX = {"ppo": "", "sac": "actor."}
 
 
 class ModelLoadError(ValueError):
@@ -100,10 +97,8 @@ class ModelLoadError(ValueError):
 
 
 def _algorithm_of(model: Any) -> str:
-    for cls, name in _ALGORITHMS.items():
-        if isinstance(model, cls):
-            return name
-    raise ValueError(f"model: expected a stable_baselines3 PPO or SAC model, got {type(model).__name__}")
+    """The manifest family (``ppo``, ``sac``) of an SB3 model, from the algorithm registry."""
+    return algorithm_of(model).manifest
 
 
 def network_of(model: Any) -> dict[str, Any]:
@@ -452,5 +447,5 @@ def load_model(path: str | Path) -> LoadedModel:
         except ValueError as exc:
             raise ModelLoadError(path, f"{NORMALIZER_MEMBER}: {exc}") from None
     network = _build_network(manifest)
-    _load_weights(path, network, _read_weights(path, weights), _ACTOR_PREFIX[manifest["algorithm"]])
+    _load_weights(path, network, _read_weights(path, weights), MANIFEST_FAMILIES[manifest["algorithm"]].actor_prefix)
     return LoadedModel(path, manifest, network, normalizer)

@@ -34,6 +34,7 @@ RUN_ENTRIES = (
     "learning_curve.png",
     "tensorboard",
     "vecnormalize.pkl",
+    "rllib.json",
 )
 
 

@@ -17,7 +17,9 @@ from typing import Annotated, Any, Union
 
 from pydantic import BaseModel, ValidationError
 
-__all__ = ["ConfigError", "ConfigProblems", "Origin", "format_loc", "problems_from"]
+from formation_env.util.atomic import WriteError
+
+__all__ = ["ConfigError", "ConfigProblems", "Origin", "cli_error_lines", "format_loc", "problems_from"]
 
 
 #: Where a problem came from: ``("override", "lidar.rays=abc")`` (a dotted ``key=value``
@@ -84,6 +86,26 @@ class ConfigError(ValueError):
             return f"invalid {self.kind}{where}: {lines[0]}"
         head = f"invalid {self.kind}{where} ({len(lines)} problems):"
         return "\n".join([head, *(f"  {line}" for line in lines)])
+
+
+#: How the command lines name the origins of config problems: an override is a ``--set``.
+CLI_ORIGIN_LABELS = {"override": "--set"}
+
+
+def cli_error_lines(exc: BaseException) -> list[str]:
+    """What ``formation-env`` and ``train.py`` print for a refused request: one line, or a
+    header and one line per config problem (never a traceback)."""
+    if isinstance(exc, ConfigError):
+        return exc.format(CLI_ORIGIN_LABELS).splitlines()
+    if isinstance(exc, WriteError):
+        return [f"--out: {exc}"]
+    if isinstance(exc, KeyError) and exc.args:
+        message = str(exc.args[0])  # str(KeyError) would add quotes around the message
+    elif isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        message = f"{exc.filename}: {exc.strerror}"
+    else:
+        message = str(exc)
+    return [message.replace("\n", "; ")]
 
 
 class ConfigProblems(ValueError):
@@ -168,8 +190,9 @@ def problems_from(exc: ValidationError, root: type[BaseModel]) -> list[tuple[str
     problems: list[tuple[str, str]] = []
     for err in exc.errors():
         ctx = err.get("ctx") or {}
-        if isinstance(ctx.get("error"), ConfigProblems):
-            problems += ctx["error"].problems
+        if isinstance(ctx.get("error"), ConfigProblems):  # paths relative to the model that raised
+            prefix = format_loc(_clean_loc(tuple(err["loc"])))
+            problems += [(".".join(filter(None, (prefix, p))), m) for p, m in ctx["error"].problems]
             continue
         loc = _clean_loc(tuple(err["loc"]))
         kind, msg = err["type"], err["msg"]

@@ -35,7 +35,9 @@ __all__ = [
     "Driver",
     "EpisodeResult",
     "ScanPolicyDriver",
+    "comparison_drivers",
     "evaluate",
+    "evaluate_policy",
     "run_episode",
     "summarize",
     "wilson_interval",
@@ -69,6 +71,15 @@ class ScanPolicyDriver:
     def action(self, env: SingleAgentEnv, observation: np.ndarray) -> np.ndarray:
         command = self._policy.act({env.learner: env.learner_scan})[env.learner]
         return np.clip(np.asarray(command, dtype=np.float32) / env.max_speed, -1.0, 1.0)
+
+
+def comparison_drivers(task: Any) -> dict[str, ScanPolicyDriver]:
+    """The scripted comparisons of a learner task: ``thesis``, plus ``scripted-exit`` for
+    ``kind: leave`` tasks."""
+    drivers = {"thesis": ScanPolicyDriver("thesis")}
+    if task.kind == "leave":
+        drivers["scripted-exit"] = ScanPolicyDriver("scripted-exit")
+    return drivers
 
 
 @dataclass(frozen=True)
@@ -166,3 +177,24 @@ def summarize(results: list[EpisodeResult]) -> dict[str, Any]:
         "collision_rate": sum(r.collision_steps > 0 for r in results) / n if n else float("nan"),
         "return_mean": stat([r.episode_return for r in results], np.mean),
     }
+
+
+def evaluate_policy(spec: str, task: Any, seeds: Iterable[int]) -> dict[str, dict[str, Any]]:
+    """A policy spec (a model path, ``learned:NAME``, a registered name) driving the learner of
+    ``task`` beside the task's comparison controllers, on the same episodes:
+    ``{driver: {"summary": ..., "episodes": [...]}}``, the spec's first.
+
+    The spec acts on the learner's own scan, so a model's manifest (not the task's
+    ``observation`` section) chooses its observation encoding and history.
+    """
+    env = SingleAgentEnv(task)
+    drivers = {spec: ScanPolicyDriver(spec), **comparison_drivers(env.task)}
+    seeds = [int(s) for s in seeds]
+    out = {}
+    try:
+        for name, driver in drivers.items():
+            results = evaluate(env, driver, seeds)
+            out[name] = {"summary": summarize(results), "episodes": [r.to_dict() for r in results]}
+    finally:
+        env.close()
+    return out

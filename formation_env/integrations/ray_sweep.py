@@ -15,60 +15,25 @@ loses only the cells in flight.
 * **Dead workers**: a task whose worker process dies (killed, out of memory, a lost node) is
   retried by Ray up to ``max_retries`` times, so the cell is not lost; an exception raised by
   the cell itself is not retried and stops the sweep, as it does locally.
-* **Bad address**: ``HOST:PORT`` where nothing listens raises :class:`RayUnavailable` after a
-  2-second connection attempt, before Ray is asked (Ray itself would keep retrying).
+* **Bad address**: ``HOST:PORT`` where nothing listens raises :class:`RayUnavailable` after a short
+  connection attempt (:mod:`formation_env.integrations.ray_session`), before Ray is asked (Ray itself would keep retrying).
 
 Ray is imported only when a runner is made; ``import formation_env`` never imports it.
 """
 
 from __future__ import annotations
 
-import os
-import socket
 from collections.abc import Callable
 from typing import Any
 
 from formation_env.experiments.benchmark.cells import Cell
 from formation_env.experiments.benchmark.sweep import timed_cell
+from formation_env.integrations.ray_session import RayUnavailable, check_address, import_ray, start_ray
 
 __all__ = ["RayUnavailable", "check_address", "ray_runner"]
 
 #: Retries of a cell whose worker died (Ray's ``max_retries``).
 MAX_RETRIES = 3
-_CONNECT_TIMEOUT = 2.0  # s
-
-
-class RayUnavailable(ValueError):
-    """Ray is not installed, or nothing listens at ``--address``; ``str()`` is one line."""
-
-
-def check_address(address: str, timeout: float = _CONNECT_TIMEOUT) -> None:
-    """Raise :class:`RayUnavailable` unless something accepts a TCP connection at ``address``
-    (``HOST:PORT`` or ``ray://HOST:PORT``; ``auto`` is left to Ray)."""
-    if address == "auto":
-        return
-    bare = address.split("://", 1)[-1]
-    host, colon, port = bare.rpartition(":")
-    if not colon or not host or not port.isdigit():
-        raise RayUnavailable(f"--address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379) or auto")
-    try:
-        with socket.create_connection((host, int(port)), timeout=timeout):
-            pass
-    except OSError as exc:
-        raise RayUnavailable(
-            f"--address {address}: no Ray head answers there ({exc.strerror or exc}); start one with "
-            "`ray start --head` and pass the address it prints"
-        ) from None
-
-
-def _import_ray() -> Any:
-    try:
-        import ray
-    except ImportError as exc:
-        raise RayUnavailable(
-            f"--backend ray needs Ray: install formation-env[ray] (the 'ray' extra) ({exc})"
-        ) from None
-    return ray
 
 
 def ray_runner(
@@ -92,23 +57,12 @@ def ray_runner(
         RayUnavailable: Ray is not installed, or ``address`` does not answer (raised here,
             before any cell runs).
     """
-    ray = _import_ray()
+    ray = import_ray("--backend ray")
     if address is not None:
         check_address(address)
 
     def run(cells: list[Cell], on_done: Callable[[Cell, dict[str, Any], float], None]) -> None:
-        started = not ray.is_initialized()
-        if started:
-            if address is None:
-                ray.init(
-                    address="local",  # a new instance, even if `ray start` runs one here
-                    num_cpus=num_cpus or os.cpu_count() or 1,
-                    include_dashboard=False,
-                    log_to_driver=False,
-                    configure_logging=False,
-                )
-            else:
-                ray.init(address=address, log_to_driver=False, configure_logging=False)
+        started = start_ray(address, num_cpus=num_cpus)
         pending: dict[Any, Cell] = {}
         try:
             task = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(cell_function)

@@ -1,0 +1,316 @@
+"""The RLlib backend (``--backend rllib``): task ``formation`` with RLlib's PPO on Ray.
+
+One shared policy (every robot -> RLlib module ``"shared"``) on the config's training
+scenario through :class:`formation_env.integrations.rllib.FormationMultiAgentEnv`, on RLlib's
+current API stack. The train config maps onto ``PPOConfig`` so:
+
+======================================  ==============================================================
+train config                            RLlib
+======================================  ==============================================================
+``hyperparameters.learning_rate``       ``lr``; ``gamma``, ``gae_lambda`` -> ``gamma``, ``lambda_``
+``clip_range``                          ``clip_param`` (``vf_clip_param`` off, as SB3's default)
+``n_epochs``, ``batch_size``            ``num_epochs``, ``minibatch_size`` (agent steps)
+``n_steps``                             ``train_batch_size_per_learner = n_steps * num_worlds`` env
+                                        steps: one SB3 rollout's world-steps (one iteration)
+``ent_coef``, ``vf_coef``,              ``entropy_coeff``, ``vf_loss_coeff``, ``grad_clip``
+``max_grad_norm``                       (global norm); ``use_kl_loss=False`` (SB3 has no KL term)
+missing hyperparameters                 SB3's PPO defaults (one config means one setting)
+``network.net_arch``, ``activation``    ``DefaultModelConfig(fcnet_hiddens, fcnet_activation)``,
+                                        separate actor and critic, state-independent log-std
+``network.log_std_init``                written into the fresh module's log-std
+``observation``                         the env's ``observation`` option (``scan`` or ``objects``)
+``num_worlds``                          envs per step: ``ceil(num_worlds / max(N, 1))`` on each of
+                                        ``N = --num-env-runners`` runners (0: the driver samples)
+``total_timesteps``                     rows, as SB3 counts them: ``env steps * K``
+``seed``                                ``debugging(seed=...)``
+``normalize``                           refused unless both are off (RLlib sees raw encoded
+                                        observations and rewards)
+======================================  ==============================================================
+
+Other hyperparameters, a learning-rate schedule and other algorithms are refused before
+anything starts. Checkpoints hold RLlib's ``Algorithm.save_to_path`` tree (``rllib/``); the
+exported ``model.zip`` holds the module's actor as the weights of the project's PPO network
+(:func:`export_module`), so ``formation-env run --policy`` takes it. Ray:
+:mod:`formation_env.integrations.ray_session`.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+import math
+import re
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.learned.checkpoints import CheckpointLoadError
+from baselines.learned.manifest import MANIFEST_MEMBER, WEIGHTS_MEMBER, check_manifest
+from baselines.learned.signals import StopFlag
+from formation_env.integrations.ray_session import start_ray, stop_ray
+from formation_env.util.atomic import atomic_path
+
+__all__ = ["SB3_PPO_DEFAULTS", "RLlibBackend", "export_module", "ppo_settings"]
+
+#: SB3 PPO's defaults of the hyperparameters this backend maps.
+SB3_PPO_DEFAULTS: dict[str, float] = {
+    "learning_rate": 3e-4,
+    "n_steps": 2048,
+    "batch_size": 64,
+    "n_epochs": 10,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+}
+_RLLIB_NAMES = {
+    "learning_rate": "lr",
+    "gamma": "gamma",
+    "gae_lambda": "lambda_",
+    "clip_range": "clip_param",
+    "n_epochs": "num_epochs",
+    "batch_size": "minibatch_size",
+    "ent_coef": "entropy_coeff",
+    "vf_coef": "vf_loss_coeff",
+    "max_grad_norm": "grad_clip",
+}
+#: RLlib module parameter -> SB3 ``ActorCriticPolicy`` parameter (the project's PPO network).
+_WEIGHT_NAMES = (
+    (r"^encoder\.actor_encoder\.net\.mlp\.(\d+)\.", r"mlp_extractor.policy_net.\1."),
+    (r"^encoder\.critic_encoder\.net\.mlp\.(\d+)\.", r"mlp_extractor.value_net.\1."),
+    (r"^pi\.net\.mlp\.0\.", "action_net."),
+    (r"^vf\.net\.mlp\.0\.", "value_net."),
+    (r"^pi\.log_std$", "log_std"),
+)
+
+
+def ppo_settings(config: Any) -> tuple[dict[str, Any], list[tuple[str, str]]]:
+    """``(PPOConfig.training keywords, problems)`` of ``config`` (module docstring)."""
+    hp = {**SB3_PPO_DEFAULTS, **config.hyperparameters}
+    problems = [
+        (f"hyperparameters.{name}", f"no counterpart in the rllib backend (it maps {', '.join(sorted(SB3_PPO_DEFAULTS))})")
+        for name in sorted(set(hp) - set(SB3_PPO_DEFAULTS))
+    ]
+    problems += [
+        (f"hyperparameters.{name}", f"the rllib backend takes a number, got {hp[name]!r}")
+        for name in SB3_PPO_DEFAULTS
+        if name in hp and (isinstance(hp[name], bool) or not isinstance(hp[name], (int, float)))
+    ]
+    if problems:
+        return {}, problems
+    settings: dict[str, Any] = {_RLLIB_NAMES[k]: float(v) for k, v in hp.items() if k in _RLLIB_NAMES}
+    settings["num_epochs"], settings["minibatch_size"] = int(hp["n_epochs"]), int(hp["batch_size"])
+    settings["train_batch_size_per_learner"] = int(hp["n_steps"]) * config.num_worlds
+    settings.update(grad_clip_by="global_norm", use_kl_loss=False, vf_clip_param=float("inf"))
+    return settings, []
+
+
+def _hidden_layers(config: Any) -> list[int] | None:
+    arch = config.network.net_arch
+    if isinstance(arch, dict):
+        pi, vf = arch.get("pi"), arch.get("vf")
+        return [int(n) for n in pi] if pi is not None and (vf is None or list(vf) == list(pi)) else None
+    return [int(n) for n in arch]
+
+
+def _envs_per_runner(config: Any, runners: int) -> int:
+    return max(1, math.ceil(config.num_worlds / max(runners, 1)))
+
+
+class RLlibBackend:
+    """Backend ``rllib`` of :func:`baselines.learned.pipeline.run_training` (module docstring)."""
+
+    name = "rllib"
+    kinds = ("formation",)
+
+    def __init__(self, address: str | None = None, num_env_runners: int = 0, num_cpus: int | None = None) -> None:
+        self.address, self.num_env_runners, self.num_cpus = address, int(num_env_runners), num_cpus
+        self.algo: Any = None
+        self.split = {"env": 0.0, "policy": 0.0, "update": 0.0}
+        self.counters_ = {"env_steps": 0, "agent_steps": 0, "rows": 0, "iterations": 0}
+        self._returns: list[float] = []
+        self._started_ray = False
+
+    def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
+        """What this backend cannot map (module docstring); nothing is started."""
+        problems = []
+        if config.algorithm not in ("masked_ppo", "ppo"):
+            problems.append(("algorithm", f"the rllib backend trains PPO, got {config.algorithm}"))
+        problems += ppo_settings(config)[1]
+        if _hidden_layers(config) is None:
+            problems.append(("network.net_arch", "the rllib backend takes one list of layer sizes for actor and critic"))
+        for name in ("observations", "rewards"):
+            if getattr(config.normalize, name):
+                problems.append(
+                    (f"normalize.{name}", "the rllib backend does not normalise; set it false (--set normalize.observations=false --set normalize.rewards=false)")
+                )
+        if self.num_env_runners < 0:
+            problems.append(("--num-env-runners", f"must be >= 0, got {self.num_env_runners}"))
+        if not problems:
+            try:
+                self._ppo_config(config, target, config.seed).copy(copy_frozen=False).validate()
+            except ValueError as exc:
+                problems.append(("hyperparameters", f"RLlib refuses the PPO settings: {str(exc).strip().splitlines()[0]}"))
+        return problems
+
+    def _ppo_config(self, config: Any, scenario: Any, seed: int) -> Any:
+        from ray.rllib.algorithms.ppo import PPOConfig
+        from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+        from formation_env.integrations.rllib import ENV_NAME, register, shared_policy_mapping
+
+        register()
+        model = DefaultModelConfig(
+            fcnet_hiddens=_hidden_layers(config),
+            fcnet_activation=config.network.activation,
+            vf_share_layers=False,
+            free_log_std=True,
+        )
+        obs = config.observation
+        env_config = {
+            "config": scenario.model_dump(mode="json"),
+            "observation": {"encoding": obs.encoding, "objects": obs.objects},
+        }
+        return (
+            PPOConfig()
+            .api_stack(enable_rl_module_and_learner=True, enable_env_runner_and_connector_v2=True)
+            .environment(ENV_NAME, env_config=env_config, normalize_actions=True, clip_actions=False)
+            .env_runners(
+                num_env_runners=self.num_env_runners,
+                num_envs_per_env_runner=_envs_per_runner(config, self.num_env_runners),
+                rollout_fragment_length="auto",
+                num_cpus_per_env_runner=1,
+            )
+            .learners(num_learners=0)
+            .training(**ppo_settings(config)[0])
+            .multi_agent(policies={"shared"}, policy_mapping_fn=shared_policy_mapping)
+            .rl_module(model_config=model)
+            .debugging(seed=int(seed) % 2**31, log_level="ERROR")
+            .reporting(metrics_num_episodes_for_smoothing=20)
+        )
+
+    def start(self, config: Any, target: Any, checkpoint: Any, seed: int) -> None:
+        """Start Ray, build the algorithm, restore the checkpoint or set the initial log-std."""
+        import torch
+
+        self.config, self.k = config, len(target.possible_agents())
+        self.scenario = target
+        torch.set_num_threads(config.torch_threads)
+        for name in ("ray", "ray.rllib", "ray.tune"):
+            logging.getLogger(name).setLevel(logging.ERROR)
+        self._started_ray = start_ray(self.address, num_cpus=self.num_cpus)
+        self.algo = self._ppo_config(config, target, seed).build_algo()
+        if checkpoint is not None:
+            try:
+                self.algo.restore_from_path(str((checkpoint.path / "rllib").resolve()))
+            except Exception as exc:
+                raise CheckpointLoadError(f"checkpoint {checkpoint.path} does not load as an RLlib PPO: {exc}") from None
+            self.counters_ = {k: int(checkpoint.state.get(k, 0)) for k in self.counters_}
+        elif config.network.log_std_init is not None:
+            weights = self.algo.learner_group.get_weights()
+            for key in [k for k in weights["shared"] if k.endswith("log_std")]:
+                weights["shared"][key] = np.full_like(np.asarray(weights["shared"][key]), config.network.log_std_init)
+            self.algo.learner_group.set_weights(weights)
+            self.algo.env_runner_group.sync_weights(from_worker_or_learner_group=self.algo.learner_group)
+
+    @property
+    def step(self) -> int:
+        return int(self.counters_["rows"])
+
+    def attach(self, out: Path) -> None:
+        """RLlib writes nothing into the run folder but checkpoints."""
+
+    def learn(self, until: int, flag: StopFlag) -> None:
+        """``algo.train()`` iterations until ``until`` rows or ``flag``."""
+        import time
+
+        while self.step < until and not flag.is_set():
+            tick = time.perf_counter()
+            result = self.algo.train()
+            self.split["update"] += time.perf_counter() - tick
+            runners = result.get("env_runners", {})
+            agents = runners.get("num_agent_steps_sampled", 0)
+            c = self.counters_
+            c["env_steps"] += _count(runners.get("num_env_steps_sampled", 0))
+            c["agent_steps"] += sum(_count(v) for v in (agents.values() if isinstance(agents, dict) else [agents]))
+            c["rows"], c["iterations"] = c["env_steps"] * self.k, c["iterations"] + 1
+            mean = runners.get("agent_episode_returns_mean")
+            if isinstance(mean, dict) and mean:
+                self._returns.append(float(np.mean(list(mean.values()))))
+
+    def rollout(self) -> dict[str, float]:
+        return {"return_mean": self._returns[-1] if self._returns else math.nan}
+
+    def record(self, prefix: str, figures: dict[str, Any]) -> None:
+        """RLlib keeps its own metrics; nothing to log here."""
+
+    def predict(self, observations: np.ndarray) -> np.ndarray:
+        """The module's deterministic actions (its Gaussian means), clipped to ``[-1, 1]``."""
+        import torch
+
+        module = self.algo.get_module("shared")
+        with torch.no_grad():
+            out = module.forward_inference({"obs": torch.as_tensor(np.asarray(observations, np.float32))})
+            dist = module.get_inference_action_dist_cls().from_logits(out["action_dist_inputs"])
+            actions = dist.to_deterministic().sample().numpy()
+        return np.clip(actions.astype(np.float32), -1.0, 1.0)
+
+    def save(self, folder: Path) -> None:
+        self.algo.save_to_path(str((folder / "rllib").resolve()))
+
+    def counters(self) -> dict[str, Any]:
+        return dict(self.counters_)
+
+    def export(self, path: Path, manifest: dict[str, Any]) -> None:
+        """``model.zip`` (:func:`export_module`)."""
+        export_module(self.algo.get_module("shared").state_dict(), path, manifest)
+
+    def close(self) -> None:
+        if self.algo is not None:
+            self.algo.stop()
+        if self._started_ray:
+            stop_ray()
+
+
+def _count(value: Any) -> int:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return 0
+    return int(number) if math.isfinite(number) else 0
+
+
+def export_module(state: dict[str, Any], path: Path, manifest: dict[str, Any]) -> Path:
+    """Write an RLlib PPO module's weights as the project's weights-only model archive.
+
+    Args:
+        state: the module's ``state_dict()`` (separate actor and critic encoders, free log-std).
+        path: the ``.zip`` to write (atomically).
+        manifest: a complete manifest (``algorithm`` ``ppo``, ``network``, ``observation`` with
+            ``size``/``low``/``high``, ``normalizer`` false).
+
+    Raises:
+        ValueError: a bad manifest, or module weights that do not map onto the network.
+    """
+    import torch
+
+    complete = check_manifest(manifest)
+    weights = {}
+    for name, tensor in state.items():
+        for pattern, replacement in _WEIGHT_NAMES:
+            if re.match(pattern, name):
+                weights[re.sub(pattern, replacement, name)] = torch.as_tensor(np.asarray(tensor)).clone()
+                break
+    if "log_std" not in weights or "action_net.weight" not in weights:
+        raise ValueError(f"module: not an RLlib PPO module with a free log-std, got {sorted(state)[:6]}")
+    buffer = io.BytesIO()
+    torch.save(weights, buffer)
+    with atomic_path(Path(path), suffix=".zip") as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(MANIFEST_MEMBER, json.dumps(complete, indent=2, sort_keys=True) + "\n")
+        archive.writestr(WEIGHTS_MEMBER, buffer.getvalue())
+    return Path(path)

@@ -1,0 +1,249 @@
+"""The stable-baselines3 backend: learner tasks (PPO, SAC) and task ``formation`` (MaskedPPO).
+
+It builds the training env (:func:`baselines.learned.envs.make_vec_env` or
+:func:`~baselines.learned.envs.make_rows_env`), an optional ``VecNormalize`` and the model
+(:func:`baselines.learned.algorithms.build_model`), learns in chunks the pipeline asks for
+(``learn(until)``: SB3's ``learn`` with ``reset_num_timesteps=False``, so a chunk ends at the
+first rollout boundary at or past ``until``), saves and restores checkpoints (SB3's full
+``model.zip``, ``vecnormalize.pkl``, SAC's ``replay_buffer.pkl``) and exports the inference
+archive (:func:`baselines.learned.model_io.save_model`, plus SB3's ``vecnormalize.pkl``).
+
+Schedules run over the whole run: the progress SB3 feeds a schedule is ``1 - step /
+total_timesteps`` of the run, not of the current chunk.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from baselines.learned.algorithms import ALGORITHMS, build_model
+from baselines.learned.checkpoints import CheckpointLoadError
+from baselines.learned.envs import make_normalizer, make_rows_env, make_vec_env, probe_spaces
+from baselines.learned.model_io import save_model
+from baselines.learned.signals import StopFlag
+from formation_env.util.atomic import atomic_path
+
+__all__ = ["SB3Backend"]
+
+#: Replay buffer of the throwaway SAC model of :meth:`SB3Backend.problems`.
+_PROBE_BUFFER = 1000
+
+
+class _SpacesEnv(gymnasium.Env):
+    """Spaces only, never stepped: what the model probe is built on."""
+
+    def __init__(self, observation_space: Any, action_space: Any) -> None:
+        self.observation_space, self.action_space = observation_space, action_space
+
+
+class _Timing(BaseCallback):
+    """Splits ``learn`` into rollouts (``policy`` = rollout minus env time) and updates."""
+
+    def __init__(self, backend: SB3Backend) -> None:
+        super().__init__()
+        self.backend, self._mark, self._env = backend, time.perf_counter(), backend.venv.seconds
+
+    def _charge(self, part: str) -> None:
+        now, env = time.perf_counter(), self.backend.venv.seconds
+        extra = (now - self._mark) - (env - self._env if part == "policy" else 0.0)
+        self.backend.split[part] += extra
+        self._mark, self._env = now, env
+
+    def _on_rollout_start(self) -> None:
+        self._charge("update")
+
+    def _on_rollout_end(self) -> None:
+        self._charge("policy")
+
+    def _on_training_end(self) -> None:
+        self._charge("update")
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class _StopOnFlag(BaseCallback):
+    """Ends ``learn`` at the first step after ``flag`` is set."""
+
+    def __init__(self, flag: StopFlag) -> None:
+        super().__init__()
+        self.flag = flag
+
+    def _on_step(self) -> bool:
+        return not self.flag.is_set()
+
+
+class _RunProgress:
+    """SB3's progress update with the run's budget instead of the current ``learn`` chunk's."""
+
+    def __init__(self, model: Any, total: int) -> None:
+        self.model, self.total = model, float(total)
+
+    def __call__(self, step: int, _chunk_total: int) -> None:
+        self.model._current_progress_remaining = max(0.0, 1.0 - float(step) / self.total)
+
+
+@contextlib.contextmanager
+def _saveable(model: Any) -> Iterator[None]:
+    """Without the per-run progress hook while SB3 pickles the model."""
+    hook = model.__dict__.pop("_update_current_progress_remaining", None)
+    try:
+        yield
+    finally:
+        if hook is not None:
+            model._update_current_progress_remaining = hook
+
+
+class SB3Backend:
+    """Backend ``sb3`` of :func:`baselines.learned.pipeline.run_training` (module docstring)."""
+
+    name = "sb3"
+    kinds = ("learner", "formation")
+
+    def __init__(self, progress: bool = False) -> None:
+        self.progress = progress
+        self.model: Any = None
+        self.normalizer: VecNormalize | None = None
+        self.split = {"env": 0.0, "policy": 0.0, "update": 0.0}
+
+    # ------------------------------------------------------------------ preflight
+    def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
+        """What SB3 would refuse, found on a throwaway model on the env's spaces (no world built)."""
+        if getattr(config, "num_worlds", 1) > 1 and config.kind == "learner":
+            return [("num_worlds", "more than 1 world per env needs the learner vector env (not available yet)")]
+        hyperparameters = dict(config.hyperparameters)
+        size = hyperparameters.get("buffer_size")
+        if isinstance(size, int) and not isinstance(size, bool) and size > _PROBE_BUFFER:
+            hyperparameters["buffer_size"] = _PROBE_BUFFER
+        env = DummyVecEnv([lambda: _SpacesEnv(*probe_spaces(config, target))])
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                build_model(config.algorithm, env, hyperparameters, config.network)
+        except (TypeError, ValueError, AssertionError) as exc:
+            return [("hyperparameters", " ".join(str(exc).split()) or type(exc).__name__)]
+        return []
+
+    # ------------------------------------------------------------------ life cycle
+    def start(self, config: Any, target: Any, checkpoint: Any, seed: int) -> None:
+        """Build the envs and a new model, or the checkpoint's (raises ValueError if it does not load)."""
+        self.config = config
+        set_random_seed(seed)
+        torch.set_num_threads(config.torch_threads)
+        start = checkpoint.step if checkpoint is not None else 0
+        if config.kind == "formation":
+            self.venv = make_rows_env(config, target, start)
+        else:
+            ev = config.evaluation
+            self.venv = make_vec_env(config, target, start, (ev.validation_seeds, ev.test_seeds))
+        try:
+            if checkpoint is None:
+                self.normalizer = make_normalizer(config, self.venv)
+                self.model = build_model(
+                    config.algorithm, self.normalizer or self.venv, config.hyperparameters, config.network
+                )
+            else:
+                self._restore(checkpoint.path)
+        except BaseException:
+            self.venv.close()
+            raise
+        self.model.action_space.seed(seed)
+        self._progress = _RunProgress(self.model, config.total_timesteps)
+        self.model._update_current_progress_remaining = self._progress
+
+    def _restore(self, folder: Path) -> None:
+        pkl = folder / "vecnormalize.pkl"
+        try:
+            if pkl.is_file():
+                self.normalizer = VecNormalize.load(str(pkl), self.venv)
+                self.normalizer.training, self.normalizer.norm_reward = True, self.config.normalize.rewards
+            cls = ALGORITHMS[self.config.algorithm].load()
+            device = str(self.config.hyperparameters.get("device", "auto"))
+            self.model = cls.load(folder / "model.zip", env=self.normalizer or self.venv, device=device)
+            if isinstance(self.model, OffPolicyAlgorithm) and (folder / "replay_buffer.pkl").is_file():
+                self.model.load_replay_buffer(folder / "replay_buffer.pkl")
+        except Exception as exc:
+            raise CheckpointLoadError(f"checkpoint {folder} does not load as a {self.config.algorithm} model: {exc}") from None
+
+    @property
+    def step(self) -> int:
+        """Steps trained (rows for task ``formation``)."""
+        return int(self.model.num_timesteps)
+
+    def attach(self, out: Path) -> None:
+        """Log to ``out/tensorboard`` (called once ``out`` may be written)."""
+        self.model.set_logger(configure(str(out / "tensorboard"), ["tensorboard"]))
+
+    def learn(self, until: int, flag: StopFlag) -> None:
+        """Train to ``until`` steps (the rollout boundary at or past it), or until ``flag``."""
+        if until <= self.step:
+            return
+        self.model.learn(
+            total_timesteps=until - self.step,
+            callback=CallbackList([_Timing(self), _StopOnFlag(flag)]),
+            reset_num_timesteps=False,
+            progress_bar=self.progress,
+        )
+        self.split["env"] = self.venv.seconds
+
+    def rollout(self) -> dict[str, float]:
+        """SB3's means over its last training episodes (nan before the first)."""
+        episodes = list(self.model.ep_info_buffer or [])
+        successes = list(getattr(self.model, "ep_success_buffer", None) or [])
+        return {
+            "return_mean": float(np.mean([e["r"] for e in episodes])) if episodes else math.nan,
+            "success_rate": float(np.mean(successes)) if successes else math.nan,
+        }
+
+    def record(self, prefix: str, figures: dict[str, Any]) -> None:
+        """Numbers of ``figures`` to tensorboard under ``prefix/``, dumped at the current step."""
+        for key, value in figures.items():
+            if isinstance(value, (int, float)) and key != "timesteps":
+                self.model.logger.record(f"{prefix}/{key}", float(value))
+        self.model.logger.dump(self.step)
+
+    def predict(self, observations: np.ndarray) -> np.ndarray:
+        """Deterministic normalised actions of ``(B, size)`` observations."""
+        obs = observations if self.normalizer is None else self.normalizer.normalize_obs(observations)
+        actions, _ = self.model.predict(obs, deterministic=True)
+        return np.clip(np.asarray(actions, np.float32).reshape(-1, 2), -1.0, 1.0)
+
+    def save(self, folder: Path) -> None:
+        """The checkpoint's backend files."""
+        with _saveable(self.model):
+            self.model.save(folder / "model.zip")
+        if self.normalizer is not None:
+            self.normalizer.save(str(folder / "vecnormalize.pkl"))
+        if isinstance(self.model, OffPolicyAlgorithm):
+            self.model.save_replay_buffer(folder / "replay_buffer.pkl")
+
+    def counters(self) -> dict[str, Any]:
+        """Nothing beyond SB3's own step count."""
+        return {}
+
+    def export(self, path: Path, manifest: dict[str, Any]) -> None:
+        """``model.zip`` (the inference archive) and SB3's ``vecnormalize.pkl`` beside it."""
+        with _saveable(self.model):
+            save_model(self.model, path, manifest, self.normalizer)
+        if self.normalizer is not None:
+            with atomic_path(path.parent / "vecnormalize.pkl", suffix=".pkl") as tmp:
+                self.normalizer.save(str(tmp))
+
+    def close(self) -> None:
+        if getattr(self, "venv", None) is not None:
+            self.venv.close()

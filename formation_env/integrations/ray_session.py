@@ -1,0 +1,109 @@
+"""The one Ray session helper of training (``--backend rllib``) and sweeps (``--backend ray``).
+
+==========================  ====================================================================
+``address``                 then
+==========================  ====================================================================
+None                        a new local Ray instance (``num_cpus``, default the core count; no
+                            dashboard, worker logs not echoed); never an existing cluster, even
+                            one started with ``ray start`` on this machine
+``HOST:PORT``               joins the cluster whose head listens there (``ray start --head``)
+``ray://HOST:PORT``         joins through the Ray Client server
+``auto``                    joins the cluster ``ray start`` started on this machine
+==========================  ====================================================================
+
+:func:`check_address` opens a TCP connection to the address with a short timeout before Ray
+is asked (``ray.init`` itself may retry for minutes where nothing listens) and raises
+:class:`RayUnavailable`, one line naming the address. Usage statistics are off
+(``RAY_USAGE_STATS_ENABLED=0``) unless the environment says otherwise. Ray is imported only
+inside :func:`start_ray`.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+from typing import Any
+
+__all__ = ["PROBE_TIMEOUT_S", "RayUnavailable", "check_address", "parse_address", "start_ray", "stop_ray"]
+
+#: Seconds :func:`check_address` waits for the TCP connection.
+PROBE_TIMEOUT_S = 3.0
+
+
+class RayUnavailable(ValueError):
+    """Ray is not installed, or no cluster answers at the address (one line)."""
+
+
+def parse_address(address: str) -> tuple[str, int] | None:
+    """``(host, port)`` of ``HOST:PORT`` or ``ray://HOST:PORT``; None for ``auto``.
+
+    >>> parse_address("127.0.0.1:6379"), parse_address("ray://head:10001"), parse_address("auto")
+    (('127.0.0.1', 6379), ('head', 10001), None)
+    """
+    text = address.strip()
+    if text == "auto":
+        return None
+    host, sep, port = text.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise RayUnavailable(f"--address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379), ray://HOST:PORT or auto")
+    return host.strip("[]"), int(port)
+
+
+def check_address(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
+    """Raise :class:`RayUnavailable` unless something accepts TCP connections at ``address``."""
+    target = parse_address(address)
+    if target is None:
+        return
+    try:
+        with socket.create_connection(target, timeout=timeout):
+            pass
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or type(exc).__name__)
+        raise RayUnavailable(
+            f"--address {address}: no Ray cluster reachable there ({reason}); start one with "
+            "`ray start --head` and pass the address it prints, or drop --address for a local instance"
+        ) from None
+
+
+def import_ray(what: str = "this backend") -> Any:
+    """The ``ray`` module, or :class:`RayUnavailable` naming the extra to install."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise RayUnavailable(f"{what} needs Ray: install formation-env[ray] (the 'ray' extra) ({exc})") from None
+    return ray
+
+
+def start_ray(address: str | None = None, *, num_cpus: int | None = None, quiet: bool = True) -> bool:
+    """Start (no ``address``) or join (``address``) Ray in this process unless it is up
+    already; returns whether this call did (and so should :func:`stop_ray`).
+
+    Raises:
+        RayUnavailable: no Ray, ``address`` unreachable, or Ray refuses to connect to it.
+    """
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if address is not None:
+        check_address(address)
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    common: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+    common["logging_level"] = logging.WARNING if quiet else logging.INFO
+    try:
+        if address is None:
+            ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, **common)
+        else:
+            ray.init(address=address, **common)
+    except ConnectionError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RayUnavailable(f"--address {address}: {first}") from None
+    return True
+
+
+def stop_ray() -> None:
+    """Disconnect from (and, when this process started it, stop) Ray."""
+    import ray
+
+    if ray.is_initialized():
+        ray.shutdown()
