@@ -49,7 +49,8 @@ from formation_env.experiments.benchmark import (
 from formation_env.experiments.reproduce import UnknownExperimentError, reproduce
 from formation_env.experiments.runner import ResultExistsError, run_experiment
 from formation_env.experiments.scan import write_lattice_scan
-from formation_env.util.atomic import make_directories
+from formation_env.experiments.learner_eval import evaluate_policy
+from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = ["build_parser", "main"]
 
@@ -178,9 +179,6 @@ def _plugin_command(name: str):
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from formation_env.experiments.learner_eval import evaluate_policy
-    from formation_env.util.atomic import write_text_atomic
-
     results = evaluate_policy(args.model, args.task, parse_seeds(args.seeds))
     width = max(len(name) for name in results)
     print(f"{'policy':<{width}}  success (95 % CI)   time to success  peak displacement  collisions")

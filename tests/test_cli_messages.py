@@ -140,7 +140,7 @@ def _subcommands() -> dict[str, argparse.ArgumentParser]:
 
 def test_every_option_of_every_subcommand_has_help():
     commands = _subcommands()
-    assert set(commands) == {"run", "reproduce", "benchmark", "scan"}
+    assert set(commands) == {"run", "reproduce", "benchmark", "scan", "train", "evaluate"}
     for name, parser in commands.items():
         for action in parser._actions:
             assert action.help and action.help != argparse.SUPPRESS, f"{name} {action.dest}: no help"

@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.learned.curve import curve_row
+from baselines.learned.config import scenario_source
+from baselines.learned.curve import curve_row, plot_learning_curve
 from formation_env import parallel_env
 from formation_env.analysis.metrics import compute_metrics
 from formation_env.experiments.learner_eval import comparison_drivers, evaluate, summarize
@@ -112,8 +113,6 @@ class LearnerEvaluator:
 
     def plot(self, path: Any, curve: list[dict[str, float]]) -> None:
         """``learning_curve.png`` (matplotlib needed)."""
-        from baselines.learned.curve import plot_learning_curve
-
         title = f"{self.config.name}: {self.config.algorithm} on task {self.task.name} (validation seeds)"
         plot_learning_curve(path, curve, self.baselines, title)
 
@@ -183,8 +182,6 @@ class FormationEvaluator:
     """Validation rows and the test report of task ``formation`` (module docstring)."""
 
     def __init__(self, config: Any, scenario: Any) -> None:
-        from baselines.learned.config import scenario_source
-
         self.config, self.source = config, scenario_source
         self.baselines: dict[str, dict[str, Any]] = {}
 

@@ -175,6 +175,9 @@ def prepare(
     if problems:
         raise ConfigError(problems, kind="train config")
     if checkpoint is not None:
+        trained = checkpoint.state.get("backend", backend.name)
+        if trained != backend.name:
+            raise RunDirError(f"--resume: {out} was trained with --backend {trained}; resume it with --backend {trained}")
         _check_resume(resolved, out, checkpoint)
     return resolved, target, checkpoint
 
@@ -249,7 +252,8 @@ class _Run:
 
     def checkpoint(self) -> Checkpoint:
         with self.split.measure("checkpoint"):
-            state = {"sessions": self.sessions, "time_split": self.total_split().to_dict(), "seed": self.config.seed}
+            state = {"sessions": self.sessions, "time_split": self.total_split().to_dict(), "seed": self.config.seed,
+                     "backend": self.backend.name}  # fmt: skip
             written = write_checkpoint(
                 self.out, self.backend.step, self.backend.save, self.curve,
                 {**state, **self.backend.counters()}, self.config.checkpoint.keep,

@@ -50,7 +50,7 @@ import numpy as np
 from baselines.learned.checkpoints import CheckpointLoadError
 from baselines.learned.manifest import MANIFEST_MEMBER, WEIGHTS_MEMBER, check_manifest
 from baselines.learned.signals import StopFlag
-from formation_env.integrations.ray_session import start_ray, stop_ray
+from formation_env.integrations.ray_session import check_address, import_ray, start_ray, stop_ray
 from formation_env.util.atomic import atomic_path
 
 __all__ = ["SB3_PPO_DEFAULTS", "RLlibBackend", "export_module", "ppo_settings"]
@@ -137,7 +137,14 @@ class RLlibBackend:
         self._started_ray = False
 
     def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
-        """What this backend cannot map (module docstring); nothing is started."""
+        """What this backend cannot map (module docstring); nothing is started.
+
+        Raises:
+            RayUnavailable: no Ray, or nothing listens at ``address`` (one line, in seconds).
+        """
+        import_ray("--backend rllib")
+        if self.address is not None:
+            check_address(self.address)
         problems = []
         if config.algorithm not in ("masked_ppo", "ppo"):
             problems.append(("algorithm", f"the rllib backend trains PPO, got {config.algorithm}"))
@@ -268,7 +275,7 @@ class RLlibBackend:
 
     def export(self, path: Path, manifest: dict[str, Any]) -> None:
         """``model.zip`` (:func:`export_module`)."""
-        export_module(self.algo.get_module("shared").state_dict(), path, manifest)
+        export_module(self.algo.learner_group.get_weights()["shared"], path, manifest)
 
     def close(self) -> None:
         if self.algo is not None:
