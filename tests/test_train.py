@@ -9,11 +9,6 @@ that they show the plumbing, not learning.
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 import zipfile
 from pathlib import Path
 
@@ -25,13 +20,13 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO, SAC
 
 from baselines.learned.algorithms import hyperparameter_problems
-from baselines.learned.callbacks import EveryNSteps
 from baselines.learned.checkpoints import list_checkpoints
 from baselines.learned.cli import main, split_sets
-from baselines.learned.config import load_train_config, resolve_task, training_seed
+from baselines.learned.config import load_train_config, resolve, training_seed
 from baselines.learned.curve import COLUMNS, read_curve
+from baselines.learned.pipeline import run_training
 from baselines.learned.rundir import RunDirError, check_out
-from baselines.learned.trainer import train
+from baselines.learned.sb3_backend import SB3Backend
 from formation_env.config import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,7 +51,11 @@ def smoke_config(task: str = "join_near", **changes) -> dict:
 
 
 def run(config: dict, out: Path, **kwargs):
-    return train(config, out, progress=False, echo=None, **kwargs)
+    return run_training(config, out, SB3Backend(), echo=None, **kwargs)
+
+
+def resolve_task(config):
+    return resolve(config)[1]
 
 
 # --------------------------------------------------------------------------- whole runs
@@ -169,45 +168,6 @@ def test_sac_is_selectable(tmp_path: Path) -> None:
     assert json.loads((out / "eval.json").read_text())["algorithm"] == "sac"
 
 
-def test_sigint_writes_a_loadable_checkpoint_and_exits_130(tmp_path: Path) -> None:
-    config = smoke_config(
-        n_envs=2,  # subprocess workers: the signal goes to the whole group, as Ctrl-C does
-        total_timesteps=10_000_000,
-        hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 1},
-        evaluation={"every": 10_000_000, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]},
-        checkpoint={"every": 256, "keep": 5},
-    )
-    path = tmp_path / "sigint.yaml"
-    path.write_text(yaml.safe_dump(config))
-    out = tmp_path / "run"
-    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MPLBACKEND": "Agg", "PYTHONHASHSEED": "0"}
-    proc = subprocess.Popen(
-        [sys.executable, str(ROOT / "train.py"), "--config", str(path), "--out", str(out), "--quiet"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        start_new_session=True,
-    )
-    try:
-        deadline = time.monotonic() + 90
-        while not list_checkpoints(out) and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert proc.poll() is None, proc.stderr.read()
-        os.killpg(proc.pid, signal.SIGINT)
-        _, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert proc.returncode == 130, stderr
-    newest = list_checkpoints(out)[-1]
-    assert f"checkpoint {newest.path}" in stderr and "--resume" in stderr
-    assert PPO.load(newest.path / "model.zip").num_timesteps == newest.step >= 256
-    assert not (out / "eval.json").exists()
-    assert not list((out / "checkpoints").glob(".*"))  # no half-written checkpoint
-
-
 # --------------------------------------------------------------------------- bad requests
 
 
@@ -221,7 +181,7 @@ def _write(path: Path, data: dict) -> Path:
     [
         (None, ["--config", "MISSING/nowhere.yaml"], "nowhere.yaml: file not found"),
         ({"tasks": "join_near"}, [], "tasks: unknown key (did you mean 'task'?)"),
-        ({"algorithm": "dqnx"}, [], "algorithm: unknown algorithm; supported: ppo, sac"),
+        ({"algorithm": "dqnx"}, [], "algorithm: unknown algorithm 'dqnx'; supported: ppo, sac, masked_ppo"),
         ({"n_envs": 0}, [], "n_envs: Input should be greater than or equal to 1"),
         ({"hyperparameters": {"n_step": 8}}, [], "hyperparameters.n_step: not a hyperparameter of PPO"),
         ({"hyperparameters": {"batch_size": 1}}, [], "hyperparameters: `batch_size` must be greater than 1"),
@@ -310,20 +270,11 @@ def test_hyperparameters_are_checked_against_the_constructor() -> None:
     assert hyperparameter_problems("ppo", {"n_steps": 64, "learning_rate": 1, "target_kl": None}) == []
     assert hyperparameter_problems("sac", {"train_freq": [1, "step"], "ent_coef": "auto"}) == []
     problems = dict(hyperparameter_problems("ppo", {"gamma": True, "seed": 1, "n_steps": 1.5}))
-    assert problems["hyperparameters.gamma"] == "expected float, got True"
-    assert problems["hyperparameters.seed"].startswith("cannot be set here: use the train config's seed")
-    assert problems["hyperparameters.n_steps"] == "expected int, got 1.5"
+    assert problems["gamma"] == "expected float, got True"
+    assert problems["seed"].startswith("cannot be set here: use the train config's seed")
+    assert problems["n_steps"] == "expected int, got 1.5"
     with pytest.raises(ConfigError, match=r"test_seeds: \[10005, 10020\) overlaps validation_seeds"):
         load_train_config(smoke_config(evaluation={"test_seeds": [10005, 10020]}))
-
-
-def test_every_n_steps_fires_at_each_multiple_after_its_start() -> None:
-    calls = []
-    callback = EveryNSteps(100, lambda: calls.append(callback.num_timesteps), start=150)
-    for step in range(152, 500, 2):  # two envs
-        callback.num_timesteps = step
-        callback._on_step()
-    assert calls == [200, 300, 400]
 
 
 def test_set_splits_task_and_train_overrides() -> None:
@@ -339,3 +290,179 @@ def test_the_shipped_train_configs_load() -> None:
         assert test[1] - test[0] >= 20  # the README's table: at least 20 held-out episodes
         assert test[0] >= validation[1] or validation[0] >= test[1]
         assert resolve_task(config).observation.encoding == "objects"
+
+
+# --------------------------------------------------------------------------- review defects (issue 21)
+
+
+def _formation(**changes) -> dict:
+    config = {
+        "task": "formation",
+        "num_worlds": 1,
+        "hyperparameters": {"n_steps": 8, "batch_size": 32, "n_epochs": 1},
+        "network": {"net_arch": [16, 16]},
+        "evaluation": {"every": 10**9, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]},
+    }
+    config.update(changes)
+    return config
+
+
+def test_force_never_deletes_a_folder_that_holds_no_run_on_the_formation_path(tmp_path, capsys) -> None:
+    out = tmp_path / "drafts"
+    out.mkdir()
+    (out / "draft.txt").write_text("my notes")
+    config = _write(tmp_path / "formation.yaml", _formation())
+    assert main(["--config", str(config), "--out", str(out), "--force", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is not empty and holds no training run" in err
+    assert (
+        sorted(p.name for p in out.iterdir()) == ["draft.txt"]
+        and (out / "draft.txt").read_text() == "my notes"
+    )
+    # and a bad config with --force leaves the old formation run alone, config.yaml included
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "config.yaml").write_text("old")
+    bad = _write(tmp_path / "bad.yaml", _formation(num_worlds=0))
+    assert main(["--config", str(bad), "--out", str(run_dir), "--force", "--quiet"]) == 2
+    assert "num_worlds" in capsys.readouterr().err and (run_dir / "config.yaml").read_text() == "old"
+
+
+def test_masked_ppo_on_a_learner_task_writes_a_loadable_ppo_model(tmp_path) -> None:
+    from baselines.learned import load_model
+
+    config = smoke_config(algorithm="masked_ppo", total_timesteps=256,
+                          hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 1},
+                          evaluation={"every": 10**6, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]})  # fmt: skip
+    out = tmp_path / "run"
+    assert run(config, out).timesteps == 256
+    model = load_model(out / "model.zip")
+    assert model.manifest["algorithm"] == "ppo" and model.manifest["task"] == "join_near"
+    assert json.loads((out / "eval.json").read_text())["algorithm"] == "masked_ppo"
+
+
+def test_masked_ppo_with_a_dict_net_arch_is_a_config_error_not_a_key_error() -> None:
+    ok = load_train_config(smoke_config(algorithm="masked_ppo", network={"net_arch": {"pi": [8], "vf": [8]}}))
+    assert ok.network.net_arch == {"pi": [8], "vf": [8]}
+    with pytest.raises(
+        ConfigError, match=r"network.net_arch: masked_ppo takes the keys pi and vf, got \['qf'\]"
+    ):
+        load_train_config(smoke_config(algorithm="masked_ppo", network={"net_arch": {"pi": [8], "qf": [8]}}))
+    with pytest.raises(ConfigError, match=r"network\.net_arch: masked_ppo takes the keys pi and vf"):
+        load_train_config(_formation(network={"net_arch": {"pi": [8], "qf": [8]}}))
+
+
+@pytest.mark.parametrize("make", [smoke_config, _formation], ids=["learner", "formation"])
+def test_every_kind_checks_its_seed_ranges(make) -> None:
+    cases = {
+        r"evaluation.test_seeds: \[10000, 10020\) overlaps validation_seeds": {"validation_seeds": [10000, 10010], "test_seeds": [10000, 10020]},
+        r"evaluation.validation_seeds: \[start, stop\) must hold at least one seed, got \[5, 5\)": {"validation_seeds": [5, 5]},
+        "evaluation.test_seeds: seeds must be >= 0": {"test_seeds": [-3, 2]},
+    }  # fmt: skip
+    for message, seeds in cases.items():
+        with pytest.raises(ConfigError, match=message):
+            load_train_config(make(evaluation={"every": 100, **seeds}))
+
+
+def test_a_checkpoint_write_that_fails_keeps_the_old_checkpoint(tmp_path) -> None:
+    from baselines.learned.checkpoints import write_checkpoint
+
+    def save(folder: Path) -> None:
+        (folder / "weights.bin").write_bytes(b"old")
+
+    def broken(folder: Path) -> None:
+        (folder / "weights.bin").write_bytes(b"half")
+        raise OSError("disk full")
+
+    write_checkpoint(tmp_path, 96, save, [], {}, keep=1)
+    for step in (96, 192):  # the same step again (a stop right after it), and the next one
+        with pytest.raises(OSError, match="disk full"):
+            write_checkpoint(tmp_path, step, broken, [], {}, keep=1)
+        assert [c.step for c in list_checkpoints(tmp_path)] == [96]
+        assert (tmp_path / "checkpoints" / "step_96" / "weights.bin").read_bytes() == b"old"
+        assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["step_96"]
+
+
+# --------------------------------------------------------------------------- bad input before any work
+
+
+def _no_env_may_be_built(monkeypatch) -> None:
+    """Fail on the first world built: a reset of a learner env or a vector env's construction."""
+    from formation_env.vector import FormationVectorEnv
+    from formation_env.wrappers.single_agent import SingleAgentEnv
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("an env was built before the config was checked")
+
+    monkeypatch.setattr(SingleAgentEnv, "reset", refuse)
+    monkeypatch.setattr(FormationVectorEnv, "__init__", refuse)
+
+
+@pytest.mark.parametrize(
+    ("make", "changes", "expected"),
+    [
+        (smoke_config, {"algorithm": "sac", "network": {"net_arch": {"pi": [8], "vf": [8]}},
+                        "hyperparameters": {"n_step": 3, "gamma": "high"}, "n_envs": 0},
+         ["hyperparameters.gamma: expected float", "hyperparameters.n_step: not a hyperparameter of SAC",
+          "network.net_arch: sac takes the keys pi and qf", "n_envs: Input should be greater"]),
+        (_formation, {"algorithm": "ppo", "num_worlds": 0, "hyperparameters": {"n_stepz": 3}},
+         ["algorithm: ppo does not train task kind formation; use masked_ppo", "num_worlds: Input should be"]),
+        (smoke_config, {"hyperparameters": {"batch_size": 1}}, ["hyperparameters: `batch_size` must be greater than 1"]),
+        (_formation, {"hyperparameters": {"batch_size": 1}}, ["hyperparameters: `batch_size` must be greater than 1"]),
+        (smoke_config, {"num_worlds": 4}, ["num_worlds: more than 1 world per env needs the learner vector env"]),
+    ],
+    ids=["learner-schema", "formation-schema", "learner-sb3", "formation-sb3", "num_worlds"],
+)  # fmt: skip
+def test_every_problem_is_found_before_any_env_one_line_each(
+    make, changes, expected, tmp_path, capsys, monkeypatch
+) -> None:
+    _no_env_may_be_built(monkeypatch)
+    out = tmp_path / "out"
+    config = _write(tmp_path / "train.yaml", make(**changes))
+    assert main(["--config", str(config), "--out", str(out), "--quiet"]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    problems = lines[1:] if len(lines) > 1 else lines
+    assert len(problems) == len(expected), lines
+    for line, text in zip(problems, expected, strict=True):
+        assert text in line, lines
+    assert not out.exists()
+
+
+def test_a_checkpoint_that_does_not_load_leaves_the_run_as_it_was(tmp_path, capsys) -> None:
+    out = tmp_path / "run"
+    run(smoke_config(total_timesteps=256, hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 1},
+                     checkpoint={"every": 256, "keep": 1}), out)  # fmt: skip
+    (out / "checkpoints" / "step_256" / "model.zip").write_bytes(b"not a zip")
+
+    def snapshot() -> dict:
+        return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+
+    before = snapshot()
+    assert main(["--out", str(out), "--resume", "--total-timesteps", "512", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "does not load as a ppo model" in err
+    assert snapshot() == before
+
+
+# --------------------------------------------------------------------------- schedules
+
+
+def test_learning_rate_schedules_run_over_the_whole_budget(tmp_path) -> None:
+    from stable_baselines3 import PPO
+
+    with pytest.raises(
+        ConfigError, match=r"hyperparameters.learning_rate: expected a number or a schedule lin_X"
+    ):
+        load_train_config(smoke_config(hyperparameters={"learning_rate": "lin_abc"}))
+    config = smoke_config(total_timesteps=512, hyperparameters={"n_steps": 128, "batch_size": 64, "n_epochs": 1,
+                          "learning_rate": "lin_1e-3"}, checkpoint={"every": 256, "keep": 2},
+                          evaluation={"every": 128, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]})  # fmt: skip
+    out = tmp_path / "run"
+    run(config, out)
+    halfway = PPO.load(out / "checkpoints" / "step_256" / "model.zip")
+    assert halfway.lr_schedule(1.0) == pytest.approx(1e-3) and halfway.lr_schedule(0.25) == pytest.approx(
+        2.5e-4
+    )
+    # evaluations every 128 steps cut learn() into chunks; the progress is the run's: 1 - 256/512
+    assert halfway._current_progress_remaining == pytest.approx(0.5)
+    assert halfway.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3 * (1 - 256 / 512))

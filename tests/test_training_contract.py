@@ -128,13 +128,17 @@ def _stop_after_checkpoint(proc: subprocess.Popen, out: Path, beyond: int, signu
 @pytest.mark.parametrize("row", BACKENDS, ids=[r.name for r in BACKENDS])
 def test_every_backend_keeps_the_training_contract(row: Row, tmp_path: Path) -> None:
     config = tmp_path / "train.yaml"
-    config.write_text(yaml.safe_dump({**row.config, "name": f"contract_{row.name}", "total_timesteps": 10**8}))
+    config.write_text(
+        yaml.safe_dump({**row.config, "name": f"contract_{row.name}", "total_timesteps": 10**8})
+    )
     out = tmp_path / "run"
 
     # SIGINT: 130, a complete checkpoint, how to resume; no final files
     stderr = _stop_after_checkpoint(_start(config, out, *row.argv), out, 0, signal.SIGINT, row.group_signal)
     newest = list_checkpoints(out)[-1]
-    assert "SIGINT" in stderr and f"checkpoint {newest.path}" in stderr and "--resume" in stderr, stderr[-3000:]
+    assert "SIGINT" in stderr and f"checkpoint {newest.path}" in stderr and "--resume" in stderr, stderr[
+        -3000:
+    ]
     assert not (out / "eval.json").exists() and not list((out / "checkpoints").glob(".*"))
 
     # --resume, then SIGTERM: 143, and the checkpoint named under --quiet
@@ -175,7 +179,9 @@ def test_the_exported_model_acts_as_the_backends_live_model(row: Row, tmp_path: 
     try:
         backend.export(tmp_path / "model.zip", manifest_of(config, target, 0))
         model = load_model(tmp_path / "model.zip")
-        observations = np.random.default_rng(0).uniform(-1.0, 2.0, (9, model.observation_size)).astype(np.float32)
+        observations = (
+            np.random.default_rng(0).uniform(-1.0, 2.0, (9, model.observation_size)).astype(np.float32)
+        )
         np.testing.assert_array_equal(model.predict(observations), backend.predict(observations))
     finally:
         backend.close()

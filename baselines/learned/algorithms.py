@@ -40,9 +40,10 @@ __all__ = [
     "Algorithm",
     "algorithm_of",
     "build_model",
-    "config_problems",
+    "algorithm_problems",
     "constructor_value",
     "hyperparameter_problems",
+    "network_problems",
     "policy_kwargs",
 ]
 
@@ -134,14 +135,17 @@ def _accepted(annotation: Any) -> tuple[list[str], tuple[type, ...]]:
 
 
 def hyperparameter_problems(algorithm: str, hyperparameters: dict[str, Any]) -> list[tuple[str, str]]:
-    """``(field, message)`` for every hyperparameter the constructor does not take, that the
-    trainer sets, or whose value its annotation does not admit (SB3 needed)."""
-    cls = ALGORITHMS[algorithm].load()
+    """``(name, message)`` for every hyperparameter the constructor does not take, that the
+    trainer sets, or whose value its annotation does not admit (none without SB3)."""
+    try:
+        cls = ALGORITHMS[algorithm].load()
+    except ImportError:  # no SB3 (the rllib backend): its own mapping checks the names
+        return []
     parameters = inspect.signature(cls.__init__).parameters
     known = [n for n in parameters if n != "self" and n not in RESERVED]
     problems = []
     for name, value in hyperparameters.items():
-        path = f"hyperparameters.{name}"
+        path = name
         if name in RESERVED:
             problems.append((path, f"cannot be set here: {RESERVED[name]}"))
         elif name not in known:
@@ -161,26 +165,21 @@ def hyperparameter_problems(algorithm: str, hyperparameters: dict[str, Any]) -> 
     return problems
 
 
-def config_problems(
-    algorithm: str, kind: str, hyperparameters: dict[str, Any], net_arch: Any
-) -> list[tuple[str, str]]:
-    """Every problem of ``algorithm`` with these settings on a task of ``kind``."""
+def algorithm_problems(algorithm: str, kind: str) -> list[str]:
+    """Why ``algorithm`` cannot train a task of ``kind`` (empty: it can)."""
     if algorithm not in ALGORITHMS:
-        return [("algorithm", f"unknown algorithm {algorithm!r}; supported: {', '.join(ALGORITHMS)}")]
-    row = ALGORITHMS[algorithm]
-    problems = []
-    if kind not in row.kinds:
+        return [f"unknown algorithm {algorithm!r}; supported: {', '.join(ALGORITHMS)}"]
+    if kind not in ALGORITHMS[algorithm].kinds:
         takes = [a.name for a in ALGORITHMS.values() if kind in a.kinds]
-        problems.append(("algorithm", f"{algorithm} does not train task kind {kind}; use {' or '.join(takes)}"))
-    if isinstance(net_arch, dict):
-        wrong = sorted(set(net_arch) - {"pi", row.critic})
-        if wrong:
-            problems.append(("network.net_arch", f"{algorithm} takes the keys pi and {row.critic}, got {wrong}"))
-    try:
-        problems += hyperparameter_problems(algorithm, hyperparameters)
-    except ImportError:  # no SB3 (the rllib backend): its own mapping checks the names
-        pass
-    return problems
+        return [f"{algorithm} does not train task kind {kind}; use {' or '.join(takes)}"]
+    return []
+
+
+def network_problems(algorithm: str, net_arch: Any) -> list[tuple[str, str]]:
+    """``(field, message)`` of a dict ``net_arch`` whose keys ``algorithm`` does not take."""
+    critic = ALGORITHMS[algorithm].critic
+    wrong = sorted(set(net_arch) - {"pi", critic}) if isinstance(net_arch, dict) else []
+    return [("net_arch", f"{algorithm} takes the keys pi and {critic}, got {wrong}")] if wrong else []
 
 
 def constructor_value(name: str, value: Any) -> Any:

@@ -50,13 +50,13 @@ from __future__ import annotations
 import copy
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import yaml
 from pydantic import Field, field_validator, model_validator
 
-from baselines.learned.algorithms import ALGORITHMS, config_problems
+from baselines.learned.algorithms import ALGORITHMS, algorithm_problems, hyperparameter_problems, network_problems
 from formation_env.config import ConfigError, load_config
 from formation_env.config.errors import ConfigProblems
 from formation_env.config.learner import LearnerTaskConfig
@@ -184,17 +184,40 @@ class TrainBase(StrictModel):
     torch_threads: Int = Field(1, ge=1, description="torch intra-op threads")
     checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
 
-    @model_validator(mode="after")
-    def _check_algorithm(self) -> TrainBase:
-        problems = config_problems(self.algorithm, self.kind, self.hyperparameters, self.network.net_arch)
+    # Field validators, not a model validator: they run (and report) even when other fields fail.
+    @field_validator("algorithm")
+    @classmethod
+    def _check_algorithm(cls, value: str) -> str:
+        problems = algorithm_problems(value, cls.KIND)
+        if problems:
+            raise ValueError(problems[0])
+        return value
+
+    @field_validator("hyperparameters")
+    @classmethod
+    def _check_hyperparameters(cls, value: dict[str, Any], info: Any) -> dict[str, Any]:
+        algorithm = info.data.get("algorithm")
+        problems = hyperparameter_problems(algorithm, value) if algorithm in ALGORITHMS else []
         if problems:
             raise ConfigProblems(problems)
-        return self
+        return value
+
+    @field_validator("network")
+    @classmethod
+    def _check_network(cls, value: NetworkConfig, info: Any) -> NetworkConfig:
+        algorithm = info.data.get("algorithm")
+        problems = network_problems(algorithm, value.net_arch) if algorithm in ALGORITHMS else []
+        if problems:
+            raise ConfigProblems(problems)
+        return value
+
+    #: The task kind of this model (``learner``, ``formation``).
+    KIND: ClassVar[str] = ""
 
     @property
     def kind(self) -> str:
         """``learner`` or ``formation``."""
-        raise NotImplementedError
+        return self.KIND
 
     @property
     def gamma(self) -> float:
@@ -212,9 +235,7 @@ class LearnerTrainConfig(TrainBase):
     vec_env: Literal["auto", "subproc", "dummy"] = Field("auto", description="auto: subprocesses when n_envs > 1")
     evaluation: EvaluationBase = Field(default_factory=EvaluationBase)
 
-    @property
-    def kind(self) -> str:
-        return "learner"
+    KIND: ClassVar[str] = "learner"
 
     @property
     def vec_env_kind(self) -> str:
@@ -238,9 +259,8 @@ class FormationTrainConfig(TrainBase):
     evaluation: FormationEvaluation = Field(default_factory=FormationEvaluation)
     checkpoint: CheckpointConfig = Field(default_factory=lambda: CheckpointConfig(every=2_000_000, keep=2))
 
-    @property
-    def kind(self) -> str:
-        return FORMATION
+    KIND: ClassVar[str] = FORMATION
+
 
 
 TrainConfig = LearnerTrainConfig | FormationTrainConfig
