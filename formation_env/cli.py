@@ -46,13 +46,14 @@ from formation_env.experiments.benchmark import (
     parse_seeds,
     run_sweep,
 )
+from formation_env.experiments.learner_eval import evaluate_policy
 from formation_env.experiments.reproduce import UnknownExperimentError, reproduce
 from formation_env.experiments.runner import ResultExistsError, run_experiment
 from formation_env.experiments.scan import write_lattice_scan
-from formation_env.experiments.learner_eval import evaluate_policy
 from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = ["build_parser", "main"]
+
 
 class CliError(Exception):
     """A problem to report in one line (exit status 2)."""
@@ -191,6 +192,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             f"{s['collision_rate']:.2f}"
         )
     if args.out:
+
         def clean(value):
             if isinstance(value, float) and value != value:
                 return None
@@ -327,7 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
         "controllers (thesis; scripted-exit for leave tasks), on the same episode seeds; print "
         "success, time to success, disturbance and collisions.",
     )
-    ev.add_argument("model", help="a model file (runs/x/model.zip), a shipped model (learned:join_near) or a policy name")
+    ev.add_argument(
+        "model", help="a model file (runs/x/model.zip), a shipped model (learned:join_near) or a policy name"
+    )
     ev.add_argument("--task", required=True, help="a learner task: shipped name (join_near), YAML path")
     ev.add_argument("--seeds", default="0-19", help="episode seeds: 0-19, 3, 0-4,10 (default 0-19)")
     ev.add_argument("--out", help="also write the summaries and episodes as JSON to this file")

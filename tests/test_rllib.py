@@ -4,7 +4,6 @@ end (fresh run, resume, an unreachable ``--address``, refused tasks)."""
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import subprocess
@@ -223,20 +222,7 @@ def test_ppo_iterations_with_a_shared_policy(ray_instance) -> None:
 
 
 # --------------------------------------------------------------------------- train.py --backend rllib
-TINY = [
-    "--set", "num_worlds=1",
-    "--set", "hyperparameters.n_steps=40",
-    "--set", "hyperparameters.batch_size=40",
-    "--set", "hyperparameters.n_epochs=1",
-    "--set", "network.net_arch=[32,32]",
-    "--set", "scenario_overrides=[world.max_time=4.0]",
-    "--set", f"evaluation.churn={json.dumps(SHORT_CHURN)}",
-    "--set", "evaluation.validation_seeds=[10000,10001]",
-    "--set", "evaluation.test_seeds=[20000,20002]",
-    "--set", "evaluation.scenarios=[thesis/basic_4]",
-    "--set", "evaluation.every=960",
-    "--set", "checkpoint.every=960",
-]  # fmt: skip
+# A whole run (SIGINT, SIGTERM, --resume, export): tests/test_training_contract.py.
 
 
 def _train_py(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -249,52 +235,6 @@ def _train_py(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         cwd=ROOT,
         env=env,
     )
-
-
-def test_train_py_rllib_end_to_end_and_resume(tmp_path) -> None:
-    out = tmp_path / "run"
-    # 12 possible agents in churn_train: 960 rows = 80 env steps = 2 iterations of 40.
-    done = _train_py(
-        "--config",
-        "formation",
-        "--backend",
-        "rllib",
-        "--out",
-        str(out),
-        "--total-timesteps",
-        "960",
-        "--quiet",
-        *TINY,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert "formation (rllib): 960 rows (80 env steps" in done.stdout
-    for name in ("config.yaml", "rllib.json", "eval.json", "learning_curve.csv"):
-        assert (out / name).is_file(), name
-    first = out / "checkpoints" / "step_960"
-    assert (first / "rllib_checkpoint.json").is_file()
-    assert json.loads((first / "state.json").read_text())["iterations"] == 2
-    report = json.loads((out / "eval.json").read_text())
-    assert report["backend"] == "rllib" and set(report["results"]) == {"learned", "thesis"}
-    assert report["results"]["learned"]["churn"]["summary"]["episodes"] == 2
-    assert report["results"]["thesis"]["thesis/basic_4"]["steady_rms"] > 0
-    settings = json.loads((out / "rllib.json").read_text())
-    assert settings["ppo"]["train_batch_size_per_learner"] == 40 and settings["slots"] == 12
-    assert settings["not_mapped"] == ["normalize.observations", "normalize.rewards"]
-
-    again = _train_py(
-        "--resume", "--out", str(out), "--backend", "rllib", "--total-timesteps", "1440", "--quiet"
-    )
-    assert again.returncode == 0, again.stderr[-2000:]
-    assert "1440 rows (120 env steps" in again.stdout
-    assert json.loads((out / "checkpoints" / "step_1440" / "state.json").read_text())["iterations"] == 3
-    assert [row.split(",")[0] for row in (out / "learning_curve.csv").read_text().splitlines()[1:]] == [
-        "0",
-        "960",
-        "1440",
-    ]
-    # The SB3 backend refuses to resume it, naming the backend.
-    sb3 = _train_py("--resume", "--out", str(out))
-    assert sb3.returncode == 2 and "--backend rllib" in sb3.stderr
 
 
 def test_unreachable_address_exits_2_with_one_line(tmp_path) -> None:
@@ -319,11 +259,18 @@ def test_unreachable_address_exits_2_with_one_line(tmp_path) -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--config", "join_near", "--backend", "rllib"], "--backend rllib trains task formation only"),
+        (
+            ["--config", "join_near", "--backend", "rllib"],
+            "task: --backend rllib trains formation tasks, not learner",
+        ),
+        (
+            ["--config", "formation", "--backend", "rllib"],
+            "normalize.observations: the rllib backend does not normalise",
+        ),
         (["--config", "formation", "--address", "auto"], "--address needs --backend rllib"),
         (
-            ["--config", "formation", "--backend", "rllib", "--set", "hyperparameters.target_kl=0.01"],
-            "target_kl",
+            ["--config", "formation_rllib", "--backend", "rllib", "--set", "hyperparameters.target_kl=0.01"],
+            "hyperparameters.target_kl: no counterpart in the rllib backend",
         ),
         (["--config", "formation", "--backend", "rllib", "--address", "nohost"], "expected HOST:PORT"),
     ],
@@ -333,5 +280,5 @@ def test_bad_requests_exit_2(tmp_path, capsys, args, message) -> None:
 
     assert main([*args, "--out", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and message in err[0], err
+    assert message in err[1 if len(err) > 1 else 0] and len(err) == (3 if "normalize" in message else 1), err
     assert not (tmp_path / "run").exists()

@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from baselines.learned.cli import main
-from baselines.learned.formation import load_formation_config
+from baselines.learned.config import load_train_config
 from baselines.learned.policy import SB3Policy
 from formation_env import parallel_env
 
@@ -75,7 +75,7 @@ def test_train_resume_and_use_the_shared_policy(tmp_path, capsys):
         == 0
     )
     report = json.loads((out / "eval.json").read_text())
-    assert report["timesteps"] == 768
+    assert report["timesteps"] == 768 and report["sessions"] == 2
     rows = (out / "learning_curve.csv").read_text().splitlines()
     assert rows[0].startswith("timesteps,") and [int(r.split(",")[0]) for r in rows[1:]] == [0, 384, 768]
     # the model drives every robot of a scenario through the registry's SB3Policy
@@ -89,7 +89,7 @@ def test_train_resume_and_use_the_shared_policy(tmp_path, capsys):
     obs, _ = big.reset(seed=0)
     assert set(SB3Policy(out / "model.zip", big).act(obs)) == set(big.agents)
     assert main(["--config", "formation", "--out", str(out), "--quiet", *TINY]) == 2
-    assert "holds a run" in capsys.readouterr().err
+    assert "holds another run" in capsys.readouterr().err
 
 
 def test_bad_formation_configs_name_the_field(capsys):
@@ -100,4 +100,4 @@ def test_bad_formation_configs_name_the_field(capsys):
     )
     assert "hyperparameters.n_stepz" in capsys.readouterr().err
     with pytest.raises(Exception, match="unknown key"):
-        load_formation_config("formation", ["observaton.encoding=scan"])
+        load_train_config("formation", ["observaton.encoding=scan"])

@@ -39,8 +39,8 @@ __all__ = [
     "RESERVED",
     "Algorithm",
     "algorithm_of",
-    "build_model",
     "algorithm_problems",
+    "build_model",
     "constructor_value",
     "hyperparameter_problems",
     "network_problems",
@@ -70,7 +70,9 @@ ALGORITHMS: dict[str, Algorithm] = {
     for a in (
         Algorithm("ppo", "stable_baselines3:PPO", "ppo", "vf", "", ("learner",)),
         Algorithm("sac", "stable_baselines3:SAC", "sac", "qf", "actor.", ("learner",)),
-        Algorithm("masked_ppo", "baselines.learned.masked:MaskedPPO", "ppo", "vf", "", ("learner", "formation")),
+        Algorithm(
+            "masked_ppo", "baselines.learned.masked:MaskedPPO", "ppo", "vf", "", ("learner", "formation")
+        ),
     )
 }
 #: The families a manifest may name, with their critic key and actor prefix.
@@ -151,7 +153,9 @@ def hyperparameter_problems(algorithm: str, hyperparameters: dict[str, Any]) -> 
         elif name not in known:
             close = difflib.get_close_matches(name, known, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            problems.append((path, f"not a hyperparameter of {cls.__name__}{hint}; it takes {', '.join(known)}"))
+            problems.append(
+                (path, f"not a hyperparameter of {cls.__name__}{hint}; it takes {', '.join(known)}")
+            )
         elif name in SCHEDULED and isinstance(value, str):
             if _linear(value) is None or _linear(value) <= 0:
                 problems.append((path, f"expected a number or a schedule lin_X (X > 0), got {value!r}"))

@@ -27,7 +27,14 @@ from typing import Any
 from baselines.learned.curve import write_curve
 from formation_env.util.atomic import new_directory_mode
 
-__all__ = ["CHECKPOINTS", "STATE", "Checkpoint", "CheckpointLoadError", "list_checkpoints", "write_checkpoint"]
+__all__ = [
+    "CHECKPOINTS",
+    "STATE",
+    "Checkpoint",
+    "CheckpointLoadError",
+    "list_checkpoints",
+    "write_checkpoint",
+]
 
 #: Folder of ``OUT`` holding the checkpoints.
 CHECKPOINTS = "checkpoints"

@@ -71,12 +71,26 @@ def build_parser(prog: str = "train.py") -> argparse.ArgumentParser:
         help="override a train config field (value as YAML); task.KEY=VALUE overrides the task; repeatable",
     )  # fmt: skip
     mode = parser.add_mutually_exclusive_group()
-    mode.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
+    mode.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its newest checkpoint"
+    )
     mode.add_argument("--force", action="store_true", help="replace the run in --out")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no per-evaluation lines")
-    parser.add_argument("--backend", choices=BACKENDS, default="sb3", help="sb3 (default) or rllib (task formation, the ray extra)")
-    parser.add_argument("--address", metavar="ADDR", help="rllib: join the Ray cluster at HOST:PORT; default a local instance")
-    parser.add_argument("--num-env-runners", type=int, metavar="N", help="rllib: sampling actors (default 0: the driver samples)")
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="sb3",
+        help="sb3 (default) or rllib (task formation, the ray extra)",
+    )
+    parser.add_argument(
+        "--address", metavar="ADDR", help="rllib: join the Ray cluster at HOST:PORT; default a local instance"
+    )
+    parser.add_argument(
+        "--num-env-runners",
+        type=int,
+        metavar="N",
+        help="rllib: sampling actors (default 0: the driver samples)",
+    )
     return parser
 
 

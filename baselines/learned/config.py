@@ -56,7 +56,12 @@ import numpy as np
 import yaml
 from pydantic import Field, field_validator, model_validator
 
-from baselines.learned.algorithms import ALGORITHMS, algorithm_problems, hyperparameter_problems, network_problems
+from baselines.learned.algorithms import (
+    ALGORITHMS,
+    algorithm_problems,
+    hyperparameter_problems,
+    network_problems,
+)
 from formation_env.config import ConfigError, load_config
 from formation_env.config.errors import ConfigProblems
 from formation_env.config.learner import LearnerTaskConfig
@@ -146,7 +151,12 @@ class EvaluationBase(StrictModel):
         (a, b), (c, d) = self.validation_seeds, self.test_seeds
         if a < d and c < b:
             raise ConfigProblems(
-                [("test_seeds", f"[{c}, {d}) overlaps validation_seeds [{a}, {b}); the final report must use unseen episodes")]
+                [
+                    (
+                        "test_seeds",
+                        f"[{c}, {d}) overlaps validation_seeds [{a}, {b}); the final report must use unseen episodes",
+                    )
+                ]
             )
         return self
 
@@ -155,7 +165,9 @@ class FormationEvaluation(EvaluationBase):
     """Held-out churn episodes and the thesis scenarios (task ``formation``)."""
 
     every: Int = Field(2_000_000, ge=1, description="rows between learning-curve evaluations")
-    churn: str | dict[str, Any] = Field("train/scenarios/churn_eval.yaml", description="evaluation churn scenario")
+    churn: str | dict[str, Any] = Field(
+        "train/scenarios/churn_eval.yaml", description="evaluation churn scenario"
+    )
     validation_seeds: SeedRange = (10_000, 10_003)
     scenarios: list[str] = Field(
         default_factory=lambda: ["thesis/basic_4", "thesis/addition", "thesis/extraction"],
@@ -232,7 +244,9 @@ class LearnerTrainConfig(TrainBase):
     task_overrides: list[str] = Field(default_factory=list, description="dotted key=value on the task")
     n_envs: Int = Field(1, ge=1, description="training envs")
     num_worlds: Int = Field(1, ge=1, description="worlds per training env (learner vector env)")
-    vec_env: Literal["auto", "subproc", "dummy"] = Field("auto", description="auto: subprocesses when n_envs > 1")
+    vec_env: Literal["auto", "subproc", "dummy"] = Field(
+        "auto", description="auto: subprocesses when n_envs > 1"
+    )
     evaluation: EvaluationBase = Field(default_factory=EvaluationBase)
 
     KIND: ClassVar[str] = "learner"
@@ -260,7 +274,6 @@ class FormationTrainConfig(TrainBase):
     checkpoint: CheckpointConfig = Field(default_factory=lambda: CheckpointConfig(every=2_000_000, keep=2))
 
     KIND: ClassVar[str] = FORMATION
-
 
 
 TrainConfig = LearnerTrainConfig | FormationTrainConfig
@@ -300,7 +313,9 @@ def load_train_config(config: str | Path | dict | TrainConfig, overrides: Sequen
         if key.strip() == "task":
             task = yaml.safe_load(value)
     model = FormationTrainConfig if task == FORMATION else LearnerTrainConfig
-    return load_yaml_model(model, config, overrides=overrides, folder=TRAIN_CONFIG_FOLDER, kind="train config")
+    return load_yaml_model(
+        model, config, overrides=overrides, folder=TRAIN_CONFIG_FOLDER, kind="train config"
+    )
 
 
 def scenario_source(text: str | dict[str, Any]) -> str | Path | dict[str, Any]:
@@ -332,7 +347,9 @@ def resolve(config: TrainConfig) -> tuple[TrainConfig, Any]:
     except ConfigError as exc:
         origins = [tuple(("task override", text) for _, text in o) for o in exc.origins]
         raise ConfigError(exc.problems, source=exc.source, origins=origins, kind=exc.kind) from None
-    return config.model_copy(update={"task": resolved.model_dump(mode="json"), "task_overrides": []}), resolved
+    return config.model_copy(
+        update={"task": resolved.model_dump(mode="json"), "task_overrides": []}
+    ), resolved
 
 
 def config_yaml(config: TrainConfig, header: str = "") -> str:

@@ -115,7 +115,9 @@ class EncodedRows(VecEnvWrapper):
         cfg = venv.vector.config
         self.encoder, self.max_speed = encoder, float(cfg.robot.max_speed)
         obs_space = _row_space(cfg, encoder)
-        super().__init__(venv, observation_space=obs_space, action_space=spaces.Box(-1.0, 1.0, (2,), np.float32))
+        super().__init__(
+            venv, observation_space=obs_space, action_space=spaces.Box(-1.0, 1.0, (2,), np.float32)
+        )
 
     def encode(self, obs: np.ndarray) -> np.ndarray:
         """(n, rays) scans -> (n, frame) rows; an all-zero (idle) row encodes to zeros."""

@@ -95,7 +95,9 @@ class LearnerEvaluator:
         self.baselines = {name: s for name, (_, s) in results.items()}
         return [f"validation baseline: {_describe(n, s)}" for n, s in self.baselines.items()]
 
-    def validate(self, predict: Predict, step: int, wall: float, rollout: dict[str, float]) -> tuple[dict, str]:
+    def validate(
+        self, predict: Predict, step: int, wall: float, rollout: dict[str, float]
+    ) -> tuple[dict, str]:
         """One learning-curve row and its line."""
         seeds = self.config.evaluation.validation_seeds
         _, summary = self._run({LEARNED: _PredictDriver(predict)}, seeds)[LEARNED]
@@ -198,9 +200,13 @@ class FormationEvaluator:
         """Nothing to do: the thesis controller is judged on the test episodes only."""
         return []
 
-    def validate(self, predict: Predict, step: int, wall: float, rollout: dict[str, float]) -> tuple[dict, str]:
+    def validate(
+        self, predict: Predict, step: int, wall: float, rollout: dict[str, float]
+    ) -> tuple[dict, str]:
         ev = self.config.evaluation
-        rows = self._episodes(lambda env: RowsPolicy(predict, env, self.config), ev.churn, range(*ev.validation_seeds))
+        rows = self._episodes(
+            lambda env: RowsPolicy(predict, env, self.config), ev.churn, range(*ev.validation_seeds)
+        )
         s = _aggregate(rows)
         row = {
             "timesteps": int(step),
@@ -241,4 +247,6 @@ class FormationEvaluator:
 
 def evaluator(config: Any, target: Any) -> LearnerEvaluator | FormationEvaluator:
     """The evaluator of ``config``'s task kind."""
-    return FormationEvaluator(config, target) if config.kind == "formation" else LearnerEvaluator(config, target)
+    return (
+        FormationEvaluator(config, target) if config.kind == "formation" else LearnerEvaluator(config, target)
+    )

@@ -447,5 +447,7 @@ def load_model(path: str | Path) -> LoadedModel:
         except ValueError as exc:
             raise ModelLoadError(path, f"{NORMALIZER_MEMBER}: {exc}") from None
     network = _build_network(manifest)
-    _load_weights(path, network, _read_weights(path, weights), MANIFEST_FAMILIES[manifest["algorithm"]].actor_prefix)
+    _load_weights(
+        path, network, _read_weights(path, weights), MANIFEST_FAMILIES[manifest["algorithm"]].actor_prefix
+    )
     return LoadedModel(path, manifest, network, normalizer)

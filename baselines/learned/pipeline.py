@@ -54,7 +54,13 @@ import numpy as np
 
 from baselines.learned.algorithms import ALGORITHMS
 from baselines.learned.checkpoints import Checkpoint, write_checkpoint
-from baselines.learned.config import FormationTrainConfig, TrainConfig, config_yaml, load_train_config, resolve
+from baselines.learned.config import (
+    FormationTrainConfig,
+    TrainConfig,
+    config_yaml,
+    load_train_config,
+    resolve,
+)
 from baselines.learned.curve import read_curve, write_curve
 from baselines.learned.evaluation import LEARNED, evaluator, json_ready
 from baselines.learned.rundir import RunDirError, check_out, remove_run
@@ -93,7 +99,12 @@ class TrainingInterrupted(Exception):
     """A signal stopped the run after a checkpoint was written (``exit_status`` 130 / 143)."""
 
     def __init__(self, signal_name: str, exit_status: int, checkpoint: Checkpoint, out: Path) -> None:
-        self.signal_name, self.exit_status, self.checkpoint, self.out = signal_name, exit_status, checkpoint, out
+        self.signal_name, self.exit_status, self.checkpoint, self.out = (
+            signal_name,
+            exit_status,
+            checkpoint,
+            out,
+        )
         super().__init__(
             f"{signal_name}: stopped at step {checkpoint.step}; checkpoint {checkpoint.path}; "
             f"resume with: formation-env train --out {shlex.quote(str(out))} --resume"
@@ -114,7 +125,9 @@ class TrainResult:
         wall = self.time_split.wall
         rate = self.timesteps / wall if wall > 0 else math.nan
         learned = self.report.get("summaries", {}).get(LEARNED, {})
-        figure = ", ".join(f"{k} {v:.3g}" for k, v in learned.items() if k in _SHOWN and isinstance(v, (int, float)))
+        figure = ", ".join(
+            f"{k} {v:.3g}" for k, v in learned.items() if k in _SHOWN and isinstance(v, (int, float))
+        )
         return f"trained {self.timesteps} steps in {wall:.1f} s ({rate:.0f} samples/s); test: {figure}; wrote {self.out}"
 
 
@@ -139,7 +152,9 @@ def _check_resume(config: TrainConfig, out: Path, checkpoint: Checkpoint) -> Non
     changed = _differences(mine, run)
     if changed:
         shown = ", ".join(changed[:5]) + (", ..." if len(changed) > 5 else "")
-        raise RunDirError(f"--resume: the config differs from the run's ({out / 'config.yaml'}) in {shown}; only total_timesteps may change")
+        raise RunDirError(
+            f"--resume: the config differs from the run's ({out / 'config.yaml'}) in {shown}; only total_timesteps may change"
+        )
     try:
         finished = int(json.loads((out / "eval.json").read_text(encoding="utf-8"))["total_timesteps"])
     except (OSError, ValueError, KeyError, TypeError):
@@ -170,14 +185,19 @@ def prepare(
     resolved, target = resolve(load_train_config(config))
     if resolved.kind not in backend.kinds:
         takes = " and ".join(backend.kinds)
-        raise ConfigError([("task", f"--backend {backend.name} trains {takes} tasks, not {resolved.kind}")], kind="train config")
+        raise ConfigError(
+            [("task", f"--backend {backend.name} trains {takes} tasks, not {resolved.kind}")],
+            kind="train config",
+        )
     problems = backend.problems(resolved, target)
     if problems:
         raise ConfigError(problems, kind="train config")
     if checkpoint is not None:
         trained = checkpoint.state.get("backend", backend.name)
         if trained != backend.name:
-            raise RunDirError(f"--resume: {out} was trained with --backend {trained}; resume it with --backend {trained}")
+            raise RunDirError(
+                f"--resume: {out} was trained with --backend {trained}; resume it with --backend {trained}"
+            )
         _check_resume(resolved, out, checkpoint)
     return resolved, target, checkpoint
 
@@ -223,7 +243,15 @@ def _session_seed(seed: int, start_step: int) -> int:
 class _Run:
     """One call of :func:`run_training` after the preflight."""
 
-    def __init__(self, config: Any, target: Any, out: Path, backend: Backend, checkpoint: Checkpoint | None, echo: Callable[[str], None]) -> None:
+    def __init__(
+        self,
+        config: Any,
+        target: Any,
+        out: Path,
+        backend: Backend,
+        checkpoint: Checkpoint | None,
+        echo: Callable[[str], None],
+    ) -> None:
         self.config, self.target, self.out, self.backend, self.echo = config, target, out, backend, echo
         state = checkpoint.state if checkpoint is not None else {}
         self.previous = TimeSplit.from_dict(state.get("time_split", {}))
@@ -233,7 +261,11 @@ class _Run:
         self.last_checkpoint = checkpoint.step if checkpoint is not None else None
         self.curve: list[dict[str, float]] = []
         if checkpoint is not None:
-            self.curve = [r for r in read_curve(checkpoint.path / "learning_curve.csv") if r["timesteps"] <= checkpoint.step]
+            self.curve = [
+                r
+                for r in read_curve(checkpoint.path / "learning_curve.csv")
+                if r["timesteps"] <= checkpoint.step
+            ]
         self.evaluator: Any = None
 
     def total_split(self) -> TimeSplit:
@@ -244,7 +276,9 @@ class _Run:
     def validate(self) -> None:
         with self.split.measure("evaluation"):
             step = self.backend.step
-            row, line = self.evaluator.validate(self.backend.predict, step, self.total_split().wall, self.backend.rollout())
+            row, line = self.evaluator.validate(
+                self.backend.predict, step, self.total_split().wall, self.backend.rollout()
+            )
             self.curve.append(row)
             self.backend.record("eval", row)
             write_curve(self.out / "learning_curve.csv", self.curve)
@@ -262,7 +296,11 @@ class _Run:
         return written
 
     def learn(self, flag: StopFlag) -> None:
-        every, keep_every, total = self.config.evaluation.every, self.config.checkpoint.every, self.config.total_timesteps
+        every, keep_every, total = (
+            self.config.evaluation.every,
+            self.config.checkpoint.every,
+            self.config.total_timesteps,
+        )
 
         def after(step: int, n: int) -> int:
             return (step // n + 1) * n

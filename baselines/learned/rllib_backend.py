@@ -93,7 +93,10 @@ def ppo_settings(config: Any) -> tuple[dict[str, Any], list[tuple[str, str]]]:
     """``(PPOConfig.training keywords, problems)`` of ``config`` (module docstring)."""
     hp = {**SB3_PPO_DEFAULTS, **config.hyperparameters}
     problems = [
-        (f"hyperparameters.{name}", f"no counterpart in the rllib backend (it maps {', '.join(sorted(SB3_PPO_DEFAULTS))})")
+        (
+            f"hyperparameters.{name}",
+            f"no counterpart in the rllib backend (it maps {', '.join(sorted(SB3_PPO_DEFAULTS))})",
+        )
         for name in sorted(set(hp) - set(SB3_PPO_DEFAULTS))
     ]
     problems += [
@@ -128,7 +131,9 @@ class RLlibBackend:
     name = "rllib"
     kinds = ("formation",)
 
-    def __init__(self, address: str | None = None, num_env_runners: int = 0, num_cpus: int | None = None) -> None:
+    def __init__(
+        self, address: str | None = None, num_env_runners: int = 0, num_cpus: int | None = None
+    ) -> None:
         self.address, self.num_env_runners, self.num_cpus = address, int(num_env_runners), num_cpus
         self.algo: Any = None
         self.split = {"env": 0.0, "policy": 0.0, "update": 0.0}
@@ -150,11 +155,16 @@ class RLlibBackend:
             problems.append(("algorithm", f"the rllib backend trains PPO, got {config.algorithm}"))
         problems += ppo_settings(config)[1]
         if _hidden_layers(config) is None:
-            problems.append(("network.net_arch", "the rllib backend takes one list of layer sizes for actor and critic"))
+            problems.append(
+                ("network.net_arch", "the rllib backend takes one list of layer sizes for actor and critic")
+            )
         for name in ("observations", "rewards"):
             if getattr(config.normalize, name):
                 problems.append(
-                    (f"normalize.{name}", "the rllib backend does not normalise; set it false (--set normalize.observations=false --set normalize.rewards=false)")
+                    (
+                        f"normalize.{name}",
+                        "the rllib backend does not normalise; set it false (--set normalize.observations=false --set normalize.rewards=false)",
+                    )
                 )
         if self.num_env_runners < 0:
             problems.append(("--num-env-runners", f"must be >= 0, got {self.num_env_runners}"))
@@ -162,7 +172,9 @@ class RLlibBackend:
             try:
                 self._ppo_config(config, target, config.seed).copy(copy_frozen=False).validate()
             except ValueError as exc:
-                problems.append(("hyperparameters", f"RLlib refuses the PPO settings: {str(exc).strip().splitlines()[0]}"))
+                problems.append(
+                    ("hyperparameters", f"RLlib refuses the PPO settings: {str(exc).strip().splitlines()[0]}")
+                )
         return problems
 
     def _ppo_config(self, config: Any, scenario: Any, seed: int) -> Any:
@@ -216,12 +228,16 @@ class RLlibBackend:
             try:
                 self.algo.restore_from_path(str((checkpoint.path / "rllib").resolve()))
             except Exception as exc:
-                raise CheckpointLoadError(f"checkpoint {checkpoint.path} does not load as an RLlib PPO: {exc}") from None
+                raise CheckpointLoadError(
+                    f"checkpoint {checkpoint.path} does not load as an RLlib PPO: {exc}"
+                ) from None
             self.counters_ = {k: int(checkpoint.state.get(k, 0)) for k in self.counters_}
         elif config.network.log_std_init is not None:
             weights = self.algo.learner_group.get_weights()
             for key in [k for k in weights["shared"] if k.endswith("log_std")]:
-                weights["shared"][key] = np.full_like(np.asarray(weights["shared"][key]), config.network.log_std_init)
+                weights["shared"][key] = np.full_like(
+                    np.asarray(weights["shared"][key]), config.network.log_std_init
+                )
             self.algo.learner_group.set_weights(weights)
             self.algo.env_runner_group.sync_weights(from_worker_or_learner_group=self.algo.learner_group)
 
@@ -244,7 +260,9 @@ class RLlibBackend:
             agents = runners.get("num_agent_steps_sampled", 0)
             c = self.counters_
             c["env_steps"] += _count(runners.get("num_env_steps_sampled", 0))
-            c["agent_steps"] += sum(_count(v) for v in (agents.values() if isinstance(agents, dict) else [agents]))
+            c["agent_steps"] += sum(
+                _count(v) for v in (agents.values() if isinstance(agents, dict) else [agents])
+            )
             c["rows"], c["iterations"] = c["env_steps"] * self.k, c["iterations"] + 1
             mean = runners.get("agent_episode_returns_mean")
             if isinstance(mean, dict) and mean:
@@ -317,7 +335,10 @@ def export_module(state: dict[str, Any], path: Path, manifest: dict[str, Any]) -
         raise ValueError(f"module: not an RLlib PPO module with a free log-std, got {sorted(state)[:6]}")
     buffer = io.BytesIO()
     torch.save(weights, buffer)
-    with atomic_path(Path(path), suffix=".zip") as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as archive:
+    with (
+        atomic_path(Path(path), suffix=".zip") as tmp,
+        zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as archive,
+    ):
         archive.writestr(MANIFEST_MEMBER, json.dumps(complete, indent=2, sort_keys=True) + "\n")
         archive.writestr(WEIGHTS_MEMBER, buffer.getvalue())
     return Path(path)

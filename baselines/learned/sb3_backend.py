@@ -125,7 +125,9 @@ class SB3Backend:
     def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
         """What SB3 would refuse, found on a throwaway model on the env's spaces (no world built)."""
         if getattr(config, "num_worlds", 1) > 1 and config.kind == "learner":
-            return [("num_worlds", "more than 1 world per env needs the learner vector env (not available yet)")]
+            return [
+                ("num_worlds", "more than 1 world per env needs the learner vector env (not available yet)")
+            ]
         hyperparameters = dict(config.hyperparameters)
         size = hyperparameters.get("buffer_size")
         if isinstance(size, int) and not isinstance(size, bool) and size > _PROBE_BUFFER:
@@ -178,7 +180,9 @@ class SB3Backend:
             if isinstance(self.model, OffPolicyAlgorithm) and (folder / "replay_buffer.pkl").is_file():
                 self.model.load_replay_buffer(folder / "replay_buffer.pkl")
         except Exception as exc:
-            raise CheckpointLoadError(f"checkpoint {folder} does not load as a {self.config.algorithm} model: {exc}") from None
+            raise CheckpointLoadError(
+                f"checkpoint {folder} does not load as a {self.config.algorithm} model: {exc}"
+            ) from None
 
     @property
     def step(self) -> int:

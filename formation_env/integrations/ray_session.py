@@ -46,7 +46,9 @@ def parse_address(address: str) -> tuple[str, int] | None:
         return None
     host, sep, port = text.removeprefix("ray://").rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise RayUnavailable(f"--address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379), ray://HOST:PORT or auto")
+        raise RayUnavailable(
+            f"--address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379), ray://HOST:PORT or auto"
+        )
     return host.strip("[]"), int(port)
 
 
@@ -71,7 +73,9 @@ def import_ray(what: str = "this backend") -> Any:
     try:
         import ray
     except ImportError as exc:
-        raise RayUnavailable(f"{what} needs Ray: install formation-env[ray] (the 'ray' extra) ({exc})") from None
+        raise RayUnavailable(
+            f"{what} needs Ray: install formation-env[ray] (the 'ray' extra) ({exc})"
+        ) from None
     return ray
 
 
