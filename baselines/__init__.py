@@ -37,28 +37,23 @@ from baselines.trivial import RandomPolicy, ZeroPolicy
 #: Modules of this package that train models but never act, left out of the code hash of
 #: result keys (:mod:`formation_env.experiments.keys`): retraining code changes no result.
 #: ``tests/test_keys.py`` checks that building and running every registered policy imports
-#: none of them.
+#: none of them. (``algorithms``, the registry, is read by the manifest: result code.)
 NOT_RESULT_CODE = tuple(
     f"learned/{name}.py"
     for name in (
-        "algorithms",
-        "callbacks",
         "checkpoints",
         "cli",
         "config",
         "curve",
         "envs",
         "evaluation",
-        "formation",
         "masked",
-        "outputs",
-        "preflight",
-        "ray_session",
-        "rllib_trainer",
+        "pipeline",
+        "rllib_backend",
         "rundir",
+        "sb3_backend",
         "signals",
         "timing",
-        "trainer",
     )
 )
 

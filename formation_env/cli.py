@@ -9,6 +9,12 @@
     every policy on every scenario with every seed (:mod:`formation_env.experiments.benchmark`):
     ``cells.csv``, ``summary.csv``, ``summary.md`` and ``figures/``; resumes a killed sweep.
     ``--backend ray`` runs the cells as Ray tasks (:mod:`formation_env.integrations.ray_sweep`).
+``formation-env evaluate MODEL --task T [--seeds A-B] [--out FILE.json]``
+    a model (or any policy spec) as the learner of a learner task beside the task's comparison
+    controllers, on the same episodes (:func:`formation_env.experiments.learner_eval.evaluate_policy`).
+``formation-env train --config CONFIG [--out DIR] [--resume | --force] [--backend sb3|rllib] ...``
+    training (the ``train`` extra): the ``train`` entry of the ``formation_env.commands``
+    entry-point group (``baselines.learned.cli``); every option after ``train`` is its own.
 ``formation-env scan [--robots N] [--out FILE.png]``
     one robot's scan of a small lattice.
 

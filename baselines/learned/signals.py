@@ -1,9 +1,8 @@
 """Stopping a training run cleanly on SIGINT (Ctrl-C) or SIGTERM.
 
 Inside :func:`stop_on_signals` the first SIGINT or SIGTERM only sets a :class:`StopFlag`;
-:class:`~baselines.learned.callbacks.StopOnFlag` then ends ``learn`` at the next env step and
-the trainer writes a checkpoint and raises
-:class:`~baselines.learned.trainer.TrainingInterrupted` (exit status ``128 + signal``: 130 for
+the backend ends ``learn`` at the next env step and the pipeline writes a checkpoint and raises
+:class:`~baselines.learned.pipeline.TrainingInterrupted` (exit status ``128 + signal``: 130 for
 SIGINT, 143 for SIGTERM). A second signal while the flag is set is not waited on: SIGINT raises
 ``KeyboardInterrupt``, SIGTERM ``SystemExit(143)``. The previous handlers come back when the
 block ends. Outside the main thread (where Python cannot install handlers) the block installs

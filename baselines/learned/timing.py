@@ -14,7 +14,7 @@ part               what it counts (s)
 ``other``          the remainder of ``wall``: imports, building envs and the model, figures
 =================  ==========================================================================
 
-``wall`` runs from :func:`~baselines.learned.trainer.train` being called to its return; a
+``wall`` runs from :func:`~baselines.learned.pipeline.run_training` being called to its return; a
 resumed run adds the time of the sessions before it (kept in each checkpoint).
 """
 
