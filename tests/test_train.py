@@ -319,13 +319,14 @@ def test_force_never_deletes_a_folder_that_holds_no_run_on_the_formation_path(tm
         sorted(p.name for p in out.iterdir()) == ["draft.txt"]
         and (out / "draft.txt").read_text() == "my notes"
     )
-    # and a bad config with --force leaves the old formation run alone, config.yaml included
+    # and a config only SB3's constructor refuses leaves the old formation run alone, config.yaml
+    # included (it was deleted and config.yaml rewritten before the constructor raised)
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     (run_dir / "config.yaml").write_text("old")
-    bad = _write(tmp_path / "bad.yaml", _formation(num_worlds=0))
+    bad = _write(tmp_path / "bad.yaml", _formation(hyperparameters={"n_steps": 8, "batch_size": 1}))
     assert main(["--config", str(bad), "--out", str(run_dir), "--force", "--quiet"]) == 2
-    assert "num_worlds" in capsys.readouterr().err and (run_dir / "config.yaml").read_text() == "old"
+    assert "batch_size" in capsys.readouterr().err and (run_dir / "config.yaml").read_text() == "old"
 
 
 def test_masked_ppo_on_a_learner_task_writes_a_loadable_ppo_model(tmp_path) -> None:
