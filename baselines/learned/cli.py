@@ -5,7 +5,7 @@
     formation-env train --config configs/train/join_near.yaml [--out runs/join_near]
                         [--total-timesteps N] [--seed S] [--set KEY=VALUE ...]
                         [--resume | --force] [--quiet]
-                        [--backend sb3|rllib] [--address ADDR] [--num-env-runners N]
+                        [--backend sb3|rllib] [--address ADDR] [--num-env-runners N] [--num-cpus N]
 
 ``--set KEY=VALUE`` overrides a train config field (``--set hyperparameters.n_steps=1024``);
 ``--set task.KEY=VALUE`` a field of a learner task (appended to ``task_overrides``).
@@ -17,7 +17,8 @@ What is written: :mod:`baselines.learned.pipeline`.
 
 ``--backend sb3`` (default) trains every task kind; ``--backend rllib`` (the ``ray`` extra)
 trains task ``formation`` with RLlib's PPO on a local Ray instance or, with ``--address``,
-a running cluster, sampling on ``--num-env-runners N`` actors
+a running cluster, sampling on ``--num-env-runners N`` actors (``--num-cpus N`` sizes the
+local instance)
 (:mod:`baselines.learned.rllib_backend`).
 
 Exit status: 0 done (one summary line on stdout); 2 a bad request, found before any env is
@@ -91,6 +92,12 @@ def build_parser(prog: str = "train.py") -> argparse.ArgumentParser:
         metavar="N",
         help="rllib: sampling actors (default 0: the driver samples)",
     )
+    parser.add_argument(
+        "--num-cpus",
+        type=int,
+        metavar="N",
+        help="rllib: CPUs of the local Ray instance (default: the core count)",
+    )
     return parser
 
 
@@ -133,7 +140,12 @@ def _load(args: argparse.Namespace) -> TrainConfig:
 
 def _backend(args: argparse.Namespace):
     if args.backend == "sb3":
-        for option, value in (("--address", args.address), ("--num-env-runners", args.num_env_runners)):
+        rllib_only = (
+            ("--address", args.address),
+            ("--num-env-runners", args.num_env_runners),
+            ("--num-cpus", args.num_cpus),
+        )
+        for option, value in rllib_only:
             if value is not None:
                 raise CliError(f"{option} needs --backend rllib")
         from baselines.learned.sb3_backend import SB3Backend
@@ -141,7 +153,9 @@ def _backend(args: argparse.Namespace):
         return SB3Backend(progress=not args.quiet and sys.stderr.isatty())
     from baselines.learned.rllib_backend import RLlibBackend
 
-    return RLlibBackend(args.address, args.num_env_runners or 0)
+    if args.num_cpus is not None and (args.num_cpus < 1 or args.address is not None):
+        raise CliError("--num-cpus: an integer >= 1, for a local Ray instance only (not with --address)")
+    return RLlibBackend(args.address, args.num_env_runners or 0, args.num_cpus)
 
 
 def main(argv: list[str] | None = None, prog: str = "train.py") -> int:
