@@ -467,3 +467,16 @@ def test_learning_rate_schedules_run_over_the_whole_budget(tmp_path) -> None:
     # evaluations every 128 steps cut learn() into chunks; the progress is the run's: 1 - 256/512
     assert halfway._current_progress_remaining == pytest.approx(0.5)
     assert halfway.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3 * (1 - 256 / 512))
+
+
+def test_resume_with_another_backend_is_refused_naming_the_run_s_backend(tmp_path, capsys) -> None:
+    out = tmp_path / "run"
+    (out / "checkpoints" / "step_96").mkdir(parents=True)
+    _write(out / "config.yaml", _formation())
+    (out / "checkpoints" / "step_96" / "state.json").write_text(
+        json.dumps({"backend": "rllib", "sessions": 1})
+    )
+    assert main(["--out", str(out), "--resume", "--total-timesteps", "192", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "was trained with --backend rllib; resume it with --backend rllib" in err
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["step_96"]
