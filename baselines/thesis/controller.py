@@ -49,16 +49,24 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, TypeVar
 
 import numpy as np
 
 from baselines.base import PerAgentPolicy
+from baselines.thesis.batched import BatchedThesis, SlotMemory
 from baselines.thesis.estimator import Estimator, EstimatorOutput, check_common_heading, make_estimator
-from baselines.thesis.gradient import DeadZoneMemory, GradientLaw
+from baselines.thesis.gradient import DeadZoneMemory, GradientLaw, formation_errors
 from baselines.thesis.perception import Neighbors, Perception, PerceptionMode
 
-__all__ = ["ThesisAgentState", "ThesisController", "thesis_estimator_factory", "thesis_factory"]
+__all__ = [
+    "ReferenceThesisController",
+    "ThesisAgentState",
+    "ThesisController",
+    "thesis_estimator_factory",
+    "thesis_factory",
+]
 
 
 @dataclass
@@ -70,8 +78,14 @@ class ThesisAgentState:
     estimator: Any = None
 
 
-class ThesisController(PerAgentPolicy[ThesisAgentState]):
-    """The thesis's distributed gradient controller for every agent (module docstring).
+_C = TypeVar("_C", bound="ReferenceThesisController")
+
+
+class ReferenceThesisController(PerAgentPolicy[ThesisAgentState]):
+    """The thesis's distributed gradient controller, agent by agent in numpy (module docstring).
+
+    The reference for :class:`ThesisController` (which runs the same arithmetic batched and
+    compiled): :meth:`act` calls :meth:`act_agent` for each agent and records what it perceived.
 
     Args:
         desired_distance: each agent's own ``d`` (m): a number, a mapping from agent id, or a
@@ -150,7 +164,7 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
 
     @classmethod
     def from_env(
-        cls,
+        cls: type[_C],
         env: Any,
         perception: PerceptionMode | Perception = "thesis",
         estimator: str | Estimator | None = None,
@@ -159,7 +173,7 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
         v_min: float = 0.02,
         c2: float = 2.9,
         **kw: Any,
-    ) -> ThesisController:
+    ) -> _C:
         """Controller for ``env``; reads only what a robot knows.
 
         Reads ``env.lidar_spec`` (rays, no-return value), ``env.control_dt``,
@@ -242,6 +256,287 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
         self._last_perception.clear()
         self._last_errors.clear()
         self._last_estimates.clear()
+
+
+@dataclass
+class _Record:
+    """What the last :meth:`ThesisController.act` saw, for the lazily built ``last_*``: each
+    agent's scan (its own copy), slot and ``d`` (m); perception filled in on first access."""
+
+    scans: dict[str, np.ndarray]
+    slots: dict[str, int]
+    memory: SlotMemory
+    perception: dict[str, Neighbors] | None = None
+
+
+class ThesisController(ReferenceThesisController):
+    """The thesis's distributed gradient controller, batched and compiled (module docstring).
+
+    The same controller as :class:`ReferenceThesisController` (same arguments, same commands
+    bit for bit), run by :mod:`baselines.thesis.batched`: :meth:`act_batch` takes every slot of
+    ``M`` worlds at once, and :meth:`act` (the dict API) runs through it with one world and a
+    slot per agent id (a new id starts fresh, a vanished id is dropped).
+
+    Args:
+        desired_distance: as :class:`ReferenceThesisController`; ``act_batch`` looks agents up
+            as ``nexus_{agent_id}``.
+        backend: ``"auto"`` (numba when installed, unless ``FORMATION_ENV_CONTROLLER`` says
+            otherwise), ``"numba"`` or ``"numpy"`` (the reference code, slot by slot).
+        threads: numba threads for large calls (default 1; results do not depend on it).
+        **kw: the keyword arguments of :class:`ReferenceThesisController`.
+    """
+
+    def __init__(
+        self,
+        desired_distance: float | Mapping[str, float] | Callable[[str], float],
+        *,
+        backend: str = "auto",
+        threads: int | None = 1,
+        **kw: Any,
+    ) -> None:
+        super().__init__(desired_distance, **kw)
+        constant = not callable(desired_distance) and not isinstance(desired_distance, Mapping)
+        self._constant_d = float(desired_distance) if constant else None  # type: ignore[arg-type]
+        self.batched = BatchedThesis(
+            self.perception,
+            self.law,
+            self.estimator,
+            self.control_dt,
+            self.max_speed,
+            self.rays,
+            backend,
+            threads,
+        )
+        self._slot_of: dict[str, int] = {}
+        self._dict_memory = self.batched.memory(1, 0)
+        self._batch_memory: SlotMemory | None = None
+        self._record: _Record | None = None
+
+    @property
+    def backend(self) -> str:
+        """``"numba"`` or ``"numpy"``: the path calls take."""
+        return "numba" if self.batched.compiled else "numpy"
+
+    # ------------------------------------------------------------------ state and records
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget every agent and slot (dead-zone and estimator memories, last perception)."""
+        super().reset(seed)
+        self._slot_of.clear()
+        self._dict_memory = self.batched.memory(1, 0)
+        self._batch_memory = None
+        self._record = None
+
+    @property
+    def states(self) -> Mapping[str, ThesisAgentState]:
+        """Each agent's state as :class:`ThesisAgentState` (copies), keyed by agent id."""
+        memory, batched = self._dict_memory, self.batched
+        return MappingProxyType(
+            {
+                name: ThesisAgentState(
+                    d=float(memory.d[0, slot]),
+                    memory=batched.dead_zone(memory, 0, slot),
+                    estimator=None if self.estimator is None else batched.estimator_state(memory, 0, slot),
+                )
+                for name, slot in self._slot_of.items()
+            }
+        )
+
+    def _perceived(self) -> dict[str, Neighbors]:
+        record = self._record
+        if record is None:
+            return {}
+        if record.perception is None:
+            record.perception = {name: self.perception(scan) for name, scan in record.scans.items()}
+        return record.perception
+
+    @property
+    def last_perception(self) -> dict[str, Neighbors]:
+        """Neighbors each agent perceived in the last :meth:`act` call (a copy; built by the
+        reference perception from that call's scans on first access)."""
+        return dict(self._perceived())
+
+    @property
+    def last_errors(self) -> dict[str, np.ndarray]:
+        """Errors ``e_k = distance_k - d`` (m, ``(n,)``, scan order) of the last :meth:`act`."""
+        record = self._record
+        if record is None:
+            return {}
+        d = record.memory.d[0]
+        return {name: formation_errors(nb, d[record.slots[name]]) for name, nb in self._perceived().items()}
+
+    @property
+    def last_estimates(self) -> dict[str, EstimatorOutput]:
+        """Estimator output per agent in the last :meth:`act` (empty without estimator)."""
+        record = self._record
+        if record is None or self.estimator is None:
+            return {}
+        return {
+            name: self.batched.estimator_output(nb, record.memory, 0, record.slots[name])
+            for name, nb in self._perceived().items()
+        }
+
+    # ------------------------------------------------------------------ the dict API
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Commands (float32 ``(2,)``, m/s) for the agents in ``observations``.
+
+        Raises:
+            ValueError: an observation of another shape than ``(rays,)`` or with a NaN or
+                infinite reading (the message names the agent).
+        """
+        names = list(observations)
+        scans = []
+        for name in names:
+            scan = np.asarray(observations[name])
+            if scan.shape != (self.rays,):
+                raise ValueError(f"observation of {name!r} has shape {scan.shape}, expected ({self.rays},)")
+            if not np.issubdtype(scan.dtype, np.floating):
+                scan = scan.astype(np.float64)
+            scans.append(scan)
+        slots, fresh = self._assign_slots(names)
+        memory = self._dict_memory
+        dtypes = {scan.dtype for scan in scans}
+        dtype = dtypes.pop() if len(dtypes) == 1 else None
+        capacity = memory.shape[1]
+        if dtype in (np.float32, np.float64):
+            buffer = np.zeros((1, capacity, self.rays), dtype=dtype)
+            if names:
+                buffer[0, slots] = np.stack(scans)
+            rows = {name: buffer[0, slot] for name, slot in zip(names, slots, strict=True)}
+        else:
+            rows = {name: scan.copy() for name, scan in zip(names, scans, strict=True)}
+        for name, row in rows.items():
+            if not np.isfinite(row).all():
+                raise ValueError(f"observation of {name!r} holds a non-finite reading (NaN or inf)")
+        self._commit_slots(names, slots, fresh)
+        active = np.zeros((1, capacity), dtype=bool)
+        active[0, slots] = True
+        fresh_mask = np.zeros((1, capacity), dtype=bool)
+        fresh_mask[0, [s for s, f in zip(slots, fresh, strict=True) if f]] = True
+        if dtype in (np.float32, np.float64):
+            out = self.batched.step(buffer, active, fresh_mask, memory)
+        else:
+            out = np.zeros((1, capacity, 2), dtype=np.float32)
+            for name, slot in zip(names, slots, strict=True):
+                out[0, slot] = self.batched.reference_slot(
+                    rows[name], memory, 0, slot, bool(fresh_mask[0, slot])
+                )
+        memory.active[...] = active
+        self._record = _Record(rows, dict(zip(names, slots, strict=True)), memory)
+        return {name: out[0, slot] for name, slot in zip(names, slots, strict=True)}
+
+    def _assign_slots(self, names: list[str]) -> tuple[list[int], list[bool]]:
+        """Slots of ``names`` (the kept agents' own, the lowest free ones for new agents) and
+        whether each is new; grows the dict memory as needed and looks up new agents' ``d``
+        (nothing else changes until :meth:`_commit_slots`)."""
+        present = set(names)
+        kept = {name: slot for name, slot in self._slot_of.items() if name in present}
+        taken = set(kept.values())
+        free = (slot for slot in range(len(names) + len(taken)) if slot not in taken)
+        slots, fresh, new_d = [], [], {}
+        for name in names:
+            if name in kept:
+                slots.append(kept[name])
+                fresh.append(False)
+            else:
+                new_d[name] = float(self._desired_distance(name))
+                slots.append(next(free))
+                fresh.append(True)
+        needed = max(slots, default=-1) + 1
+        if needed > self._dict_memory.shape[1]:
+            self._dict_memory = self._dict_memory.grown(max(needed, 2 * self._dict_memory.shape[1]))
+        self._pending_d = new_d
+        return slots, fresh
+
+    def _commit_slots(self, names: list[str], slots: list[int], fresh: list[bool]) -> None:
+        """Adopt the assignment of :meth:`_assign_slots`: vanished agents are dropped."""
+        self._slot_of = dict(zip(names, slots, strict=True))
+        for name, slot, new in zip(names, slots, fresh, strict=True):
+            if new:
+                self._dict_memory.d[0, slot] = self._pending_d[name]
+
+    # ------------------------------------------------------------------ the array API
+
+    def act_batch(
+        self,
+        scans: np.ndarray,
+        active: np.ndarray,
+        agent_id: np.ndarray | None = None,
+        desired: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Commands (M, K, 2) float32, m/s, robot frame, for every slot of ``M`` worlds
+        (argument table and state rules: :mod:`baselines.thesis.batched`).
+
+        Args:
+            scans: (M, K, rays) float32, m.
+            active: (M, K) bool; inactive slots get 0 and are not validated.
+            agent_id: (M, K) integer ids (``n`` of ``nexus_n``); a changed id resets the slot.
+            desired: (M, K) desired distances, m (default: ``desired_distance("nexus_{id}")``
+                when a slot gets a new owner).
+
+        Raises:
+            ValueError: a wrong type, shape or dtype (naming the argument), a non-finite
+                reading or desired distance in an active slot (naming its world and slot), or
+                no way to find ``d`` (per-agent distances, and neither ``agent_id`` nor
+                ``desired``).
+        """
+        if not isinstance(scans, np.ndarray) or scans.ndim != 3 or scans.shape[2] != self.rays:
+            got = getattr(scans, "shape", type(scans).__name__)
+            raise ValueError(f"scans: expected an array of shape (M, K, {self.rays}), got {got}")
+        if scans.dtype != np.float32:
+            raise ValueError(f"scans: expected dtype float32, got {scans.dtype}")
+        shape = scans.shape[:2]
+        active = _check_mask("active", active, shape, np.bool_)
+        if agent_id is not None:
+            agent_id = _check_mask("agent_id", agent_id, shape, np.integer)
+        if desired is not None:
+            desired = np.asarray(desired, dtype=np.float64)
+            if desired.shape != shape:
+                raise ValueError(f"desired: expected shape {shape}, got {desired.shape}")
+            bad = np.flatnonzero(active & ~np.isfinite(desired))
+            if bad.size:
+                m, k = divmod(int(bad[0]), shape[1])
+                raise ValueError(f"desired[{m}, {k}] (world {m}, slot {k}): {desired[m, k]} is not finite")
+        bad_row = self.batched.first_nonfinite(scans, active)
+        if bad_row >= 0:
+            m, k = divmod(bad_row, shape[1])
+            raise ValueError(f"scans[{m}, {k}] (world {m}, slot {k}) holds a non-finite reading (NaN or inf)")
+        memory = self._batch_memory
+        if memory is None or memory.shape != shape:
+            memory = self._batch_memory = self.batched.memory(*shape)
+        fresh = active & ~memory.active
+        if agent_id is not None:
+            fresh |= active & (agent_id != memory.owner)
+        if desired is not None:
+            memory.d[active] = desired[active]
+        elif fresh.any():
+            memory.d[fresh] = self._lookup_distances(agent_id, fresh)
+        out = self.batched.step(scans, active, fresh, memory)
+        memory.active[...] = active
+        if agent_id is not None:
+            memory.owner[...] = np.where(active, agent_id, 0)
+        return out
+
+    def _lookup_distances(self, agent_id: np.ndarray | None, fresh: np.ndarray) -> np.ndarray:
+        """``d`` (m) of the fresh slots, in ``np.nonzero`` order."""
+        if agent_id is None:
+            if self._constant_d is None:
+                raise ValueError(
+                    "act_batch: the desired distance differs per agent; pass agent_id (or desired)"
+                )
+            return np.full(int(fresh.sum()), self._constant_d)
+        return np.array([float(self._desired_distance(f"nexus_{int(i)}")) for i in agent_id[fresh]])
+
+
+def _check_mask(name: str, value: Any, shape: tuple[int, ...], kind: type) -> np.ndarray:
+    """``value`` as an array of ``shape`` and dtype kind ``kind``, else ``ValueError``."""
+    if not isinstance(value, np.ndarray) or value.shape != shape or not np.issubdtype(value.dtype, kind):
+        got = f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray) else type(value).__name__
+        raise ValueError(
+            f"{name}: expected a {np.dtype(kind).name if kind is np.bool_ else 'integer'} array of shape {shape}, got {got}"
+        )
+    return value
 
 
 def _distance_lookup(
