@@ -6,7 +6,7 @@ runs (:class:`BatchedThesis`) and the per-slot memory (:class:`SlotMemory`).
 per agent id), so run, reproduce, benchmark, the learner tasks and the training evaluation all
 take the compiled path without changes of their own.
 
-``act_batch(scans, active, agent_id=None, desired=None) -> commands``
+``act_batch(scans, active, agent_id=None, desired=None, episode_start=None) -> commands``
 ======================  ====================  =====================================================
 argument                shape, dtype          meaning
 ======================  ====================  =====================================================
@@ -21,16 +21,19 @@ argument                shape, dtype          meaning
 ``desired``             (M, K) float or None  each slot's desired distance ``d``, m, used as given;
                                               None: ``desired_distance("nexus_{id}")``, read when
                                               a slot gets a new owner
+``episode_start``       (M,) bool or None     worlds starting a new episode with these scans: all
+                                              their slots start fresh (the vector env's
+                                              ``info["reset"]``; a new episode reuses ids)
 return                  (M, K, 2) float32     commanded velocity ``(vx, vy)``, m/s, robot frame,
                                               after saturation, dead zone and the max-speed clip
 ======================  ====================  =====================================================
 
 Per (world, slot) memory: desired distance ``d`` (m), the dead zone's last two output
 commands (m/s), the appendix estimator's ``mu_hat`` (m) and slot count, the corrected
-estimator's tracked bearings (rad) and ``mu_hat`` (m). A slot starts fresh (memory cleared, ``d``
-looked up again) when it was inactive in the previous call, when its ``agent_id`` differs from
-the previous call's, on the first call, after ``reset()`` and when ``(M, K)`` changes. The
-memory of an inactive slot is never read. Errors: ``ValueError`` naming the argument, and for
+estimator's tracked bearings (rad) and ``mu_hat`` (m). A slot starts fresh (memory cleared,
+``d`` looked up again) when it was inactive in the previous call, when its ``agent_id``
+differs from the previous call's, when its world's ``episode_start`` is set, on the first
+call, after ``reset()`` and when ``(M, K)`` changes. An inactive slot's memory is never read. Errors: ``ValueError`` naming the argument, and for
 non-finite readings the world and slot (``scans[m, k]``).
 
 Backends

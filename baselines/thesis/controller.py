@@ -464,6 +464,7 @@ class ThesisController(ReferenceThesisController):
         active: np.ndarray,
         agent_id: np.ndarray | None = None,
         desired: np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
     ) -> np.ndarray:
         """Commands (M, K, 2) float32, m/s, robot frame, for every slot of ``M`` worlds
         (argument table and state rules: :mod:`baselines.thesis.batched`).
@@ -474,6 +475,8 @@ class ThesisController(ReferenceThesisController):
             agent_id: (M, K) integer ids (``n`` of ``nexus_n``); a changed id resets the slot.
             desired: (M, K) desired distances, m (default: ``desired_distance("nexus_{id}")``
                 when a slot gets a new owner).
+            episode_start: (M,) bool: worlds whose episode starts with these scans (every
+                slot fresh), e.g. the vector env's ``info["reset"]``: a new episode reuses ids.
 
         Raises:
             ValueError: a wrong type, shape or dtype (naming the argument), a non-finite
@@ -490,6 +493,8 @@ class ThesisController(ReferenceThesisController):
         active = _check_mask("active", active, shape, np.bool_)
         if agent_id is not None:
             agent_id = _check_mask("agent_id", agent_id, shape, np.integer)
+        if episode_start is not None:
+            episode_start = _check_mask("episode_start", episode_start, shape[:1], np.bool_)
         if desired is not None:
             desired = np.asarray(desired, dtype=np.float64)
             if desired.shape != shape:
@@ -508,6 +513,8 @@ class ThesisController(ReferenceThesisController):
         fresh = active & ~memory.active
         if agent_id is not None:
             fresh |= active & (agent_id != memory.owner)
+        if episode_start is not None:
+            fresh |= active & episode_start[:, None]
         if desired is not None:
             memory.d[active] = desired[active]
         elif fresh.any():
