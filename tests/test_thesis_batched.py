@@ -399,4 +399,4 @@ def test_numpy_path_runs_nothing_compiled(monkeypatch, select):
     scans = np.zeros((1, 2, G), dtype=np.float32)
     scans[0, 1, 5] = np.inf
     with pytest.raises(ValueError, match=r"scans\[0, 1\]"):
-        fast.act_batch(scans, np.ones((1, 2), dtype=bool))
+        fast.act_batch(scans, np.ones((1, 2), dtype=bool), np.array([[1, 2]]))

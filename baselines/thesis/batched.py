@@ -127,15 +127,19 @@ def _matvec_modes() -> tuple[int, int]:
 
 @dataclass
 class SlotMemory:
-    """Controller memory of ``(M, K)`` slots (module docstring); arrays indexed ``[m, k]``.
+    """Controller memory of ``worlds x slots`` slots (module docstring), flat: slot ``k`` of
+    world ``m`` is row ``m * slots + k`` of every array.
 
-    ``d`` (m), ``sf`` (M, K, :data:`kernels.N_SF`) float64 (dead zone u_prev, u_prev2 in
-    m/s; appendix mu_hat, m; last compensation, m/s), ``si`` (M, K, 2) int64 (appendix slots,
-    corrected tracks in use), ``tbear`` / ``tmu`` (M, K, tracks) float64 (rad, m), ``owner``
-    (M, K) int64 and ``active`` (M, K) bool of the last call, ``objects`` (M, K) the states of
-    an estimator that is not a shipped class and ``outputs`` (M, K) its last outputs (else None).
+    ``d`` (rows,) m; ``sf`` (rows, :data:`kernels.N_SF`) float64: dead zone u_prev, u_prev2
+    (m/s), appendix mu_hat (m), last compensation (m/s); ``si`` (rows, 2) int64: appendix
+    slots, corrected tracks in use; ``tbear`` / ``tmu`` (rows, tracks) float64 (rad, m);
+    ``owner`` (rows,) int64 and ``active`` (rows,) bool of the last call; ``objects`` the
+    states and ``outputs`` the last outputs of an estimator that is not a shipped class (else
+    None).
     """
 
+    worlds: int
+    slots: int
     d: np.ndarray
     sf: np.ndarray
     si: np.ndarray
@@ -149,32 +153,35 @@ class SlotMemory:
     @classmethod
     def zeros(cls, worlds: int, slots: int, tracks: int, objects: bool = False) -> SlotMemory:
         """Memory of ``worlds x slots`` fresh slots (none active), ``tracks`` per slot."""
-        shape = (worlds, slots)
+        rows = worlds * slots
         return cls(
-            d=np.zeros(shape),
-            sf=np.zeros((*shape, kernels.N_SF)),
-            si=np.zeros((*shape, 2), dtype=np.int64),
-            tbear=np.zeros((*shape, tracks)),
-            tmu=np.zeros((*shape, tracks)),
-            owner=np.zeros(shape, dtype=np.int64),
-            active=np.zeros(shape, dtype=bool),
-            objects=np.empty(shape, dtype=object) if objects else None,
-            outputs=np.empty(shape, dtype=object) if objects else None,
+            worlds=worlds,
+            slots=slots,
+            d=np.zeros(rows),
+            sf=np.zeros((rows, kernels.N_SF)),
+            si=np.zeros((rows, 2), dtype=np.int64),
+            tbear=np.zeros((rows, tracks)),
+            tmu=np.zeros((rows, tracks)),
+            owner=np.zeros(rows, dtype=np.int64),
+            active=np.zeros(rows, dtype=bool),
+            objects=np.empty(rows, dtype=object) if objects else None,
+            outputs=np.empty(rows, dtype=object) if objects else None,
         )
 
     @property
     def shape(self) -> tuple[int, int]:
-        """``(M, K)``."""
-        return self.d.shape  # type: ignore[return-value]
+        """``(worlds, slots)``."""
+        return self.worlds, self.slots
 
     def grown(self, slots: int) -> SlotMemory:
-        """A copy with ``slots`` slots per world (>= the current), old slots' memory kept."""
-        worlds, old = self.shape
-        new = SlotMemory.zeros(worlds, slots, self.tbear.shape[2], self.objects is not None)
+        """One world's memory with ``slots`` slots (>= the current), old slots' memory kept."""
+        if self.worlds != 1:
+            raise ValueError("only one world's memory grows")
+        new = SlotMemory.zeros(1, slots, self.tbear.shape[1], self.objects is not None)
         for name in ("d", "sf", "si", "tbear", "tmu", "owner", "active", "objects", "outputs"):
             source = getattr(self, name)
             if source is not None:
-                getattr(new, name)[:, :old] = source
+                getattr(new, name)[: self.slots] = source
         return new
 
 
@@ -190,7 +197,7 @@ class BatchedThesis:
         max_speed: action-box bound, m/s (None: no clip beyond ``v_max``).
         rays: rays per scan.
         backend: ``"auto"``, ``"numba"`` or ``"numpy"`` (:func:`resolve_backend`).
-        threads: numba threads for calls of at least :data:`PARALLEL_MIN_ROWS` slots.
+        threads: numba threads for calls of at least :data:`PARALLEL_MIN_ROWS` scans.
     """
 
     def __init__(
@@ -233,7 +240,7 @@ class BatchedThesis:
             self._fp, self._ip = self._pack()
             self._tables = kernels.tables(self.rays)
             self._lim = {
-                dtype: np.array(
+                np.dtype(dtype): np.array(
                     [perception.min_range, perception.max_range, perception.no_return], dtype=dtype
                 )
                 for dtype in (np.float32, np.float64)
@@ -270,79 +277,52 @@ class BatchedThesis:
         """Fresh memory for ``worlds x slots`` slots."""
         return SlotMemory.zeros(worlds, slots, self.tracks, objects=self.estimator_kind < 0)
 
-    def step(
-        self, scans: np.ndarray, active: np.ndarray, fresh: np.ndarray, memory: SlotMemory
-    ) -> np.ndarray:
-        """Commands (M, K, 2) float32 for validated ``scans`` (M, K, rays) float32 or float64
-        and masks ``active``, ``fresh`` (M, K) bool, with ``memory.d`` already set; updates
-        ``memory`` (but not its ``owner`` / ``active`` bookkeeping)."""
-        if self.compiled and scans.dtype in (np.float32, np.float64):
-            return self._step_compiled(scans, active, fresh, memory)
-        out = np.zeros((*active.shape, 2), dtype=np.float32)
-        for m, k in zip(*np.nonzero(active), strict=True):
-            out[m, k] = self.reference_slot(scans[m, k], memory, m, k, bool(fresh[m, k]))
-        return out
-
-    def _step_compiled(
-        self, scans: np.ndarray, active: np.ndarray, fresh: np.ndarray, memory: SlotMemory
-    ) -> np.ndarray:
-        worlds, slots = active.shape
-        rows = worlds * slots
-        out = np.zeros((rows, 2), dtype=np.float32)
-        args = (
-            np.ascontiguousarray(scans).reshape(rows, self.rays),
-            active.reshape(rows),
-            fresh.reshape(rows),
-            memory.d.reshape(rows),
-            self._lim[scans.dtype.type],
-            self._fp,
-            self._ip,
-            self._tables,
-            memory.sf.reshape(rows, kernels.N_SF),
-            memory.si.reshape(rows, 2),
-            memory.tbear.reshape(rows, self.tracks),
-            memory.tmu.reshape(rows, self.tracks),
-            out,
-        )
-        if self.threads > 1 and rows >= PARALLEL_MIN_ROWS and parallel_usable():
-            run_parallel(kernels.act_rows_parallel, self.threads, *args, _CHUNK)
-        else:
-            kernels.act_rows(*args)
-        return out.reshape(worlds, slots, 2)
-
-    def first_nonfinite(self, scans: np.ndarray, active: np.ndarray) -> int:
-        """Flat index of the first active slot whose scan holds a NaN or inf, or -1."""
-        rows = active.size
-        flat = np.ascontiguousarray(scans).reshape(rows, -1)
-        if self.backend == "numba" and flat.dtype in (np.float32, np.float64):
-            return int(kernels.first_nonfinite(flat, active.reshape(rows)))
-        bad = active.reshape(rows) & ~np.isfinite(flat).all(axis=1)
-        return int(np.argmax(bad)) if bad.any() else -1
+    def run(
+        self, scans: np.ndarray, slot: np.ndarray, fresh: np.ndarray, memory: SlotMemory
+    ) -> tuple[np.ndarray, int]:
+        """Commands for ``scans`` (n, rays) float32 or float64, m, on memory rows ``slot`` (n,)
+        int64 (-1: inactive, command 0) whose memory is cleared first where ``fresh`` (n,) bool;
+        ``memory.d`` must be set. Returns the commands (n, 2) float32 (m/s, robot frame) and -1,
+        or (zeros, i) with nothing changed when active row ``i`` holds a NaN or inf."""
+        out = np.zeros((scans.shape[0], 2), dtype=np.float32)
+        if self.compiled and scans.dtype in self._lim:
+            args = (scans, slot, fresh, memory.d, self._lim[scans.dtype], self._fp, self._ip, self._tables)
+            args += (memory.sf, memory.si, memory.tbear, memory.tmu, out)
+            if self.threads > 1 and scans.shape[0] >= PARALLEL_MIN_ROWS and parallel_usable():
+                bad = run_parallel(kernels.act_rows_parallel, self.threads, *args, _CHUNK)
+            else:
+                bad = kernels.act_rows(*args)
+            return out, int(bad)
+        on = slot >= 0
+        broken = on & ~np.isfinite(scans).all(axis=1)
+        if broken.any():
+            return out, int(np.argmax(broken))
+        for i in np.flatnonzero(on):
+            out[i] = self.reference_slot(scans[i], memory, int(slot[i]), bool(fresh[i]))
+        return out, -1
 
     # ------------------------------------------------------------------ the reference path
 
-    def reference_slot(self, scan: np.ndarray, memory: SlotMemory, m: int, k: int, fresh: bool) -> np.ndarray:
-        """Command (2,) float64, m/s, of slot ``(m, k)`` by the reference per-agent code
+    def reference_slot(self, scan: np.ndarray, memory: SlotMemory, s: int, fresh: bool) -> np.ndarray:
+        """Command (2,) float64, m/s, of memory row ``s`` by the reference per-agent code
         (:meth:`ReferenceThesisController.act_agent`'s steps), on ``memory``."""
-        sf, si = memory.sf[m, k], memory.si[m, k]
+        sf, si = memory.sf[s], memory.si[s]
         if fresh:
             sf[:] = 0.0
             si[:] = 0
             if memory.objects is not None:
-                memory.objects[m, k] = self.estimator.new_state()
+                memory.objects[s] = self.estimator.new_state()
         neighbors = self.perception(scan)
-        u, errors = self.law.raw(neighbors, memory.d[m, k])
+        u, errors = self.law.raw(neighbors, memory.d[s])
         if self.estimator is not None:
-            state = self.estimator_state(memory, m, k)
+            state = self.estimator_state(memory, s)
             result = self.estimator(neighbors, errors, self.control_dt, state)
-            self._store_estimator_state(state, memory, m, k)
+            self._store_estimator_state(state, memory, s)
             if memory.outputs is not None:
-                memory.outputs[m, k] = result
+                memory.outputs[s] = result
             sf[kernels.S_COMP : kernels.S_COMP + 2] = result.compensation
             u = u + result.compensation
-        dead_zone = DeadZoneMemory(
-            sf[kernels.S_PREV : kernels.S_PREV + 2].copy(), sf[kernels.S_PREV2 : kernels.S_PREV2 + 2].copy()
-        )
+        dead_zone = self.dead_zone(memory, s)
         u = self.law.limit(u, dead_zone)
         sf[kernels.S_PREV : kernels.S_PREV + 2] = dead_zone.u_prev
         sf[kernels.S_PREV2 : kernels.S_PREV2 + 2] = dead_zone.u_prev2
@@ -350,51 +330,49 @@ class BatchedThesis:
             u = np.clip(u, -self.max_speed, self.max_speed)
         return u
 
-    def estimator_state(self, memory: SlotMemory, m: int, k: int) -> Any:
-        """The estimator state object of slot ``(m, k)`` (a copy for the shipped classes)."""
+    def estimator_state(self, memory: SlotMemory, s: int) -> Any:
+        """The estimator state object of memory row ``s`` (a copy for the shipped classes)."""
         if memory.objects is not None:
-            return memory.objects[m, k]
+            return memory.objects[s]
         if self.estimator_kind == kernels.EST_APPENDIX:
-            mu = memory.sf[m, k, kernels.S_MU0 : kernels.S_MU0 + 2].copy()
-            return AppendixState(mu_hat=mu, slots=int(memory.si[m, k, kernels.L_SLOTS]))
-        count = int(memory.si[m, k, kernels.L_TRACKS])
-        return CorrectedState(
-            bearing=memory.tbear[m, k, :count].copy(), mu_hat=memory.tmu[m, k, :count].copy()
-        )
+            mu = memory.sf[s, kernels.S_MU0 : kernels.S_MU0 + 2].copy()
+            return AppendixState(mu_hat=mu, slots=int(memory.si[s, kernels.L_SLOTS]))
+        count = int(memory.si[s, kernels.L_TRACKS])
+        return CorrectedState(bearing=memory.tbear[s, :count].copy(), mu_hat=memory.tmu[s, :count].copy())
 
-    def _store_estimator_state(self, state: Any, memory: SlotMemory, m: int, k: int) -> None:
+    def _store_estimator_state(self, state: Any, memory: SlotMemory, s: int) -> None:
         if memory.objects is not None:
             return
         if isinstance(state, AppendixState):
-            memory.sf[m, k, kernels.S_MU0 : kernels.S_MU0 + 2] = state.mu_hat
-            memory.si[m, k, kernels.L_SLOTS] = state.slots
+            memory.sf[s, kernels.S_MU0 : kernels.S_MU0 + 2] = state.mu_hat
+            memory.si[s, kernels.L_SLOTS] = state.slots
             return
         count = state.bearing.shape[0]
         if count > self.tracks:
-            raise ValueError(f"scans[{m}, {k}]: {count} estimated neighbors, more than {self.tracks} tracks")
-        memory.tbear[m, k, :count] = state.bearing
-        memory.tmu[m, k, :count] = state.mu_hat
-        memory.si[m, k, kernels.L_TRACKS] = count
+            raise ValueError(f"memory row {s}: {count} estimated neighbors, more than {self.tracks} tracks")
+        memory.tbear[s, :count] = state.bearing
+        memory.tmu[s, :count] = state.mu_hat
+        memory.si[s, kernels.L_TRACKS] = count
 
-    def estimator_output(self, neighbors: Neighbors, memory: SlotMemory, m: int, k: int) -> EstimatorOutput:
-        """The last estimator step of slot ``(m, k)``, whose perception was ``neighbors``, as
+    def estimator_output(self, neighbors: Neighbors, memory: SlotMemory, s: int) -> EstimatorOutput:
+        """The last estimator step of memory row ``s``, whose perception was ``neighbors``, as
         the estimator returned it (rebuilt from the memory for the shipped classes)."""
         if memory.outputs is not None:
-            return memory.outputs[m, k]
-        compensation = memory.sf[m, k, kernels.S_COMP : kernels.S_COMP + 2].copy()
+            return memory.outputs[s]
+        compensation = memory.sf[s, kernels.S_COMP : kernels.S_COMP + 2].copy()
         if self.estimator_kind == kernels.EST_APPENDIX:
             chosen = np.array(AppendixEstimator.select(neighbors), dtype=np.int64)
-            mu_hat = memory.sf[m, k, kernels.S_MU0 : kernels.S_MU0 + chosen.size]
+            mu_hat = memory.sf[s, kernels.S_MU0 : kernels.S_MU0 + chosen.size]
         else:
             chosen = np.flatnonzero(estimates_neighbor(neighbors.x, neighbors.y))
-            mu_hat = memory.tmu[m, k, : chosen.size]
+            mu_hat = memory.tmu[s, : chosen.size]
         if chosen.size == 0:
             return EstimatorOutput.none()
         return EstimatorOutput(compensation, chosen, mu_hat.copy())
 
-    def dead_zone(self, memory: SlotMemory, m: int, k: int) -> DeadZoneMemory:
-        """The dead-zone memory of slot ``(m, k)`` (a copy)."""
-        sf = memory.sf[m, k]
+    def dead_zone(self, memory: SlotMemory, s: int) -> DeadZoneMemory:
+        """The dead-zone memory of memory row ``s`` (a copy)."""
+        sf = memory.sf[s]
         return DeadZoneMemory(
             sf[kernels.S_PREV : kernels.S_PREV + 2].copy(), sf[kernels.S_PREV2 : kernels.S_PREV2 + 2].copy()
         )

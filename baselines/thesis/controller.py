@@ -260,13 +260,19 @@ class ReferenceThesisController(PerAgentPolicy[ThesisAgentState]):
 
 @dataclass
 class _Record:
-    """What the last :meth:`ThesisController.act` saw, for the lazily built ``last_*``: each
-    agent's scan (its own copy), slot and ``d`` (m); perception filled in on first access."""
+    """What the last :meth:`ThesisController.act` saw, for the lazily built ``last_*``: the
+    agents, their scans (rows the controller owns) and memory rows; perception is filled in on
+    first access."""
 
-    scans: dict[str, np.ndarray]
-    slots: dict[str, int]
+    names: list[str]
+    scans: Any  # (n, rays) array or a list of (rays,) arrays
+    slots: list[int]
     memory: SlotMemory
     perception: dict[str, Neighbors] | None = None
+
+
+_F32 = np.dtype(np.float32)
+_F64 = np.dtype(np.float64)
 
 
 class ThesisController(ReferenceThesisController):
@@ -307,9 +313,16 @@ class ThesisController(ReferenceThesisController):
             backend,
             threads,
         )
+        self._forget()
+
+    def _forget(self) -> None:
+        """No agent, no slot, no record."""
         self._slot_of: dict[str, int] = {}
+        self._names: list[str] | None = None  # the agents of the last act(), in order
+        self._slot_rows = np.zeros(0, dtype=np.int64)  # their memory rows
         self._dict_memory = self.batched.memory(1, 0)
         self._batch_memory: SlotMemory | None = None
+        self._batch_rows = np.zeros(0, dtype=np.int64)
         self._record: _Record | None = None
 
     @property
@@ -322,10 +335,7 @@ class ThesisController(ReferenceThesisController):
     def reset(self, seed: int | None = None) -> None:
         """Forget every agent and slot (dead-zone and estimator memories, last perception)."""
         super().reset(seed)
-        self._slot_of.clear()
-        self._dict_memory = self.batched.memory(1, 0)
-        self._batch_memory = None
-        self._record = None
+        self._forget()
 
     @property
     def states(self) -> Mapping[str, ThesisAgentState]:
@@ -334,9 +344,9 @@ class ThesisController(ReferenceThesisController):
         return MappingProxyType(
             {
                 name: ThesisAgentState(
-                    d=float(memory.d[0, slot]),
-                    memory=batched.dead_zone(memory, 0, slot),
-                    estimator=None if self.estimator is None else batched.estimator_state(memory, 0, slot),
+                    d=float(memory.d[slot]),
+                    memory=batched.dead_zone(memory, slot),
+                    estimator=None if self.estimator is None else batched.estimator_state(memory, slot),
                 )
                 for name, slot in self._slot_of.items()
             }
@@ -347,7 +357,9 @@ class ThesisController(ReferenceThesisController):
         if record is None:
             return {}
         if record.perception is None:
-            record.perception = {name: self.perception(scan) for name, scan in record.scans.items()}
+            record.perception = {
+                name: self.perception(scan) for name, scan in zip(record.names, record.scans, strict=True)
+            }
         return record.perception
 
     @property
@@ -362,8 +374,11 @@ class ThesisController(ReferenceThesisController):
         record = self._record
         if record is None:
             return {}
-        d = record.memory.d[0]
-        return {name: formation_errors(nb, d[record.slots[name]]) for name, nb in self._perceived().items()}
+        d = record.memory.d
+        return {
+            name: formation_errors(nb, d[slot])
+            for (name, nb), slot in zip(self._perceived().items(), record.slots, strict=True)
+        }
 
     @property
     def last_estimates(self) -> dict[str, EstimatorOutput]:
@@ -372,8 +387,8 @@ class ThesisController(ReferenceThesisController):
         if record is None or self.estimator is None:
             return {}
         return {
-            name: self.batched.estimator_output(nb, record.memory, 0, record.slots[name])
-            for name, nb in self._perceived().items()
+            name: self.batched.estimator_output(nb, record.memory, slot)
+            for (name, nb), slot in zip(self._perceived().items(), record.slots, strict=True)
         }
 
     # ------------------------------------------------------------------ the dict API
@@ -386,75 +401,81 @@ class ThesisController(ReferenceThesisController):
                 infinite reading (the message names the agent).
         """
         names = list(observations)
-        scans = []
-        for name in names:
-            scan = np.asarray(observations[name])
-            if scan.shape != (self.rays,):
-                raise ValueError(f"observation of {name!r} has shape {scan.shape}, expected ({self.rays},)")
-            if not np.issubdtype(scan.dtype, np.floating):
-                scan = scan.astype(np.float64)
-            scans.append(scan)
-        slots, fresh = self._assign_slots(names)
+        scans, dtype = self._observed(observations)
         memory = self._dict_memory
-        dtypes = {scan.dtype for scan in scans}
-        dtype = dtypes.pop() if len(dtypes) == 1 else None
-        capacity = memory.shape[1]
-        if dtype in (np.float32, np.float64):
-            buffer = np.zeros((1, capacity, self.rays), dtype=dtype)
-            if names:
-                buffer[0, slots] = np.stack(scans)
-            rows = {name: buffer[0, slot] for name, slot in zip(names, slots, strict=True)}
+        if names == self._names:  # the same agents as last time: their slots, nothing new
+            slots, rows, fresh = self._record.slots, self._slot_rows, np.zeros(len(names), dtype=bool)
         else:
-            rows = {name: scan.copy() for name, scan in zip(names, scans, strict=True)}
-        for name, row in rows.items():
-            if not np.isfinite(row).all():
-                raise ValueError(f"observation of {name!r} holds a non-finite reading (NaN or inf)")
-        self._commit_slots(names, slots, fresh)
-        active = np.zeros((1, capacity), dtype=bool)
-        active[0, slots] = True
-        fresh_mask = np.zeros((1, capacity), dtype=bool)
-        fresh_mask[0, [s for s, f in zip(slots, fresh, strict=True) if f]] = True
-        if dtype in (np.float32, np.float64):
-            out = self.batched.step(buffer, active, fresh_mask, memory)
+            slots, fresh_list, new_d = self._assign_slots(names)
+            memory = self._dict_memory
+            rows = np.array(slots, dtype=np.int64)
+            fresh = np.array(fresh_list, dtype=bool)
+            memory.d[rows[fresh]] = new_d  # read only for fresh rows: harmless if the call fails
+        if dtype is not None and names:
+            scans = np.stack(scans)
+            out, bad = self.batched.run(scans, rows, fresh, memory)
         else:
-            out = np.zeros((1, capacity, 2), dtype=np.float32)
-            for name, slot in zip(names, slots, strict=True):
-                out[0, slot] = self.batched.reference_slot(
-                    rows[name], memory, 0, slot, bool(fresh_mask[0, slot])
-                )
-        memory.active[...] = active
-        self._record = _Record(rows, dict(zip(names, slots, strict=True)), memory)
-        return {name: out[0, slot] for name, slot in zip(names, slots, strict=True)}
+            out, bad = self._act_mixed(scans, rows, fresh, memory)
+        if bad >= 0:
+            raise ValueError(f"observation of {names[bad]!r} holds a non-finite reading (NaN or inf)")
+        if names != self._names:
+            self._slot_of = dict(zip(names, slots, strict=True))
+            self._names, self._slot_rows = names, rows
+        self._record = _Record(names, scans, slots, memory)
+        return dict(zip(names, out, strict=True))
 
-    def _assign_slots(self, names: list[str]) -> tuple[list[int], list[bool]]:
-        """Slots of ``names`` (the kept agents' own, the lowest free ones for new agents) and
-        whether each is new; grows the dict memory as needed and looks up new agents' ``d``
-        (nothing else changes until :meth:`_commit_slots`)."""
+    def _observed(self, observations: dict[str, np.ndarray]) -> tuple[list[np.ndarray], np.dtype | None]:
+        """The scans as arrays (non-float ones as float64) and their common dtype (float32 or
+        float64; None when they differ or are another float type)."""
+        shape = (self.rays,)
+        scans = []
+        dtype = None
+        uniform = True
+        for name, observation in observations.items():
+            scan = observation if type(observation) is np.ndarray else np.asarray(observation)
+            if scan.shape != shape:
+                raise ValueError(f"observation of {name!r} has shape {scan.shape}, expected ({self.rays},)")
+            if scan.dtype.kind != "f":
+                scan = scan.astype(np.float64)
+            if dtype is None:
+                dtype = scan.dtype
+            elif scan.dtype != dtype:
+                uniform = False
+            scans.append(scan)
+        return scans, (dtype if uniform and dtype in (_F32, _F64) else None)
+
+    def _act_mixed(
+        self, scans: list[np.ndarray], rows: np.ndarray, fresh: np.ndarray, memory: SlotMemory
+    ) -> tuple[np.ndarray, int]:
+        """The reference path agent by agent (scans of several dtypes), as ``BatchedThesis.run``."""
+        out = np.zeros((len(scans), 2), dtype=np.float32)
+        for i, scan in enumerate(scans):
+            if not np.isfinite(scan).all():
+                return out, i
+        for i, scan in enumerate(scans):
+            out[i] = self.batched.reference_slot(scan, memory, int(rows[i]), bool(fresh[i]))
+        return out, -1
+
+    def _assign_slots(self, names: list[str]) -> tuple[list[int], list[bool], list[float]]:
+        """Slots of ``names`` (the kept agents' own, the lowest free ones for new agents),
+        whether each is new, and the new agents' ``d`` (m); grows the dict memory as needed."""
         present = set(names)
         kept = {name: slot for name, slot in self._slot_of.items() if name in present}
         taken = set(kept.values())
         free = (slot for slot in range(len(names) + len(taken)) if slot not in taken)
-        slots, fresh, new_d = [], [], {}
+        slots, fresh, new_d = [], [], []
         for name in names:
             if name in kept:
                 slots.append(kept[name])
                 fresh.append(False)
             else:
-                new_d[name] = float(self._desired_distance(name))
+                new_d.append(float(self._desired_distance(name)))
                 slots.append(next(free))
                 fresh.append(True)
         needed = max(slots, default=-1) + 1
-        if needed > self._dict_memory.shape[1]:
-            self._dict_memory = self._dict_memory.grown(max(needed, 2 * self._dict_memory.shape[1]))
-        self._pending_d = new_d
-        return slots, fresh
-
-    def _commit_slots(self, names: list[str], slots: list[int], fresh: list[bool]) -> None:
-        """Adopt the assignment of :meth:`_assign_slots`: vanished agents are dropped."""
-        self._slot_of = dict(zip(names, slots, strict=True))
-        for name, slot, new in zip(names, slots, fresh, strict=True):
-            if new:
-                self._dict_memory.d[0, slot] = self._pending_d[name]
+        if needed > self._dict_memory.slots:
+            self._dict_memory = self._dict_memory.grown(max(needed, 2 * self._dict_memory.slots))
+        return slots, fresh, new_d
 
     # ------------------------------------------------------------------ the array API
 
@@ -484,65 +505,67 @@ class ThesisController(ReferenceThesisController):
                 no way to find ``d`` (per-agent distances, and neither ``agent_id`` nor
                 ``desired``).
         """
-        if not isinstance(scans, np.ndarray) or scans.ndim != 3 or scans.shape[2] != self.rays:
+        if type(scans) is not np.ndarray or scans.ndim != 3 or scans.shape[2] != self.rays:
             got = getattr(scans, "shape", type(scans).__name__)
             raise ValueError(f"scans: expected an array of shape (M, K, {self.rays}), got {got}")
-        if scans.dtype != np.float32:
+        if scans.dtype != _F32:
             raise ValueError(f"scans: expected dtype float32, got {scans.dtype}")
         shape = scans.shape[:2]
-        active = _check_mask("active", active, shape, np.bool_)
-        if agent_id is not None:
-            agent_id = _check_mask("agent_id", agent_id, shape, np.integer)
+        rows = shape[0] * shape[1]
+        on = _check_mask("active", active, shape, np.bool_).reshape(rows)
+        ids = None if agent_id is None else _check_mask("agent_id", agent_id, shape, np.integer).reshape(rows)
         if episode_start is not None:
             episode_start = _check_mask("episode_start", episode_start, shape[:1], np.bool_)
         if desired is not None:
             desired = np.asarray(desired, dtype=np.float64)
             if desired.shape != shape:
                 raise ValueError(f"desired: expected shape {shape}, got {desired.shape}")
-            bad = np.flatnonzero(active & ~np.isfinite(desired))
+            bad = np.flatnonzero(on & ~np.isfinite(desired.reshape(rows)))
             if bad.size:
                 m, k = divmod(int(bad[0]), shape[1])
                 raise ValueError(f"desired[{m}, {k}] (world {m}, slot {k}): {desired[m, k]} is not finite")
-        bad_row = self.batched.first_nonfinite(scans, active)
-        if bad_row >= 0:
-            m, k = divmod(bad_row, shape[1])
-            raise ValueError(f"scans[{m}, {k}] (world {m}, slot {k}) holds a non-finite reading (NaN or inf)")
         memory = self._batch_memory
         if memory is None or memory.shape != shape:
             memory = self._batch_memory = self.batched.memory(*shape)
-        fresh = active & ~memory.active
-        if agent_id is not None:
-            fresh |= active & (agent_id != memory.owner)
+            self._batch_rows = np.arange(rows, dtype=np.int64)
+        fresh = on & ~memory.active
+        if ids is not None:
+            fresh |= on & (ids != memory.owner)
         if episode_start is not None:
-            fresh |= active & episode_start[:, None]
+            fresh |= on & np.repeat(episode_start, shape[1])
         if desired is not None:
-            memory.d[active] = desired[active]
+            memory.d[on] = desired.reshape(rows)[on]
         elif fresh.any():
-            memory.d[fresh] = self._lookup_distances(agent_id, fresh)
-        out = self.batched.step(scans, active, fresh, memory)
-        memory.active[...] = active
-        if agent_id is not None:
-            memory.owner[...] = np.where(active, agent_id, 0)
-        return out
+            memory.d[fresh] = self._lookup_distances(ids, fresh)
+        slot = np.where(on, self._batch_rows, -1)
+        out, bad_row = self.batched.run(
+            np.ascontiguousarray(scans).reshape(rows, self.rays), slot, fresh, memory
+        )
+        if bad_row >= 0:
+            m, k = divmod(bad_row, shape[1])
+            raise ValueError(f"scans[{m}, {k}] (world {m}, slot {k}) holds a non-finite reading (NaN or inf)")
+        memory.active[:] = on
+        if ids is not None:
+            memory.owner[:] = np.where(on, ids, 0)
+        return out.reshape(*shape, 2)
 
-    def _lookup_distances(self, agent_id: np.ndarray | None, fresh: np.ndarray) -> np.ndarray:
+    def _lookup_distances(self, ids: np.ndarray | None, fresh: np.ndarray) -> np.ndarray:
         """``d`` (m) of the fresh slots, in ``np.nonzero`` order."""
-        if agent_id is None:
+        if ids is None:
             if self._constant_d is None:
                 raise ValueError(
                     "act_batch: the desired distance differs per agent; pass agent_id (or desired)"
                 )
             return np.full(int(fresh.sum()), self._constant_d)
-        return np.array([float(self._desired_distance(f"nexus_{int(i)}")) for i in agent_id[fresh]])
+        return np.array([float(self._desired_distance(f"nexus_{int(i)}")) for i in ids[fresh]])
 
 
 def _check_mask(name: str, value: Any, shape: tuple[int, ...], kind: type) -> np.ndarray:
     """``value`` as an array of ``shape`` and dtype kind ``kind``, else ``ValueError``."""
     if not isinstance(value, np.ndarray) or value.shape != shape or not np.issubdtype(value.dtype, kind):
         got = f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray) else type(value).__name__
-        raise ValueError(
-            f"{name}: expected a {np.dtype(kind).name if kind is np.bool_ else 'integer'} array of shape {shape}, got {got}"
-        )
+        what = "bool" if kind is np.bool_ else "integer"
+        raise ValueError(f"{name}: expected a {what} array of shape {shape}, got {got}")
     return value
 
 

@@ -12,15 +12,15 @@ operation, so that commands agree bit for bit (tested against it over whole epis
   the appendix estimator's 2x2 matrix-vector product (BLAS in numpy) by :func:`_matvec2`,
   whose rounding (``mode``) the caller calibrates against numpy once per process.
 
-Layout. Rows ``i`` are (world, slot) pairs flattened (``M * K`` of them). Per row:
-``scans[i]`` (rays,) float32 or float64, m, ray ``j`` at ``-pi + j 2 pi / rays`` rad in the
-robot frame; ``active[i]``, ``fresh[i]`` (clear the row's memory first) and ``d[i]`` (desired
-distance, m); ``sf[i]`` (:data:`N_SF`,) float64 memory: dead zone ``u_prev``, ``u_prev2``
-(m/s), appendix ``mu_hat`` (m), last estimator compensation (m/s), at the ``S_*`` offsets;
-``si[i]`` (2,) int64: appendix slots in use, corrected tracks in use; ``tbear[i]``, ``tmu[i]``
-(tracks,) float64: the corrected estimator's tracked bearings (rad) and ``mu_hat`` (m);
-``out[i]`` (2,) float32: the command, m/s, robot frame (0 for an inactive row, whose memory is
-left alone).
+Layout. Scan rows ``i`` (robots) and memory rows ``s`` (slots: (world, slot) pairs flattened)
+are apart, so that the dict API need not gather: ``scans[i]`` (rays,) float32 or float64, m,
+ray ``j`` at ``-pi + j 2 pi / rays`` rad in the robot frame; ``slot[i]`` its memory row (-1:
+inactive, command 0, nothing read); ``fresh[i]`` (clear that memory first). Per memory row:
+``d[s]`` desired distance, m; ``sf[s]`` (:data:`N_SF`,) float64: dead zone ``u_prev``,
+``u_prev2`` (m/s), appendix ``mu_hat`` (m), last estimator compensation (m/s), at the ``S_*``
+offsets; ``si[s]`` (2,) int64: appendix slots in use, corrected tracks in use; ``tbear[s]``,
+``tmu[s]`` (tracks,) float64: the corrected estimator's tracked bearings (rad) and ``mu_hat``
+(m). ``out[i]`` (2,) float32: the command, m/s, robot frame.
 
 Parameters are packed: ``lim = (min_range, max_range, no_return)`` in the scan's dtype,
 ``fp`` (float64) and ``ip`` (int64) at the ``F_*`` and ``I_*`` offsets, ``tables`` (4,
@@ -227,10 +227,11 @@ def _wrap(angle):  # pragma: no cover - compiled
 
 
 @maybe_jit
-def first_nonfinite(scans, active):  # pragma: no cover - compiled
-    """Index of the first active row of ``scans`` (rows, rays) holding a NaN or inf, or -1."""
+def first_nonfinite(scans, slot):  # pragma: no cover - compiled
+    """Index of the first active row (``slot >= 0``) of ``scans`` (rows, rays) holding a NaN or
+    inf, or -1."""
     for i in range(scans.shape[0]):
-        if active[i]:
+        if slot[i] >= 0:
             row = scans[i]
             for j in range(row.shape[0]):
                 if not math.isfinite(row[j]):
@@ -624,26 +625,28 @@ def _act_row(scan, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out, work,
 
 @maybe_jit
 def _rows(
-    start, stop, scans, active, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out
+    start, stop, scans, slot, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out
 ):  # pragma: no cover
-    """Rows ``start .. stop - 1`` with their own scratch; inactive rows get 0 commands."""
+    """Scan rows ``start .. stop - 1`` with their own scratch: row ``i`` acts on memory row
+    ``slot[i]``; a row with ``slot[i] < 0`` is inactive and gets a 0 command."""
     rays = scans.shape[1]
     work = np.empty((N_WORK, rays))
     iwork = np.empty((N_IWORK, rays), dtype=np.int64)
     for i in range(start, stop):
-        if active[i]:
+        s = slot[i]
+        if s >= 0:
             _act_row(
                 scans[i],
                 fresh[i],
-                d[i],
+                d[s],
                 lim,
                 fp,
                 ip,
                 tables,
-                sf[i],
-                si[i],
-                tbear[i],
-                tmu[i],
+                sf[s],
+                si[s],
+                tbear[s],
+                tmu[s],
                 out[i],
                 work,
                 iwork,
@@ -654,33 +657,27 @@ def _rows(
 
 
 @maybe_jit
-def act_rows(scans, active, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out):  # pragma: no cover
-    """Commands of every row into ``out`` (rows, 2) float32, on the calling thread."""
-    _rows(0, scans.shape[0], scans, active, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out)
+def act_rows(scans, slot, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out):  # pragma: no cover
+    """Commands of every scan row into ``out`` (rows, 2) float32, on the calling thread.
+
+    ``slot`` (rows,) int64 is each row's memory row (-1: inactive), ``fresh`` (rows,) bool.
+    Returns -1, or the first active row holding a NaN or inf, before anything is changed."""
+    bad = first_nonfinite(scans, slot)
+    if bad < 0:
+        _rows(0, scans.shape[0], scans, slot, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out)
+    return bad
 
 
 @maybe_jit(parallel=True)
 def act_rows_parallel(
-    scans, active, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out, chunk
+    scans, slot, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out, chunk
 ):  # pragma: no cover
     """:func:`act_rows` on numba's threads, ``chunk`` rows per task (same results)."""
-    rows = scans.shape[0]
-    tasks = (rows + chunk - 1) // chunk
-    for t in prange(tasks):
-        _rows(
-            t * chunk,
-            min(rows, (t + 1) * chunk),
-            scans,
-            active,
-            fresh,
-            d,
-            lim,
-            fp,
-            ip,
-            tables,
-            sf,
-            si,
-            tbear,
-            tmu,
-            out,
-        )
+    bad = first_nonfinite(scans, slot)
+    if bad < 0:
+        rows = scans.shape[0]
+        tasks = (rows + chunk - 1) // chunk
+        for t in prange(tasks):
+            stop = min(rows, (t + 1) * chunk)
+            _rows(t * chunk, stop, scans, slot, fresh, d, lim, fp, ip, tables, sf, si, tbear, tmu, out)
+    return bad
