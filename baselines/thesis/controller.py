@@ -47,6 +47,7 @@ What each robot perceived in the last :meth:`ThesisController.act` call is kept 
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -271,6 +272,8 @@ class _Record:
     perception: dict[str, Neighbors] | None = None
 
 
+_SHAPE = operator.attrgetter("shape")
+_DTYPE = operator.attrgetter("dtype")
 _F32 = np.dtype(np.float32)
 _F64 = np.dtype(np.float64)
 
@@ -319,6 +322,7 @@ class ThesisController(ReferenceThesisController):
         """No agent, no slot, no record."""
         self._slot_of: dict[str, int] = {}
         self._names: list[str] | None = None  # the agents of the last act(), in order
+        self._slots: list[int] = []  # their slots
         self._slot_rows = np.zeros(0, dtype=np.int64)  # their memory rows
         self._dict_memory = self.batched.memory(1, 0)
         self._batch_memory: SlotMemory | None = None
@@ -401,10 +405,13 @@ class ThesisController(ReferenceThesisController):
                 infinite reading (the message names the agent).
         """
         names = list(observations)
-        scans, dtype = self._observed(observations)
+        scans = self._stacked(observations)
+        dtype = None if scans is None else scans.dtype
+        if scans is None:
+            scans, dtype = self._observed(observations)
         memory = self._dict_memory
         if names == self._names:  # the same agents as last time: their slots, nothing new
-            slots, rows, fresh = self._record.slots, self._slot_rows, np.zeros(len(names), dtype=bool)
+            slots, rows, fresh = self._slots, self._slot_rows, np.zeros(len(names), dtype=bool)
         else:
             slots, fresh_list, new_d = self._assign_slots(names)
             memory = self._dict_memory
@@ -412,7 +419,8 @@ class ThesisController(ReferenceThesisController):
             fresh = np.array(fresh_list, dtype=bool)
             memory.d[rows[fresh]] = new_d  # read only for fresh rows: harmless if the call fails
         if dtype is not None and names:
-            scans = np.stack(scans)
+            if type(scans) is list:
+                scans = np.stack(scans)
             out, bad = self.batched.run(scans, rows, fresh, memory)
         else:
             out, bad = self._act_mixed(scans, rows, fresh, memory)
@@ -420,9 +428,22 @@ class ThesisController(ReferenceThesisController):
             raise ValueError(f"observation of {names[bad]!r} holds a non-finite reading (NaN or inf)")
         if names != self._names:
             self._slot_of = dict(zip(names, slots, strict=True))
-            self._names, self._slot_rows = names, rows
+            self._names, self._slots, self._slot_rows = names, slots, rows
         self._record = _Record(names, scans, slots, memory)
         return dict(zip(names, out, strict=True))
+
+    def _stacked(self, observations: dict[str, np.ndarray]) -> np.ndarray | None:
+        """The scans as one (n, rays) array when every one is a float32 (or every one a
+        float64) array of shape (rays,); else None (then :meth:`_observed` sorts them out)."""
+        values = list(observations.values())
+        try:
+            shapes = set(map(_SHAPE, values))
+            dtypes = set(map(_DTYPE, values))
+        except AttributeError:  # not all arrays
+            return None
+        if shapes != {(self.rays,)} or len(dtypes) != 1 or dtypes.pop() not in (_F32, _F64):
+            return None
+        return np.concatenate(values).reshape(len(values), self.rays)
 
     def _observed(self, observations: dict[str, np.ndarray]) -> tuple[list[np.ndarray], np.dtype | None]:
         """The scans as arrays (non-float ones as float64) and their common dtype (float32 or

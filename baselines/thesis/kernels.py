@@ -233,9 +233,11 @@ def first_nonfinite(scans, slot):  # pragma: no cover - compiled
     for i in range(scans.shape[0]):
         if slot[i] >= 0:
             row = scans[i]
+            bad = False
             for j in range(row.shape[0]):
-                if not math.isfinite(row[j]):
-                    return i
+                bad |= (row[j] - row[j]) != 0.0  # NaN for NaN and inf; vectorises
+            if bad:
+                return i
     return -1
 
 
