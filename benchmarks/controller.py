@@ -14,16 +14,23 @@ side by side):
   per-robot cost at ``n`` robots over its cost at 7.
 * ``variants``: the same at 7 robots for robust perception and the two estimators.
 * ``closed_loop``: steps/s of ``env.step(controller.act(obs))`` on a 1000-robot lattice, every
-  robot under the thesis controller, for both controllers and for the env alone.
+  robot under the thesis controller, for both controllers, with the median time of the act
+  and of the env step of each iteration (the env step bounds the compiled loop).
 """
 
 from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
 
 import numpy as np
 
 from baselines import ReferenceThesisController, ThesisController
 from benchmarks.env_step import make_env
-from benchmarks.timing import interleaved_medians, time_per_call
+from benchmarks.timing import interleaved_medians, write_json_atomic
 from formation_env.sim.ids import agent_index
 
 SIZES = (7, 37, 100, 1000)
@@ -120,33 +127,45 @@ def run(quick: bool = False) -> dict:
 
 
 def _closed_loop(quick: bool) -> dict:
-    """Steps/s of a 1000-robot lattice under each controller (and with zero commands)."""
+    """A 1000-robot lattice under each controller: steps/s of ``env.step(controller.act(obs))``
+    and the median time of each part, rounds interleaved between the two controllers."""
     loops = {}
     for label, cls in (("compiled", ThesisController), ("python", ReferenceThesisController)):
         env = make_env(1000, True, num_threads=1)
-        obs = env.reset(seed=0)[0]
         kw = {"threads": 1} if cls is ThesisController else {}
-        controller = cls.from_env(env, **kw)
-        state = {"obs": obs}
-
-        def loop(env=env, controller=controller, state=state):
-            state["obs"] = env.step(controller.act(state["obs"]))[0]
-
-        loops[label] = loop
-    env = make_env(1000, True, num_threads=1)
-    zeros = {a: np.zeros(2, np.float32) for a in env.agents}
-    loops["env_only"] = lambda: env.step(zeros)
+        loops[label] = (env, cls.from_env(env, **kw), {"obs": env.reset(seed=0)[0], "act": [], "step": []})
     seconds = 0.5 if quick else 2.0
-    med = {name: [] for name in loops}
-    for _ in range(1 if quick else 3):  # interleaved rounds
-        for name, fn in loops.items():
-            med[name].append(time_per_call(fn, min_seconds=seconds))
-    med = {name: float(np.median(values)) for name, values in med.items()}
-    return {
-        "robots": 1000,
-        "compiled_steps_per_s": 1.0 / med["compiled"],
-        "python_steps_per_s": 1.0 / med["python"],
-        "env_only_steps_per_s": 1.0 / med["env_only"],
-        "compiled_act_ms": (med["compiled"] - med["env_only"]) * 1e3,
-        "python_act_ms": (med["python"] - med["env_only"]) * 1e3,
-    }
+    for _ in range(1 if quick else 3):
+        for env, controller, state in loops.values():
+            end = time.perf_counter() + seconds
+            while time.perf_counter() < end:
+                t0 = time.perf_counter()
+                actions = controller.act(state["obs"])
+                t1 = time.perf_counter()
+                state["obs"] = env.step(actions)[0]
+                state["act"].append(t1 - t0)
+                state["step"].append(time.perf_counter() - t1)
+    row: dict = {"robots": 1000}
+    for label, (_, _, state) in loops.items():
+        act, step = statistics.median(state["act"]), statistics.median(state["step"])
+        row[f"{label}_steps_per_s"] = 1.0 / (act + step)
+        row[f"{label}_act_ms"] = act * 1e3
+        row[f"{label}_env_step_ms"] = step * 1e3
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m benchmarks.controller [--quick] [--out FILE]``: this section alone."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="fewer rounds (smoke run)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the results as JSON")
+    args = parser.parse_args(argv)
+    results = run(quick=args.quick)
+    print(json.dumps(results, indent=1))
+    if args.out is not None:
+        write_json_atomic(args.out, results)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

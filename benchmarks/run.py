@@ -4,7 +4,8 @@ Usage: ``python -m benchmarks.run [--out benchmarks/results.json] [--quick]``
 
 Sections: world + LIDAR scans, ``env.step``, VMAS as an optional reference (skipped with a note
 without the ``bench`` extra), the compiled kernel's ray-disc tests/s against the core's limit,
-and the vector env (skipped while ``formation_env.vector`` does not exist). ``--quick`` keeps
+the vector env (skipped while ``formation_env.vector`` does not exist), the SB3 adapter and the
+thesis controller (Python against compiled, ``benchmarks/controller.py``). ``--quick`` keeps
 each section to about 20 s.
 
 Shared machines drift in speed from hour to hour, so besides raw throughputs the
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks import (
+    controller,
     env_step,
     kernel_throughput,
     sb3_adapter,
@@ -159,6 +161,21 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(_table(results["sb3_adapter"]))
     _took(results, "sb3_adapter")
+
+    ctrl = _section(
+        results,
+        "controller",
+        "thesis controller: Python vs compiled (one core, us per robot-act)",
+        lambda: controller.run(quick=args.quick),
+    )
+    print(_table(ctrl["per_robot"]))
+    print()
+    print(_table(ctrl["variants"]))
+    print()
+    print(_table([ctrl["closed_loop"]]))
+    print()
+    print(_table(ctrl["targets"]))
+    _took(results, "controller")
 
     write_json_atomic(args.out, results)
     print(f"\nwritten {args.out}")

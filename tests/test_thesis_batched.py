@@ -4,6 +4,11 @@ for bit): whole episodes, random scans, the array API's slots and memory, errors
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -400,3 +405,41 @@ def test_numpy_path_runs_nothing_compiled(monkeypatch, select):
     scans[0, 1, 5] = np.inf
     with pytest.raises(ValueError, match=r"scans\[0, 1\]"):
         fast.act_batch(scans, np.ones((1, 2), dtype=bool), np.array([[1, 2]]))
+
+
+def test_runs_without_numba_installed():
+    """A fresh interpreter in which ``import numba`` fails: the controller imports, takes the
+    numpy path and gives the reference's commands."""
+    script = textwrap.dedent(
+        """
+        import sys
+        sys.modules["numba"] = None  # import numba -> ImportError
+        import numpy as np
+        import formation_env
+        from baselines import ReferenceThesisController, ThesisController
+        from baselines.thesis import kernels
+        assert not kernels.AVAILABLE and not kernels.COMPILED
+        env = formation_env.parallel_env("basic_4_lab", world={"max_time": 2.0})
+        obs, _ = env.reset(seed=4)
+        fast = ThesisController.from_env(env, estimator="corrected")
+        ref = ReferenceThesisController.from_env(env, estimator="corrected")
+        assert fast.backend == "numpy"
+        while env.agents:
+            want = ref.act(obs)
+            got = fast.act(obs)
+            assert all(np.array_equal(got[a], want[a]) for a in want)
+            obs, *_ = env.step(want)
+        print("ok")
+        """
+    )
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("ok")

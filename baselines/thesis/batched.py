@@ -28,6 +28,21 @@ return                  (M, K, 2) float32     commanded velocity ``(vx, vy)``, m
                                               after saturation, dead zone and the max-speed clip
 ======================  ====================  =====================================================
 
+Two worlds of three slots, one neighbor 1 m to the left of world 0's first robot (``d`` 0.8 m,
+so ``u = 0.5 * 0.2`` m/s towards it):
+
+>>> import numpy as np
+>>> from baselines import ThesisController
+>>> controller = ThesisController(0.8, max_speed=0.6)
+>>> scans = np.zeros((2, 3, 360), dtype=np.float32)
+>>> scans[0, 0, 269:272] = 1.0
+>>> active = np.array([[True, True, False], [True, False, False]])
+>>> commands = controller.act_batch(scans, active, agent_id=np.array([[1, 2, 0], [3, 0, 0]]))
+>>> commands.shape, commands.dtype
+((2, 3, 2), dtype('float32'))
+>>> np.round(commands[0, 0].astype(float), 6).tolist()
+[0.0, 0.1]
+
 Per (world, slot) memory: desired distance ``d`` (m), the dead zone's last two output
 commands (m/s), the appendix estimator's ``mu_hat`` (m) and slot count, the corrected
 estimator's tracked bearings (rad) and ``mu_hat`` (m). A slot starts fresh (memory cleared,
@@ -54,7 +69,9 @@ estimator other than the shipped classes (a user's subclass or object) always ru
 path, as do dict observations that are not all float32 or all float64.
 
 Threads: ``threads`` (default 1) numba threads; more than one are used from
-:data:`PARALLEL_MIN_ROWS` slots in a call on. Results do not depend on the thread count.
+:data:`PARALLEL_MIN_ROWS` slots in a call on. Results do not depend on the thread count. One
+thread is the default because a robot costs about 2-3 us: on a shared 2-core machine the
+launch of a second thread (waiting for a busy core) cost more than the 1000-robot call itself.
 What each robot perceived is not recorded on this path (it would cost the loop): the dict
 API's ``last_perception`` / ``last_errors`` / ``last_estimates`` are rebuilt on first access by
 the reference perception from the scans of the last ``act``.
@@ -68,7 +85,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.thesis import kernels
+import baselines.thesis.kernels as kernels
 from baselines.thesis.estimator import (
     AppendixEstimator,
     AppendixState,

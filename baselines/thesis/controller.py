@@ -39,10 +39,18 @@ parameter          default    thesis
                               env's simulated control period)
 =================  =========  ===========================================================
 
-What each robot perceived in the last :meth:`ThesisController.act` call is kept for recorders:
-:attr:`ThesisController.last_perception` (``{agent: Neighbors}``),
+Two classes run this controller with the same commands, bit for bit (``tests/test_thesis_batched.py``):
+:class:`ThesisController` (what the ``thesis`` and ``thesis-estimator`` policies build) runs it
+batched, in compiled code when numba is installed (:mod:`baselines.thesis.batched`: ``act_batch``
+over ``M`` worlds x ``K`` slots, and the dict ``act`` through it); :class:`ReferenceThesisController`
+runs it agent by agent in numpy, the reference the compiled path is tested against.
+
+What each robot perceived in the last :meth:`~ThesisController.act` call is available to
+recorders: :attr:`ThesisController.last_perception` (``{agent: Neighbors}``),
 :attr:`ThesisController.last_errors` (``{agent: e}``, m, shape ``(n,)``) and
 :attr:`ThesisController.last_estimates` (``{agent: EstimatorOutput}``, estimator only).
+:class:`ThesisController` builds them on first access, by the reference perception from that
+call's scans (the act loop itself records nothing); the reference records them as it acts.
 """
 
 from __future__ import annotations
