@@ -217,10 +217,14 @@ def _scans(rng, worlds, slots, rays=G):
     return np.stack([[_mast_scan(rng, rays) for _ in range(slots)] for _ in range(worlds)])
 
 
-def test_act_batch_equals_per_agent_act_with_inactive_slots():
+BACKENDS = ["numba", "numpy"] if COMPILED else ["numpy"]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_act_batch_equals_per_agent_act_with_inactive_slots(backend):
     rng = np.random.default_rng(7)
     d = {f"nexus_{i}": 0.7 + 0.05 * i for i in range(1, 13)}
-    fast = ThesisController(d, max_speed=0.6, estimator="appendix")
+    fast = ThesisController(d, max_speed=0.6, estimator="appendix", backend=backend)
     refs = [ReferenceThesisController(d, max_speed=0.6, estimator="appendix") for _ in range(3)]
     ids = np.arange(1, 13).reshape(3, 4)
     for step in range(8):
@@ -241,10 +245,11 @@ def _left_scan(distance: float) -> np.ndarray:
     return scan
 
 
-def test_slot_changing_owner_starts_fresh():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_slot_changing_owner_starts_fresh(backend):
     # A slot that just sent +0.1 (neighbor at 1.0 m, d 0.8) zeroes its next raw -0.09 (neighbor
     # at 0.62 m: sum -0.09 + 0.1 = 0.01 < v_min); a fresh slot keeps -0.09.
-    policy = ThesisController(0.8)
+    policy = ThesisController(0.8, backend=backend)
     first = _left_scan(1.0)[None, None]
     close = _left_scan(0.62)[None, None]
     on = np.ones((1, 1), dtype=bool)
@@ -269,10 +274,11 @@ def test_slot_changing_owner_starts_fresh():
     assert policy.act_batch(close, on, owner(6), episode_start=np.array([False]))[0, 0, 1] == 0.0
 
 
-def test_slot_changing_owner_resets_the_estimator():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_slot_changing_owner_resets_the_estimator(backend):
     # corrected estimator, e = 0.2 at +pi/2: mu_hat 0.04 then 0.072 (tests/test_policies.py); a
     # new owner starts at 0 again: the compensation of its first step is that of mu_hat 0.04.
-    policy = ThesisController(0.8, estimator="corrected", v_min=0.0)
+    policy = ThesisController(0.8, estimator="corrected", v_min=0.0, backend=backend)
     scans = np.stack([_left_scan(1.0)])[None]
     on = np.ones((1, 1), dtype=bool)
     first = policy.act_batch(scans, on, np.array([[1]]))
@@ -319,12 +325,13 @@ def test_act_batch_rejects_wrong_shapes_and_dtypes(change, message):
         ThesisController(0.8).act_batch(**change(args))
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-def test_act_batch_names_world_and_slot_of_a_non_finite_scan(bad):
+def test_act_batch_names_world_and_slot_of_a_non_finite_scan(bad, backend):
     scans = np.zeros((2, 3, G), dtype=np.float32)
     active = np.ones((2, 3), dtype=bool)
     scans[1, 2, 17] = bad
-    policy = ThesisController(0.8)
+    policy = ThesisController(0.8, backend=backend)
     with pytest.raises(ValueError, match=r"scans\[1, 2\] \(world 1, slot 2\)"):
         policy.act_batch(scans, active)
     active[1, 2] = False

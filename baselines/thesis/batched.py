@@ -318,6 +318,41 @@ class BatchedThesis:
             out[i] = self.reference_slot(scans[i], memory, int(slot[i]), bool(fresh[i]))
         return out, -1
 
+    def bookkeeping(
+        self,
+        active: np.ndarray,
+        memory: SlotMemory,
+        ids: np.ndarray,
+        episode: np.ndarray,
+        slots: int,
+        slot: np.ndarray,
+        fresh: np.ndarray,
+    ) -> int:
+        """``act_batch``'s slot rules over flat rows (module docstring): fills ``slot`` (row
+        index, -1 inactive) and ``fresh``; ``ids`` (rows,) int64 or empty, ``episode`` (M,)
+        bool or empty. Returns how many rows are fresh. Changes nothing in ``memory``."""
+        if self.backend == "numba":
+            return int(
+                kernels.batch_rows(active, memory.active, ids, memory.owner, episode, slots, slot, fresh)
+            )
+        slot[:] = np.where(active, np.arange(active.shape[0]), -1)
+        new = ~memory.active
+        if ids.shape[0]:
+            new |= ids != memory.owner
+        if episode.shape[0]:
+            new |= np.repeat(episode, slots)
+        fresh[:] = active & new
+        return int(fresh.sum())
+
+    def commit(self, active: np.ndarray, memory: SlotMemory, ids: np.ndarray) -> None:
+        """Remember the rows' activity and (``ids`` non-empty) owners after a call."""
+        if self.backend == "numba":
+            kernels.batch_commit(active, ids, memory.active, memory.owner)
+            return
+        memory.active[:] = active
+        if ids.shape[0]:
+            memory.owner[:] = np.where(active, ids, 0)
+
     # ------------------------------------------------------------------ the reference path
 
     def reference_slot(self, scan: np.ndarray, memory: SlotMemory, s: int, fresh: bool) -> np.ndarray:

@@ -282,6 +282,8 @@ class _Record:
 
 _SHAPE = operator.attrgetter("shape")
 _DTYPE = operator.attrgetter("dtype")
+_NO_IDS = np.zeros(0, dtype=np.int64)
+_NO_FLAGS = np.zeros(0, dtype=bool)
 _F32 = np.dtype(np.float32)
 _F64 = np.dtype(np.float64)
 
@@ -334,7 +336,6 @@ class ThesisController(ReferenceThesisController):
         self._slot_rows = np.zeros(0, dtype=np.int64)  # their memory rows
         self._dict_memory = self.batched.memory(1, 0)
         self._batch_memory: SlotMemory | None = None
-        self._batch_rows = np.zeros(0, dtype=np.int64)
         self._record: _Record | None = None
 
     @property
@@ -541,7 +542,7 @@ class ThesisController(ReferenceThesisController):
             raise ValueError(f"scans: expected dtype float32, got {scans.dtype}")
         shape = scans.shape[:2]
         rows = shape[0] * shape[1]
-        on = _check_mask("active", active, shape, np.bool_).reshape(rows)
+        on = np.ascontiguousarray(_check_mask("active", active, shape, np.bool_)).reshape(rows)
         ids = None if agent_id is None else _check_mask("agent_id", agent_id, shape, np.integer).reshape(rows)
         if episode_start is not None:
             episode_start = _check_mask("episode_start", episode_start, shape[:1], np.bool_)
@@ -556,26 +557,23 @@ class ThesisController(ReferenceThesisController):
         memory = self._batch_memory
         if memory is None or memory.shape != shape:
             memory = self._batch_memory = self.batched.memory(*shape)
-            self._batch_rows = np.arange(rows, dtype=np.int64)
-        fresh = on & ~memory.active
-        if ids is not None:
-            fresh |= on & (ids != memory.owner)
-        if episode_start is not None:
-            fresh |= on & np.repeat(episode_start, shape[1])
+        slot = np.empty(rows, dtype=np.int64)
+        fresh = np.empty(rows, dtype=bool)
+        no_ids = ids is None
+        ids_flat = _NO_IDS if no_ids else np.ascontiguousarray(ids, dtype=np.int64)
+        episode = _NO_FLAGS if episode_start is None else episode_start
+        fresh_count = self.batched.bookkeeping(on, memory, ids_flat, episode, shape[1], slot, fresh)
         if desired is not None:
             memory.d[on] = desired.reshape(rows)[on]
-        elif fresh.any():
+        elif fresh_count:
             memory.d[fresh] = self._lookup_distances(ids, fresh)
-        slot = np.where(on, self._batch_rows, -1)
         out, bad_row = self.batched.run(
             np.ascontiguousarray(scans).reshape(rows, self.rays), slot, fresh, memory
         )
         if bad_row >= 0:
             m, k = divmod(bad_row, shape[1])
             raise ValueError(f"scans[{m}, {k}] (world {m}, slot {k}) holds a non-finite reading (NaN or inf)")
-        memory.active[:] = on
-        if ids is not None:
-            memory.owner[:] = np.where(on, ids, 0)
+        self.batched.commit(on, memory, ids_flat)
         return out.reshape(*shape, 2)
 
     def _lookup_distances(self, ids: np.ndarray | None, fresh: np.ndarray) -> np.ndarray:
@@ -590,8 +588,10 @@ class ThesisController(ReferenceThesisController):
 
 
 def _check_mask(name: str, value: Any, shape: tuple[int, ...], kind: type) -> np.ndarray:
-    """``value`` as an array of ``shape`` and dtype kind ``kind``, else ``ValueError``."""
-    if not isinstance(value, np.ndarray) or value.shape != shape or not np.issubdtype(value.dtype, kind):
+    """``value`` as an array of ``shape`` and dtype kind ``kind`` (bool or integer), else
+    ``ValueError`` naming ``name``."""
+    kinds = "b" if kind is np.bool_ else "iu"
+    if type(value) is not np.ndarray or value.shape != shape or value.dtype.kind not in kinds:
         got = f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray) else type(value).__name__
         what = "bool" if kind is np.bool_ else "integer"
         raise ValueError(f"{name}: expected a {what} array of shape {shape}, got {got}")

@@ -45,6 +45,8 @@ __all__ = [
     "COMPILED",
     "act_rows",
     "act_rows_parallel",
+    "batch_commit",
+    "batch_rows",
     "first_nonfinite",
     "fma",
     "matvec2",
@@ -239,6 +241,36 @@ def first_nonfinite(scans, slot):  # pragma: no cover - compiled
             if bad:
                 return i
     return -1
+
+
+@maybe_jit
+def batch_rows(active, was_active, ids, owner, episode, slots, slot, fresh):  # pragma: no cover
+    """Bookkeeping of ``act_batch`` over flat (world, slot) rows: ``slot[i]`` = ``i`` for an
+    active row, else -1; ``fresh[i]``: active and inactive last call, or (``ids`` non-empty) a
+    new owner, or (``episode`` non-empty) its world ``i // slots`` starts an episode. Returns
+    how many rows are fresh."""
+    count = 0
+    for i in range(active.shape[0]):
+        on = active[i]
+        slot[i] = i if on else -1
+        new = on and not was_active[i]
+        if on and ids.shape[0] > 0 and ids[i] != owner[i]:
+            new = True
+        if on and episode.shape[0] > 0 and episode[i // slots]:
+            new = True
+        fresh[i] = new
+        count += new
+    return count
+
+
+@maybe_jit
+def batch_commit(active, ids, was_active, owner):  # pragma: no cover - compiled
+    """After a successful ``act_batch``: remember which rows were active and (``ids``
+    non-empty) their owners (0 for inactive rows)."""
+    for i in range(active.shape[0]):
+        was_active[i] = active[i]
+        if ids.shape[0] > 0:
+            owner[i] = ids[i] if active[i] else 0
 
 
 @maybe_jit
