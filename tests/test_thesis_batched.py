@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 import formation_env
 from baselines import ReferenceThesisController, ThesisController
 from baselines.thesis import batched, kernels
+from formation_env.sim.compiled import max_threads, parallel_usable, run_parallel
 from formation_env.vector import FormationVectorEnv
 
 G = 360
@@ -137,6 +138,13 @@ def test_act_batch_on_vector_env_equals_one_reference_per_world(monkeypatch, thr
     """Churn in 3 worlds (slots change owner, ids looked up as nexus_{id}), lab noise; with 2
     threads the parallel driver runs (its threshold lowered to every call)."""
     monkeypatch.setattr(batched, "PARALLEL_MIN_ROWS", 1)
+    launches = []
+
+    def counted(fn, threads, *args):
+        launches.append(threads)
+        return run_parallel(fn, threads, *args)
+
+    monkeypatch.setattr(batched, "run_parallel", counted)
     env = FormationVectorEnv(
         "random_churn", num_worlds=3, seed=5, world={"max_time": 30.0}, lidar={"noise_std": 0.004}
     )
@@ -160,6 +168,8 @@ def test_act_batch_on_vector_env_equals_one_reference_per_world(monkeypatch, thr
         assert np.array_equal(commands, actions), f"step {step}"
         obs, _, _, _, info = env.step(actions)
     assert highest_id > 6, "some robot joined (a new id took a slot)"
+    if threads > 1 and parallel_usable() and max_threads() > 1:
+        assert launches and set(launches) == {2}, "the parallel driver ran"
 
 
 # --------------------------------------------------------------------------- random scans
