@@ -385,7 +385,7 @@ def _forbid_compiled(monkeypatch) -> None:
     def unavailable(*_args, **_kwargs):
         raise RuntimeError("compiled controller code ran")
 
-    for name in ("act_rows", "act_rows_parallel", "first_nonfinite"):
+    for name in ("act_rows", "act_rows_parallel", "first_nonfinite", "batch_rows", "batch_commit"):
         monkeypatch.setattr(kernels, name, unavailable)
 
 
