@@ -39,26 +39,43 @@ parameter          default    thesis
                               env's simulated control period)
 =================  =========  ===========================================================
 
-What each robot perceived in the last :meth:`ThesisController.act` call is kept for recorders:
-:attr:`ThesisController.last_perception` (``{agent: Neighbors}``),
+Two classes run this controller with the same commands, bit for bit (``tests/test_thesis_batched.py``):
+:class:`ThesisController` (what the ``thesis`` and ``thesis-estimator`` policies build) runs it
+batched, in compiled code when numba is installed (:mod:`baselines.thesis.batched`: ``act_batch``
+over ``M`` worlds x ``K`` slots, and the dict ``act`` through it); :class:`ReferenceThesisController`
+runs it agent by agent in numpy, the reference the compiled path is tested against.
+
+What each robot perceived in the last :meth:`~ThesisController.act` call is available to
+recorders: :attr:`ThesisController.last_perception` (``{agent: Neighbors}``),
 :attr:`ThesisController.last_errors` (``{agent: e}``, m, shape ``(n,)``) and
 :attr:`ThesisController.last_estimates` (``{agent: EstimatorOutput}``, estimator only).
+:class:`ThesisController` builds them on first access, by the reference perception from that
+call's scans (the act loop itself records nothing); the reference records them as it acts.
 """
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, TypeVar
 
 import numpy as np
 
 from baselines.base import PerAgentPolicy
+from baselines.thesis.batched import BatchedThesis, SlotMemory
 from baselines.thesis.estimator import Estimator, EstimatorOutput, check_common_heading, make_estimator
-from baselines.thesis.gradient import DeadZoneMemory, GradientLaw
+from baselines.thesis.gradient import DeadZoneMemory, GradientLaw, formation_errors
 from baselines.thesis.perception import Neighbors, Perception, PerceptionMode
 
-__all__ = ["ThesisAgentState", "ThesisController", "thesis_estimator_factory", "thesis_factory"]
+__all__ = [
+    "ReferenceThesisController",
+    "ThesisAgentState",
+    "ThesisController",
+    "thesis_estimator_factory",
+    "thesis_factory",
+]
 
 
 @dataclass
@@ -70,8 +87,14 @@ class ThesisAgentState:
     estimator: Any = None
 
 
-class ThesisController(PerAgentPolicy[ThesisAgentState]):
-    """The thesis's distributed gradient controller for every agent (module docstring).
+_C = TypeVar("_C", bound="ReferenceThesisController")
+
+
+class ReferenceThesisController(PerAgentPolicy[ThesisAgentState]):
+    """The thesis's distributed gradient controller, agent by agent in numpy (module docstring).
+
+    The reference for :class:`ThesisController` (which runs the same arithmetic batched and
+    compiled): :meth:`act` calls :meth:`act_agent` for each agent and records what it perceived.
 
     Args:
         desired_distance: each agent's own ``d`` (m): a number, a mapping from agent id, or a
@@ -150,7 +173,7 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
 
     @classmethod
     def from_env(
-        cls,
+        cls: type[_C],
         env: Any,
         perception: PerceptionMode | Perception = "thesis",
         estimator: str | Estimator | None = None,
@@ -159,7 +182,7 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
         v_min: float = 0.02,
         c2: float = 2.9,
         **kw: Any,
-    ) -> ThesisController:
+    ) -> _C:
         """Controller for ``env``; reads only what a robot knows.
 
         Reads ``env.lidar_spec`` (rays, no-return value), ``env.control_dt``,
@@ -242,6 +265,337 @@ class ThesisController(PerAgentPolicy[ThesisAgentState]):
         self._last_perception.clear()
         self._last_errors.clear()
         self._last_estimates.clear()
+
+
+@dataclass
+class _Record:
+    """What the last :meth:`ThesisController.act` saw, for the lazily built ``last_*``: the
+    agents, their scans (rows the controller owns) and memory rows; perception is filled in on
+    first access."""
+
+    names: list[str]
+    scans: Any  # (n, rays) array or a list of (rays,) arrays
+    slots: list[int]
+    memory: SlotMemory
+    perception: dict[str, Neighbors] | None = None
+
+
+_SHAPE = operator.attrgetter("shape")
+_DTYPE = operator.attrgetter("dtype")
+_NO_IDS = np.zeros(0, dtype=np.int64)
+_NO_FLAGS = np.zeros(0, dtype=bool)
+_F32 = np.dtype(np.float32)
+_F64 = np.dtype(np.float64)
+
+
+class ThesisController(ReferenceThesisController):
+    """The thesis's distributed gradient controller, batched and compiled (module docstring).
+
+    The same controller as :class:`ReferenceThesisController` (same arguments, same commands
+    bit for bit), run by :mod:`baselines.thesis.batched`: :meth:`act_batch` takes every slot of
+    ``M`` worlds at once, and :meth:`act` (the dict API) runs through it with one world and a
+    slot per agent id (a new id starts fresh, a vanished id is dropped).
+
+    Args:
+        desired_distance: as :class:`ReferenceThesisController`; ``act_batch`` looks agents up
+            as ``nexus_{agent_id}``.
+        backend: ``"auto"`` (numba when installed, unless ``FORMATION_ENV_CONTROLLER`` says
+            otherwise), ``"numba"`` or ``"numpy"`` (the reference code, slot by slot).
+        threads: numba threads for large calls (default 1; results do not depend on it).
+        **kw: the keyword arguments of :class:`ReferenceThesisController`.
+    """
+
+    def __init__(
+        self,
+        desired_distance: float | Mapping[str, float] | Callable[[str], float],
+        *,
+        backend: str = "auto",
+        threads: int | None = 1,
+        **kw: Any,
+    ) -> None:
+        super().__init__(desired_distance, **kw)
+        constant = not callable(desired_distance) and not isinstance(desired_distance, Mapping)
+        self._constant_d = float(desired_distance) if constant else None  # type: ignore[arg-type]
+        self.batched = BatchedThesis(
+            self.perception,
+            self.law,
+            self.estimator,
+            self.control_dt,
+            self.max_speed,
+            self.rays,
+            backend,
+            threads,
+        )
+        self._forget()
+
+    def _forget(self) -> None:
+        """No agent, no slot, no record."""
+        self._slot_of: dict[str, int] = {}
+        self._names: list[str] | None = None  # the agents of the last act(), in order
+        self._slots: list[int] = []  # their slots
+        self._slot_rows = np.zeros(0, dtype=np.int64)  # their memory rows
+        self._dict_memory = self.batched.memory(1, 0)
+        self._batch_memory: SlotMemory | None = None
+        self._record: _Record | None = None
+
+    @property
+    def backend(self) -> str:
+        """``"numba"`` or ``"numpy"``: the path calls take."""
+        return "numba" if self.batched.compiled else "numpy"
+
+    # ------------------------------------------------------------------ state and records
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget every agent and slot (dead-zone and estimator memories, last perception)."""
+        super().reset(seed)
+        self._forget()
+
+    @property
+    def states(self) -> Mapping[str, ThesisAgentState]:
+        """Each agent's state as :class:`ThesisAgentState` (copies), keyed by agent id."""
+        memory, batched = self._dict_memory, self.batched
+        return MappingProxyType(
+            {
+                name: ThesisAgentState(
+                    d=float(memory.d[slot]),
+                    memory=batched.dead_zone(memory, slot),
+                    estimator=None if self.estimator is None else batched.estimator_state(memory, slot),
+                )
+                for name, slot in self._slot_of.items()
+            }
+        )
+
+    def _perceived(self) -> dict[str, Neighbors]:
+        record = self._record
+        if record is None:
+            return {}
+        if record.perception is None:
+            record.perception = {
+                name: self.perception(scan) for name, scan in zip(record.names, record.scans, strict=True)
+            }
+        return record.perception
+
+    @property
+    def last_perception(self) -> dict[str, Neighbors]:
+        """Neighbors each agent perceived in the last :meth:`act` call (a copy; built by the
+        reference perception from that call's scans on first access)."""
+        return dict(self._perceived())
+
+    @property
+    def last_errors(self) -> dict[str, np.ndarray]:
+        """Errors ``e_k = distance_k - d`` (m, ``(n,)``, scan order) of the last :meth:`act`."""
+        record = self._record
+        if record is None:
+            return {}
+        d = record.memory.d
+        return {
+            name: formation_errors(nb, d[slot])
+            for (name, nb), slot in zip(self._perceived().items(), record.slots, strict=True)
+        }
+
+    @property
+    def last_estimates(self) -> dict[str, EstimatorOutput]:
+        """Estimator output per agent in the last :meth:`act` (empty without estimator)."""
+        record = self._record
+        if record is None or self.estimator is None:
+            return {}
+        return {
+            name: self.batched.estimator_output(nb, record.memory, slot)
+            for (name, nb), slot in zip(self._perceived().items(), record.slots, strict=True)
+        }
+
+    # ------------------------------------------------------------------ the dict API
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Commands (float32 ``(2,)``, m/s) for the agents in ``observations``.
+
+        Raises:
+            ValueError: an observation of another shape than ``(rays,)`` or with a NaN or
+                infinite reading (the message names the agent).
+        """
+        names = list(observations)
+        scans = self._stacked(observations)
+        dtype = None if scans is None else scans.dtype
+        if scans is None:
+            scans, dtype = self._observed(observations)
+        memory = self._dict_memory
+        if names == self._names:  # the same agents as last time: their slots, nothing new
+            slots, rows, fresh = self._slots, self._slot_rows, np.zeros(len(names), dtype=bool)
+        else:
+            slots, fresh_list, new_d = self._assign_slots(names)
+            memory = self._dict_memory
+            rows = np.array(slots, dtype=np.int64)
+            fresh = np.array(fresh_list, dtype=bool)
+            memory.d[rows[fresh]] = new_d  # read only for fresh rows: harmless if the call fails
+        if dtype is not None and names:
+            if type(scans) is list:
+                scans = np.stack(scans)
+            out, bad = self.batched.run(scans, rows, fresh, memory)
+        else:
+            out, bad = self._act_mixed(scans, rows, fresh, memory)
+        if bad >= 0:
+            raise ValueError(f"observation of {names[bad]!r} holds a non-finite reading (NaN or inf)")
+        if names != self._names:
+            self._slot_of = dict(zip(names, slots, strict=True))
+            self._names, self._slots, self._slot_rows = names, slots, rows
+        self._record = _Record(names, scans, slots, memory)
+        return dict(zip(names, out, strict=True))
+
+    def _stacked(self, observations: dict[str, np.ndarray]) -> np.ndarray | None:
+        """The scans as one (n, rays) array when every one is a float32 (or every one a
+        float64) array of shape (rays,); else None (then :meth:`_observed` sorts them out)."""
+        values = list(observations.values())
+        try:
+            shapes = set(map(_SHAPE, values))
+            dtypes = set(map(_DTYPE, values))
+        except AttributeError:  # not all arrays
+            return None
+        if shapes != {(self.rays,)} or len(dtypes) != 1 or dtypes.pop() not in (_F32, _F64):
+            return None
+        return np.concatenate(values).reshape(len(values), self.rays)
+
+    def _observed(self, observations: dict[str, np.ndarray]) -> tuple[list[np.ndarray], np.dtype | None]:
+        """The scans as arrays (non-float ones as float64) and their common dtype (float32 or
+        float64; None when they differ or are another float type)."""
+        shape = (self.rays,)
+        scans = []
+        dtype = None
+        uniform = True
+        for name, observation in observations.items():
+            scan = observation if type(observation) is np.ndarray else np.asarray(observation)
+            if scan.shape != shape:
+                raise ValueError(f"observation of {name!r} has shape {scan.shape}, expected ({self.rays},)")
+            if scan.dtype.kind != "f":
+                scan = scan.astype(np.float64)
+            if dtype is None:
+                dtype = scan.dtype
+            elif scan.dtype != dtype:
+                uniform = False
+            scans.append(scan)
+        return scans, (dtype if uniform and dtype in (_F32, _F64) else None)
+
+    def _act_mixed(
+        self, scans: list[np.ndarray], rows: np.ndarray, fresh: np.ndarray, memory: SlotMemory
+    ) -> tuple[np.ndarray, int]:
+        """The reference path agent by agent (scans of several dtypes), as ``BatchedThesis.run``."""
+        out = np.zeros((len(scans), 2), dtype=np.float32)
+        for i, scan in enumerate(scans):
+            if not np.isfinite(scan).all():
+                return out, i
+        for i, scan in enumerate(scans):
+            out[i] = self.batched.reference_slot(scan, memory, int(rows[i]), bool(fresh[i]))
+        return out, -1
+
+    def _assign_slots(self, names: list[str]) -> tuple[list[int], list[bool], list[float]]:
+        """Slots of ``names`` (the kept agents' own, the lowest free ones for new agents),
+        whether each is new, and the new agents' ``d`` (m); grows the dict memory as needed."""
+        present = set(names)
+        kept = {name: slot for name, slot in self._slot_of.items() if name in present}
+        taken = set(kept.values())
+        free = (slot for slot in range(len(names) + len(taken)) if slot not in taken)
+        slots, fresh, new_d = [], [], []
+        for name in names:
+            if name in kept:
+                slots.append(kept[name])
+                fresh.append(False)
+            else:
+                new_d.append(float(self._desired_distance(name)))
+                slots.append(next(free))
+                fresh.append(True)
+        needed = max(slots, default=-1) + 1
+        if needed > self._dict_memory.slots:
+            self._dict_memory = self._dict_memory.grown(max(needed, 2 * self._dict_memory.slots))
+        return slots, fresh, new_d
+
+    # ------------------------------------------------------------------ the array API
+
+    def act_batch(
+        self,
+        scans: np.ndarray,
+        active: np.ndarray,
+        agent_id: np.ndarray | None = None,
+        desired: np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Commands (M, K, 2) float32, m/s, robot frame, for every slot of ``M`` worlds
+        (argument table and state rules: :mod:`baselines.thesis.batched`).
+
+        Args:
+            scans: (M, K, rays) float32, m.
+            active: (M, K) bool; inactive slots get 0 and are not validated.
+            agent_id: (M, K) integer ids (``n`` of ``nexus_n``); a changed id resets the slot.
+            desired: (M, K) desired distances, m (default: ``desired_distance("nexus_{id}")``
+                when a slot gets a new owner).
+            episode_start: (M,) bool: worlds whose episode starts with these scans (every
+                slot fresh), e.g. the vector env's ``info["reset"]``: a new episode reuses ids.
+
+        Raises:
+            ValueError: a wrong type, shape or dtype (naming the argument), a non-finite
+                reading or desired distance in an active slot (naming its world and slot), or
+                no way to find ``d`` (per-agent distances, and neither ``agent_id`` nor
+                ``desired``).
+        """
+        if type(scans) is not np.ndarray or scans.ndim != 3 or scans.shape[2] != self.rays:
+            got = getattr(scans, "shape", type(scans).__name__)
+            raise ValueError(f"scans: expected an array of shape (M, K, {self.rays}), got {got}")
+        if scans.dtype != _F32:
+            raise ValueError(f"scans: expected dtype float32, got {scans.dtype}")
+        shape = scans.shape[:2]
+        rows = shape[0] * shape[1]
+        on = np.ascontiguousarray(_check_mask("active", active, shape, np.bool_)).reshape(rows)
+        ids = None if agent_id is None else _check_mask("agent_id", agent_id, shape, np.integer).reshape(rows)
+        if episode_start is not None:
+            episode_start = _check_mask("episode_start", episode_start, shape[:1], np.bool_)
+        if desired is not None:
+            desired = np.asarray(desired, dtype=np.float64)
+            if desired.shape != shape:
+                raise ValueError(f"desired: expected shape {shape}, got {desired.shape}")
+            bad = np.flatnonzero(on & ~np.isfinite(desired.reshape(rows)))
+            if bad.size:
+                m, k = divmod(int(bad[0]), shape[1])
+                raise ValueError(f"desired[{m}, {k}] (world {m}, slot {k}): {desired[m, k]} is not finite")
+        memory = self._batch_memory
+        if memory is None or memory.shape != shape:
+            memory = self._batch_memory = self.batched.memory(*shape)
+        slot = np.empty(rows, dtype=np.int64)
+        fresh = np.empty(rows, dtype=bool)
+        no_ids = ids is None
+        ids_flat = _NO_IDS if no_ids else np.ascontiguousarray(ids, dtype=np.int64)
+        episode = _NO_FLAGS if episode_start is None else episode_start
+        fresh_count = self.batched.bookkeeping(on, memory, ids_flat, episode, shape[1], slot, fresh)
+        if desired is not None:
+            memory.d[on] = desired.reshape(rows)[on]
+        elif fresh_count:
+            memory.d[fresh] = self._lookup_distances(ids, fresh)
+        out, bad_row = self.batched.run(
+            np.ascontiguousarray(scans).reshape(rows, self.rays), slot, fresh, memory
+        )
+        if bad_row >= 0:
+            m, k = divmod(bad_row, shape[1])
+            raise ValueError(f"scans[{m}, {k}] (world {m}, slot {k}) holds a non-finite reading (NaN or inf)")
+        self.batched.commit(on, memory, ids_flat)
+        return out.reshape(*shape, 2)
+
+    def _lookup_distances(self, ids: np.ndarray | None, fresh: np.ndarray) -> np.ndarray:
+        """``d`` (m) of the fresh slots, in ``np.nonzero`` order."""
+        if ids is None:
+            if self._constant_d is None:
+                raise ValueError(
+                    "act_batch: the desired distance differs per agent; pass agent_id (or desired)"
+                )
+            return np.full(int(fresh.sum()), self._constant_d)
+        return np.array([float(self._desired_distance(f"nexus_{int(i)}")) for i in ids[fresh]])
+
+
+def _check_mask(name: str, value: Any, shape: tuple[int, ...], kind: type) -> np.ndarray:
+    """``value`` as an array of ``shape`` and dtype kind ``kind`` (bool or integer), else
+    ``ValueError`` naming ``name``."""
+    kinds = "b" if kind is np.bool_ else "iu"
+    if type(value) is not np.ndarray or value.shape != shape or value.dtype.kind not in kinds:
+        got = f"{value.dtype} {value.shape}" if isinstance(value, np.ndarray) else type(value).__name__
+        what = "bool" if kind is np.bool_ else "integer"
+        raise ValueError(f"{name}: expected a {what} array of shape {shape}, got {got}")
+    return value
 
 
 def _distance_lookup(
