@@ -153,6 +153,25 @@ Units: m, s, rad, m/s (fields ending in `_deg` are degrees). `formation.distance
 desired LIDAR reading to a neighbour's mast surface, so settled centre distances are
 `distance + robot.mast_radius`. Ids are `nexus_1, nexus_2, ...` and never reused in an episode.
 
+A `spawn` that joins a generated lattice needs a free slot's coordinates. The lattice's
+nominal starts and its free boundary slots (the Henneberg insertion points, next to two
+adjacent robots) come from the config itself:
+
+```python
+import numpy as np
+from formation_env.config import load_config
+from formation_env.sim.lattice import free_boundary_slots
+
+cfg = load_config("examples/lattice_7")
+agents = cfg.initial_agents()  # nominal starts: no jitter without a generator
+centres = np.array([a.position for a in agents])
+for xy, (i, j) in free_boundary_slots(centres, cfg.lattice_spacing)[:3]:
+    print(f"free slot ({xy[0]:.3f}, {xy[1]:.3f}) m beside {agents[i].name} and {agents[j].name}")
+```
+
+(`free slot (1.078, 0.994) m beside nexus_2 and nexus_3`, ...): put the spawn's `position`
+there. Random joins (`type: random` with `join_mode: lattice`) pick free slots themselves.
+
 This file is generated: `python -m formation_env.config > configs/README.md`.
 
 ## Schema reference
