@@ -15,7 +15,8 @@ None                        a new local Ray instance (``num_cpus``, default the 
 is asked (``ray.init`` itself may retry for minutes where nothing listens) and raises
 :class:`RayUnavailable`, one line naming the address. Usage statistics are off
 (``RAY_USAGE_STATS_ENABLED=0``) unless the environment says otherwise. Ray is imported only
-inside :func:`start_ray`.
+inside :func:`start_ray`. A local instance whose start times out (Ray gives its raylet a fixed
+30 s, which a busy machine can exceed) is tried again, up to :data:`START_ATTEMPTS` times.
 """
 
 from __future__ import annotations
@@ -25,7 +26,15 @@ import os
 import socket
 from typing import Any
 
-__all__ = ["PROBE_TIMEOUT_S", "RayUnavailable", "check_address", "parse_address", "start_ray", "stop_ray"]
+__all__ = [
+    "PROBE_TIMEOUT_S",
+    "START_ATTEMPTS",
+    "RayUnavailable",
+    "check_address",
+    "parse_address",
+    "start_ray",
+    "stop_ray",
+]
 
 #: Seconds :func:`check_address` waits for the TCP connection.
 PROBE_TIMEOUT_S = 3.0
@@ -96,13 +105,34 @@ def start_ray(address: str | None = None, *, num_cpus: int | None = None, quiet:
     common["logging_level"] = logging.WARNING if quiet else logging.INFO
     try:
         if address is None:
-            ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, **common)
+            _start_local(ray, num_cpus or os.cpu_count() or 1, common)
         else:
             ray.init(address=address, **common)
     except ConnectionError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RayUnavailable(f"--address {address}: {first}") from None
     return True
+
+
+#: Tries of a local instance's start (:func:`start_ray` without an address).
+START_ATTEMPTS = 3
+
+
+def _start_local(ray: Any, num_cpus: int, common: dict[str, Any]) -> None:
+    """``ray.init`` of a new local instance, tried again after a startup time-out.
+
+    Ray waits a fixed 30 s for its raylet to register; on a machine whose cores are busy with
+    other work that can run out although nothing is wrong. Each failed try is shut down
+    before the next; the last one's error is raised.
+    """
+    for attempt in range(1, START_ATTEMPTS + 1):
+        try:
+            ray.init(address="local", num_cpus=num_cpus, **common)
+            return
+        except Exception as exc:  # Ray raises a bare Exception for the time-out
+            if "timed out during startup" not in str(exc) or attempt == START_ATTEMPTS:
+                raise
+            ray.shutdown()
 
 
 def stop_ray() -> None:
