@@ -41,7 +41,8 @@ hand-overs, rewards.
 Joining and leaving (:mod:`formation_env.scenario.events`). A robot that joins is in ``agents`` and in
 all five returned dicts in the step it appears. A robot that leaves (despawn, or the hand-over
 to the exit script) is in all five dicts with ``terminated=True`` that step and gone from
-``agents`` afterwards. Robots under scripted control (approaching, exiting) are not agents but
+``agents`` afterwards; one that joins and leaves in the same step is reported in that step
+only, with ``terminated=True`` and a zero observation (it was never scanned). Robots under scripted control (approaching, exiting) are not agents but
 are in the world and in every scan. An id is never reused within an episode.
 
 Reward (``task`` section, :mod:`formation_env.scenario.tasks`). Task ``formation``:
@@ -115,6 +116,7 @@ from formation_env.scenario.tasks import REWARDS, StepContext
 from formation_env.sensors.lidar import Lidar, pymunk_cast, to_readings
 from formation_env.sim.graph import sensing_graph
 from formation_env.sim.specs import LidarSpec
+from formation_env.sim.truth import AgentInfo, StepTruth
 from formation_env.sim.world import World, WorldGeometry
 
 __all__ = ["FormationParallelEnv"]
@@ -222,6 +224,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self._agent_row: dict[str, int] = {}
         self._positions = np.zeros((0, 2))
         self._desired_cache: tuple[tuple[str, ...], np.ndarray] = ((), np.zeros(0))
+        self._rows_cache: tuple[list[str], list[str], dict[str, int], np.ndarray, np.ndarray] | None = None
         self._commanded: tuple[list[str], np.ndarray, dict[str, np.ndarray]] = ([], np.zeros((0, 2)), {})
 
     # ------------------------------------------------------------------ PettingZoo API
@@ -308,7 +311,8 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         changes.extend(self.events.update_scripted(self.world, 0.0, self._scans))
         if changes.removed:
             self._scan()
-        self.agents = [a for a in self.agents if a not in changes.left] + changes.joined
+        left = set(changes.left)  # a robot that joined and left at t = 0 is never an agent
+        self.agents = [a for a in self.agents if a not in left] + [a for a in changes.joined if a not in left]
         if not self.agents:
             changes.log.extend(self.events.finish(0.0))
         self.event_log += changes.log
@@ -343,9 +347,14 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self._scan()
         stepped, left, truncate = self._settle(acting, changes)
         observations = {}
+        scans = self._scans
         for agent in stepped:
-            obs = self._scans.get(agent)
-            observations[agent] = obs if obs is not None else self._last_obs[agent]
+            obs = scans.get(agent)
+            if obs is None:  # left the world this step: its last scan (none if it joined now)
+                obs = self._last_obs.get(agent)
+                if obs is None:
+                    obs = np.zeros(self.config.lidar.rays, np.float32)
+            observations[agent] = obs
         self._last_obs.update(observations)
         collisions = self._collisions()
         truth = self._last_truth = self._truth(stepped)
@@ -476,6 +485,36 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         if not actions:
             return commands
         row = self._agent_row
+        rows, values = [], []
+        for agent, action in actions.items():
+            k = row.get(agent)
+            if k is None:
+                if agent not in self._possible:  # the per-agent pass raises the first fault in order
+                    self._fill_commands(actions, commands)
+                continue  # just left, or not joined yet: ignored
+            rows.append(k)
+            values.append(action)
+        try:  # every action a pair of numbers: one conversion for all
+            block = np.array(values, dtype=np.float64) if values else np.zeros((0, 2))
+        except (TypeError, ValueError):
+            block = None
+        if block is not None and block.shape == (len(values), 2):
+            commands[rows] = block
+        else:  # something is malformed: the per-agent pass below names it
+            self._fill_commands(actions, commands)
+        finite = np.isfinite(commands).all(axis=1)
+        if not finite.all():
+            agent = self.agents[int(np.flatnonzero(~finite)[0])]
+            raise ValueError(f"action for {agent!r} is not finite: {commands[~finite][0].tolist()}")
+        bound = self.config.robot.max_speed
+        np.minimum(commands, bound, out=commands)
+        np.maximum(commands, -bound, out=commands)
+        return commands
+
+    def _fill_commands(self, actions: Mapping[str, Any], commands: np.ndarray) -> None:
+        """Write each current agent's action into its row of ``commands``, one by one,
+        raising ``ValueError`` naming the first agent whose action is not a pair of numbers."""
+        row = self._agent_row
         for agent, action in actions.items():
             k = row.get(agent)
             if k is None:
@@ -496,14 +535,6 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
                 commands[k] = arr
             except (TypeError, ValueError):
                 raise ValueError(f"action for {agent!r} is not a pair of numbers: {action!r}") from None
-        finite = np.isfinite(commands).all(axis=1)
-        if not finite.all():
-            agent = self.agents[int(np.flatnonzero(~finite)[0])]
-            raise ValueError(f"action for {agent!r} is not finite: {commands[~finite][0].tolist()}")
-        bound = self.config.robot.max_speed
-        np.minimum(commands, bound, out=commands)
-        np.maximum(commands, -bound, out=commands)
-        return commands
 
     def _to_world(self, body_velocities: np.ndarray) -> np.ndarray:
         """Rotate (n, 2) body-frame velocities of the current agents into the world frame."""
@@ -555,9 +586,7 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             self.config.robot.mast_radius,
             self.config.formation.neighbor_range,
         )
-        row = {n: k for k, n in enumerate(names)}
-        agent_rows = np.array([row.get(a, -1) for a in agents], dtype=np.intp)
-        present = agent_rows >= 0
+        row, agent_rows, present = self._rows_of(names, agents)
         if len(names):
             squared = np.where(present, graph.squared_error[agent_rows], 0.0)
             count = np.where(present, graph.neighbor_count[agent_rows], 0)
@@ -575,6 +604,20 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             neighbor_count=count,
         )
 
+    def _rows_of(self, names: list[str], agents: list[str]) -> tuple[dict[str, int], np.ndarray, np.ndarray]:
+        """``({name: world row}, agent rows (-1: not in the world), present)``, cached while
+        the world's robots and the agents stay the same (read-only arrays)."""
+        cached = self._rows_cache
+        if cached is not None and cached[0] == names and cached[1] == agents:
+            return cached[2], cached[3], cached[4]
+        row = {n: k for k, n in enumerate(names)}
+        agent_rows = np.array([row.get(a, -1) for a in agents], dtype=np.intp)
+        present = agent_rows >= 0
+        agent_rows.flags.writeable = False
+        present.flags.writeable = False
+        self._rows_cache = (list(names), list(agents), row, agent_rows, present)
+        return row, agent_rows, present
+
     def _desired_array(self, names: list[str]) -> np.ndarray:
         """Desired distances d_i (m) of the robots in ``names`` order, cached per layout."""
         key = tuple(names)
@@ -585,35 +628,31 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
     def _infos(
         self, agents: list[str], collisions: dict[str, bool], changes: Changes, truth: _Truth
     ) -> dict[str, dict]:
-        names, positions, row, bounds = truth.names, truth.positions, truth.row, truth.bounds
-        tj, dist, errors = truth.neighbor, truth.distance, truth.error
+        """Each agent's infos (module docstring): plain dicts with ``lean_infos``, else
+        :class:`~formation_env.sim.truth.AgentInfo` dicts whose ground truth is built on first read."""
         if self.lean_infos:
             return {a: {"collision": collisions.get(a, False)} for a in agents}
-        velocities = self.world.velocities()
         step_events = changes.log
         delays = {e["agent"]: e["delay"] for e in step_events if e["type"] == "spawn" and "blocked_by" in e}
         time = self.world.time
-        neighbor_names = [names[j] for j in tj.tolist()]
-        dist_list, error_list, bounds_list = dist.tolist(), errors.tolist(), bounds.tolist()
-        infos = {}
+        shared = StepTruth(
+            truth.names,
+            truth.positions,
+            self.world.velocities(),
+            truth.bounds,
+            truth.neighbor,
+            truth.distance,
+            truth.error,
+        )
+        row = truth.row
+        infos: dict[str, dict] = {}
         for agent in agents:
             k = row.get(agent)
             if k is None:  # despawned this step: last known ground truth is gone with it
                 infos[agent] = {"collision": False, "neighbors": {}, "time": time, "events": step_events}
                 continue
-            lo, hi = bounds_list[k], bounds_list[k + 1]
-            info = {
-                "position": positions[k],  # rows of arrays made fresh for this step
-                "velocity": velocities[k],
-                "neighbors": {
-                    neighbor_names[m]: {"distance": dist_list[m], "error": error_list[m]}
-                    for m in range(lo, hi)
-                },
-                "collision": collisions.get(agent, False),
-                "time": time,
-                "events": step_events,
-            }
+            rest = {"collision": collisions.get(agent, False), "time": time, "events": step_events}
             if agent in delays:
-                info["spawn_delay"] = delays[agent]
-            infos[agent] = info
+                rest["spawn_delay"] = delays[agent]
+            infos[agent] = AgentInfo(shared, k, rest)
         return infos

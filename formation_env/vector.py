@@ -510,7 +510,8 @@ class FormationVectorEnv:
         else:
             obs = out["obs"].reshape(m * k, -1)
             obs[slot[present]] = readings[row[present]]
-            obs[slot[~present]] = self._obs.reshape(m * k, -1)[slot[~present]]
+            kept = slot[~present & g.acting]  # left the world: its last observation
+            obs[kept] = self._obs.reshape(m * k, -1)[kept]  # (one that joined and left now: zeros)
             collision = (contact[row] if len(contact) else False) & present
         out["collision"].reshape(-1)[slot] = collision
         out["active"].reshape(-1)[slot] = True

@@ -9,7 +9,8 @@ Stack, innermost first::
     TimedVecEnv                     wall time spent in step_async + step_wait + reset, s
     VecNormalize (optional)         running observation / reward normalisation
 
-Subprocess workers ignore SIGINT and SIGTERM (set inside the env factory, in the worker), so
+Subprocess workers run their scans and torch on one thread each (the workers share the cores;
+``FORMATION_ENV_THREADS`` asks for more scan threads) and ignore SIGINT and SIGTERM (set inside the env factory, in the worker), so
 Ctrl-C in a terminal, which signals the whole process group, reaches only the trainer, which
 then writes a checkpoint and closes the workers itself; a worker whose trainer died ends when
 its pipe closes. :class:`TimedVecEnv` sits directly on the vector env, so its clock measures
@@ -18,17 +19,20 @@ the simulation (and the process round trips), not the normalisation.
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium
+import torch
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
 from baselines.learned.config import TrainConfig, training_seed
 from formation_env.config.learner import LearnerTaskConfig
+from formation_env.sim.compiled import set_thread_limit
 from formation_env.wrappers import SingleAgentEnv
 
 __all__ = ["EnvFactory", "FirstResetSeed", "TimedVecEnv", "make_normalizer", "make_vec_env"]
@@ -66,6 +70,11 @@ class EnvFactory:
         if self.in_worker:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            # n_envs workers share the cores: one scan thread each (FORMATION_ENV_THREADS
+            # asks for more) and one torch thread, so that they do not oversubscribe them.
+            if not os.environ.get("FORMATION_ENV_THREADS"):
+                set_thread_limit(1)
+            torch.set_num_threads(1)
         env = FirstResetSeed(SingleAgentEnv(self.task), self.seed)
         return Monitor(env, info_keywords=("is_success",))
 

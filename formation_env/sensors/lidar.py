@@ -27,11 +27,16 @@ proportional (``noise_rel``) part, quantisation to ``resolution`` (m), range lim
 
 Threads and many worlds
 -----------------------
-The compiled kernel (:mod:`formation_env.sensors.lidar_kernel`) casts the robots of a world
-with 64 robots or more (``lidar_kernel.PARALLEL_MIN_ROBOTS``) on several threads:
-``Lidar(spec, threads=None)`` (the default) uses all cores (``numba.config.NUMBA_NUM_THREADS``,
-which the ``NUMBA_NUM_THREADS`` environment variable caps), ``threads=1`` one; :func:`cast`
-and :func:`cast_many` take ``threads`` too. :func:`cast_many` and :meth:`Lidar.scan_many` scan
+The compiled kernel (:mod:`formation_env.sensors.lidar_kernel`) can cast the robots of a call
+with 64 robots or more (``lidar_kernel.PARALLEL_MIN_ROBOTS``) on several threads.
+``Lidar(spec, threads=k)`` uses up to ``k`` (``threads=1``: one), always. ``threads=None``
+(the default) uses threads only where they pay: calls of fewer than :data:`AUTO_MIN_ROBOTS`
+robots run on one thread, and above that the Lidar times its calls on one thread and on all
+(``numba.config.NUMBA_NUM_THREADS``, which the ``NUMBA_NUM_THREADS`` environment variable caps,
+and :func:`~formation_env.sim.compiled.set_thread_limit` or ``FORMATION_ENV_THREADS`` cap for
+the process) and runs the faster (:class:`~formation_env.sim.compiled.ThreadChooser`), so
+a busy machine never makes the default slower than one thread by more than an occasional
+retry. :func:`cast` and :func:`cast_many` take ``threads`` as a count (``None``: all cores). :func:`cast_many` and :meth:`Lidar.scan_many` scan
 several worlds (e.g. the copies of a vector env) in one compiled call, so that many small
 worlds also use every thread. Results are the same bit for bit for any thread count and as
 one call per world: float64 (n_m, rays) distances from :func:`cast_many`, float32 (n_m, rays)
@@ -48,13 +53,14 @@ from __future__ import annotations
 import functools
 import math
 import os
+import time
 from collections.abc import Sequence
 
 import numpy as np
 
 from formation_env.sensors import lidar_kernel
 from formation_env.sensors.scan import ray_bearings
-from formation_env.sim.compiled import resolve_threads
+from formation_env.sim.compiled import ThreadChooser, resolve_threads
 from formation_env.sim.spatial import pairs_within
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import WorldGeometry
@@ -63,6 +69,14 @@ __all__ = ["Lidar", "cast", "cast_many", "pymunk_cast", "resolve_backend", "to_r
 
 #: Candidate pairs are kept up to this much beyond reach (m); the exact test decides.
 _REACH_PAD = 1e-6
+
+#: With ``threads=None``, a scan call of fewer robots (all worlds of the call together) runs
+#: on one thread, and above it :class:`~formation_env.sim.compiled.ThreadChooser` times both
+#: and keeps the faster. Measured on 2 cores (``benchmarks/threads.py``, "crossover" rows):
+#: on a quiet machine two threads break even at about 64 robots and win by 1.2-1.4x from
+#: about 96; with another process on the second core they lose at every size (0.3x at 64
+#: robots, 0.9x at 1000), which is why the choice above the threshold is measured, not fixed.
+AUTO_MIN_ROBOTS = 96
 
 #: Widening of each target's angular extent, in rays, so float round-off in the bearing and
 #: half-width never drops a ray that grazes the target (the exact test then decides).
@@ -409,8 +423,26 @@ class Lidar:
     ) -> None:
         self.spec = spec if spec is not None else LidarSpec()
         self.backend = resolve_backend(backend)
-        #: Threads the compiled kernel runs on (validated, capped at the cores numba has).
+        #: Most threads the compiled kernel runs on (validated, capped at the cores numba has).
         self.threads = resolve_threads(threads)
+        #: ``threads=None``: parallel only where measured to win (:class:`ThreadChooser`).
+        self.chooser: ThreadChooser | None = (
+            ThreadChooser(self.threads, AUTO_MIN_ROBOTS)
+            if threads is None and self.threads > 1 and self.backend == "numba"
+            else None
+        )
+
+    def _run(self, robots: int, call):
+        """``call(threads)`` on the thread count for a call of ``robots`` robots (timed for
+        the chooser when ``threads=None``)."""
+        chooser = self.chooser
+        if chooser is None:
+            return call(self.threads)
+        threads = chooser.pick(robots)
+        start = time.perf_counter()
+        out = call(threads)
+        chooser.record(robots, threads, time.perf_counter() - start)
+        return out
 
     def _jitter(self, geometry: WorldGeometry, rng: np.random.Generator | None) -> np.ndarray | None:
         """Bearing jitter (N, rays), rad, drawn from ``rng``; None for a sensor without."""
@@ -422,7 +454,8 @@ class Lidar:
 
     def distances(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Exact float64 (N, rays) distances, ``inf`` for no hit; bearing jitter drawn from ``rng``."""
-        return cast(geometry, self.spec, self._jitter(geometry, rng), self.backend, self.threads)
+        jitter = self._jitter(geometry, rng)
+        return self._run(len(geometry.origins), lambda t: cast(geometry, self.spec, jitter, self.backend, t))
 
     def _fused(self, robots: int) -> bool:
         """Whether ideal readings come straight from the compiled kernel (no float64 pass)."""
@@ -432,8 +465,12 @@ class Lidar:
         cos_b, sin_b = _direction_table(self.spec.rays)
         worlds = _kernel_worlds(geometries, self.spec, [None] * len(geometries))
         readings = (self.spec.range_min, self.spec.no_return)
-        return lidar_kernel.cast_many_compiled(
-            worlds, cos_b, sin_b, self.spec.range_max, _REACH_PAD, self.threads, readings
+        robots = sum(len(g.origins) for g in geometries)
+        return self._run(
+            robots,
+            lambda t: lidar_kernel.cast_many_compiled(
+                worlds, cos_b, sin_b, self.spec.range_max, _REACH_PAD, t, readings
+            ),
         )
 
     def scan(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -475,7 +512,8 @@ class Lidar:
         if len({id(r) for r in shared}) < len(shared):  # draws would interleave differently
             return [self.scan(g, r) for g, r in zip(geometries, rngs, strict=True)]
         jitters = [self._jitter(g, r) for g, r in zip(geometries, rngs, strict=True)]
-        distances = cast_many(geometries, self.spec, jitters, self.backend, self.threads)
+        robots = sum(len(g.origins) for g in geometries)
+        distances = self._run(robots, lambda t: cast_many(geometries, self.spec, jitters, self.backend, t))
         return [to_readings(d, self.spec, r, self.backend) for d, r in zip(distances, rngs, strict=True)]
 
 

@@ -9,7 +9,10 @@ Threads: ``maybe_jit(parallel=True)`` functions (loops over :data:`prange`) are 
 :func:`resolve_threads` turns a ``threads`` argument into a count (``None``: all cores,
 :func:`max_threads`); :func:`run_parallel` calls a parallel function on that many threads;
 :func:`fetch_add` (an atomic add in compiled code) lets threads take work from a shared
-counter. :func:`parallel_usable` is False in a process forked after its parent ran parallel
+counter. :class:`ThreadChooser` is what ``threads=None`` means to the kernels' callers: parallel
+only where it is measured to win (module docstring of :mod:`formation_env.sensors.lidar`), and
+:func:`set_thread_limit` (or the ``FORMATION_ENV_THREADS`` environment variable) caps it for
+the whole process, as training workers do. :func:`parallel_usable` is False in a process forked after its parent ran parallel
 code on GNU OpenMP, where numba would terminate the child at its first parallel launch; the
 callers then take their serial compiled path.
 """
@@ -33,6 +36,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 __all__ = [
     "AVAILABLE",
+    "ThreadChooser",
     "fetch_add",
     "max_threads",
     "maybe_jit",
@@ -40,6 +44,8 @@ __all__ = [
     "prange",
     "resolve_threads",
     "run_parallel",
+    "set_thread_limit",
+    "thread_limit",
 ]
 
 #: Whether numba is installed (and compiled kernels are used).
@@ -119,15 +125,126 @@ def max_threads() -> int:
     return int(numba.config.NUMBA_NUM_THREADS) if numba is not None else 1
 
 
+def _limit_from_environment() -> int | None:
+    raw = os.environ.get("FORMATION_ENV_THREADS", "").strip()
+    if not raw:
+        return None
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(f"FORMATION_ENV_THREADS: must be an integer >= 1, got {raw!r}") from None
+    if value < 1:
+        raise ValueError(f"FORMATION_ENV_THREADS: must be an integer >= 1, got {raw!r}")
+    return value
+
+
+#: Process-wide cap on what ``threads=None`` gives (:func:`set_thread_limit`); None: no cap.
+_THREAD_LIMIT: int | None = _limit_from_environment()
+
+
+def set_thread_limit(threads: int | None) -> None:
+    """Cap what ``threads=None`` resolves to in this process (``None``: no cap, all cores).
+
+    For processes that share the cores with others of their kind, e.g. the env workers of a
+    ``SubprocVecEnv`` (one thread each unless asked). Explicit thread counts are not capped.
+    Objects built before the call keep the count they resolved.
+
+    Raises:
+        ValueError: ``threads`` is not ``None`` or an integer >= 1.
+    """
+    global _THREAD_LIMIT
+    if threads is not None:
+        count = operator.index(threads) if not isinstance(threads, bool) else 0
+        if count < 1:
+            raise ValueError(f"threads: must be an integer >= 1, or None for no cap; got {threads!r}")
+        threads = count
+    _THREAD_LIMIT = threads
+
+
+def thread_limit() -> int:
+    """What ``threads=None`` resolves to: :func:`max_threads`, capped by :func:`set_thread_limit`."""
+    every = max_threads()
+    return every if _THREAD_LIMIT is None else max(1, min(every, _THREAD_LIMIT))
+
+
+class ThreadChooser:
+    """One thread or ``threads`` for each call of a parallel kernel, from measured times.
+
+    What ``threads=None`` means: a call with less than ``min_work`` units of work (robots per
+    scan call) runs on one thread; above it, the chooser times calls on one thread and on
+    ``threads`` threads, keeps a running mean of seconds per unit of work for each (per size
+    class: powers of two of the work), runs the faster and tries the other again every
+    ``explore_every`` calls of that class, so that a machine that gets busy (another process
+    on the other core) falls back to one thread within a few calls, and one that gets quiet
+    goes parallel again. Results never depend on it (the kernels are identical bit for bit
+    for any thread count); only wall time does.
+
+    Args:
+        threads: the most threads a call may use (>= 1; 1 makes every call serial).
+        min_work: below this much work per call, always one thread.
+        explore_every: calls of a class between two tries of the slower choice.
+    """
+
+    #: Weight of the newest sample in the running means.
+    ALPHA = 0.3
+
+    def __init__(self, threads: int, min_work: int, explore_every: int = 32) -> None:
+        self.threads = int(threads)
+        self.min_work = int(min_work)
+        self.explore_every = int(explore_every)
+        # size class -> [serial s/work, parallel s/work, calls, parallel samples seen]
+        self._classes: dict[int, list] = {}
+
+    def pick(self, work: int) -> int:
+        """Threads to run a call of ``work`` units on."""
+        if self.threads <= 1 or work < self.min_work:
+            return 1
+        state = self._classes.setdefault(int(work).bit_length(), [None, None, 0, 0])
+        serial, parallel, calls, _ = state
+        state[2] = calls + 1
+        if serial is None:
+            return 1
+        if parallel is None:
+            return self.threads
+        best_parallel = parallel < serial
+        if (calls + 1) % self.explore_every == 0:
+            best_parallel = not best_parallel
+        return self.threads if best_parallel else 1
+
+    def record(self, work: int, threads: int, seconds: float) -> None:
+        """Note that a call of ``work`` units on ``threads`` threads took ``seconds``."""
+        if self.threads <= 1 or work < self.min_work or work <= 0:
+            return
+        state = self._classes.setdefault(int(work).bit_length(), [None, None, 0, 0])
+        slot = 0 if threads <= 1 else 1
+        if slot == 1:
+            state[3] += 1
+            if state[3] == 1:  # the first parallel call also starts the thread pool: not a sample
+                return
+        rate = seconds / work
+        old = state[slot]
+        state[slot] = rate if old is None else old + self.ALPHA * (rate - old)
+
+    def parallel_share(self) -> dict[int, str]:
+        """For reports: the current choice per size class (``"serial"``, ``"parallel"``, ``"?"``)."""
+        out = {}
+        for key, (serial, parallel, _, _) in sorted(self._classes.items()):
+            if serial is None or parallel is None:
+                out[1 << (key - 1)] = "?"
+            else:
+                out[1 << (key - 1)] = "parallel" if parallel < serial else "serial"
+        return out
+
+
 def resolve_threads(threads: int | None) -> int:
-    """The thread count ``threads`` asks for: ``None`` is :func:`max_threads` (all cores); an
-    integer >= 1 is capped at :func:`max_threads`. Without numba every valid value gives 1.
+    """The thread count ``threads`` asks for: ``None`` is :func:`thread_limit` (all cores unless
+    capped); an integer >= 1 is capped at :func:`max_threads`. Without numba every valid value gives 1.
 
     Raises:
         ValueError: ``threads`` is not ``None`` or an integer >= 1 (the message names ``threads``).
     """
     if threads is None:
-        return max_threads()
+        return thread_limit()
     try:
         count = operator.index(threads) if not isinstance(threads, bool) else None
     except TypeError:

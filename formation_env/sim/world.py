@@ -507,7 +507,16 @@ class World:
         """Robot velocities, world frame m/s, shape (N, 2), in :attr:`names` order."""
         if not self._robots:
             return np.zeros((0, 2))
-        return self._read(pymunk.batch.BodyFields.VELOCITY)[self._rows().body]
+        rows = self._rows()
+        if _chipmunk is not None and len(rows.names) < _BATCH_MIN:  # per body: cheaper when few
+            get = _chipmunk.cpBodyGetVelocity
+            flat = []
+            for handle in rows.body_handles:
+                v = get(handle)
+                flat.append(v.x)
+                flat.append(v.y)
+            return np.array(flat).reshape(-1, 2)
+        return self._read(pymunk.batch.BodyFields.VELOCITY)[rows.body]
 
     @property
     def geometry_rotated(self) -> bool:
