@@ -106,6 +106,8 @@ from gymnasium import spaces
 from formation_env.config import ConfigError, ScenarioConfig, load_config
 from formation_env.env import FormationParallelEnv
 from formation_env.scenario.tasks import REWARDS, StepContext
+from formation_env.sim.batch import AVAILABLE as _BATCH_AVAILABLE
+from formation_env.sim.batch import WorldBatch
 from formation_env.sim.graph import neighbor_sums_flat
 from formation_env.sim.ids import agent_index
 
@@ -253,6 +255,9 @@ class FormationVectorEnv:
         self._acting: list[_Layout | None] = [None] * m  # layout of each world's current agents
         self._reported: list[_Layout | None] = [None] * m  # last step's reported robots
         self._gather: _Gather | None = None
+        #: Per world, the last step count up to which its events change nothing (see _split).
+        self._idle_until = [-1] * m
+        self._quiet_batch: tuple[list[int], list[_Layout], WorldBatch, np.ndarray] | None = None
         self._obs = np.zeros((m, k, rays), np.float32)
         self._done = np.zeros(m, dtype=bool)
         self._seed = seed
@@ -313,10 +318,12 @@ class FormationVectorEnv:
         resetting = self._done.copy() if next_step else np.zeros(m, dtype=bool)
         stepping = np.flatnonzero(~resetting).tolist()
 
+        quiet, busy = self._split(stepping)
         pending = {}
-        for w in stepping:
+        for w in busy:
             pending[w] = self.worlds[w]._advance(commands[w, self._acting[w].slots])
-        readings, positions = self._scan(stepping)
+        origins = self._advance_quiet(quiet, commands) if quiet else {}
+        readings, positions = self._scan(stepping, origins)
 
         k = self.num_slots
         out = self._blank()
@@ -327,6 +334,9 @@ class FormationVectorEnv:
         layouts = []
         rescanned = False
         for w in stepping:
+            if w in origins:  # nothing happened in this world: its layout stands
+                layouts.append(self._acting[w])
+                continue
             env, slots = self.worlds[w], self._slots[w]
             acting, changes = pending[w]
             stepped, left, truncate = env._settle(acting, changes)
@@ -354,6 +364,7 @@ class FormationVectorEnv:
                 self._acting[w] = self._make_layout(w, env.agents)
             else:
                 self._acting[w] = layout
+            self._idle_until[w] = env.events.last_idle_step(env.world)
             ended[w] = not env.agents
         if stepping:
             if rescanned:  # a robot left the world after the scan: its world was scanned again
@@ -499,7 +510,11 @@ class FormationVectorEnv:
         cfg = self.config
         m, k = self.num_worlds, self.num_slots
         slot, row, present = g.flat_slot, g.flat_row, g.present
-        contact = np.concatenate([self.worlds[w].world.contact_flags() for w in worlds])
+        batch = self._quiet_batch
+        if rewards is not None and batch is not None and batch[0] == worlds and batch[2].valid():
+            contact = batch[2].contact_flags()  # every stepped world was quiet: one pass
+        else:
+            contact = np.concatenate([self.worlds[w].world.contact_flags() for w in worlds])
         if g.identity:  # every slot of every world holds its world's row in order: no gather
             out["obs"] = readings.reshape(m, k, -1)
             collision = contact
@@ -569,6 +584,7 @@ class FormationVectorEnv:
             None,
         )
         self._gather = None
+        self._idle_until[w] = env.events.last_idle_step(env.world)
         out["events"][w] = list(env.event_log)
         self._done[w] = not env.agents
 
@@ -622,11 +638,70 @@ class FormationVectorEnv:
         np.maximum(commands, -bound, out=commands)
         return commands
 
-    def _scan(self, worlds: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    def _split(self, stepping: list[int]) -> tuple[list[int], list[int]]:
+        """``(quiet, busy)``: the worlds in which this step can change nothing but the robots'
+        motion (no robot scripted, no event due, not the last step, robot frames parallel to
+        the world's, every robot under policy control), and the rest. Quiet worlds are
+        stepped together (:meth:`_advance_quiet`); busy ones by their env's own phases."""
+        if not _BATCH_AVAILABLE:
+            return [], stepping
+        quiet, busy = [], []
+        max_steps = self.config.world.max_steps
+        for w in stepping:
+            env = self.worlds[w]
+            layout = self._acting[w]
+            nxt = env._steps + 1
+            if (
+                nxt <= self._idle_until[w]
+                and nxt < max_steps
+                and layout is not None
+                and layout.acting == len(layout.names) == layout.world_size > 0
+                and layout.batch_rows is env.world._batch_rows
+                and not layout.batch_rows.rotated
+            ):
+                quiet.append(w)
+            else:
+                busy.append(w)
+        return quiet, busy
+
+    def _advance_quiet(self, worlds: list[int], commands: np.ndarray) -> dict[int, np.ndarray]:
+        """Commands and physics of the quiet worlds at once, as each env's ``_advance`` would
+        do them (:class:`~formation_env.sim.batch.WorldBatch`); returns their robot centres
+        after the step, (n_w, 2) m per world (rows of one fresh array)."""
+        layouts = [self._acting[w] for w in worlds]
+        cached = self._quiet_batch
+        if (
+            cached is None
+            or cached[0] != worlds
+            or not all(a is b for a, b in zip(cached[1], layouts, strict=True))
+            or not cached[2].valid()
+        ):
+            envs = [self.worlds[w] for w in worlds]
+            batch = WorldBatch([env.world for env in envs], [layout.names for layout in layouts])
+            k = self.num_slots
+            flat = np.concatenate([w * k + layout.slots for w, layout in zip(worlds, layouts, strict=True)])
+            cached = self._quiet_batch = (list(worlds), layouts, batch, flat)
+        _, _, batch, flat = cached
+        velocities = commands.reshape(-1, 2)[flat]  # body = world frame here (headings 0)
+        batch.set_commands(velocities)
+        batch.step()
+        starts = batch.starts.tolist()
+        for i, w in enumerate(worlds):
+            env = self.worlds[w]
+            env._commanded = (env.agents, velocities[starts[i] : starts[i + 1]], {})
+            env._steps += 1
+        positions = batch.positions()
+        return {w: positions[starts[i] : starts[i + 1]] for i, w in enumerate(worlds)}
+
+    def _scan(
+        self, worlds: list[int], origins: dict[int, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Scan the given worlds in one batched kernel call (:meth:`Lidar.scan_many`).
 
-        Returns their readings (N, rays) float32 and robot centres (N, 2) m, concatenated in
-        ``worlds`` order; each world's env also keeps its own rows, as its ``_scan`` would.
+        ``origins``: robot centres (n_w, 2) m already read for some worlds (quiet worlds,
+        :meth:`_advance_quiet`). Returns their readings (N, rays) float32 and robot centres
+        (N, 2) m, concatenated in ``worlds`` order; each world's env also keeps its own rows,
+        as its ``_scan`` would.
         """
         if not worlds:
             return np.zeros((0, self.config.lidar.rays), np.float32), np.zeros((0, 2))
@@ -635,7 +710,8 @@ class FormationVectorEnv:
             for env in envs:
                 env._scan()
         else:
-            geometries = [env.world.geometry() for env in envs]
+            known = origins or {}
+            geometries = [env.world.geometry(known.get(w)) for w, env in zip(worlds, envs, strict=True)]
             rows = self._lidar.scan_many(geometries, [env._sensor_rng for env in envs])
             for env, geometry, readings in zip(envs, geometries, rows, strict=True):
                 env._store_scan(geometry, readings)

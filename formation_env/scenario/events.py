@@ -46,6 +46,8 @@ seed gives the same timeline.
 
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,7 +62,7 @@ from formation_env.config import (
     SpawnEvent,
 )
 from formation_env.sensors.scan import away_from_seen, count_objects, object_offsets
-from formation_env.sim.clock import elapsed
+from formation_env.sim.clock import elapsed, grid_time
 from formation_env.sim.geometry import check_placement
 from formation_env.sim.lattice import free_boundary_slots
 from formation_env.sim.world import World
@@ -238,6 +240,22 @@ class EventEngine:
                 keep.append(item)  # waits for free space; retried next step
         self._queue = keep
         return changes
+
+    def last_idle_step(self, world: World) -> int:
+        """The last control step count up to which this engine changes nothing: no robot is
+        scripted and no queued item is due at any world time ``grid_time(s)`` with ``s`` at
+        most this (-1 while a robot is scripted). ``apply_due`` at such a step returns empty
+        changes; the vector env skips the calls then."""
+        if self.scripted:
+            return -1
+        if not self._queue:
+            return sys.maxsize
+        first = self._queue[0].time  # the queue is kept in due order
+        dt, decimals = world.control_dt, world._time_decimals
+        s = max(math.floor(first / dt) + 2, 0)
+        while s >= 0 and not first > grid_time(s, dt, decimals) + _TIME_EPS:
+            s -= 1
+        return s
 
     def finish(self, time: float) -> list[dict]:
         """End of the episode at ``time`` (s): a not-executed record for every item still

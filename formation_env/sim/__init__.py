@@ -11,6 +11,7 @@ module                  contents
 ``sim.spatial``         grid neighbour search: pairs of points within a reach
 ``sim.graph``           the true sensing graph and its edge errors
 ``sim.truth``           per-step ground-truth infos, materialised on first read
+``sim.batch``           many worlds at once: commands, steps, positions, contacts
 ``sim.ids``             robot ids ``nexus_k`` and their labels
 ``sim.compiled``        optional numba compilation shared by the compiled kernels
 ======================  =====================================================================

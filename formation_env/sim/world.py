@@ -554,9 +554,14 @@ class World:
                     touching[order[pos[hit]]] = True
         return touching
 
-    def geometry(self) -> WorldGeometry:
-        """The LIDAR's view of the world now (see :class:`WorldGeometry`)."""
-        origins = self.positions()
+    def geometry(self, origins: np.ndarray | None = None) -> WorldGeometry:
+        """The LIDAR's view of the world now (see :class:`WorldGeometry`).
+
+        ``origins``: the robot centres (N, 2) m, when the caller has just read them (as
+        :meth:`positions` gives them, e.g. from :class:`~formation_env.sim.batch.WorldBatch`).
+        """
+        if origins is None:
+            origins = self.positions()
         radii, owner = self._circle_layout(len(origins))
         centers = [origins, origins] if self.robot_spec.body_visible else [origins]
         if len(self._static_radii):
