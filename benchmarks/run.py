@@ -148,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(_table(vector["targets"]))
         print()
+        print(_table([vector["floor"]]))
+        print()
         print(_table([vector["memory"]]))
     _took(results, "vector_env")
 

@@ -12,6 +12,13 @@ Each world is the 7-robot lattice of :func:`benchmarks.env_step.make_env` (spaci
 Targets at ``M = 64``: >= 5x the ParallelEnv and >= 15x VMAS's best CPU batch (from
 :mod:`benchmarks.vmas_reference` in the same run, when VMAS is installed).
 
+Chipmunk's own step (:func:`measure_floor`, one thread): for the ``M = 64`` worlds of the
+vector env (a second env in the same state: seed 0, robots holding still), the
+``world.physics_substeps`` ``cpSpaceStep`` calls of every world alone, and pymunk's public
+``Space.step`` for the same calls, beside the vector env's step and its packed scan (the
+kernel call alone), in the same interleaved rounds; per world-step in us. What is left of the
+vector env's step after Chipmunk and the scan is its Python and pymunk-call overhead.
+
 Memory (:func:`measure_memory`): in a fresh subprocess, after a warm-up that compiles the
 kernels, the tracemalloc peak and the RSS growth of constructing ``M = 1024`` worlds, resetting
 them and stepping 5 times; bytes per world, and whether the whole process peaks under 2 GiB.
@@ -126,6 +133,51 @@ def measure_threads(cls, threads: int | None, quick: bool) -> list[dict]:
     return rows
 
 
+def measure_floor(cls, quick: bool, worlds: int = TARGET_WORLDS) -> dict:
+    """The vector env's step beside Chipmunk's own steps of the same worlds (module docstring)."""
+    from pymunk._chipmunk import lib as chipmunk
+
+    env, actions = make_vector_env(cls, worlds, 1)
+    twin, _ = make_vector_env(cls, worlds, 1)  # the same state, stepped by Chipmunk alone
+    env.step(actions)
+    twin.step(actions)
+    spaces_ = [w.world.space for w in twin.worlds]
+    handles = [s._space for s in spaces_]
+    substeps = twin.config.world.physics_substeps
+    dt = twin.config.world.control_dt / substeps
+    step = chipmunk.cpSpaceStep
+
+    def chipmunk_only():
+        for h in handles:
+            for _ in range(substeps):
+                step(h, dt)
+
+    def pymunk_api():
+        for space in spaces_:
+            for _ in range(substeps):
+                space.step(dt)
+
+    cases = {"vector": lambda: env.step(actions), "cpSpaceStep": chipmunk_only, "Space.step": pymunk_api}
+    packed = env._quiet_scan()
+    if packed is not None:
+        origins = env._quiet_positions.copy()
+        cases["scan"] = lambda: packed.scan(origins)
+    med = interleaved_medians(cases, rounds=3 if quick else 7, min_seconds=0.1 if quick else 0.3)
+    per = {name: t / worlds * 1e6 for name, t in med.items()}
+    out = {
+        "worlds": worlds,
+        "robots_per_world": ROBOTS,
+        "vector_us_per_world_step": per["vector"],
+        "cpSpaceStep_us_per_world_step": per["cpSpaceStep"],
+        "Space.step_us_per_world_step": per["Space.step"],
+        "vector_over_cpSpaceStep": per["vector"] / per["cpSpaceStep"],
+    }
+    if "scan" in per:
+        out["packed_scan_us_per_world"] = per["scan"]
+        out["rest_us_per_world_step"] = per["vector"] - per["cpSpaceStep"] - per["scan"]
+    return out
+
+
 def _flatness(rows: list[dict]) -> float:
     costs = [row["us_per_world_step"] for row in rows if row["worlds"] in FLAT_WORLDS]
     return max(costs) / min(costs)
@@ -232,4 +284,9 @@ def run(quick: bool = False, vmas_best: float | None = None) -> dict:
     finally:
         if numba_threads:
             numba_threads[1](before)
-    return {"rows": rows, "targets": targets(rows, vmas_best), "memory": measure_memory()}
+    return {
+        "rows": rows,
+        "targets": targets(rows, vmas_best),
+        "floor": measure_floor(cls, quick),
+        "memory": measure_memory(),
+    }

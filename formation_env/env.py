@@ -563,6 +563,14 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self._scans_by_name = None  # built on first use (see _scans)
         self._positions = geometry.origins
 
+    def _store_rows(self, rows: np.ndarray, positions: np.ndarray) -> None:
+        """:meth:`_store_scan` from the readings (n, rays) and the robot centres (n, 2) m the
+        scan was cast from (``world.names`` order), without a geometry."""
+        self._scan_rows = rows
+        self._scan_names = self.world.names
+        self._scans_by_name = None
+        self._positions = positions
+
     @property
     def _scans(self) -> dict[str, np.ndarray]:
         """The last scan by robot name (built on first use: the vector env rarely needs it)."""

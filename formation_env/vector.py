@@ -106,6 +106,7 @@ from gymnasium import spaces
 from formation_env.config import ConfigError, ScenarioConfig, load_config
 from formation_env.env import FormationParallelEnv
 from formation_env.scenario.tasks import REWARDS, StepContext
+from formation_env.sensors.lidar import PackedScan
 from formation_env.sim.batch import AVAILABLE as _BATCH_AVAILABLE
 from formation_env.sim.batch import WorldBatch
 from formation_env.sim.graph import neighbor_sums_flat
@@ -258,6 +259,8 @@ class FormationVectorEnv:
         #: Per world, the last step count up to which its events change nothing (see _split).
         self._idle_until = [-1] * m
         self._quiet_batch: tuple[list[int], list[_Layout], WorldBatch, np.ndarray] | None = None
+        self._quiet_packed: tuple[WorldBatch, PackedScan | None] | None = None
+        self._quiet_positions = np.zeros((0, 2))
         self._obs = np.zeros((m, k, rays), np.float32)
         self._done = np.zeros(m, dtype=bool)
         self._seed = seed
@@ -323,7 +326,10 @@ class FormationVectorEnv:
         for w in busy:
             pending[w] = self.worlds[w]._advance(commands[w, self._acting[w].slots])
         origins = self._advance_quiet(quiet, commands) if quiet else {}
-        readings, positions = self._scan(stepping, origins)
+        if quiet and len(quiet) == len(stepping) and self._quiet_scan() is not None:
+            readings, positions = self._scan_quiet(quiet)
+        else:
+            readings, positions = self._scan(stepping, {w: origins[w] for w in quiet} if quiet else None)
 
         k = self.num_slots
         out = self._blank()
@@ -690,8 +696,29 @@ class FormationVectorEnv:
             env = self.worlds[w]
             env._commanded = (env.agents, velocities[starts[i] : starts[i + 1]], {})
             env._steps += 1
-        positions = batch.positions()
+        positions = self._quiet_positions = batch.positions()
         return {w: positions[starts[i] : starts[i + 1]] for i, w in enumerate(worlds)}
+
+    def _quiet_scan(self) -> PackedScan | None:
+        """The packed scan of the current quiet worlds (built on first use; None when the
+        sensor or the worlds do not allow it, or there are too few worlds to batch)."""
+        cached = self._quiet_batch
+        if cached is None or self._lidar is None or len(cached[0]) < _BATCH_SCAN_MIN:
+            return None
+        if self._quiet_packed is None or self._quiet_packed[0] is not cached[2]:
+            geometries = [self.worlds[w].world.geometry() for w in cached[0]]
+            self._quiet_packed = (cached[2], self._lidar.packed(geometries))
+        return self._quiet_packed[1]
+
+    def _scan_quiet(self, worlds: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_scan` of quiet worlds only, from the centres :meth:`_advance_quiet` read."""
+        positions = self._quiet_positions
+        readings = self._quiet_scan().scan(positions)
+        starts = self._quiet_batch[2].starts.tolist()
+        for i, w in enumerate(worlds):
+            lo, hi = starts[i], starts[i + 1]
+            self.worlds[w]._store_rows(readings[lo:hi], positions[lo:hi])
+        return readings, positions
 
     def _scan(
         self, worlds: list[int], origins: dict[int, np.ndarray] | None = None

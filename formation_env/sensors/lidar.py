@@ -65,7 +65,7 @@ from formation_env.sim.spatial import pairs_within
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import WorldGeometry
 
-__all__ = ["Lidar", "cast", "cast_many", "pymunk_cast", "resolve_backend", "to_readings"]
+__all__ = ["Lidar", "PackedScan", "cast", "cast_many", "pymunk_cast", "resolve_backend", "to_readings"]
 
 #: Candidate pairs are kept up to this much beyond reach (m); the exact test decides.
 _REACH_PAD = 1e-6
@@ -473,6 +473,16 @@ class Lidar:
             ),
         )
 
+    def packed(self, geometries: Sequence[WorldGeometry]) -> PackedScan | None:
+        """A :class:`PackedScan` of these worlds, or None where it does not apply: a sensor
+        that is not ideal, the numpy kernel, or a world whose LIDAR sees more than the robots'
+        masts (visible bodies, static circles: its circle centres are not its origins)."""
+        if not (self.backend == "numba" and self.spec.is_ideal):
+            return None
+        if not all(g.circle_centers is g.origins for g in geometries):
+            return None
+        return PackedScan(self, geometries)
+
     def scan(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Readings of every robot, float32 (N, rays), rows in ``geometry.origins`` order."""
         if self._fused(len(geometry.origins)):
@@ -515,6 +525,39 @@ class Lidar:
         robots = sum(len(g.origins) for g in geometries)
         distances = self._run(robots, lambda t: cast_many(geometries, self.spec, jitters, self.backend, t))
         return [to_readings(d, self.spec, r, self.backend) for d, r in zip(distances, rngs, strict=True)]
+
+
+class PackedScan:
+    """Ideal scans of a fixed set of worlds whose robots only move, for :meth:`Lidar.packed`.
+
+    The worlds' static input to the compiled kernel (headings, radii, owners, walls, offsets)
+    is packed once; each :meth:`scan` passes only the new robot centres. Readings equal
+    :meth:`Lidar.scan_many` of the worlds' geometries at those centres bit for bit.
+    """
+
+    def __init__(self, lidar: Lidar, geometries: Sequence[WorldGeometry]) -> None:
+        self.lidar = lidar
+        cos_b, sin_b = _direction_table(lidar.spec.rays)
+        worlds = _kernel_worlds(list(geometries), lidar.spec, [None] * len(geometries))
+        self._packed = list(lidar_kernel.pack_worlds(worlds, cos_b, sin_b))
+        #: (W + 1,) offsets of each world's robots in the rows of :meth:`scan`.
+        self.starts = self._packed[3]
+        self.robots = int(self.starts[-1])
+
+    def scan(self, origins: np.ndarray) -> np.ndarray:
+        """float32 (N, rays) readings of every world's robots at ``origins`` ((N, 2) m, the
+        worlds' robot centres concatenated, in the order the worlds were packed)."""
+        origins = np.ascontiguousarray(origins, dtype=np.float64)
+        if origins.shape != (self.robots, 2):
+            raise ValueError(f"origins: expected shape ({self.robots}, 2), got {origins.shape}")
+        packed = self._packed
+        packed[0] = packed[8] = origins  # every circle is a robot's mast (see Lidar.packed)
+        spec, frozen = self.lidar.spec, tuple(packed)
+        readings = (spec.range_min, spec.no_return)
+        return self.lidar._run(
+            self.robots,
+            lambda t: lidar_kernel.cast_packed(frozen, spec.range_max, _REACH_PAD, t, readings),
+        )
 
 
 def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:

@@ -682,25 +682,13 @@ def _offsets(sizes: list[int]) -> np.ndarray:
     return np.fromiter(itertools.accumulate(sizes, initial=0), np.int64, len(sizes) + 1)
 
 
-def cast_many_compiled(
-    worlds: Sequence[KernelWorld],
-    cos_table: np.ndarray,
-    sin_table: np.ndarray,
-    range_max: float,
-    reach_pad: float,
-    threads: int = 1,
-    readings: tuple[float, float] | None = None,
-) -> list[np.ndarray]:
-    """Every world's scan in one compiled call; element ``m`` is (n_m, rays).
+def pack_worlds(worlds: Sequence[KernelWorld], cos_table: np.ndarray, sin_table: np.ndarray) -> tuple:
+    """The worlds' arrays concatenated into the tuple the compiled many-world kernel reads.
 
-    Without ``readings``: float64 first-hit distances, ``inf`` for no hit, each equal bit for
-    bit to :func:`cast_compiled` on that world alone. With ``readings = (range_min,
-    no_return)``: float32 ideal readings, equal to :func:`ideal_readings` of those distances
-    (``range_max`` being the cast's). The robots of all worlds are dealt round-robin to
-    ``threads`` threads when ``threads`` > 1 and there are at least
-    :data:`PARALLEL_MIN_ROBOTS` of them. Worlds keep their own circles and segments
-    (concatenated, with offsets); segment arrays shared by every world, as the walls of copies
-    of one scenario are, are passed once.
+    Element 0 is the (N, 2) scan origins and element 8 the (C, 2) circle centres of every
+    world; a caller whose robots only moved may swap those two for new arrays of the same
+    shapes (float64, C-contiguous) and pass the tuple to :func:`cast_packed` again. Element 3
+    is the (W + 1,) robot offsets of the worlds.
     """
     if _compiled_worlds is None:
         raise RuntimeError("numba is not installed; use the numpy LIDAR kernel")
@@ -713,7 +701,6 @@ def cast_many_compiled(
     else:
         origins = headings = rotated = jitters = centers = radii = owner = seg_a = seg_b = margins = ()
     robot_off = _offsets([len(o) for o in origins])
-    total = int(robot_off[-1])
     jitter_off = np.full(count, -1, np.int64)
     if any(j is not None for j in jitters):
         jitter_rows = []
@@ -737,7 +724,7 @@ def cast_many_compiled(
         shared_a = _stack(list(seg_a), no_points)
         shared_b = _stack(list(seg_b), no_points)
         seg_start, seg_stop = seg_off[:-1].copy(), seg_off[1:].copy()
-    packed = (
+    return (
         _stack(list(origins), no_points),
         _stack(list(headings), np.zeros(0)),
         np.array(rotated, dtype=np.bool_).reshape(count),
@@ -756,6 +743,22 @@ def cast_many_compiled(
         seg_stop,
         np.array(margins, dtype=np.float64).reshape(count),
     )
+
+
+def cast_packed(
+    packed: tuple,
+    range_max: float,
+    reach_pad: float,
+    threads: int = 1,
+    readings: tuple[float, float] | None = None,
+) -> np.ndarray:
+    """:func:`cast_many_compiled` of packed worlds (:func:`pack_worlds`): one (N, rays) array,
+    the worlds' rows one after another (float64 distances, or float32 readings)."""
+    if _compiled_worlds is None:
+        raise RuntimeError("numba is not installed; use the numpy LIDAR kernel")
+    robot_off = packed[3]
+    total = int(robot_off[-1])
+    rays = len(packed[4])
     if readings is None:
         out64 = np.empty((total, rays))  # rows filled with inf by the kernel
         out32 = np.empty((0, rays), np.float32)
@@ -771,5 +774,30 @@ def cast_many_compiled(
             run_parallel(_compiled_worlds_parallel, threads, packed, params, threads, chunk, out64, out32)
         else:
             _compiled_worlds(packed, params, out64, out32)
-    out = out32 if readings is not None else out64
+    return out32 if readings is not None else out64
+
+
+def cast_many_compiled(
+    worlds: Sequence[KernelWorld],
+    cos_table: np.ndarray,
+    sin_table: np.ndarray,
+    range_max: float,
+    reach_pad: float,
+    threads: int = 1,
+    readings: tuple[float, float] | None = None,
+) -> list[np.ndarray]:
+    """Every world's scan in one compiled call; element ``m`` is (n_m, rays).
+
+    Without ``readings``: float64 first-hit distances, ``inf`` for no hit, each equal bit for
+    bit to :func:`cast_compiled` on that world alone. With ``readings = (range_min,
+    no_return)``: float32 ideal readings, equal to :func:`ideal_readings` of those distances
+    (``range_max`` being the cast's). The robots of all worlds are dealt round-robin to
+    ``threads`` threads when ``threads`` > 1 and there are at least
+    :data:`PARALLEL_MIN_ROBOTS` of them. Worlds keep their own circles and segments
+    (concatenated, with offsets); segment arrays shared by every world, as the walls of copies
+    of one scenario are, are passed once.
+    """
+    packed = pack_worlds(worlds, cos_table, sin_table)
+    out = cast_packed(packed, range_max, reach_pad, threads, readings)
+    robot_off = packed[3]
     return [out[robot_off[m] : robot_off[m + 1]] for m in range(len(worlds))]
