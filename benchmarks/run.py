@@ -4,7 +4,8 @@ Usage: ``python -m benchmarks.run [--out benchmarks/results.json] [--quick]``
 
 Sections: world + LIDAR scans, ``env.step``, VMAS as an optional reference (skipped with a note
 without the ``bench`` extra), the compiled kernel's ray-disc tests/s against the core's limit,
-and the vector env (skipped while ``formation_env.vector`` does not exist). ``--quick`` keeps
+the vector env (skipped while ``formation_env.vector`` does not exist) with Chipmunk's own
+step beside it, and the default thread count with another process burning one core. ``--quick`` keeps
 each section to about 20 s.
 
 Shared machines drift in speed from hour to hour, so besides raw throughputs the
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks import (
+    busy,
     env_step,
     kernel_throughput,
     sb3_adapter,
@@ -152,6 +154,20 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(_table([vector["memory"]]))
     _took(results, "vector_env")
+
+    busy_result = _section(
+        results,
+        "busy",
+        "busy machine: a process burns one core (default threads vs one)",
+        lambda: busy.run(quick=args.quick),
+    )
+    if "skipped" in busy_result:
+        print(busy_result["skipped"])
+    else:
+        print(_table(busy_result["rows"]))
+        print()
+        print(_table(busy_result["targets"]))
+    _took(results, "busy")
 
     _section(
         results,

@@ -15,6 +15,12 @@ each ratio compares runs made side by side on the same, possibly busy, machine):
   (arrays in and out: no per-agent dicts), ``num_threads=1`` and all cores.
 * ``cast_many``: 64 worlds of 7 robots, ``cast_many`` (one compiled call) against 64
   ``cast`` calls, on one thread and on all cores.
+* ``env_step_full_infos``: ``env.step`` of the 1000-robot lattice with the default (full)
+  infos, ``num_threads=1``, ``2`` and the default (``None``: parallel where measured to win);
+  target: 2 threads no slower than 1.
+* ``crossover``: ``Lidar.scan`` (ideal) of one lattice of n robots on one thread and on all,
+  n = 32 .. 256: where two threads start to win, the measurement behind
+  ``lidar.AUTO_MIN_ROBOTS`` (below it ``threads=None`` never tries threads).
 """
 
 from __future__ import annotations
@@ -107,6 +113,44 @@ def run(quick: bool = False) -> list[dict]:
             "all_threads_ms": all_ * 1e3,
         }
     )
+
+    full = {t: make_env(1000, False, num_threads=t) for t in (1, every, None)}
+    cases = {f"full_{t}": (lambda env=env: env.step(zeros)) for t, env in full.items()}
+    med = interleaved_medians(cases, **_rounds(quick))
+    one, many, auto = med["full_1"], med[f"full_{every}"], med["full_None"]
+    rows.append(
+        {
+            "case": "env_step_full_infos",
+            "robots": 1000,
+            "threads": every,
+            "one_thread_ms": one * 1e3,
+            "all_threads_ms": many * 1e3,
+            "default_ms": auto * 1e3,
+            "speedup": one / many,
+            "default_speedup": one / auto,
+            "two_no_slower_ok": many <= one * 1.02,
+        }
+    )
+    del full
+
+    cases = {}
+    sizes = (32, 64, 96, 128, 256)
+    for n in sizes:
+        g = lattice_world(n).geometry()
+        for t, lidar in lidars.items():
+            cases[f"x{n}_{t}"] = lambda g=g, lidar=lidar: lidar.scan(g)
+    med = interleaved_medians(cases, **_rounds(quick))
+    for n in sizes:
+        rows.append(
+            {
+                "case": "crossover",
+                "robots": n,
+                "threads": every,
+                "one_thread_ms": med[f"x{n}_1"] * 1e3,
+                "all_threads_ms": med[f"x{n}_{every}"] * 1e3,
+                "speedup": med[f"x{n}_1"] / med[f"x{n}_{every}"],
+            }
+        )
 
     small = [lattice_world(7).geometry() for _ in range(64)]
     cases = {}

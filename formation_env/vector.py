@@ -256,8 +256,9 @@ class FormationVectorEnv:
         self._acting: list[_Layout | None] = [None] * m  # layout of each world's current agents
         self._reported: list[_Layout | None] = [None] * m  # last step's reported robots
         self._gather: _Gather | None = None
-        #: Per world, the last step count up to which its events change nothing (see _split).
-        self._idle_until = [-1] * m
+        #: Per world, the last step count up to which it is quiet (see _split), and its steps.
+        self._quiet_last = np.full(m, -1, dtype=np.int64)
+        self._steps_done = np.zeros(m, dtype=np.int64)
         self._quiet_batch: tuple[list[int], list[_Layout], WorldBatch, np.ndarray] | None = None
         self._quiet_packed: tuple[WorldBatch, PackedScan | None] | None = None
         self._quiet_positions = np.zeros((0, 2))
@@ -370,7 +371,7 @@ class FormationVectorEnv:
                 self._acting[w] = self._make_layout(w, env.agents)
             else:
                 self._acting[w] = layout
-            self._idle_until[w] = env.events.last_idle_step(env.world)
+            self._note_quiet(w)
             ended[w] = not env.agents
         if stepping:
             if rescanned:  # a robot left the world after the scan: its world was scanned again
@@ -590,7 +591,7 @@ class FormationVectorEnv:
             None,
         )
         self._gather = None
-        self._idle_until[w] = env.events.last_idle_step(env.world)
+        self._note_quiet(w)
         out["events"][w] = list(env.event_log)
         self._done[w] = not env.agents
 
@@ -644,30 +645,38 @@ class FormationVectorEnv:
         np.maximum(commands, -bound, out=commands)
         return commands
 
+    def _note_quiet(self, w: int) -> None:
+        """After world ``w``'s reset or busy step: up to which step count it stays quiet."""
+        env = self.worlds[w]
+        layout = self._acting[w]
+        self._steps_done[w] = env._steps
+        if (
+            _BATCH_AVAILABLE
+            and layout is not None
+            and layout.acting == len(layout.names) == layout.world_size > 0
+            and layout.batch_rows is env.world._batch_rows
+            and not layout.batch_rows.rotated
+        ):
+            last = min(env.events.last_idle_step(env.world), self.config.world.max_steps - 1)
+        else:
+            last = -1
+        self._quiet_last[w] = last
+
     def _split(self, stepping: list[int]) -> tuple[list[int], list[int]]:
         """``(quiet, busy)``: the worlds in which this step can change nothing but the robots'
         motion (no robot scripted, no event due, not the last step, robot frames parallel to
-        the world's, every robot under policy control), and the rest. Quiet worlds are
-        stepped together (:meth:`_advance_quiet`); busy ones by their env's own phases."""
-        if not _BATCH_AVAILABLE:
-            return [], stepping
-        quiet, busy = [], []
-        max_steps = self.config.world.max_steps
-        for w in stepping:
-            env = self.worlds[w]
-            layout = self._acting[w]
-            nxt = env._steps + 1
-            if (
-                nxt <= self._idle_until[w]
-                and nxt < max_steps
-                and layout is not None
-                and layout.acting == len(layout.names) == layout.world_size > 0
-                and layout.batch_rows is env.world._batch_rows
-                and not layout.batch_rows.rotated
-            ):
-                quiet.append(w)
-            else:
-                busy.append(w)
+        the world's, every robot under policy control: :meth:`_note_quiet`), and the rest.
+        Quiet worlds are stepped together (:meth:`_advance_quiet`); busy ones by their env's
+        own phases."""
+        ok = self._steps_done + 1 <= self._quiet_last
+        if len(stepping) != self.num_worlds:
+            mask = np.zeros(self.num_worlds, dtype=bool)
+            mask[stepping] = True
+            ok &= mask
+        quiet = np.flatnonzero(ok).tolist()
+        if len(quiet) == len(stepping):
+            return quiet, []
+        busy = sorted(set(stepping) - set(quiet))
         return quiet, busy
 
     def _advance_quiet(self, worlds: list[int], commands: np.ndarray) -> dict[int, np.ndarray]:
@@ -696,6 +705,7 @@ class FormationVectorEnv:
             env = self.worlds[w]
             env._commanded = (env.agents, velocities[starts[i] : starts[i + 1]], {})
             env._steps += 1
+        self._steps_done[worlds] += 1
         positions = self._quiet_positions = batch.positions()
         return {w: positions[starts[i] : starts[i + 1]] for i, w in enumerate(worlds)}
 

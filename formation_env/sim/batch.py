@@ -3,7 +3,7 @@
 The vector env steps many small worlds whose robots did not change since the last call. Per
 world, the :class:`World` methods each pay a few microseconds of Python around one or two
 Chipmunk calls; :class:`WorldBatch` pays them once for all worlds: one flat loop of Chipmunk
-calls over every robot of every world, one numpy array for all positions, one pass over the
+calls per world that read (or write) every body, one numpy array for all positions, one pass over the
 contacts of all worlds (pymunk body ids are unique across spaces, so one sorted id table
 serves every world). Every value equals the per-world method's bit for bit
 (:meth:`World.set_commands`, :meth:`World.step`, :meth:`World.positions`,
@@ -37,6 +37,8 @@ if AVAILABLE:
     from pymunk._chipmunk import ffi as _ffi
 
     _ARBITER_ITERATOR = _ffi.addressof(_chipmunk, "pmSpaceArbiterIteratorFuncBatched")
+    _GET_BODIES = _ffi.addressof(_chipmunk, "pmSpaceBodyGetIteratorFuncBatched")
+    _SET_BODIES = _ffi.addressof(_chipmunk, "pmSpaceBodySetIteratorFuncBatched")
 
 
 class WorldBatch:
@@ -55,15 +57,9 @@ class WorldBatch:
     def __init__(self, worlds: Sequence[World], commanded: Sequence[Sequence[str]]) -> None:
         self.worlds = list(worlds)
         self._rows = [w._rows() for w in self.worlds]
-        control, robots = [], []
-        for world, names in zip(self.worlds, commanded, strict=True):
-            for name in names:
-                robot = world._robots[name]
-                control.append(robot.control._body)
-                robots.append(robot)
-        self._control = control
-        self._robots = robots
-        self._bodies = [h for rows in self._rows for h in rows.body_handles]
+        self._robots = [
+            world._robots[n] for world, names in zip(self.worlds, commanded, strict=True) for n in names
+        ]
         sizes = [len(rows.names) for rows in self._rows]
         self.starts = np.zeros(len(sizes) + 1, dtype=np.int64)
         np.cumsum(sizes, out=self.starts[1:])
@@ -74,6 +70,51 @@ class WorldBatch:
         self._buffer = pymunk.batch.Buffer()
         self._data = _ffi.new("pmBatchedData *")
         self._data.fields = _CONTACT_FIELDS.value
+        # Body state is read for all worlds into one buffer (native body order, world after
+        # world) and velocities written back per world from slices of one array.
+        self._spaces = [w.space._space for w in self.worlds]
+        self._read = pymunk.batch.Buffer()
+        self._read_data = _ffi.new("pmBatchedData *")
+        native = []
+        for world in self.worlds:
+            self._read.clear()
+            self._read_data.fields = pymunk.batch.BodyFields.POSITION.value
+            self._bind(self._read_data, self._read)
+            _chipmunk.cpSpaceEachBody(world.space._space, _GET_BODIES, self._read_data)
+            native.append(self._read._float_arr.num // 2)
+        offsets = np.concatenate([[0], np.cumsum(native)]).astype(np.intp)
+        self._body_rows = np.concatenate(
+            [rows.body + offsets[i] for i, rows in enumerate(self._rows)] or [np.zeros(0, np.intp)]
+        )
+        control_rows = []
+        for i, (rows, names) in enumerate(zip(self._rows, commanded, strict=True)):
+            control_rows += [int(rows.control[rows.index[name]]) + int(offsets[i]) for name in names]
+        self._control_rows = np.array(control_rows, dtype=np.intp)
+        self._velocities = np.zeros((int(offsets[-1]), 2))
+        self._writers = []
+        for i in range(len(self.worlds)):
+            writer = pymunk.batch.Buffer()
+            writer.set_float_buf(self._velocities[offsets[i] : offsets[i + 1]].reshape(-1))
+            data = _ffi.new("pmBatchedData *")
+            data.fields = pymunk.batch.BodyFields.VELOCITY.value
+            self._bind(data, writer)
+            self._writers.append((writer, data))
+
+    @staticmethod
+    def _bind(data, buffer: pymunk.batch.Buffer) -> None:
+        data.floatArray = buffer._float_arr
+        data.intArray = buffer._int_arr
+
+    def _read_all(self, field: pymunk.batch.BodyFields) -> np.ndarray:
+        """``field`` of every body of every world, (B, 2) float64, a view of the read buffer."""
+        read, data = self._read, self._read_data
+        read.clear()
+        data.fields = field.value
+        self._bind(data, read)
+        each = _chipmunk.cpSpaceEachBody
+        for space in self._spaces:
+            each(space, _GET_BODIES, data)
+        return np.frombuffer(read.float_buf(), dtype=np.float64).reshape(-1, 2)
 
     def valid(self) -> bool:
         """Whether every world still has the robots the batch was built for."""
@@ -82,9 +123,17 @@ class WorldBatch:
     def set_commands(self, velocities: np.ndarray) -> None:
         """World-frame velocity commands (m/s), (N, 2) finite, rows in the ``commanded``
         order of the worlds concatenated (as :meth:`World.set_commands` of each world)."""
-        set_velocity = _chipmunk.cpBodySetVelocity
-        for handle, pair in zip(self._control, velocities.tolist(), strict=True):
-            set_velocity(handle, pair)
+        # Every body's velocity as it is, the control bodies' replaced by the commands, written
+        # back world by world (the dynamic bodies get their own velocities again: no change).
+        self._velocities[:] = self._read_all(pymunk.batch.BodyFields.VELOCITY)
+        self._velocities[self._control_rows] = velocities
+        each = _chipmunk.cpSpaceEachBody
+        for space, (writer, data) in zip(self._spaces, self._writers, strict=True):
+            array = writer._float_arr
+            count = array.num
+            array.num = 0  # the setter reads from the start, counting up
+            each(space, _SET_BODIES, data)
+            array.num = count
         for robot, row in zip(self._robots, velocities, strict=True):
             robot.command = row
 
@@ -95,13 +144,7 @@ class WorldBatch:
 
     def positions(self) -> np.ndarray:
         """Robot centres of every world, (N, 2) m, world row order, worlds concatenated (fresh)."""
-        get = _chipmunk.cpBodyGetPosition
-        flat = []
-        for handle in self._bodies:
-            p = get(handle)
-            flat.append(p.x)
-            flat.append(p.y)
-        return np.array(flat, dtype=np.float64).reshape(-1, 2)
+        return self._read_all(pymunk.batch.BodyFields.POSITION)[self._body_rows]
 
     def contact_flags(self) -> np.ndarray:
         """Whether each robot's body touches anything now, (N,) bool (:meth:`World.contact_flags`)."""
