@@ -595,7 +595,9 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             self.config.formation.neighbor_range,
         )
         row, agent_rows, present = self._rows_of(names, agents)
-        if len(names):
+        if names == agents:  # every robot is an agent, in world order: rows as they are
+            squared, count = graph.squared_error, graph.neighbor_count
+        elif len(names):
             squared = np.where(present, graph.squared_error[agent_rows], 0.0)
             count = np.where(present, graph.neighbor_count[agent_rows], 0)
         else:
@@ -659,8 +661,14 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
             if k is None:  # despawned this step: last known ground truth is gone with it
                 infos[agent] = {"collision": False, "neighbors": {}, "time": time, "events": step_events}
                 continue
-            rest = {"collision": collisions.get(agent, False), "time": time, "events": step_events}
             if agent in delays:
-                rest["spawn_delay"] = delays[agent]
-            infos[agent] = AgentInfo(shared, k, rest)
+                info = AgentInfo(
+                    collision=collisions.get(agent, False),
+                    time=time,
+                    events=step_events,
+                    spawn_delay=delays[agent],
+                )
+            else:
+                info = AgentInfo(collision=collisions.get(agent, False), time=time, events=step_events)
+            infos[agent] = info.attach(shared, k)
         return infos

@@ -59,7 +59,7 @@ class SensingGraph:
     @property
     def neighbor_count(self) -> np.ndarray:
         """(n,) number of true neighbours of each robot."""
-        return np.diff(self.bounds)
+        return self.bounds[1:] - self.bounds[:-1]  # np.diff, without its per-call overhead
 
 
 def _dense_graph_impl(positions, desired, mast, reach):  # pragma: no cover - compiled

@@ -79,27 +79,29 @@ class StepTruth:
 class AgentInfo(dict):
     """One agent's infos of one step; a ``dict`` materialised on first read (module docstring).
 
-    Args:
-        truth: the step's shared arrays.
-        row: the agent's row in them.
-        rest: the cheap entries, in order (``collision``, ``time``, ``events``[, ``spawn_delay``]).
+    Built as ``info = AgentInfo(collision=..., time=..., events=...)`` (the cheap entries, in
+    order, and ``spawn_delay`` when set) followed by :meth:`attach`; dict's own constructor
+    does the work, so making one costs little more than making the plain dict.
     """
 
-    __slots__ = ("_row", "_truth")
+    __slots__ = ("_src",)
 
-    def __init__(self, truth: StepTruth, row: int, rest: dict[str, Any]) -> None:
-        # The dict holds ``rest`` until filled: never empty, so C code that looks at the size
-        # first (json's encoder) sees a non-empty mapping and asks for ``items()``.
-        dict.__init__(self, rest)
-        self._truth: StepTruth | None = truth
-        self._row = row
+    def attach(self, truth: StepTruth, row: int) -> AgentInfo:
+        """Make the ground truth of world row ``row`` of ``truth`` appear on first read."""
+        self._src = (truth, row)
+        return self
 
     def _fill(self) -> None:
-        truth = self._truth
-        if truth is None:
+        # Until filled the dict holds the cheap entries: never empty, so C code that looks at
+        # the size first (json's encoder) sees a non-empty mapping and asks for ``items()``.
+        try:
+            src = self._src
+        except AttributeError:  # never attached: a plain dict
             return
-        self._truth = None
-        row = self._row
+        if src is None:
+            return
+        self._src = None
+        truth, row = src
         rest = dict(dict.items(self))
         dict.clear(self)
         dict.update(
@@ -202,7 +204,7 @@ class AgentInfo(dict):
         return dict.popitem(self)
 
     def clear(self) -> None:
-        self._truth = None
+        self._src = None
         dict.clear(self)
 
     # Copies and pickles are plain dicts.
