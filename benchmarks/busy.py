@@ -12,7 +12,8 @@ rounds:
   ``num_threads=1``.
 
 Target: the default never loses to one thread (``default_vs_one`` >= 1 within the run's
-noise; ``default_ok`` allows 5 %). On a machine with one core the section is skipped.
+noise; ``default_ok`` allows 5 %). On a machine with one core, and in ``--quick`` runs of
+:mod:`benchmarks.run`, the section is skipped.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ import numpy as np
 from benchmarks.env_step import make_env
 from benchmarks.timing import interleaved_medians
 from benchmarks.vector_env import ROBOTS, TARGET_WORLDS, make_vector_env
+
+#: Why ``--quick`` runs skip the section (a smoke run should not keep a core busy).
+QUICK_NOTE = "busy-machine section skipped in --quick runs (it keeps one core busy for about a minute)"
 
 #: Allowed slowdown of the default against one thread before ``default_ok`` is False.
 TOLERANCE = 1.05

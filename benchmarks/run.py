@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         results,
         "busy",
         "busy machine: a process burns one core (default threads vs one)",
-        lambda: busy.run(quick=args.quick),
+        lambda: {"skipped": busy.QUICK_NOTE} if args.quick else busy.run(),
     )
     if "skipped" in busy_result:
         print(busy_result["skipped"])

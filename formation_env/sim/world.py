@@ -488,35 +488,29 @@ class World:
         pymunk.batch.get_space_bodies(self.space, field, self._batch)
         return np.frombuffer(self._batch.float_buf(), dtype=np.float64).reshape(-1, 2)
 
-    def positions(self) -> np.ndarray:
-        """Robot centres, world frame m, shape (N, 2), in :attr:`names` order."""
+    def _robot_vectors(self, field: pymunk.batch.BodyFields, getter: str) -> np.ndarray:
+        """One vector of every robot's body, (N, 2) float64 in :attr:`names` order (fresh):
+        per body through Chipmunk's ``getter`` when few, else one batched read."""
         if not self._robots:
             return np.zeros((0, 2))
         rows = self._rows()
         if _chipmunk is not None and len(rows.names) < _BATCH_MIN:  # per body: cheaper when few
-            get = _chipmunk.cpBodyGetPosition
-            flat = []
-            for handle in rows.body_handles:
-                p = get(handle)
-                flat.append(p.x)
-                flat.append(p.y)
-            return np.array(flat).reshape(-1, 2)
-        return self._read(pymunk.batch.BodyFields.POSITION)[rows.body]
-
-    def velocities(self) -> np.ndarray:
-        """Robot velocities, world frame m/s, shape (N, 2), in :attr:`names` order."""
-        if not self._robots:
-            return np.zeros((0, 2))
-        rows = self._rows()
-        if _chipmunk is not None and len(rows.names) < _BATCH_MIN:  # per body: cheaper when few
-            get = _chipmunk.cpBodyGetVelocity
+            get = getattr(_chipmunk, getter)
             flat = []
             for handle in rows.body_handles:
                 v = get(handle)
                 flat.append(v.x)
                 flat.append(v.y)
             return np.array(flat).reshape(-1, 2)
-        return self._read(pymunk.batch.BodyFields.VELOCITY)[rows.body]
+        return self._read(field)[rows.body]
+
+    def positions(self) -> np.ndarray:
+        """Robot centres, world frame m, shape (N, 2), in :attr:`names` order."""
+        return self._robot_vectors(pymunk.batch.BodyFields.POSITION, "cpBodyGetPosition")
+
+    def velocities(self) -> np.ndarray:
+        """Robot velocities, world frame m/s, shape (N, 2), in :attr:`names` order."""
+        return self._robot_vectors(pymunk.batch.BodyFields.VELOCITY, "cpBodyGetVelocity")
 
     @property
     def geometry_rotated(self) -> bool:
