@@ -59,7 +59,10 @@ ideal reading ``|p_i - p_j| - mast_radius`` is within ``formation.neighbor_range
 ``e = |p_i - p_j| - mast_radius - d_i``, ``collision`` (bool), ``time`` (s) and ``events`` (the
 event records of this step, the same list for every agent). A robot that had to wait for
 its spot to clear has ``spawn_delay`` (s after its due time) in the step it joins.
-``lean_infos=True`` keeps only ``collision`` (for training).
+``lean_infos=True`` keeps only ``collision`` (for training). Each ``infos[agent]`` is a dict
+(:class:`~formation_env.sim.truth.AgentInfo`) whose ``position``, ``velocity`` and
+``neighbors`` are built from the step's arrays on first read, so infos nobody reads cost
+little; ``==``, ``repr``, ``json``, ``copy`` and ``pickle`` see the plain dict.
 
 Events that do not happen. A spawn whose spot is occupied is retried every step for up to its
 ``max_wait`` (s, default 5), then given up; at ``t = 0`` such an overlap is a config error.
@@ -79,8 +82,11 @@ in the world); ``lidar_backend`` picks the scan kernel (``"auto"``: compiled wit
 installed, else ``"numpy"``; ``"numba"``, ``"numpy"``; ``"pymunk"``: one pymunk ray query per
 ray, the slow reference the benchmarks compare against); any other value of either raises
 ``ValueError`` at construction, naming the argument and listing the accepted values;
-``num_threads`` is how many threads the compiled scan of a big world (64 robots or more) runs
-on: ``None`` all cores, 1 one; observations are the same bit for bit for any count (anything
+``num_threads`` is how many threads the compiled scan of a big world (64 robots or more) may
+run on: an integer ``k`` up to ``k``; ``None`` (default) threads only where they pay: one
+thread below ``lidar.AUTO_MIN_ROBOTS`` robots, above it all cores or one, whichever the scan's
+own timings show faster on this machine now (:mod:`formation_env.sensors.lidar`); observations
+are the same bit for bit for any count (anything
 but ``None`` or an integer >= 1 raises ``ValueError``; the numpy kernel, on one thread, checks
 and ignores it, the pymunk reference ignores it):
 ``config`` is a path, a shipped config name, a dict or a config object; each keyword is a

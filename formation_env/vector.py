@@ -84,11 +84,19 @@ stepped with the same actions, and its later episodes to that env's ``reset()``.
 Arguments. ``FormationVectorEnv(config=None, num_worlds=1, slots=None, seed=None,
 autoreset_mode="next-step", info_positions=False, lidar_backend="auto", num_threads=None,
 **sections)``: ``config`` and ``sections`` as for ``parallel_env``; ``num_threads`` is the scan
-kernel's thread count (None: all cores; results do not depend on it).
+kernel's thread count (None: threads only where measured to win, as for ``parallel_env``;
+results do not depend on it).
 
-Cost. One call costs per world the pymunk steps (``world.physics_substeps`` of them), one
-command write and one state read, plus a share of one batched scan and one batched reward
-computation; ``make bench`` measures it against the ParallelEnv (README, "Performance").
+Cost. A world in which nothing but motion can happen this step (no robot scripted, no event
+due, not its last step, robot frames parallel to the world frame) is *quiet*: the quiet worlds
+are stepped together (:class:`~formation_env.sim.batch.WorldBatch`: one Chipmunk call per
+world to write the commands, its ``world.physics_substeps`` ``cpSpaceStep`` calls, one read
+of every body's position for all worlds, one pass over the contacts of all worlds) and, with
+an ideal sensor and 4 worlds or more, scanned in one packed kernel call
+(:class:`~formation_env.sensors.lidar.PackedScan`); rewards are one batched computation.
+Other worlds run their env's own step phases. ``make bench`` measures the step against the
+ParallelEnv and against Chipmunk's own ``cpSpaceStep`` of the same worlds (README,
+"Performance").
 
 Version history
 * v0: initial release.

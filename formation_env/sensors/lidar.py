@@ -36,9 +36,9 @@ robots run on one thread, and above that the Lidar times its calls on one thread
 and :func:`~formation_env.sim.compiled.set_thread_limit` or ``FORMATION_ENV_THREADS`` cap for
 the process) and runs the faster (:class:`~formation_env.sim.compiled.ThreadChooser`), so
 a busy machine never makes the default slower than one thread by more than an occasional
-retry. :func:`cast` and :func:`cast_many` take ``threads`` as a count (``None``: all cores). :func:`cast_many` and :meth:`Lidar.scan_many` scan
-several worlds (e.g. the copies of a vector env) in one compiled call, so that many small
-worlds also use every thread. Results are the same bit for bit for any thread count and as
+retry. :func:`cast` and :func:`cast_many` take ``threads`` as a count (``None``: all
+cores). :func:`cast_many` and :meth:`Lidar.scan_many` scan several worlds (e.g. the copies
+of a vector env) in one compiled call, so that many small worlds also use every thread. Results are the same bit for bit for any thread count and as
 one call per world: float64 (n_m, rays) distances from :func:`cast_many`, float32 (n_m, rays)
 readings from :meth:`Lidar.scan_many`, each world drawing from its own generator in
 :meth:`Lidar.scan`'s order. Without numba the numpy kernel runs one world after another on one
@@ -409,10 +409,11 @@ class Lidar:
         spec: sensor spec shared by all robots.
         backend: kernel of :func:`cast` and :func:`to_readings` (``"auto"``: numba when
             installed; ``"numpy"`` runs nothing compiled).
-        threads: threads of the compiled kernel: ``None`` (default) all cores
-            (``numba.config.NUMBA_NUM_THREADS``), 1 serial; more than there are is capped.
-            Scans are the same bit for bit for any count. Without numba it is validated and
-            ignored.
+        threads: threads of the compiled kernel: an integer ``k``: up to ``k`` (1 serial;
+            more than there are is capped); ``None`` (default): one or all cores
+            (:func:`~formation_env.sim.compiled.thread_limit`) per call, whichever is
+            measured faster (module docstring; :attr:`chooser`). Scans are the same bit for
+            bit for any count. Without numba it is validated and ignored.
 
     Raises:
         ValueError: a bad ``backend``, or ``threads`` not ``None`` or an integer >= 1.

@@ -1,0 +1,103 @@
+"""``threads=None``: one thread or all per call, from measured times, and the process cap.
+
+The chooser is driven with invented timings (no wall clock), so each test states the
+machine it pretends to be on and checks the choices that follow from it.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from formation_env.sensors.lidar import AUTO_MIN_ROBOTS, Lidar
+from formation_env.sim import compiled
+from formation_env.sim.compiled import ThreadChooser
+from formation_env.sim.world import lattice_world
+
+
+def _drive(chooser: ThreadChooser, work: int, seconds_of, calls: int) -> list[int]:
+    """``calls`` picks, each recorded with ``seconds_of(threads)``; returns the picks."""
+    picks = []
+    for _ in range(calls):
+        t = chooser.pick(work)
+        chooser.record(work, t, seconds_of(t))
+        picks.append(t)
+    return picks
+
+
+def test_small_calls_never_use_threads():
+    chooser = ThreadChooser(threads=2, min_work=96)
+    assert _drive(chooser, 95, lambda t: 1.0 / t, 100) == [1] * 100
+
+
+def test_quiet_machine_goes_parallel_and_keeps_checking():
+    chooser = ThreadChooser(threads=2, min_work=96, explore_every=10)
+    picks = _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 200)
+    assert picks[0] == 1  # one thread is measured first
+    assert picks[1] == picks[2] == 2  # the first parallel call starts the pool: not counted
+    later = picks[20:]
+    assert later.count(1) == len(later) // 10  # one serial retry every 10 calls
+    assert chooser.parallel_share() == {512: "parallel"}
+
+
+def test_busy_machine_falls_back_to_one_thread_within_a_few_calls():
+    chooser = ThreadChooser(threads=2, min_work=96, explore_every=10)
+    busy = {"now": False}
+
+    def seconds(t: int) -> float:
+        if t == 1:
+            return 1.0
+        return 3.0 if busy["now"] else 0.55
+
+    _drive(chooser, 1000, seconds, 50)
+    busy["now"] = True  # another process takes the second core
+    picks = _drive(chooser, 1000, seconds, 100)
+    first_serial_run = next(i for i in range(len(picks) - 5) if picks[i : i + 5] == [1] * 5)
+    assert first_serial_run <= 3
+    assert picks[20:].count(2) <= len(picks[20:]) // 10 + 1  # only the periodic retries
+
+
+def test_lidar_default_has_a_chooser_and_explicit_counts_do_not():
+    assert Lidar(threads=1).chooser is None
+    assert Lidar(threads=2).chooser is None
+    if compiled.max_threads() > 1 and compiled.AVAILABLE:
+        chooser = Lidar().chooser
+        assert chooser is not None and chooser.min_work == AUTO_MIN_ROBOTS
+
+
+def test_default_scans_equal_one_thread_scans_whatever_it_picks():
+    geometry = lattice_world(120).geometry()
+    auto, one = Lidar(), Lidar(threads=1)
+    reference = one.scan(geometry)
+    for _ in range(6):  # serial, then parallel, then the faster
+        assert np.array_equal(auto.scan(geometry), reference)
+
+
+def test_thread_limit_caps_the_default(monkeypatch):
+    monkeypatch.setattr(compiled, "_THREAD_LIMIT", None)
+    compiled.set_thread_limit(1)
+    try:
+        assert compiled.resolve_threads(None) == 1
+        assert Lidar().threads == 1 and Lidar().chooser is None
+        assert compiled.resolve_threads(2) == min(2, compiled.max_threads())  # explicit: not capped
+    finally:
+        compiled.set_thread_limit(None)
+    assert compiled.resolve_threads(None) == compiled.max_threads()
+    with pytest.raises(ValueError, match="threads"):
+        compiled.set_thread_limit(0)
+
+
+def test_bad_environment_cap_names_the_variable():
+    env = dict(os.environ, FORMATION_ENV_THREADS="two")
+    done = subprocess.run(
+        [sys.executable, "-c", "import formation_env.sim.compiled"],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode != 0 and "FORMATION_ENV_THREADS" in done.stderr
