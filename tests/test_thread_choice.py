@@ -34,14 +34,33 @@ def test_small_calls_never_use_threads():
     assert _drive(chooser, 95, lambda t: 1.0 / t, 100) == [1] * 100
 
 
+@pytest.fixture(autouse=True)
+def pool_started(monkeypatch):
+    """As in a process that has launched parallel work before (no sample is discarded)."""
+    monkeypatch.setattr(compiled, "_POOL", [True])
+
+
 def test_quiet_machine_goes_parallel_and_keeps_checking():
     chooser = ThreadChooser(threads=2, min_work=96, explore_every=10)
-    picks = _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 200)
-    assert picks[0] == 1  # one thread is measured first
-    assert picks[1] == picks[2] == 2  # the first parallel call starts the pool: not counted
-    later = picks[20:]
-    assert later.count(1) == len(later) // 10  # one serial retry every 10 calls
+    picks = _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 400)
+    assert picks[:2] == [1, 2]  # one thread is measured first, then all
+    retries = [i for i, t in enumerate(picks) if t == 1][1:]
+    # the first retry after explore_every calls; each lost retry doubles the gap, which is at
+    # least ceil((1.0 / 0.55 - 1) / 0.02) = 41 calls (the retry's cost within the budget)
+    gaps, gap = [], 10
+    while sum(gaps) + gap <= len(picks) - 2:
+        gaps.append(gap)
+        gap = max(41, 2 * gap)
+    expected = [2 + sum(gaps[: k + 1]) - 1 for k in range(len(gaps))]
+    assert retries == expected
     assert chooser.parallel_share() == {512: "parallel"}
+
+
+def test_the_first_parallel_call_of_the_process_is_not_a_sample(monkeypatch):
+    monkeypatch.setattr(compiled, "_POOL", [False])
+    chooser = ThreadChooser(threads=2, min_work=96)
+    picks = _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 3)
+    assert picks == [1, 2, 2]  # the second parallel call is the first one measured
 
 
 def test_busy_machine_falls_back_to_one_thread_within_a_few_calls():
@@ -54,11 +73,15 @@ def test_busy_machine_falls_back_to_one_thread_within_a_few_calls():
         return 3.0 if busy["now"] else 0.55
 
     _drive(chooser, 1000, seconds, 50)
-    busy["now"] = True  # another process takes the second core
-    picks = _drive(chooser, 1000, seconds, 100)
-    first_serial_run = next(i for i in range(len(picks) - 5) if picks[i : i + 5] == [1] * 5)
-    assert first_serial_run <= 3
-    assert picks[20:].count(2) <= len(picks[20:]) // 10 + 1  # only the periodic retries
+    busy["now"] = True  # another process takes the second core: parallel calls cost 3x
+    picks = _drive(chooser, 1000, seconds, 1000)
+    assert picks[0] == 2 and picks[1:4] == [1, 1, 1]  # one slow call, then one thread
+    # retries of the parallel path, each lost one doubling the gap to the next
+    tries = [i for i, t in enumerate(picks) if t == 2][1:]
+    gaps = np.diff([0, *tries])
+    assert 3 <= len(tries) <= 6 and (gaps[1:] >= 2 * gaps[:-1]).all()
+    spent = sum(seconds(t) for t in picks[1:]) / (len(picks) - 1)
+    assert spent <= 1.0 * (1 + ThreadChooser.BUDGET)  # the tries cost at most the budget
 
 
 def test_lidar_default_has_a_chooser_and_explicit_counts_do_not():

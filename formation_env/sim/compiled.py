@@ -19,6 +19,7 @@ callers then take their serial compiled path.
 
 from __future__ import annotations
 
+import math
 import operator
 import os
 import threading
@@ -173,67 +174,110 @@ class ThreadChooser:
     What ``threads=None`` means: a call with less than ``min_work`` units of work (robots per
     scan call) runs on one thread; above it, the chooser times calls on one thread and on
     ``threads`` threads, keeps a running mean of seconds per unit of work for each (per size
-    class: powers of two of the work), runs the faster and tries the other again every
-    ``explore_every`` calls of that class, so that a machine that gets busy (another process
-    on the other core) falls back to one thread within a few calls, and one that gets quiet
-    goes parallel again. Results never depend on it (the kernels are identical bit for bit
-    for any thread count); only wall time does.
+    class: powers of two of the work) and runs the faster. It tries the slower choice again
+    now and then, so that a machine that gets busy (another process on the other core) falls
+    back to one thread and one that gets quiet goes parallel again, but never so often that
+    the tries cost more than :attr:`BUDGET` of the time: the gap between tries is at least
+    ``explore_every`` calls and at least ``(slow / fast - 1) / BUDGET`` calls (a parallel
+    call that waits out a busy core's time slice costs 30-60x a serial one), and it doubles
+    after every try that loses, up to :attr:`MAX_GAP`. Results never depend on the choice
+    (the kernels are identical bit for bit for any thread count); only wall time does.
 
     Args:
         threads: the most threads a call may use (>= 1; 1 makes every call serial).
         min_work: below this much work per call, always one thread.
-        explore_every: calls of a class between two tries of the slower choice.
+        explore_every: fewest calls of a class between two tries of the slower choice.
     """
 
     #: Weight of the newest sample in the running means.
     ALPHA = 0.3
+    #: Largest share of the time the tries of the slower choice may cost.
+    BUDGET = 0.02
+    #: Most calls between two tries.
+    MAX_GAP = 1 << 14
 
     def __init__(self, threads: int, min_work: int, explore_every: int = 32) -> None:
         self.threads = int(threads)
         self.min_work = int(min_work)
         self.explore_every = int(explore_every)
-        # size class -> [serial s/work, parallel s/work, calls, parallel samples seen]
-        self._classes: dict[int, list] = {}
+        self._classes: dict[int, _Class] = {}
+
+    def _class(self, work: int) -> _Class:
+        key = int(work).bit_length()
+        state = self._classes.get(key)
+        if state is None:
+            state = self._classes[key] = _Class(self.explore_every)
+        return state
 
     def pick(self, work: int) -> int:
         """Threads to run a call of ``work`` units on."""
         if self.threads <= 1 or work < self.min_work:
             return 1
-        state = self._classes.setdefault(int(work).bit_length(), [None, None, 0, 0])
-        serial, parallel, calls, _ = state
-        state[2] = calls + 1
-        if serial is None:
+        state = self._class(work)
+        if state.serial is None:
             return 1
-        if parallel is None:
+        if state.parallel is None:
             return self.threads
-        best_parallel = parallel < serial
-        if (calls + 1) % self.explore_every == 0:
-            best_parallel = not best_parallel
-        return self.threads if best_parallel else 1
+        parallel_best = state.parallel < state.serial
+        if parallel_best != state.best:  # the choice flipped: its gap starts afresh
+            state.best, state.since = parallel_best, 0
+        state.since += 1
+        if state.since >= state.gap:  # try the other one
+            state.since = 0
+            state.trying = True
+            return 1 if parallel_best else self.threads
+        return self.threads if parallel_best else 1
 
     def record(self, work: int, threads: int, seconds: float) -> None:
         """Note that a call of ``work`` units on ``threads`` threads took ``seconds``."""
         if self.threads <= 1 or work < self.min_work or work <= 0:
             return
-        state = self._classes.setdefault(int(work).bit_length(), [None, None, 0, 0])
-        slot = 0 if threads <= 1 else 1
-        if slot == 1:
-            state[3] += 1
-            if state[3] == 1:  # the first parallel call also starts the thread pool: not a sample
-                return
+        state = self._class(work)
+        parallel = threads > 1
+        if parallel and not _POOL[0]:  # the first parallel call also starts the pool
+            _POOL[0] = True
+            return
         rate = seconds / work
-        old = state[slot]
-        state[slot] = rate if old is None else old + self.ALPHA * (rate - old)
+        if parallel:
+            state.parallel = (
+                rate if state.parallel is None else state.parallel + self.ALPHA * (rate - state.parallel)
+            )
+        else:
+            state.serial = rate if state.serial is None else state.serial + self.ALPHA * (rate - state.serial)
+        if state.trying and state.serial is not None and state.parallel is not None:
+            state.trying = False
+            fast, slow = sorted((state.serial, state.parallel))
+            won = (state.parallel < state.serial) == parallel
+            floor = max(self.explore_every, math.ceil((slow / fast - 1.0) / self.BUDGET))
+            state.gap = floor if won else min(self.MAX_GAP, max(floor, 2 * state.gap))
 
     def parallel_share(self) -> dict[int, str]:
         """For reports: the current choice per size class (``"serial"``, ``"parallel"``, ``"?"``)."""
         out = {}
-        for key, (serial, parallel, _, _) in sorted(self._classes.items()):
-            if serial is None or parallel is None:
+        for key, state in sorted(self._classes.items()):
+            if state.serial is None or state.parallel is None:
                 out[1 << (key - 1)] = "?"
             else:
-                out[1 << (key - 1)] = "parallel" if parallel < serial else "serial"
+                out[1 << (key - 1)] = "parallel" if state.parallel < state.serial else "serial"
         return out
+
+
+#: Whether this process has launched parallel work already (its first launch starts the pool).
+_POOL = [False]
+
+
+class _Class:
+    """The running means of one size class of :class:`ThreadChooser`."""
+
+    __slots__ = ("best", "gap", "parallel", "serial", "since", "trying")
+
+    def __init__(self, gap: int) -> None:
+        self.serial: float | None = None  # s per unit of work on one thread
+        self.parallel: float | None = None  # ... on all
+        self.gap = gap  # calls between tries of the slower choice
+        self.since = 0
+        self.trying = False
+        self.best = False  # parallel the faster, last we looked
 
 
 def resolve_threads(threads: int | None) -> int:
