@@ -226,7 +226,9 @@ def run(quick: bool = False) -> dict:
     restore = _one_thread()
     try:
         geometries = {n: lattice_world(n).geometry() for n in ROBOTS}
-        cases = {n: (lambda g=g: cast(g, spec, backend="numba")) for n, g in geometries.items()}
+        # threads=1: cast's default (None) is every core, which run_parallel sets for the call
+        # whatever numba's own thread count says
+        cases = {n: (lambda g=g: cast(g, spec, backend="numba", threads=1)) for n, g in geometries.items()}
         med = interleaved_medians(cases, rounds=3 if quick else 5, min_seconds=0.1 if quick else 0.3)
     finally:
         restore()

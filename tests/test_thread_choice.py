@@ -34,33 +34,43 @@ def test_small_calls_never_use_threads():
     assert _drive(chooser, 95, lambda t: 1.0 / t, 100) == [1] * 100
 
 
-@pytest.fixture(autouse=True)
-def pool_started(monkeypatch):
-    """As in a process that has launched parallel work before (no sample is discarded)."""
-    monkeypatch.setattr(compiled, "_POOL", [True])
-
-
 def test_quiet_machine_goes_parallel_and_keeps_checking():
     chooser = ThreadChooser(threads=2, min_work=96, explore_every=10)
     picks = _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 400)
-    assert picks[:2] == [1, 2]  # one thread is measured first, then all
-    retries = [i for i, t in enumerate(picks) if t == 1][1:]
+    assert picks[:4] == [1, 1, 2, 2]  # one thread is measured first, then all (warm-up each)
+    retries = [i for i, t in enumerate(picks) if t == 1][2:]
     # the first retry after explore_every calls; each lost retry doubles the gap, which is at
     # least ceil((1.0 / 0.55 - 1) / 0.02) = 41 calls (the retry's cost within the budget)
     gaps, gap = [], 10
-    while sum(gaps) + gap <= len(picks) - 2:
+    while sum(gaps) + gap <= len(picks) - 4:
         gaps.append(gap)
         gap = max(41, 2 * gap)
-    expected = [2 + sum(gaps[: k + 1]) - 1 for k in range(len(gaps))]
+    expected = [4 + sum(gaps[: k + 1]) - 1 for k in range(len(gaps))]
     assert retries == expected
     assert chooser.parallel_share() == {512: "parallel"}
 
 
-def test_the_first_parallel_call_of_the_process_is_not_a_sample(monkeypatch):
-    monkeypatch.setattr(compiled, "_POOL", [False])
+def test_a_slow_first_call_of_each_kind_does_not_count():
     chooser = ThreadChooser(threads=2, min_work=96)
-    picks = _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 3)
-    assert picks == [1, 2, 2]  # the second parallel call is the first one measured
+    first = {1: True, 2: True}
+
+    def seconds(t: int) -> float:  # the first call of each kind loads the kernel: 40x slower
+        slow, first[t] = first[t], False
+        return (40.0 if slow else 1.0) * (1.0 if t == 1 else 0.55)
+
+    picks = _drive(chooser, 1000, seconds, 6)
+    assert picks == [1, 1, 2, 2, 2, 2]
+    assert chooser.parallel_share() == {512: "parallel"}
+
+
+def test_estimates_follow_a_faster_sample_at_once():
+    chooser = ThreadChooser(threads=2, min_work=96)
+    _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 4)  # now parallel
+    chooser.record(1000, 2, 5.0)  # one call slowed by something else: the estimate rises 30 %
+    state = next(iter(chooser._classes.values()))
+    assert state.parallel == pytest.approx((0.55 + 0.3 * (5.0 - 0.55)) / 1000)
+    chooser.record(1000, 2, 0.5)
+    assert state.parallel == pytest.approx(0.5 / 1000)
 
 
 def test_busy_machine_falls_back_to_one_thread_within_a_few_calls():

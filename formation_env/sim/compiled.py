@@ -173,8 +173,10 @@ class ThreadChooser:
 
     What ``threads=None`` means: a call with less than ``min_work`` units of work (robots per
     scan call) runs on one thread; above it, the chooser times calls on one thread and on
-    ``threads`` threads, keeps a running mean of seconds per unit of work for each (per size
-    class: powers of two of the work) and runs the faster. It tries the slower choice again
+    ``threads`` threads (the first call of each is a warm-up, not a sample), keeps a running
+    estimate of seconds per unit of work for each (per size class: powers of two of the work;
+    it follows a faster sample at once and a slower one by :attr:`ALPHA` of the difference)
+    and runs the faster. It tries the slower choice again
     now and then, so that a machine that gets busy (another process on the other core) falls
     back to one thread and one that gets quiet goes parallel again, but never so often that
     the tries cost more than :attr:`BUDGET` of the time: the gap between tries is at least
@@ -189,7 +191,7 @@ class ThreadChooser:
         explore_every: fewest calls of a class between two tries of the slower choice.
     """
 
-    #: Weight of the newest sample in the running means.
+    #: Weight of a slower newest sample in the running estimates.
     ALPHA = 0.3
     #: Largest share of the time the tries of the slower choice may cost.
     BUDGET = 0.02
@@ -234,16 +236,19 @@ class ThreadChooser:
             return
         state = self._class(work)
         parallel = threads > 1
-        if parallel and not _POOL[0]:  # the first parallel call also starts the pool
-            _POOL[0] = True
+        kind = 1 if parallel else 0
+        state.samples[kind] += 1
+        if state.samples[kind] == 1:  # a first call loads the kernel (and starts the pool)
             return
         rate = seconds / work
+        old = state.parallel if parallel else state.serial
+        # Down at once, up gradually: a call is slowed by what else runs, never sped up, so a
+        # fast sample is the truer one; a slow one moves the estimate by ALPHA of its excess.
+        new = rate if old is None or rate < old else old + self.ALPHA * (rate - old)
         if parallel:
-            state.parallel = (
-                rate if state.parallel is None else state.parallel + self.ALPHA * (rate - state.parallel)
-            )
+            state.parallel = new
         else:
-            state.serial = rate if state.serial is None else state.serial + self.ALPHA * (rate - state.serial)
+            state.serial = new
         if state.trying and state.serial is not None and state.parallel is not None:
             state.trying = False
             fast, slow = sorted((state.serial, state.parallel))
@@ -262,14 +267,10 @@ class ThreadChooser:
         return out
 
 
-#: Whether this process has launched parallel work already (its first launch starts the pool).
-_POOL = [False]
-
-
 class _Class:
     """The running means of one size class of :class:`ThreadChooser`."""
 
-    __slots__ = ("best", "gap", "parallel", "serial", "since", "trying")
+    __slots__ = ("best", "gap", "parallel", "samples", "serial", "since", "trying")
 
     def __init__(self, gap: int) -> None:
         self.serial: float | None = None  # s per unit of work on one thread
@@ -278,6 +279,7 @@ class _Class:
         self.since = 0
         self.trying = False
         self.best = False  # parallel the faster, last we looked
+        self.samples = [0, 0]  # calls seen on one thread, on all
 
 
 def resolve_threads(threads: int | None) -> int:
