@@ -39,13 +39,13 @@ def test_quiet_machine_goes_parallel_and_keeps_checking():
     picks = _drive(chooser, 1000, lambda t: 1.0 if t == 1 else 0.55, 400)
     assert picks[:4] == [1, 1, 2, 2]  # one thread is measured first, then all (warm-up each)
     retries = [i for i, t in enumerate(picks) if t == 1][2:]
-    # the first retry after explore_every calls; each lost retry doubles the gap, which is at
-    # least ceil((1.0 / 0.55 - 1) / 0.02) = 41 calls (the retry's cost within the budget)
-    gaps, gap = [], 10
-    while sum(gaps) + gap <= len(picks) - 4:
+    # serial retries cost 1.0 / 0.55 - 1 = 82 % of a call: the gap between them is at least
+    # ceil(0.82 / 0.02) = 41 calls, doubling after each retry that loses
+    gaps, gap = [], 41
+    while 3 + sum(gaps) + gap < len(picks):
         gaps.append(gap)
-        gap = max(41, 2 * gap)
-    expected = [4 + sum(gaps[: k + 1]) - 1 for k in range(len(gaps))]
+        gap = 2 * gap
+    expected = [3 + sum(gaps[: k + 1]) for k in range(len(gaps))]
     assert retries == expected
     assert chooser.parallel_share() == {512: "parallel"}
 

@@ -249,12 +249,16 @@ class ThreadChooser:
             state.parallel = new
         else:
             state.serial = new
-        if state.trying and state.serial is not None and state.parallel is not None:
+        if state.serial is None or state.parallel is None:
+            return
+        fast, slow = sorted((state.serial, state.parallel))
+        floor = max(self.explore_every, math.ceil((slow / fast - 1.0) / self.BUDGET))
+        if state.trying:  # a try of the slower choice: did it win?
             state.trying = False
-            fast, slow = sorted((state.serial, state.parallel))
             won = (state.parallel < state.serial) == parallel
-            floor = max(self.explore_every, math.ceil((slow / fast - 1.0) / self.BUDGET))
             state.gap = floor if won else min(self.MAX_GAP, max(floor, 2 * state.gap))
+        elif not state.sized:  # both known for the first time
+            state.sized, state.gap = True, floor
 
     def parallel_share(self) -> dict[int, str]:
         """For reports: the current choice per size class (``"serial"``, ``"parallel"``, ``"?"``)."""
@@ -270,7 +274,7 @@ class ThreadChooser:
 class _Class:
     """The running means of one size class of :class:`ThreadChooser`."""
 
-    __slots__ = ("best", "gap", "parallel", "samples", "serial", "since", "trying")
+    __slots__ = ("best", "gap", "parallel", "samples", "serial", "since", "sized", "trying")
 
     def __init__(self, gap: int) -> None:
         self.serial: float | None = None  # s per unit of work on one thread
@@ -280,6 +284,7 @@ class _Class:
         self.trying = False
         self.best = False  # parallel the faster, last we looked
         self.samples = [0, 0]  # calls seen on one thread, on all
+        self.sized = False  # gap set from the first estimates of both
 
 
 def resolve_threads(threads: int | None) -> int:
