@@ -12,9 +12,11 @@ Threads: ``maybe_jit(parallel=True)`` functions (loops over :data:`prange`) are 
 counter. :class:`ThreadChooser` is what ``threads=None`` means to the kernels' callers: parallel
 only where it is measured to win (module docstring of :mod:`formation_env.sensors.lidar`), and
 :func:`set_thread_limit` (or the ``FORMATION_ENV_THREADS`` environment variable) caps it for
-the whole process, as training workers do. :func:`parallel_usable` is False in a process forked after its parent ran parallel
-code on GNU OpenMP, where numba would terminate the child at its first parallel launch; the
-callers then take their serial compiled path.
+the whole process, as training workers do. Parallel functions run on numba's ``workqueue``
+threading layer unless the user chooses another (:data:`PREFERRED_LAYER`: GNU OpenMP's
+spinning threads lose badly on a shared machine). :func:`parallel_usable` is False in a
+process forked after its parent ran parallel code on GNU OpenMP, where numba would terminate
+the child at its first parallel launch; the callers then take their serial compiled path.
 """
 
 from __future__ import annotations
@@ -54,6 +56,22 @@ AVAILABLE: bool = njit is not None
 
 #: ``numba.prange`` (a parallel ``range`` in ``parallel=True`` functions), or ``range``.
 prange = numba.prange if numba is not None else range
+
+#: numba's threading layer used unless the user picks one (``NUMBA_THREADING_LAYER``, or
+#: ``numba.config.THREADING_LAYER`` before the first parallel launch). numba's default picks
+#: GNU OpenMP here, whose threads spin-wait around every parallel region: measured on 2 shared
+#: cores with other processes running, a two-thread scan of 64 robots then took 30-40 ms
+#: against 0.5-0.8 ms on one thread, and the 1000-robot scan 0.57x one thread; on numba's
+#: own ``workqueue`` layer (threads that sleep while idle) the same calls ran 1.07x and 1.24x
+#: faster than one thread (``benchmarks/threads.py``).
+PREFERRED_LAYER = "workqueue"
+
+if (
+    numba is not None
+    and not os.environ.get("NUMBA_THREADING_LAYER")
+    and numba.config.THREADING_LAYER == "default"
+):
+    numba.config.THREADING_LAYER = PREFERRED_LAYER
 
 #: Serialises launches of parallel functions: numba's ``workqueue`` threading layer aborts the
 #: process when two Python threads launch parallel work at once.
