@@ -72,10 +72,11 @@ _REACH_PAD = 1e-6
 
 #: With ``threads=None``, a scan call of fewer robots (all worlds of the call together) runs
 #: on one thread, and above it :class:`~formation_env.sim.compiled.ThreadChooser` times both
-#: and keeps the faster. Measured on 2 cores (``benchmarks/threads.py``, "crossover" rows):
-#: on a quiet machine two threads break even at about 64 robots and win by 1.2-1.4x from
-#: about 96; with another process on the second core they lose at every size (0.3x at 64
-#: robots, 0.9x at 1000), which is why the choice above the threshold is measured, not fixed.
+#: and keeps the faster. Measured on 2 shared cores (``benchmarks/threads.py``, "crossover"
+#: rows, numba's workqueue layer, other processes running): two threads 0.8-0.9x one thread at
+#: 32-64 robots, 1.1x from about 96 to 256, 1.1-1.2x at 1000; on a quiet machine earlier they
+#: broke even at about 64 and won 1.2-1.4x from 96. Above the threshold the gain depends on
+#: what else runs, which is why the choice there is measured, not fixed.
 AUTO_MIN_ROBOTS = 96
 
 #: Widening of each target's angular extent, in rays, so float round-off in the bearing and
