@@ -28,6 +28,8 @@ QUIET_CASES = [
     ("arena_obstacles", {"world": {"max_time": 2.0}, "lidar": {"noise_std": 0.0, "dropout": 0.0}}, 22),
     ("mixed_headings", {"world": {"max_time": 2.0}}, 22),  # rotated robots: never quiet
     CASES[-1],  # random churn with noise: quiet between events
+    # random churn, ideal sensor: the packed scan over worlds of different robot counts
+    (CASES[-1][0], {**CASES[-1][1], "lidar": {"noise_std": 0.0, "dropout": 0.0}}, CASES[-1][2]),
 ]
 
 
