@@ -148,10 +148,7 @@ def _limit_from_environment() -> int | None:
     raw = os.environ.get("FORMATION_ENV_THREADS", "").strip()
     if not raw:
         return None
-    try:
-        value = int(raw)
-    except ValueError:
-        raise ValueError(f"FORMATION_ENV_THREADS: must be an integer >= 1, got {raw!r}") from None
+    value = int(raw) if raw.isdecimal() else 0
     if value < 1:
         raise ValueError(f"FORMATION_ENV_THREADS: must be an integer >= 1, got {raw!r}")
     return value
