@@ -2,10 +2,11 @@
 
 The vector env steps many small worlds whose robots did not change since the last call. Per
 world, the :class:`World` methods each pay a few microseconds of Python around one or two
-Chipmunk calls; :class:`WorldBatch` pays them once for all worlds: one flat loop of Chipmunk
-calls per world that read (or write) every body, one numpy array for all positions, one pass over the
-contacts of all worlds (pymunk body ids are unique across spaces, so one sorted id table
-serves every world). Every value equals the per-world method's bit for bit
+Chipmunk calls; :class:`WorldBatch` pays them once for all worlds: one Chipmunk call per
+world that reads (or writes) every body into one shared buffer, one numpy array for all
+positions, one pass over the contacts of all worlds (pymunk body ids are unique across spaces,
+so one sorted id table serves every world). Commands are written to every body: the control
+bodies get the commands, the dynamic ones their own velocities back (no change). Every value equals the per-world method's bit for bit
 (:meth:`World.set_commands`, :meth:`World.step`, :meth:`World.positions`,
 :meth:`World.contact_flags`).
 
