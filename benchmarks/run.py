@@ -4,8 +4,10 @@ Usage: ``python -m benchmarks.run [--out benchmarks/results.json] [--quick]``
 
 Sections: world + LIDAR scans, ``env.step``, VMAS as an optional reference (skipped with a note
 without the ``bench`` extra), the compiled kernel's ray-disc tests/s against the core's limit,
-the vector env (skipped while ``formation_env.vector`` does not exist), the SB3 adapter and the
-thesis controller (Python against compiled, ``benchmarks/controller.py``). ``--quick`` keeps
+the vector env (skipped while ``formation_env.vector`` does not exist) with Chipmunk's own
+step beside it, the default thread count with another process burning one core, the SB3
+adapter and the thesis controller (Python against compiled, ``benchmarks/controller.py``).
+``--quick`` keeps
 each section to about 20 s.
 
 Shared machines drift in speed from hour to hour, so besides raw throughputs the
@@ -24,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks import (
+    busy,
     controller,
     env_step,
     kernel_throughput,
@@ -150,8 +153,24 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(_table(vector["targets"]))
         print()
+        print(_table([vector["floor"]]))
+        print()
         print(_table([vector["memory"]]))
     _took(results, "vector_env")
+
+    busy_result = _section(
+        results,
+        "busy",
+        "busy machine: a process burns one core (default threads vs one)",
+        lambda: {"skipped": busy.QUICK_NOTE} if args.quick else busy.run(),
+    )
+    if "skipped" in busy_result:
+        print(busy_result["skipped"])
+    else:
+        print(_table(busy_result["rows"]))
+        print()
+        print(_table(busy_result["targets"]))
+    _took(results, "busy")
 
     _section(
         results,

@@ -84,11 +84,19 @@ stepped with the same actions, and its later episodes to that env's ``reset()``.
 Arguments. ``FormationVectorEnv(config=None, num_worlds=1, slots=None, seed=None,
 autoreset_mode="next-step", info_positions=False, lidar_backend="auto", num_threads=None,
 **sections)``: ``config`` and ``sections`` as for ``parallel_env``; ``num_threads`` is the scan
-kernel's thread count (None: all cores; results do not depend on it).
+kernel's thread count (None: threads only where measured to win, as for ``parallel_env``;
+results do not depend on it).
 
-Cost. One call costs per world the pymunk steps (``world.physics_substeps`` of them), one
-command write and one state read, plus a share of one batched scan and one batched reward
-computation; ``make bench`` measures it against the ParallelEnv (README, "Performance").
+Cost. A world in which nothing but motion can happen this step (no robot scripted, no event
+due, not its last step, robot frames parallel to the world frame) is *quiet*: the quiet worlds
+are stepped together (:class:`~formation_env.sim.batch.WorldBatch`: one Chipmunk call per
+world to write the commands, its ``world.physics_substeps`` ``cpSpaceStep`` calls, one read
+of every body's position for all worlds, one pass over the contacts of all worlds) and, with
+an ideal sensor and 4 worlds or more, scanned in one packed kernel call
+(:class:`~formation_env.sensors.lidar.PackedScan`); rewards are one batched computation.
+Other worlds run their env's own step phases. ``make bench`` measures the step against the
+ParallelEnv and against Chipmunk's own ``cpSpaceStep`` of the same worlds (README,
+"Performance").
 
 Version history
 * v0: initial release.
@@ -106,6 +114,9 @@ from gymnasium import spaces
 from formation_env.config import ConfigError, ScenarioConfig, load_config
 from formation_env.env import FormationParallelEnv
 from formation_env.scenario.tasks import REWARDS, StepContext
+from formation_env.sensors.lidar import PackedScan
+from formation_env.sim.batch import AVAILABLE as _BATCH_AVAILABLE
+from formation_env.sim.batch import WorldBatch
 from formation_env.sim.graph import neighbor_sums_flat
 from formation_env.sim.ids import agent_index
 
@@ -253,6 +264,12 @@ class FormationVectorEnv:
         self._acting: list[_Layout | None] = [None] * m  # layout of each world's current agents
         self._reported: list[_Layout | None] = [None] * m  # last step's reported robots
         self._gather: _Gather | None = None
+        #: Per world, the last step count up to which it is quiet (see _split), and its steps.
+        self._quiet_last = np.full(m, -1, dtype=np.int64)
+        self._steps_done = np.zeros(m, dtype=np.int64)
+        self._quiet_batch: tuple[list[int], list[_Layout], WorldBatch, np.ndarray] | None = None
+        self._quiet_packed: tuple[WorldBatch, PackedScan | None] | None = None
+        self._quiet_positions = np.zeros((0, 2))
         self._obs = np.zeros((m, k, rays), np.float32)
         self._done = np.zeros(m, dtype=bool)
         self._seed = seed
@@ -313,10 +330,15 @@ class FormationVectorEnv:
         resetting = self._done.copy() if next_step else np.zeros(m, dtype=bool)
         stepping = np.flatnonzero(~resetting).tolist()
 
+        quiet, busy = self._split(stepping)
         pending = {}
-        for w in stepping:
+        for w in busy:
             pending[w] = self.worlds[w]._advance(commands[w, self._acting[w].slots])
-        readings, positions = self._scan(stepping)
+        origins = self._advance_quiet(quiet, commands) if quiet else {}
+        if quiet and len(quiet) == len(stepping) and self._quiet_scan() is not None:
+            readings, positions = self._scan_quiet(quiet)
+        else:
+            readings, positions = self._scan(stepping, {w: origins[w] for w in quiet} if quiet else None)
 
         k = self.num_slots
         out = self._blank()
@@ -327,6 +349,9 @@ class FormationVectorEnv:
         layouts = []
         rescanned = False
         for w in stepping:
+            if w in origins:  # nothing happened in this world: its layout stands
+                layouts.append(self._acting[w])
+                continue
             env, slots = self.worlds[w], self._slots[w]
             acting, changes = pending[w]
             stepped, left, truncate = env._settle(acting, changes)
@@ -354,6 +379,7 @@ class FormationVectorEnv:
                 self._acting[w] = self._make_layout(w, env.agents)
             else:
                 self._acting[w] = layout
+            self._note_quiet(w)
             ended[w] = not env.agents
         if stepping:
             if rescanned:  # a robot left the world after the scan: its world was scanned again
@@ -499,7 +525,11 @@ class FormationVectorEnv:
         cfg = self.config
         m, k = self.num_worlds, self.num_slots
         slot, row, present = g.flat_slot, g.flat_row, g.present
-        contact = np.concatenate([self.worlds[w].world.contact_flags() for w in worlds])
+        batch = self._quiet_batch
+        if rewards is not None and batch is not None and batch[0] == worlds and batch[2].valid():
+            contact = batch[2].contact_flags()  # every stepped world was quiet: one pass
+        else:
+            contact = np.concatenate([self.worlds[w].world.contact_flags() for w in worlds])
         if g.identity:  # every slot of every world holds its world's row in order: no gather
             out["obs"] = readings.reshape(m, k, -1)
             collision = contact
@@ -510,7 +540,8 @@ class FormationVectorEnv:
         else:
             obs = out["obs"].reshape(m * k, -1)
             obs[slot[present]] = readings[row[present]]
-            obs[slot[~present]] = self._obs.reshape(m * k, -1)[slot[~present]]
+            kept = slot[~present & g.acting]  # left the world: its last observation
+            obs[kept] = self._obs.reshape(m * k, -1)[kept]  # (one that joined and left now: zeros)
             collision = (contact[row] if len(contact) else False) & present
         out["collision"].reshape(-1)[slot] = collision
         out["active"].reshape(-1)[slot] = True
@@ -568,6 +599,7 @@ class FormationVectorEnv:
             None,
         )
         self._gather = None
+        self._note_quiet(w)
         out["events"][w] = list(env.event_log)
         self._done[w] = not env.agents
 
@@ -621,11 +653,100 @@ class FormationVectorEnv:
         np.maximum(commands, -bound, out=commands)
         return commands
 
-    def _scan(self, worlds: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    def _note_quiet(self, w: int) -> None:
+        """After world ``w``'s reset or busy step: up to which step count it stays quiet."""
+        env = self.worlds[w]
+        layout = self._acting[w]
+        self._steps_done[w] = env._steps
+        if (
+            _BATCH_AVAILABLE
+            and layout is not None
+            and layout.acting == len(layout.names) == layout.world_size > 0
+            and layout.batch_rows is env.world._batch_rows
+            and not layout.batch_rows.rotated
+        ):
+            last = min(env.events.last_idle_step(env.world), self.config.world.max_steps - 1)
+        else:
+            last = -1
+        self._quiet_last[w] = last
+
+    def _split(self, stepping: list[int]) -> tuple[list[int], list[int]]:
+        """``(quiet, busy)``: the worlds in which this step can change nothing but the robots'
+        motion (no robot scripted, no event due, not the last step, robot frames parallel to
+        the world's, every robot under policy control: :meth:`_note_quiet`), and the rest.
+        Quiet worlds are stepped together (:meth:`_advance_quiet`); busy ones by their env's
+        own phases."""
+        ok = self._steps_done + 1 <= self._quiet_last
+        if len(stepping) != self.num_worlds:
+            mask = np.zeros(self.num_worlds, dtype=bool)
+            mask[stepping] = True
+            ok &= mask
+        quiet = np.flatnonzero(ok).tolist()
+        if len(quiet) == len(stepping):
+            return quiet, []
+        busy = sorted(set(stepping) - set(quiet))
+        return quiet, busy
+
+    def _advance_quiet(self, worlds: list[int], commands: np.ndarray) -> dict[int, np.ndarray]:
+        """Commands and physics of the quiet worlds at once, as each env's ``_advance`` would
+        do them (:class:`~formation_env.sim.batch.WorldBatch`); returns their robot centres
+        after the step, (n_w, 2) m per world (rows of one fresh array)."""
+        layouts = [self._acting[w] for w in worlds]
+        cached = self._quiet_batch
+        if (
+            cached is None
+            or cached[0] != worlds
+            or not all(a is b for a, b in zip(cached[1], layouts, strict=True))
+            or not cached[2].valid()
+        ):
+            envs = [self.worlds[w] for w in worlds]
+            batch = WorldBatch([env.world for env in envs], [layout.names for layout in layouts])
+            k = self.num_slots
+            flat = np.concatenate([w * k + layout.slots for w, layout in zip(worlds, layouts, strict=True)])
+            cached = self._quiet_batch = (list(worlds), layouts, batch, flat)
+        _, _, batch, flat = cached
+        velocities = commands.reshape(-1, 2)[flat]  # body = world frame here (headings 0)
+        batch.set_commands(velocities)
+        batch.step()
+        starts = batch.starts.tolist()
+        for i, w in enumerate(worlds):
+            env = self.worlds[w]
+            env._commanded = (env.agents, velocities[starts[i] : starts[i + 1]], {})
+            env._steps += 1
+        self._steps_done[worlds] += 1
+        positions = self._quiet_positions = batch.positions()
+        return {w: positions[starts[i] : starts[i + 1]] for i, w in enumerate(worlds)}
+
+    def _quiet_scan(self) -> PackedScan | None:
+        """The packed scan of the current quiet worlds (built on first use; None when the
+        sensor or the worlds do not allow it, or there are too few worlds to batch)."""
+        cached = self._quiet_batch
+        if cached is None or self._lidar is None or len(cached[0]) < _BATCH_SCAN_MIN:
+            return None
+        if self._quiet_packed is None or self._quiet_packed[0] is not cached[2]:
+            geometries = [self.worlds[w].world.geometry() for w in cached[0]]
+            self._quiet_packed = (cached[2], self._lidar.packed(geometries))
+        return self._quiet_packed[1]
+
+    def _scan_quiet(self, worlds: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_scan` of quiet worlds only, from the centres :meth:`_advance_quiet` read."""
+        positions = self._quiet_positions
+        readings = self._quiet_scan().scan(positions)
+        starts = self._quiet_batch[2].starts.tolist()
+        for i, w in enumerate(worlds):
+            lo, hi = starts[i], starts[i + 1]
+            self.worlds[w]._store_rows(readings[lo:hi], positions[lo:hi])
+        return readings, positions
+
+    def _scan(
+        self, worlds: list[int], origins: dict[int, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Scan the given worlds in one batched kernel call (:meth:`Lidar.scan_many`).
 
-        Returns their readings (N, rays) float32 and robot centres (N, 2) m, concatenated in
-        ``worlds`` order; each world's env also keeps its own rows, as its ``_scan`` would.
+        ``origins``: robot centres (n_w, 2) m already read for some worlds (quiet worlds,
+        :meth:`_advance_quiet`). Returns their readings (N, rays) float32 and robot centres
+        (N, 2) m, concatenated in ``worlds`` order; each world's env also keeps its own rows,
+        as its ``_scan`` would.
         """
         if not worlds:
             return np.zeros((0, self.config.lidar.rays), np.float32), np.zeros((0, 2))
@@ -634,7 +755,8 @@ class FormationVectorEnv:
             for env in envs:
                 env._scan()
         else:
-            geometries = [env.world.geometry() for env in envs]
+            known = origins or {}
+            geometries = [env.world.geometry(known.get(w)) for w, env in zip(worlds, envs, strict=True)]
             rows = self._lidar.scan_many(geometries, [env._sensor_rng for env in envs])
             for env, geometry, readings in zip(envs, geometries, rows, strict=True):
                 env._store_scan(geometry, readings)

@@ -14,7 +14,9 @@ Task ``formation`` (:func:`make_rows_env`): :class:`formation_env.integrations.s
 to m/s), then :class:`TimedVecEnv`. ``VecNormalize`` goes on top (:func:`make_normalizer`).
 
 Subprocess workers ignore SIGINT and SIGTERM, so Ctrl-C reaches only the trainer, which
-writes a checkpoint and closes the workers itself.
+writes a checkpoint and closes the workers itself. They run their scans and torch on one
+thread each (the workers share the cores; ``FORMATION_ENV_THREADS`` asks for more scan
+threads), so that ``n_envs`` processes do not oversubscribe the cores.
 
 :func:`probe_spaces` gives the spaces of either without building a world, for the model
 probe of the preflight.
@@ -22,6 +24,7 @@ probe of the preflight.
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -29,6 +32,7 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+import torch
 from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
@@ -36,6 +40,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, TrainConfig, training_seed
 from baselines.learned.evaluation import row_encoder
 from formation_env.integrations.sb3 import SB3VecEnv
+from formation_env.sim.compiled import set_thread_limit
 from formation_env.wrappers import SingleAgentEnv
 from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch, observation_space
 
@@ -65,6 +70,9 @@ class EnvFactory:
         if self.in_worker:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            if not os.environ.get("FORMATION_ENV_THREADS"):
+                set_thread_limit(1)
+            torch.set_num_threads(1)
         return Monitor(FirstResetSeed(SingleAgentEnv(self.task), self.seed), info_keywords=("is_success",))
 
 

@@ -27,13 +27,18 @@ proportional (``noise_rel``) part, quantisation to ``resolution`` (m), range lim
 
 Threads and many worlds
 -----------------------
-The compiled kernel (:mod:`formation_env.sensors.lidar_kernel`) casts the robots of a world
-with 64 robots or more (``lidar_kernel.PARALLEL_MIN_ROBOTS``) on several threads:
-``Lidar(spec, threads=None)`` (the default) uses all cores (``numba.config.NUMBA_NUM_THREADS``,
-which the ``NUMBA_NUM_THREADS`` environment variable caps), ``threads=1`` one; :func:`cast`
-and :func:`cast_many` take ``threads`` too. :func:`cast_many` and :meth:`Lidar.scan_many` scan
-several worlds (e.g. the copies of a vector env) in one compiled call, so that many small
-worlds also use every thread. Results are the same bit for bit for any thread count and as
+The compiled kernel (:mod:`formation_env.sensors.lidar_kernel`) can cast the robots of a call
+with 64 robots or more (``lidar_kernel.PARALLEL_MIN_ROBOTS``) on several threads.
+``Lidar(spec, threads=k)`` uses up to ``k`` (``threads=1``: one), always. ``threads=None``
+(the default) uses threads only where they pay: calls of fewer than :data:`AUTO_MIN_ROBOTS`
+robots run on one thread, and above that the Lidar times its calls on one thread and on all
+(``numba.config.NUMBA_NUM_THREADS``, which the ``NUMBA_NUM_THREADS`` environment variable caps,
+and :func:`~formation_env.sim.compiled.set_thread_limit` or ``FORMATION_ENV_THREADS`` cap for
+the process) and runs the faster (:class:`~formation_env.sim.compiled.ThreadChooser`), so
+a busy machine never makes the default slower than one thread by more than an occasional
+retry. :func:`cast` and :func:`cast_many` take ``threads`` as a count (``None``: all
+cores). :func:`cast_many` and :meth:`Lidar.scan_many` scan several worlds (e.g. the copies
+of a vector env) in one compiled call, so that many small worlds also use every thread. Results are the same bit for bit for any thread count and as
 one call per world: float64 (n_m, rays) distances from :func:`cast_many`, float32 (n_m, rays)
 readings from :meth:`Lidar.scan_many`, each world drawing from its own generator in
 :meth:`Lidar.scan`'s order. Without numba the numpy kernel runs one world after another on one
@@ -48,21 +53,31 @@ from __future__ import annotations
 import functools
 import math
 import os
+import time
 from collections.abc import Sequence
 
 import numpy as np
 
 from formation_env.sensors import lidar_kernel
 from formation_env.sensors.scan import ray_bearings
-from formation_env.sim.compiled import resolve_threads
+from formation_env.sim.compiled import ThreadChooser, resolve_threads
 from formation_env.sim.spatial import pairs_within
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.world import WorldGeometry
 
-__all__ = ["Lidar", "cast", "cast_many", "pymunk_cast", "resolve_backend", "to_readings"]
+__all__ = ["Lidar", "PackedScan", "cast", "cast_many", "pymunk_cast", "resolve_backend", "to_readings"]
 
 #: Candidate pairs are kept up to this much beyond reach (m); the exact test decides.
 _REACH_PAD = 1e-6
+
+#: With ``threads=None``, a scan call of fewer robots (all worlds of the call together) runs
+#: on one thread, and above it :class:`~formation_env.sim.compiled.ThreadChooser` times both
+#: and keeps the faster. Measured on 2 shared cores (``benchmarks/threads.py``, "crossover"
+#: rows, numba's workqueue layer, other processes running): two threads 0.8-0.9x one thread at
+#: 32-64 robots, 1.1x from about 96 to 256, 1.1-1.2x at 1000; on a quiet machine earlier they
+#: broke even at about 64 and won 1.2-1.4x from 96. Above the threshold the gain depends on
+#: what else runs, which is why the choice there is measured, not fixed.
+AUTO_MIN_ROBOTS = 96
 
 #: Widening of each target's angular extent, in rays, so float round-off in the bearing and
 #: half-width never drops a ray that grazes the target (the exact test then decides).
@@ -395,10 +410,11 @@ class Lidar:
         spec: sensor spec shared by all robots.
         backend: kernel of :func:`cast` and :func:`to_readings` (``"auto"``: numba when
             installed; ``"numpy"`` runs nothing compiled).
-        threads: threads of the compiled kernel: ``None`` (default) all cores
-            (``numba.config.NUMBA_NUM_THREADS``), 1 serial; more than there are is capped.
-            Scans are the same bit for bit for any count. Without numba it is validated and
-            ignored.
+        threads: threads of the compiled kernel: an integer ``k``: up to ``k`` (1 serial;
+            more than there are is capped); ``None`` (default): one or all cores
+            (:func:`~formation_env.sim.compiled.thread_limit`) per call, whichever is
+            measured faster (module docstring; :attr:`chooser`). Scans are the same bit for
+            bit for any count. Without numba it is validated and ignored.
 
     Raises:
         ValueError: a bad ``backend``, or ``threads`` not ``None`` or an integer >= 1.
@@ -409,8 +425,26 @@ class Lidar:
     ) -> None:
         self.spec = spec if spec is not None else LidarSpec()
         self.backend = resolve_backend(backend)
-        #: Threads the compiled kernel runs on (validated, capped at the cores numba has).
+        #: Most threads the compiled kernel runs on (validated, capped at the cores numba has).
         self.threads = resolve_threads(threads)
+        #: ``threads=None``: parallel only where measured to win (:class:`ThreadChooser`).
+        self.chooser: ThreadChooser | None = (
+            ThreadChooser(self.threads, AUTO_MIN_ROBOTS)
+            if threads is None and self.threads > 1 and self.backend == "numba"
+            else None
+        )
+
+    def _run(self, robots: int, call):
+        """``call(threads)`` on the thread count for a call of ``robots`` robots (timed for
+        the chooser when ``threads=None``)."""
+        chooser = self.chooser
+        if chooser is None:
+            return call(self.threads)
+        threads = chooser.pick(robots)
+        start = time.perf_counter()
+        out = call(threads)
+        chooser.record(robots, threads, time.perf_counter() - start)
+        return out
 
     def _jitter(self, geometry: WorldGeometry, rng: np.random.Generator | None) -> np.ndarray | None:
         """Bearing jitter (N, rays), rad, drawn from ``rng``; None for a sensor without."""
@@ -422,7 +456,8 @@ class Lidar:
 
     def distances(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Exact float64 (N, rays) distances, ``inf`` for no hit; bearing jitter drawn from ``rng``."""
-        return cast(geometry, self.spec, self._jitter(geometry, rng), self.backend, self.threads)
+        jitter = self._jitter(geometry, rng)
+        return self._run(len(geometry.origins), lambda t: cast(geometry, self.spec, jitter, self.backend, t))
 
     def _fused(self, robots: int) -> bool:
         """Whether ideal readings come straight from the compiled kernel (no float64 pass)."""
@@ -432,9 +467,23 @@ class Lidar:
         cos_b, sin_b = _direction_table(self.spec.rays)
         worlds = _kernel_worlds(geometries, self.spec, [None] * len(geometries))
         readings = (self.spec.range_min, self.spec.no_return)
-        return lidar_kernel.cast_many_compiled(
-            worlds, cos_b, sin_b, self.spec.range_max, _REACH_PAD, self.threads, readings
+        robots = sum(len(g.origins) for g in geometries)
+        return self._run(
+            robots,
+            lambda t: lidar_kernel.cast_many_compiled(
+                worlds, cos_b, sin_b, self.spec.range_max, _REACH_PAD, t, readings
+            ),
         )
+
+    def packed(self, geometries: Sequence[WorldGeometry]) -> PackedScan | None:
+        """A :class:`PackedScan` of these worlds, or None where it does not apply: a sensor
+        that is not ideal, the numpy kernel, or a world whose LIDAR sees more than the robots'
+        masts (visible bodies, static circles: its circle centres are not its origins)."""
+        if not (self.backend == "numba" and self.spec.is_ideal):
+            return None
+        if not all(g.circle_centers is g.origins for g in geometries):
+            return None
+        return PackedScan(self, geometries)
 
     def scan(self, geometry: WorldGeometry, rng: np.random.Generator | None = None) -> np.ndarray:
         """Readings of every robot, float32 (N, rays), rows in ``geometry.origins`` order."""
@@ -475,8 +524,42 @@ class Lidar:
         if len({id(r) for r in shared}) < len(shared):  # draws would interleave differently
             return [self.scan(g, r) for g, r in zip(geometries, rngs, strict=True)]
         jitters = [self._jitter(g, r) for g, r in zip(geometries, rngs, strict=True)]
-        distances = cast_many(geometries, self.spec, jitters, self.backend, self.threads)
+        robots = sum(len(g.origins) for g in geometries)
+        distances = self._run(robots, lambda t: cast_many(geometries, self.spec, jitters, self.backend, t))
         return [to_readings(d, self.spec, r, self.backend) for d, r in zip(distances, rngs, strict=True)]
+
+
+class PackedScan:
+    """Ideal scans of a fixed set of worlds whose robots only move, for :meth:`Lidar.packed`.
+
+    The worlds' static input to the compiled kernel (headings, radii, owners, walls, offsets)
+    is packed once; each :meth:`scan` passes only the new robot centres. Readings equal
+    :meth:`Lidar.scan_many` of the worlds' geometries at those centres bit for bit.
+    """
+
+    def __init__(self, lidar: Lidar, geometries: Sequence[WorldGeometry]) -> None:
+        self.lidar = lidar
+        cos_b, sin_b = _direction_table(lidar.spec.rays)
+        worlds = _kernel_worlds(list(geometries), lidar.spec, [None] * len(geometries))
+        self._packed = list(lidar_kernel.pack_worlds(worlds, cos_b, sin_b))
+        #: (W + 1,) offsets of each world's robots in the rows of :meth:`scan`.
+        self.starts = self._packed[3]
+        self.robots = int(self.starts[-1])
+
+    def scan(self, origins: np.ndarray) -> np.ndarray:
+        """float32 (N, rays) readings of every world's robots at ``origins`` ((N, 2) m, the
+        worlds' robot centres concatenated, in the order the worlds were packed)."""
+        origins = np.ascontiguousarray(origins, dtype=np.float64)
+        if origins.shape != (self.robots, 2):
+            raise ValueError(f"origins: expected shape ({self.robots}, 2), got {origins.shape}")
+        packed = self._packed
+        packed[0] = packed[8] = origins  # every circle is a robot's mast (see Lidar.packed)
+        spec, frozen = self.lidar.spec, tuple(packed)
+        readings = (spec.range_min, spec.no_return)
+        return self.lidar._run(
+            self.robots,
+            lambda t: lidar_kernel.cast_packed(frozen, spec.range_max, _REACH_PAD, t, readings),
+        )
 
 
 def pymunk_cast(world, spec: LidarSpec) -> np.ndarray:

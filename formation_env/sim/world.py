@@ -488,26 +488,29 @@ class World:
         pymunk.batch.get_space_bodies(self.space, field, self._batch)
         return np.frombuffer(self._batch.float_buf(), dtype=np.float64).reshape(-1, 2)
 
-    def positions(self) -> np.ndarray:
-        """Robot centres, world frame m, shape (N, 2), in :attr:`names` order."""
+    def _robot_vectors(self, field: pymunk.batch.BodyFields, getter: str) -> np.ndarray:
+        """One vector of every robot's body, (N, 2) float64 in :attr:`names` order (fresh):
+        per body through Chipmunk's ``getter`` when few, else one batched read."""
         if not self._robots:
             return np.zeros((0, 2))
         rows = self._rows()
         if _chipmunk is not None and len(rows.names) < _BATCH_MIN:  # per body: cheaper when few
-            get = _chipmunk.cpBodyGetPosition
+            get = getattr(_chipmunk, getter)
             flat = []
             for handle in rows.body_handles:
-                p = get(handle)
-                flat.append(p.x)
-                flat.append(p.y)
+                v = get(handle)
+                flat.append(v.x)
+                flat.append(v.y)
             return np.array(flat).reshape(-1, 2)
-        return self._read(pymunk.batch.BodyFields.POSITION)[rows.body]
+        return self._read(field)[rows.body]
+
+    def positions(self) -> np.ndarray:
+        """Robot centres, world frame m, shape (N, 2), in :attr:`names` order."""
+        return self._robot_vectors(pymunk.batch.BodyFields.POSITION, "cpBodyGetPosition")
 
     def velocities(self) -> np.ndarray:
         """Robot velocities, world frame m/s, shape (N, 2), in :attr:`names` order."""
-        if not self._robots:
-            return np.zeros((0, 2))
-        return self._read(pymunk.batch.BodyFields.VELOCITY)[self._rows().body]
+        return self._robot_vectors(pymunk.batch.BodyFields.VELOCITY, "cpBodyGetVelocity")
 
     @property
     def geometry_rotated(self) -> bool:
@@ -545,9 +548,14 @@ class World:
                     touching[order[pos[hit]]] = True
         return touching
 
-    def geometry(self) -> WorldGeometry:
-        """The LIDAR's view of the world now (see :class:`WorldGeometry`)."""
-        origins = self.positions()
+    def geometry(self, origins: np.ndarray | None = None) -> WorldGeometry:
+        """The LIDAR's view of the world now (see :class:`WorldGeometry`).
+
+        ``origins``: the robot centres (N, 2) m, when the caller has just read them (as
+        :meth:`positions` gives them, e.g. from :class:`~formation_env.sim.batch.WorldBatch`).
+        """
+        if origins is None:
+            origins = self.positions()
         radii, owner = self._circle_layout(len(origins))
         centers = [origins, origins] if self.robot_spec.body_visible else [origins]
         if len(self._static_radii):
