@@ -224,6 +224,67 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         self._desired_cache: tuple[tuple[str, ...], np.ndarray] = ((), np.zeros(0))
         self._commanded: tuple[list[str], np.ndarray, dict[str, np.ndarray]] = ([], np.zeros((0, 2)), {})
 
+    def reconfigure(self, config: Any) -> None:
+        """Switch this env to another scenario without building a new one.
+
+        Afterwards the env is what ``FormationParallelEnv(config, ...)`` with this env's other
+        constructor arguments is before its first reset: ``reset(seed=s)`` gives the same
+        episode bit for bit (the learner envs start every episode of a task this way). Only
+        what the config changes is rebuilt: the sensor when its spec differs, the spaces of
+        agents that are new or whose bounds differ (kept ones are reseeded at reset, as fresh
+        ones are), the event engine and the reward function. The episode in progress ends
+        (call :meth:`reset`); an open render window stays open.
+
+        Args:
+            config: a path, shipped name, dict or :class:`ScenarioConfig` (no section keywords).
+
+        Raises:
+            ConfigError: a bad config; ValueError: ``render_rays_of`` is not a robot of the new
+                scenario, or the pymunk reference backend with bearing jitter.
+        """
+        cfg = config if isinstance(config, ScenarioConfig) else load_config(config)
+        possible = cfg.possible_agents()
+        if self.render_rays_of is not None and self.render_rays_of not in possible:
+            raise ValueError(
+                f"render_rays_of: {self.render_rays_of!r} is not a robot of this scenario "
+                f"(possible agents: {', '.join(possible)})"
+            )
+        if self.lidar is None:
+            if cfg.lidar.bearing_std > 0:
+                raise ValueError("lidar_backend 'pymunk' (the reference) does not model bearing jitter")
+        elif self.lidar.spec != cfg.lidar:
+            self.lidar = Lidar(cfg.lidar, backend=self.lidar.backend, threads=self.lidar.threads)
+        args = self._ezpickle_args
+        self._ezpickle_args = (cfg, *args[1:])
+        self._ezpickle_kwargs = {}
+        low, high = min(0.0, cfg.lidar.no_return), max(cfg.lidar.range_max, cfg.lidar.no_return)
+        speed = cfg.robot.max_speed
+        obs_spaces, act_spaces = {}, {}
+        for a in possible:
+            box = self.observation_spaces.get(a)
+            fits = box is not None and box.shape == (cfg.lidar.rays,)
+            fits = fits and box.low[0] == np.float32(low) and box.high[0] == np.float32(high)
+            obs_spaces[a] = box if fits else spaces.Box(low, high, (cfg.lidar.rays,), np.float32)
+            box = self.action_spaces.get(a)
+            fits = box is not None and box.high[0] == np.float32(speed)
+            act_spaces[a] = box if fits else spaces.Box(-speed, speed, (2,), np.float32)
+        self.observation_spaces, self.action_spaces = obs_spaces, act_spaces
+        if self.state_space.shape != (5 * len(possible),):
+            self.state_space = spaces.Box(-np.inf, np.inf, (5 * len(possible),), np.float32)
+        self.config = cfg
+        self.metadata = dict(self.metadata, render_fps=round(1.0 / cfg.world.control_dt))
+        self.possible_agents, self._possible = possible, set(possible)
+        self._reward_fn = REWARDS[cfg.task.name]
+        self.events = EventEngine(cfg)
+        self._seed_sequence = None
+        self.agents, self.world, self.event_log = [], None, []
+        self._last_obs, self._last_truth, self._steps = {}, None, 0
+        self._scan_rows = np.zeros((0, cfg.lidar.rays), np.float32)
+        self._scan_names, self._scans_by_name = [], {}
+        self.collisions, self._agent_row, self._positions = {}, {}, np.zeros((0, 2))
+        self._desired_cache = ((), np.zeros(0))
+        self._commanded = ([], np.zeros((0, 2)), {})
+
     # ------------------------------------------------------------------ PettingZoo API
     def observation_space(self, agent: str) -> spaces.Box:
         """Own scan: ``(rays,)`` float32 in m (see module docstring)."""

@@ -63,7 +63,7 @@ from formation_env.scenario.tasks import (
 )
 from formation_env.wrappers.observation import ObservationHistory, observation_space
 
-__all__ = ["TASK_FOLDER", "SingleAgentEnv", "load_task"]
+__all__ = ["TASK_FOLDER", "SingleAgentEnv", "end_flags", "load_task", "step_info"]
 
 #: Where shipped learner tasks live, under ``configs/``.
 TASK_FOLDER = "train/tasks"
@@ -208,16 +208,11 @@ class SingleAgentEnv(gymnasium.Env):
         world = env.world
         snapshot = self.measures.update(world.names, world.positions(), env.collisions, env.time)
         reward, terms = learner_reward(self.task, snapshot, normalised)
-        if snapshot.succeeded_now:
-            self._success_time = snapshot.time
-        terminated = self._success_time is not None and (
-            snapshot.time - self._success_time >= self.task.success.settle - 1e-9
+        terminated, truncated, self._success_time = end_flags(
+            self.task, snapshot, self._success_time, bool(truncations.get(self.learner, False))
         )
-        if self.task.end_on_collision and snapshot.collided and not snapshot.success:
-            terminated = True
-        truncated = bool(truncations.get(self.learner, False)) and not terminated
         observation = self._history.push(observations[self.learner], normalised)
-        return observation, reward, bool(terminated), truncated, self._info(snapshot, terms)
+        return observation, reward, terminated, truncated, self._info(snapshot, terms)
 
     def render(self):
         """Draw the world of the current episode (see :meth:`FormationParallelEnv.render`)."""
@@ -257,15 +252,34 @@ class SingleAgentEnv(gymnasium.Env):
         return np.clip(arr, -1.0, 1.0)
 
     def _info(self, snapshot: MeasuresSnapshot, terms: dict[str, float]) -> dict[str, Any]:
-        info: dict[str, Any] = snapshot.summary()
-        info.update(
-            time=snapshot.time,
-            collision=snapshot.collided,
-            incumbents=len(self.plan.incumbents),
-            noise_level=self.plan.noise_level,
-            reward_terms=terms,
-        )
-        return info
+        return step_info(self.plan, snapshot, terms)
+
+
+def step_info(plan: EpisodePlan, snapshot: MeasuresSnapshot, terms: dict[str, float]) -> dict[str, Any]:
+    """The info of one reset or step of a learner episode (the module docstring's keys)."""
+    info: dict[str, Any] = snapshot.summary()
+    info.update(
+        time=snapshot.time,
+        collision=snapshot.collided,
+        incumbents=len(plan.incumbents),
+        noise_level=plan.noise_level,
+        reward_terms=terms,
+    )
+    return info
+
+
+def end_flags(
+    task: LearnerTaskConfig, snapshot: MeasuresSnapshot, success_time: float | None, time_out: bool
+) -> tuple[bool, bool, float | None]:
+    """``(terminated, truncated, success_time)`` after a step: success (s, None before) is
+    latched, the episode terminates ``success.settle`` s after it or on a collision when
+    ``end_on_collision``, and is truncated when the env's time ran out (``time_out``) first."""
+    if snapshot.succeeded_now:
+        success_time = snapshot.time
+    terminated = success_time is not None and (snapshot.time - success_time >= task.success.settle - 1e-9)
+    if task.end_on_collision and snapshot.collided and not snapshot.success:
+        terminated = True
+    return bool(terminated), bool(time_out and not terminated), success_time
 
 
 def make_learner_env(task: str, **kwargs: Any) -> Callable[[], SingleAgentEnv]:
