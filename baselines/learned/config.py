@@ -13,6 +13,7 @@ overrides (the CLI's ``--set``) are applied before validation::
     network: {net_arch: [128, 128], activation: tanh}                         # tanh | relu
     n_envs: 1                       # training envs
     vec_env: auto                   # auto (subproc when n_envs > 1) | subproc | dummy
+    num_worlds: 1                   # > 1: one in-process vector env of that many worlds
     normalize: {observations: true, rewards: true, clip_obs: 10.0}           # VecNormalize
     total_timesteps: 1200000        # env steps (summed over the envs)
     seed: 0
@@ -177,6 +178,9 @@ class TrainConfig(StrictModel):
     vec_env: Literal["auto", "subproc", "dummy"] = Field(
         "auto", description="auto: subprocesses when n_envs > 1"
     )
+    num_worlds: Int = Field(
+        1, ge=1, description="worlds of one in-process vector env (LearnerSB3VecEnv); needs n_envs 1"
+    )
     normalize: NormalizeConfig = Field(default_factory=NormalizeConfig, description="VecNormalize")
     total_timesteps: Int = Field(1_000_000, ge=1, description="env steps, summed over the envs")
     seed: Int = Field(0, ge=0, description="seeds the networks, the sampling and the training envs")
@@ -202,6 +206,8 @@ class TrainConfig(StrictModel):
             wrong = [k for k in arch if k not in ("pi", critic)]
             if wrong:
                 problems.append(("network.net_arch", f"{self.algorithm} takes pi and {critic}, got {wrong}"))
+        if self.num_worlds > 1 and self.n_envs > 1:
+            problems.append(("num_worlds", f"{self.num_worlds} worlds need n_envs 1, got {self.n_envs}"))
         if problems:
             raise ConfigProblems(problems)
         return self

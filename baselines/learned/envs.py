@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from baselines.learned.config import TrainConfig, training_seed
 from formation_env.config.learner import LearnerTaskConfig
+from formation_env.integrations.sb3_learner import make_learner_vec_env
 from formation_env.wrappers import SingleAgentEnv
 
 __all__ = ["EnvFactory", "FirstResetSeed", "TimedVecEnv", "make_normalizer", "make_vec_env"]
@@ -99,7 +100,12 @@ def make_vec_env(
     config: TrainConfig, task: LearnerTaskConfig, start_step: int = 0, avoid: Sequence[tuple[int, int]] = ()
 ) -> TimedVecEnv:
     """``config.n_envs`` envs of ``task`` as a :class:`TimedVecEnv` (module docstring), env
-    ``rank`` seeded with ``training_seed(config.seed, rank, start_step, avoid)``."""
+    ``rank`` seeded with ``training_seed(config.seed, rank, start_step, avoid)``; with
+    ``config.num_worlds > 1`` one :class:`LearnerSB3VecEnv` of that many worlds instead, world
+    ``rank`` seeded the same way (the same episodes as that many ``SingleAgentEnv`` ranks)."""
+    if config.num_worlds > 1:  # one process steps every world: LearnerSB3VecEnv
+        seeds = [training_seed(config.seed, rank, start_step, avoid) for rank in range(config.num_worlds)]
+        return TimedVecEnv(make_learner_vec_env(task, config.num_worlds, seeds))
     subproc = config.vec_env_kind == "subproc"
     factories = [
         EnvFactory(task, training_seed(config.seed, rank, start_step, avoid), in_worker=subproc)

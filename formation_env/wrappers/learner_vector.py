@@ -24,8 +24,9 @@ episode seed per reset as ``SingleAgentEnv`` does).
 
 Seeding. ``seed`` (constructor or :meth:`reset`) is an int (one seed per world derived with a
 ``SeedSequence``, :attr:`world_seeds`), a list of M ints (world m gets ``seed[m]``, as
-Gymnasium's vector envs and the training ranks do) or None (fresh entropy); ``reset()``
-without a seed after the first continues every world's generator.
+Gymnasium's vector envs and the training ranks do; a ``None`` entry continues that world) or
+None (fresh entropy at the first reset); ``reset()`` without a seed after the first
+continues every world's generator, as ``SingleAgentEnv.reset()`` does.
 
 One call. Every world is one :class:`~formation_env.env.FormationParallelEnv`, built once and
 switched to each new episode's scenario with :meth:`~FormationParallelEnv.reconfigure` (no env
@@ -102,18 +103,18 @@ class _World:
     """One world's episode state."""
 
     __slots__ = (
-        "env",
-        "rng",
-        "plan",
-        "measures",
-        "history",
-        "success_time",
-        "policy",
-        "episode",
-        "learner_row",
-        "incumbent_rows",
-        "incumbent_ids",
         "desired",
+        "env",
+        "episode",
+        "history",
+        "incumbent_ids",
+        "incumbent_rows",
+        "learner_row",
+        "measures",
+        "plan",
+        "policy",
+        "rng",
+        "success_time",
     )
 
     def __init__(self, history: ObservationHistory) -> None:
@@ -340,9 +341,8 @@ class LearnerVectorEnv:
         seeds = self._world_seeds(seed)
         obs = np.zeros((self.num_worlds, self.observation_space.shape[0]), np.float32)
         infos = []
-        for m, world in enumerate(self._worlds):
-            if seeds is not None or world.rng is None:
-                s = None if seeds is None else seeds[m]
+        for m, (world, s) in enumerate(zip(self._worlds, seeds, strict=True)):
+            if s is not None or world.rng is None:
                 world.rng, _ = seeding.np_random(s)
                 self.world_seeds[m] = s
             obs[m], info = self._start(world)
@@ -478,18 +478,18 @@ class LearnerVectorEnv:
                     f"seed: a list of seeds needs one per world ({self.num_worlds}), got {len(seed)}"
                 )
             for m, s in enumerate(seed):
-                if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
-                    raise ValueError(f"seed[{m}]: must be a non-negative integer, got {s!r}")
+                if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+                    raise ValueError(f"seed[{m}]: must be a non-negative integer or None, got {s!r}")
             return
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed: must be a non-negative integer, a list of them, or None, got {seed!r}")
 
-    def _world_seeds(self, seed: Any) -> list[int] | None:
-        """One seed per world, or None (fresh entropy at the first reset, else continue)."""
+    def _world_seeds(self, seed: Any) -> list[int | None]:
+        """One seed per world; None for a world: fresh entropy at its first reset, else continue."""
         if seed is None:
-            return None
+            return [None] * self.num_worlds
         if isinstance(seed, (list, tuple, np.ndarray)):
-            return [int(s) for s in seed]
+            return [None if s is None else int(s) for s in seed]
         state = np.random.SeedSequence(int(seed)).generate_state(self.num_worlds, dtype=np.uint64)
         return [int(s) for s in state]
 
