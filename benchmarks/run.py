@@ -4,7 +4,8 @@ Usage: ``python -m benchmarks.run [--out benchmarks/results.json] [--quick]``
 
 Sections: world + LIDAR scans, ``env.step``, VMAS as an optional reference (skipped with a note
 without the ``bench`` extra), the compiled kernel's ray-disc tests/s against the core's limit,
-and the vector env (skipped while ``formation_env.vector`` does not exist). ``--quick`` keeps
+the vector env (skipped while ``formation_env.vector`` does not exist), the SB3 adapter, and
+the learner env (``SingleAgentEnv`` vs ``LearnerVectorEnv``, PPO on each). ``--quick`` keeps
 each section to about 20 s.
 
 Shared machines drift in speed from hour to hour, so besides raw throughputs the
@@ -25,6 +26,7 @@ import numpy as np
 from benchmarks import (
     env_step,
     kernel_throughput,
+    learner_env,
     sb3_adapter,
     threads,
     vector_env,
@@ -159,6 +161,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(_table(results["sb3_adapter"]))
     _took(results, "sb3_adapter")
+
+    learner = _section(
+        results,
+        "learner_env",
+        "learner env: SingleAgentEnv vs LearnerVectorEnv on join_near (one core), and PPO on each",
+        lambda: learner_env.run(quick=args.quick),
+    )
+    print(_table(learner["steps"]))
+    print()
+    print(_table(learner["training"]))
+    _took(results, "learner_env")
 
     write_json_atomic(args.out, results)
     print(f"\nwritten {args.out}")
