@@ -32,7 +32,9 @@ One call. Every world is one :class:`~formation_env.env.FormationParallelEnv`, b
 switched to each new episode's scenario with :meth:`~FormationParallelEnv.reconfigure` (no env
 is rebuilt per reset). A step is: the incumbents of all worlds acted on in one call, commands
 and physics per world, one compiled LIDAR cast over all worlds (each world keeps its drawn
-sensor noise), then the measures, reward and observation of each learner.
+sensor noise), then the ground-truth measures of all learners at once
+(:class:`~formation_env.scenario.tasks.learner_batch.BatchMeasures`), and each learner's
+reward and observation.
 
 Incumbents (``others``). ``None``: the task's ``others`` policy through the registry
 (:func:`formation_env.policies.make_policy`). A policy with ``act_batch(scans (M, K, rays),
@@ -65,7 +67,8 @@ from formation_env.config import ConfigError
 from formation_env.config.learner import LearnerTaskConfig
 from formation_env.env import FormationParallelEnv
 from formation_env.policies import make_policy
-from formation_env.scenario.tasks import EpisodePlan, LearnerMeasures, draw_episode, learner_reward
+from formation_env.scenario.tasks import EpisodePlan, draw_episode, learner_reward
+from formation_env.scenario.tasks.learner_batch import BatchMeasures
 from formation_env.sensors.lidar import cast_many, to_readings
 from formation_env.sim.ids import agent_index
 from formation_env.wrappers.observation import ObservationHistory
@@ -110,7 +113,6 @@ class _World:
         "incumbent_ids",
         "incumbent_rows",
         "learner_row",
-        "measures",
         "plan",
         "policy",
         "rng",
@@ -121,7 +123,6 @@ class _World:
         self.env: FormationParallelEnv | None = None
         self.rng: np.random.Generator | None = None
         self.plan: EpisodePlan | None = None
-        self.measures: LearnerMeasures | None = None
         self.history = history
         self.success_time: float | None = None
         self.policy: Any = None
@@ -302,6 +303,7 @@ class LearnerVectorEnv:
             )
             for _ in range(self.num_worlds)
         ]
+        self._measures = BatchMeasures(self.task, self.num_worlds)
         self._incumbents = _Incumbents(self.task, others, self.num_worlds, int(self.task.incumbents[1]))
         self._has_reset = False
         #: The seed each world was last seeded with (None: fresh entropy or not yet reset).
@@ -345,7 +347,7 @@ class LearnerVectorEnv:
             if s is not None or world.rng is None:
                 world.rng, _ = seeding.np_random(s)
                 self.world_seeds[m] = s
-            obs[m], info = self._start(world)
+            obs[m], info = self._start(world, m)
             infos.append(info)
         self._has_reset = True
         return obs, infos
@@ -388,22 +390,27 @@ class LearnerVectorEnv:
         terminated = np.zeros(m_count, dtype=bool)
         truncated = np.zeros(m_count, dtype=bool)
         infos = []
+        time_out = []
         for m, (world, (acting, changes)) in enumerate(zip(worlds, pending, strict=True)):
             env = world.env
-            stepped, left, time_out = env._settle(acting, changes)
-            env.agents = [] if time_out else [a for a in stepped if a not in left]
+            stepped, left, out_of_time = env._settle(acting, changes)
+            env.agents = [] if out_of_time else [a for a in stepped if a not in left]
             env._agent_row = {a: k for k, a in enumerate(env.agents)}
-            names = env.world.names
-            if len(names) != len(world.incumbent_rows) + 1:
+            if len(env.world) != len(world.incumbent_rows) + 1:
                 raise RuntimeError(f"world {m}: robots joined or left a learner episode")
-            snapshot = world.measures.update(names, env.world.positions(), env._collisions(), env.time)
+            time_out.append(out_of_time)
+        positions = np.concatenate([w.env.world.positions() for w in worlds])
+        collided = np.array([bool(w.env.world.contact_flags()[w.learner_row]) for w in worlds])
+        times = np.array([w.env.time for w in worlds])
+        snapshots = self._measures.update(positions, collided, times)
+        for m, (world, snapshot) in enumerate(zip(worlds, snapshots, strict=True)):
             reward, terms = learner_reward(self.task, snapshot, normalised[m])
-            term, trunc, world.success_time = end_flags(self.task, snapshot, world.success_time, time_out)
-            observation = world.history.push(env._scan_rows[world.learner_row], normalised[m])
+            term, trunc, world.success_time = end_flags(self.task, snapshot, world.success_time, time_out[m])
+            observation = world.history.push(world.env._scan_rows[world.learner_row], normalised[m])
             info = step_info(world.plan, snapshot, terms)
             if term or trunc:
                 info["final_observation"] = observation
-                observation, info["reset_info"] = self._start(world)
+                observation, info["reset_info"] = self._start(world, m)
             obs[m], rewards[m], terminated[m], truncated[m] = observation, reward, term, trunc
             infos.append(info)
         return obs, rewards, terminated, truncated, infos
@@ -415,7 +422,7 @@ class LearnerVectorEnv:
                 world.env.close()
 
     # ------------------------------------------------------------------ internals
-    def _start(self, world: _World) -> tuple[np.ndarray, dict[str, Any]]:
+    def _start(self, world: _World, m: int) -> tuple[np.ndarray, dict[str, Any]]:
         """Draw and start ``world``'s next episode (as ``SingleAgentEnv.reset``)."""
         episode_seed = int(world.rng.integers(2**63 - 1))
         plan = world.plan = draw_episode(self.task, np.random.default_rng(episode_seed))
@@ -438,8 +445,7 @@ class LearnerVectorEnv:
             raise RuntimeError("a learner episode must start with the learner and its incumbents only")
         self._incumbents.start(world, episode_seed)
         world.success_time = None
-        world.measures = LearnerMeasures(plan, self.task)
-        snapshot = world.measures.reset(names, env.world.positions(), env.collisions, env.time)
+        snapshot = self._measures.start(m, plan, names, env.world.positions(), env.collisions, env.time)
         observation = world.history.reset(env._scan_rows[world.learner_row])
         return observation, step_info(plan, snapshot, {})
 
