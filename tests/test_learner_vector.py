@@ -69,6 +69,7 @@ def test_each_world_is_a_single_agent_env_over_episodes(task: str) -> None:
     ends = _compare(vector, singles, seeds, steps=40)
     assert ends >= 6  # every world ended at least two episodes (autoresets covered)
     assert vector.world_seeds == seeds
+    assert vector.batched_incumbents  # the thesis controller: one act_batch call for all worlds
 
 
 def test_int_seed_gives_each_world_its_own_seed() -> None:
