@@ -1,7 +1,9 @@
 """The learner env: ``SingleAgentEnv`` beside ``LearnerVectorEnv``, and PPO on each (``make bench``).
 
 Steps. Learner steps/s on ``join_near`` (thesis incumbents, episodes drawn as in training,
-autoresets included): ``SingleAgentEnv`` (one step, ``reset()`` when an episode ends) against
+autoresets included): ``SingleAgentEnv`` (one step, ``reset()`` when an episode ends), both
+as today (:func:`todays_incumbents`: the per-agent numpy controller) and with the batched
+thesis controller behind its dict ``act``, against
 :class:`~formation_env.wrappers.learner_vector.LearnerVectorEnv` at M = 1, 16, 64 (M learner
 steps per call), in the same interleaved rounds, one core (the vector env's cast on one
 thread). The same pair with ``zero`` incumbents shows what the envs cost without the
@@ -9,7 +11,8 @@ incumbents' controller.
 
 Training. PPO as ``configs/train/join_near.yaml`` sets it up (objects encoding, [128, 128]
 tanh, VecNormalize, one torch thread) for a fixed number of samples on each of: a
-``DummyVecEnv`` of one ``SingleAgentEnv`` (``n_steps`` 2048, today's config) and one
+``DummyVecEnv`` of one ``SingleAgentEnv`` (``n_steps`` 2048, today's config; with today's
+incumbents and with the batched controller's) and one
 ``LearnerSB3VecEnv`` of 16 worlds (``n_steps`` 128: the same 2048 samples per rollout);
 samples/s and the share of wall time spent in the envs (:class:`baselines.learned.envs.TimedVecEnv`).
 Time-boxed: ``--quick`` trains 4096 samples each, the full run 20480.
@@ -31,10 +34,24 @@ TRAIN_SAMPLES = (20480, 4096)
 TRAIN_OVERRIDES = ("observation.encoding=objects",)
 
 
+def todays_incumbents(env):
+    """The incumbents as today's ``SingleAgentEnv`` runs them (before the batched controller):
+    the per-agent numpy controller (``ReferenceThesisController``), built per episode after
+    the registry lookup ``make_policy`` costs (two entry-point scans)."""
+    from baselines.thesis import ReferenceThesisController
+    from formation_env.policies import make_policy
+
+    make_policy("zero", env)
+    return ReferenceThesisController.from_env(env)
+
+
 def _single_case(others: str):
     from formation_env.wrappers import SingleAgentEnv
 
-    env = SingleAgentEnv(TASK, overrides=[f"others.name={others}"])
+    if others == "today":
+        env = SingleAgentEnv(TASK, others=todays_incumbents)
+    else:
+        env = SingleAgentEnv(TASK, overrides=[f"others.name={others}"])
     env.reset(seed=0)
     rng = np.random.default_rng(0)
 
@@ -62,30 +79,29 @@ def measure_steps(quick: bool = False) -> list[dict]:
     rows = []
     for others in ("thesis", "zero"):
         cases = {"single": _single_case(others)}
+        if others == "thesis":
+            cases["today"] = _single_case("today")
         for m in WORLDS:
             cases[f"vector_{m}"] = _vector_case(m, others)
-        med = interleaved_medians(cases, rounds=3 if quick else 5, min_seconds=0.3 if quick else 1.0)
-        reference = 1.0 / med["single"]
-        rows.append(
-            {
+        med = interleaved_medians(cases, rounds=3 if quick else 5, min_seconds=0.5 if quick else 2.0)
+        single = 1.0 / med["single"]
+        today = 1.0 / med["today"] if "today" in med else None
+        named = [("SingleAgentEnv", 1, single)] + [
+            ("LearnerVectorEnv", m, m / med[f"vector_{m}"]) for m in WORLDS
+        ]
+        if today is not None:
+            named.insert(0, ("SingleAgentEnv, today's per-agent controller", 1, today))
+        for env, worlds, rate in named:
+            out = {
                 "incumbents": others,
-                "env": "SingleAgentEnv",
-                "worlds": 1,
-                "steps_per_s": reference,
-                "vs_single": 1.0,
+                "env": env,
+                "worlds": worlds,
+                "steps_per_s": rate,
+                "vs_single": rate / single,
             }
-        )
-        for m in WORLDS:
-            rate = m / med[f"vector_{m}"]
-            rows.append(
-                {
-                    "incumbents": others,
-                    "env": "LearnerVectorEnv",
-                    "worlds": m,
-                    "steps_per_s": rate,
-                    "vs_single": rate / reference,
-                }
-            )
+            if today is not None:
+                out["vs_today"] = rate / today
+            rows.append(out)
     return rows
 
 
@@ -129,18 +145,23 @@ def measure_training(quick: bool = False) -> list[dict]:
     from formation_env.wrappers import SingleAgentEnv
 
     samples = TRAIN_SAMPLES[1 if quick else 0]
-    single = DummyVecEnv(
-        [
-            lambda: Monitor(
-                FirstResetSeed(SingleAgentEnv(TASK, overrides=TRAIN_OVERRIDES), 0),
-                info_keywords=("is_success",),
-            )
-        ]
-    )
-    rows = [{"env": "DummyVecEnv(SingleAgentEnv)", "worlds": 1, **_train(single, 2048, samples)}]
+
+    def single(others: object) -> DummyVecEnv:
+        env = SingleAgentEnv(TASK, others=others, overrides=TRAIN_OVERRIDES)
+        return DummyVecEnv([lambda: Monitor(FirstResetSeed(env, 0), info_keywords=("is_success",))])
+
+    rows = [
+        {
+            "env": "DummyVecEnv(SingleAgentEnv) today",
+            "worlds": 1,
+            **_train(single(todays_incumbents), 2048, samples),
+        },
+        {"env": "DummyVecEnv(SingleAgentEnv)", "worlds": 1, **_train(single(None), 2048, samples)},
+    ]
     vector = make_learner_vec_env(TASK, 16, list(range(16)), overrides=TRAIN_OVERRIDES, num_threads=1)
     rows.append({"env": "LearnerSB3VecEnv", "worlds": 16, **_train(vector, 128, samples)})
-    rows[1]["vs_single"] = rows[1]["samples_per_s"] / rows[0]["samples_per_s"]
+    for r in rows:
+        r["vs_today"] = r["samples_per_s"] / rows[0]["samples_per_s"]
     return rows
 
 

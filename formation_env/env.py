@@ -249,12 +249,11 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
                 f"render_rays_of: {self.render_rays_of!r} is not a robot of this scenario "
                 f"(possible agents: {', '.join(possible)})"
             )
-        if self.lidar is None:
-            if cfg.lidar.bearing_std > 0:
-                raise ValueError("lidar_backend 'pymunk' (the reference) does not model bearing jitter")
-        elif self.lidar.spec != cfg.lidar:
-            self.lidar = Lidar(cfg.lidar, backend=self.lidar.backend, threads=self.lidar.threads)
-        args = self._ezpickle_args
+        if self.lidar is None and cfg.lidar.bearing_std > 0:
+            raise ValueError("lidar_backend 'pymunk' (the reference) does not model bearing jitter")
+        args = self._ezpickle_args  # the constructor's (config, render_mode, lean_infos, backend, ...)
+        if self.lidar is not None and self.lidar.spec != cfg.lidar:
+            self.lidar = Lidar(cfg.lidar, backend=args[3], threads=args[5])
         self._ezpickle_args = (cfg, *args[1:])
         self._ezpickle_kwargs = {}
         low, high = min(0.0, cfg.lidar.no_return), max(cfg.lidar.range_max, cfg.lidar.no_return)
