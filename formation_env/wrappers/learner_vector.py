@@ -404,7 +404,7 @@ class LearnerVectorEnv:
             if len(env.world) != len(world.incumbent_rows) + 1:
                 raise RuntimeError(f"world {m}: robots joined or left a learner episode")
             time_out.append(out_of_time)
-        positions = np.concatenate([w.env.world.positions() for w in worlds])
+        positions = np.concatenate([w.env._positions for w in worlds])  # the scan's centres: now
         collided = np.array([bool(w.env.world.contact_flags()[w.learner_row]) for w in worlds])
         times = np.array([w.env.time for w in worlds])
         snapshots = self._measures.update(positions, collided, times)
