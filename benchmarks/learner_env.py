@@ -1,13 +1,14 @@
 """The learner env: ``SingleAgentEnv`` beside ``LearnerVectorEnv``, and PPO on each (``make bench``).
 
-Steps. Learner steps/s on ``join_near`` (thesis incumbents, episodes drawn as in training,
-autoresets included): ``SingleAgentEnv`` (one step, ``reset()`` when an episode ends), both
-as today (:func:`todays_incumbents`: the per-agent numpy controller) and with the batched
-thesis controller behind its dict ``act``, against
-:class:`~formation_env.wrappers.learner_vector.LearnerVectorEnv` at M = 1, 16, 64 (M learner
-steps per call), in the same interleaved rounds, one core (the vector env's cast on one
-thread). The same pair with ``zero`` incumbents shows what the envs cost without the
-incumbents' controller.
+Steps. Learner steps/s on ``join_near`` (thesis incumbents, episodes drawn as in training):
+the same 16 episodes (seeds 1000-1015, 200 steps each, the same random actions; 64 episodes
+for M = 64) through ``SingleAgentEnv`` (one step at a time, resets included), both as today
+(:func:`todays_incumbents`: the per-agent numpy controller) and with the batched thesis
+controller behind its dict ``act``, and through
+:class:`~formation_env.wrappers.learner_vector.LearnerVectorEnv` at M = 1, 16, 64 (the
+episodes M at a time, M learner steps per call), in interleaved rounds (medians), one core
+(the vector env's cast on one thread). The same with ``zero`` incumbents shows what the envs
+cost without the incumbents' controller.
 
 Training. PPO as ``configs/train/join_near.yaml`` sets it up (objects encoding, [128, 128]
 tanh, VecNormalize, one torch thread) for a fixed number of samples on each of: a
@@ -20,16 +21,19 @@ Time-boxed: ``--quick`` trains 4096 samples each, the full run 20480.
 
 from __future__ import annotations
 
+import statistics
 import time
 
 import numpy as np
-
-from benchmarks.timing import interleaved_medians
 
 TASK = "join_near"
 WORLDS = (1, 16, 64)
 #: Samples per PPO measurement (full run, --quick).
 TRAIN_SAMPLES = (20480, 4096)
+#: Steps of each workload episode (the task's 20 s at 0.1 s: a whole episode unless it
+#: succeeds), and the first episode seed.
+EPISODE_STEPS = 200
+SEED0 = 1000
 #: The train config's overrides of the task (configs/train/join_near.yaml).
 TRAIN_OVERRIDES = ("observation.encoding=objects",)
 
@@ -45,49 +49,85 @@ def todays_incumbents(env):
     return ReferenceThesisController.from_env(env)
 
 
-def _single_case(others: str):
+def _episodes(seeds: list[int], steps: int) -> np.ndarray:
+    """The learner actions of the workload: (episodes, steps, 2) float32 in [-1, 1]."""
+    return np.random.default_rng(0).uniform(-1, 1, (len(seeds), steps, 2)).astype(np.float32)
+
+
+def _single_case(others: str, seeds: list[int], steps: int):
+    """Run the workload's episodes one after another; returns the learner steps taken."""
     from formation_env.wrappers import SingleAgentEnv
 
     if others == "today":
         env = SingleAgentEnv(TASK, others=todays_incumbents)
     else:
         env = SingleAgentEnv(TASK, overrides=[f"others.name={others}"])
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
+    actions = _episodes(seeds, steps)
 
-    def step() -> None:
-        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        if terminated or truncated:
-            env.reset()
+    def run() -> int:
+        for k, seed in enumerate(seeds):
+            env.reset(seed=seed)
+            for t in range(steps):
+                _, _, terminated, truncated, _ = env.step(actions[k, t])
+                if terminated or truncated:
+                    env.reset()
+        return len(seeds) * steps
 
-    return step
+    return run
 
 
-def _vector_case(worlds: int, others: str):
+def _vector_case(worlds: int, others: str, seeds: list[int], steps: int):
+    """The same episodes ``worlds`` at a time (world m of chunk c: episode c * worlds + m)."""
     from formation_env.wrappers.learner_vector import LearnerVectorEnv
 
-    env = LearnerVectorEnv(
-        TASK, num_worlds=worlds, seed=0, num_threads=1, overrides=[f"others.name={others}"]
-    )
-    env.reset()
-    rng = np.random.default_rng(0)
-    return lambda: env.step(rng.uniform(-1, 1, (worlds, 2)).astype(np.float32))
+    env = LearnerVectorEnv(TASK, num_worlds=worlds, num_threads=1, overrides=[f"others.name={others}"])
+    actions = _episodes(seeds, steps)
+
+    def run() -> int:
+        for c in range(0, len(seeds), worlds):
+            env.reset(seed=seeds[c : c + worlds])
+            for t in range(steps):
+                env.step(actions[c : c + worlds, t])
+        return len(seeds) * steps
+
+    return run
+
+
+def _medians(cases: dict, rounds: int) -> dict[str, float]:
+    """Median learner steps/s of each case over interleaved rounds (one warm-up call each)."""
+    samples: dict[str, list[float]] = {name: [] for name in cases}
+    for _ in range(rounds):
+        for name, run in cases.items():
+            start = time.perf_counter()
+            steps = run()
+            samples[name].append(steps / (time.perf_counter() - start))
+    return {name: statistics.median(values) for name, values in samples.items()}
 
 
 def measure_steps(quick: bool = False) -> list[dict]:
-    """One row per (incumbents, env): learner steps/s and the ratio to ``SingleAgentEnv``."""
+    """One row per (incumbents, env): learner steps/s and the ratios to ``SingleAgentEnv``.
+
+    Every env runs the same episodes (seeds ``SEED0 ..``; 16, or 64 for M = 64) for ``steps``
+    steps each with the same actions, so that formation sizes (3-7 incumbents, the controller's
+    cost grows with them) and resets weigh the same in every case.
+    """
+    steps = 30 if quick else EPISODE_STEPS
     rows = []
     for others in ("thesis", "zero"):
-        cases = {"single": _single_case(others)}
+        seeds16 = list(range(SEED0, SEED0 + 16))
+        seeds64 = list(range(SEED0, SEED0 + 64))
+        cases = {"single": _single_case(others, seeds16, steps)}
         if others == "thesis":
-            cases["today"] = _single_case("today")
+            cases["today"] = _single_case("today", seeds16, steps)
         for m in WORLDS:
-            cases[f"vector_{m}"] = _vector_case(m, others)
-        med = interleaved_medians(cases, rounds=3 if quick else 5, min_seconds=0.5 if quick else 2.0)
-        single = 1.0 / med["single"]
-        today = 1.0 / med["today"] if "today" in med else None
+            cases[f"vector_{m}"] = _vector_case(m, others, seeds64 if m == 64 else seeds16, steps)
+        for run in cases.values():  # warm-up: compile, caches
+            run()
+        med = _medians(cases, rounds=2 if quick else 3)
+        single = med["single"]
+        today = med.get("today")
         named = [("SingleAgentEnv", 1, single)] + [
-            ("LearnerVectorEnv", m, m / med[f"vector_{m}"]) for m in WORLDS
+            ("LearnerVectorEnv", m, med[f"vector_{m}"]) for m in WORLDS
         ]
         if today is not None:
             named.insert(0, ("SingleAgentEnv, today's per-agent controller", 1, today))
