@@ -72,6 +72,15 @@ def test_each_world_is_a_single_agent_env_over_episodes(task: str) -> None:
     assert vector.batched_incumbents  # the thesis controller: one act_batch call for all worlds
 
 
+def test_objects_encoding_and_history_are_the_single_agent_envs() -> None:
+    overrides = [*SHORT, "observation.encoding=objects", "observation.history=3"]
+    seeds = [8, 9]
+    vector = LearnerVectorEnv("join_near", num_worlds=2, seed=seeds, overrides=overrides)
+    singles = [SingleAgentEnv("join_near", overrides=overrides) for _ in seeds]
+    assert vector.observation_space.shape == (3 * 18 + 2,)
+    assert _compare(vector, singles, seeds, steps=20) >= 2
+
+
 def test_int_seed_gives_each_world_its_own_seed() -> None:
     vector = LearnerVectorEnv("join_near", num_worlds=2, seed=7, overrides=SHORT)
     vector.reset()

@@ -121,16 +121,19 @@ def _encode_batch_impl(scans, objects, no_return, cos_b, sin_b, max_gap, max_jum
         groups = g + 1
         first = np.float64(scans[r, hits[0]])
         last = np.float64(scans[r, hits[k - 1]])
+        tail = 0  # summing starts at hits[tail]: the last run's first hit when it joins the first
         if groups > 1 and hits[0] + rays - hits[k - 1] <= max_gap and abs(first - last) < max_jump:
-            for j in range(k):  # the last run joins the first; the others keep their order
-                if group[j] == groups - 1:
-                    group[j] = 0
+            while group[tail] != groups - 1:
+                tail += 1
+            for j in range(tail, k):  # the last run joins the first; the others keep their order
+                group[j] = 0
             groups -= 1
         for q in range(groups):
             sx[q] = 0.0
             sy[q] = 0.0
             cnt[q] = 0
-        for j in range(k):
+        for jj in range(k):  # in numpy's order: a joined last run, then the runs from index 0
+            j = tail + jj if tail + jj < k else tail + jj - k
             rng = np.float64(scans[r, hits[j]])
             q = group[j]
             sx[q] += rng * cos_b[hits[j]]
@@ -154,9 +157,10 @@ _encode_batch = maybe_jit(_encode_batch_impl) if AVAILABLE else None
 def encode_objects_batch(scans: np.ndarray, objects: int, no_return: float = 0.0) -> np.ndarray:
     """:func:`encode_objects` of every row of ``scans`` ((n, rays), m): (n, 3 * objects) float32.
 
-    Compiled when numba is installed (the vector env's rows are encoded this way in training);
-    equal to the row-by-row function to float32 rounding (per-object means are summed in
-    another order than numpy's). Without numba it is that function, row by row.
+    Compiled when numba is installed (the vector envs' rows are encoded this way in training);
+    equal to the row-by-row function bit for bit (each object's hit points are summed in the
+    order numpy's mean sums them, a run across index 0 from its end). Without numba it is that
+    function, row by row.
     """
     scans = np.ascontiguousarray(scans, dtype=np.float32)
     out = np.zeros((len(scans), 3 * objects), np.float32)
@@ -232,7 +236,10 @@ class ObservationHistory:
     def reset(self, scan: np.ndarray) -> np.ndarray:
         """Fill every history slot with the frame of ``scan`` (m, ``(rays,)``), zero the action;
         returns a copy."""
-        frame = self._encode(scan)
+        return self.reset_frame(self._encode(scan))
+
+    def reset_frame(self, frame: np.ndarray) -> np.ndarray:
+        """:meth:`reset` from a frame already encoded (``(frame,)`` float32)."""
         self._buffer[: self.history * self.frame] = np.tile(frame, self.history)
         if self.last_action:
             self._buffer[-2:] = 0.0
@@ -241,7 +248,11 @@ class ObservationHistory:
     def push(self, scan: np.ndarray, action: np.ndarray | None = None) -> np.ndarray:
         """Append the frame of ``scan`` (dropping the oldest) and record ``action`` (normalised
         ``(2,)``); returns a copy of the observation."""
-        frame = self._encode(scan)
+        return self.push_frame(self._encode(scan), action)
+
+    def push_frame(self, frame: np.ndarray, action: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`push` of a frame already encoded (``(frame,)`` float32, e.g. a row of
+        :func:`encode_objects_batch`)."""
         n, f = self.history * self.frame, self.frame
         if self.history > 1:
             self._buffer[: n - f] = self._buffer[f:n]
