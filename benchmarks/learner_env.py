@@ -1,14 +1,14 @@
 """The learner env: ``SingleAgentEnv`` beside ``LearnerVectorEnv``, and PPO on each (``make bench``).
 
-Steps. Learner steps/s on ``join_near`` (thesis incumbents, episodes drawn as in training):
-the same 16 episodes (seeds 1000-1015, 200 steps each, the same random actions; 64 episodes
-for M = 64) through ``SingleAgentEnv`` (one step at a time, resets included), both as today
-(:func:`todays_incumbents`: the per-agent numpy controller) and with the batched thesis
-controller behind its dict ``act``, and through
-:class:`~formation_env.wrappers.learner_vector.LearnerVectorEnv` at M = 1, 16, 64 (the
-episodes M at a time, M learner steps per call), in interleaved rounds (medians), one core
-(the vector env's cast on one thread). The same with ``zero`` incumbents shows what the envs
-cost without the incumbents' controller.
+Steps. Learner steps/s on ``join_near`` (thesis incumbents, episodes drawn as in training),
+every case on the same episodes (seeds 1000-1015, 64 for M = 64; 200 steps, the task's 20 s;
+the same random actions): 16 ``SingleAgentEnv`` one after another as a ``DummyVecEnv`` steps
+them, both as today (:func:`todays_incumbents`: the per-agent numpy controller) and with the
+batched thesis controller behind its dict ``act``, and
+:class:`~formation_env.wrappers.learner_vector.LearnerVectorEnv` at M = 1, 16, 64, one core
+(the cast on one thread). The cases advance tick by tick, interleaved (:func:`_workload`), so
+load drift on a shared machine falls on all of them alike. The same with ``zero`` incumbents
+shows what the envs cost without the incumbents' controller.
 
 Training. PPO as ``configs/train/join_near.yaml`` sets it up (objects encoding, [128, 128]
 tanh, VecNormalize, one torch thread) for a fixed number of samples on each of: a
@@ -21,7 +21,6 @@ Time-boxed: ``--quick`` trains 4096 samples each, the full run 20480.
 
 from __future__ import annotations
 
-import statistics
 import time
 
 import numpy as np
@@ -49,98 +48,107 @@ def todays_incumbents(env):
     return ReferenceThesisController.from_env(env)
 
 
-def _episodes(seeds: list[int], steps: int) -> np.ndarray:
-    """The learner actions of the workload: (episodes, steps, 2) float32 in [-1, 1]."""
-    return np.random.default_rng(0).uniform(-1, 1, (len(seeds), steps, 2)).astype(np.float32)
-
-
-def _single_case(others: str, seeds: list[int], steps: int):
-    """Run the workload's episodes one after another; returns the learner steps taken."""
+def _single_envs(others: str, seeds: list[int]):
+    """One ``SingleAgentEnv`` per episode of the workload, as a ``DummyVecEnv`` holds them."""
     from formation_env.wrappers import SingleAgentEnv
 
     if others == "today":
-        env = SingleAgentEnv(TASK, others=todays_incumbents)
+        envs = [SingleAgentEnv(TASK, others=todays_incumbents) for _ in seeds]
     else:
-        env = SingleAgentEnv(TASK, overrides=[f"others.name={others}"])
-    actions = _episodes(seeds, steps)
+        envs = [SingleAgentEnv(TASK, overrides=[f"others.name={others}"]) for _ in seeds]
 
-    def run() -> int:
-        for k, seed in enumerate(seeds):
+    def reset() -> None:
+        for env, seed in zip(envs, seeds, strict=True):
             env.reset(seed=seed)
-            for t in range(steps):
-                _, _, terminated, truncated, _ = env.step(actions[k, t])
-                if terminated or truncated:
-                    env.reset()
-        return len(seeds) * steps
 
-    return run
+    def step(actions: np.ndarray) -> None:
+        for env, action in zip(envs, actions, strict=True):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+
+    return reset, step
 
 
-def _vector_case(worlds: int, others: str, seeds: list[int], steps: int):
-    """The same episodes ``worlds`` at a time (world m of chunk c: episode c * worlds + m)."""
+def _vector_envs(worlds: int, others: str, seeds: list[int]):
+    """``LearnerVectorEnv``s of ``worlds`` worlds covering the workload's episodes."""
     from formation_env.wrappers.learner_vector import LearnerVectorEnv
 
-    env = LearnerVectorEnv(TASK, num_worlds=worlds, num_threads=1, overrides=[f"others.name={others}"])
-    actions = _episodes(seeds, steps)
+    chunks = [seeds[c : c + worlds] for c in range(0, len(seeds), worlds)]
+    envs = [
+        LearnerVectorEnv(TASK, num_worlds=worlds, num_threads=1, overrides=[f"others.name={others}"])
+        for _ in chunks
+    ]
 
-    def run() -> int:
-        for c in range(0, len(seeds), worlds):
-            env.reset(seed=seeds[c : c + worlds])
-            for t in range(steps):
-                env.step(actions[c : c + worlds, t])
-        return len(seeds) * steps
+    def reset() -> None:
+        for env, chunk in zip(envs, chunks, strict=True):
+            env.reset(seed=chunk)
 
-    return run
+    def step(actions: np.ndarray) -> None:
+        for c, env in enumerate(envs):
+            env.step(actions[c * worlds : (c + 1) * worlds])
+
+    return reset, step
 
 
-def _medians(cases: dict, rounds: int) -> dict[str, float]:
-    """Median learner steps/s of each case over interleaved rounds (one warm-up call each)."""
-    samples: dict[str, list[float]] = {name: [] for name in cases}
-    for _ in range(rounds):
-        for name, run in cases.items():
+def _workload(others: str, ticks: int) -> dict[str, float]:
+    """Learner steps/s of each case over the same episodes, interleaved step by step.
+
+    Every case runs the episodes of seeds ``SEED0 ..`` (16; 64 for M = 64) side by side with the
+    same random actions; in each tick every case advances each of its episodes by one step,
+    timed case by case, so that a drifting machine load falls on all cases alike. Resets
+    (the first, and each autoreset when an episode ends) are timed with the steps.
+    """
+    seeds16 = list(range(SEED0, SEED0 + 16))
+    seeds64 = list(range(SEED0, SEED0 + 64))
+    cases = {"single": (_single_envs(others, seeds16), 16)}
+    if others == "thesis":
+        cases["today"] = (_single_envs("today", seeds16), 16)
+    for m in WORLDS:
+        cases[f"vector_{m}"] = (
+            _vector_envs(m, others, seeds64 if m == 64 else seeds16),
+            64 if m == 64 else 16,
+        )
+    actions = np.random.default_rng(0).uniform(-1, 1, (ticks, 64, 2)).astype(np.float32)
+    seconds = dict.fromkeys(cases, 0.0)
+    for (reset, step), n in cases.values():  # warm-up (compilation, caches), untimed
+        reset()
+        step(actions[0, :n])
+    for name, ((reset, _), _) in cases.items():
+        start = time.perf_counter()
+        reset()
+        seconds[name] += time.perf_counter() - start
+    for t in range(ticks):
+        for name, ((_, step), n) in cases.items():
             start = time.perf_counter()
-            steps = run()
-            samples[name].append(steps / (time.perf_counter() - start))
-    return {name: statistics.median(values) for name, values in samples.items()}
+            step(actions[t, :n])
+            seconds[name] += time.perf_counter() - start
+    return {name: ticks * n / seconds[name] for name, (_, n) in cases.items()}
 
 
 def measure_steps(quick: bool = False) -> list[dict]:
-    """One row per (incumbents, env): learner steps/s and the ratios to ``SingleAgentEnv``.
-
-    Every env runs the same episodes (seeds ``SEED0 ..``; 16, or 64 for M = 64) for ``steps``
-    steps each with the same actions, so that formation sizes (3-7 incumbents, the controller's
-    cost grows with them) and resets weigh the same in every case.
-    """
-    steps = 30 if quick else EPISODE_STEPS
+    """One row per (incumbents, env): learner steps/s and the ratios to ``SingleAgentEnv``
+    (and, with thesis incumbents, to today's ``SingleAgentEnv``); see :func:`_workload`."""
+    ticks = 40 if quick else EPISODE_STEPS
     rows = []
     for others in ("thesis", "zero"):
-        seeds16 = list(range(SEED0, SEED0 + 16))
-        seeds64 = list(range(SEED0, SEED0 + 64))
-        cases = {"single": _single_case(others, seeds16, steps)}
-        if others == "thesis":
-            cases["today"] = _single_case("today", seeds16, steps)
-        for m in WORLDS:
-            cases[f"vector_{m}"] = _vector_case(m, others, seeds64 if m == 64 else seeds16, steps)
-        for run in cases.values():  # warm-up: compile, caches
-            run()
-        med = _medians(cases, rounds=2 if quick else 3)
-        single = med["single"]
-        today = med.get("today")
+        rate = _workload(others, ticks)
+        single, today = rate["single"], rate.get("today")
         named = [("SingleAgentEnv", 1, single)] + [
-            ("LearnerVectorEnv", m, med[f"vector_{m}"]) for m in WORLDS
+            ("LearnerVectorEnv", m, rate[f"vector_{m}"]) for m in WORLDS
         ]
         if today is not None:
             named.insert(0, ("SingleAgentEnv, today's per-agent controller", 1, today))
-        for env, worlds, rate in named:
+        for env, worlds, value in named:
             out = {
                 "incumbents": others,
                 "env": env,
                 "worlds": worlds,
-                "steps_per_s": rate,
-                "vs_single": rate / single,
+                "steps_per_s": value,
+                "vs_single": value / single,
             }
             if today is not None:
-                out["vs_today"] = rate / today
+                out["vs_today"] = value / today
             rows.append(out)
     return rows
 
