@@ -15,8 +15,9 @@ tanh, VecNormalize, one torch thread) for a fixed number of samples on each of: 
 ``DummyVecEnv`` of one ``SingleAgentEnv`` (``n_steps`` 2048, today's config; with today's
 incumbents and with the batched controller's) and one
 ``LearnerSB3VecEnv`` of 16 worlds (``n_steps`` 128: the same 2048 samples per rollout);
-samples/s and the share of wall time spent in the envs (:class:`baselines.learned.envs.TimedVecEnv`).
-Time-boxed: ``--quick`` trains 4096 samples each, the full run 20480.
+samples/s and the share of wall time spent in the envs (:class:`baselines.learned.envs.TimedVecEnv`),
+the three trained one rollout (and update) at a time in turn. Time-boxed: ``--quick`` trains
+4096 samples each, the full run 20480.
 """
 
 from __future__ import annotations
@@ -27,8 +28,9 @@ import numpy as np
 
 TASK = "join_near"
 WORLDS = (1, 16, 64)
-#: Samples per PPO measurement (full run, --quick).
+#: Samples per PPO measurement (full run, --quick), in rollouts of ``ROLLOUT`` samples.
 TRAIN_SAMPLES = (20480, 4096)
+ROLLOUT = 2048
 #: Steps of each workload episode (the task's 20 s at 0.1 s: a whole episode unless it
 #: succeeds), and the first episode seed.
 EPISODE_STEPS = 200
@@ -153,15 +155,14 @@ def measure_steps(quick: bool = False) -> list[dict]:
     return rows
 
 
-def _train(venv, n_steps: int, samples: int) -> dict:
-    import torch
+def _model(venv, n_steps: int):
+    """PPO as the join_near train config sets it up, on ``venv`` timed by a ``TimedVecEnv``."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
     from baselines.learned.algorithms import policy_kwargs
     from baselines.learned.envs import TimedVecEnv
 
-    torch.set_num_threads(1)
     timed = TimedVecEnv(venv)
     norm = VecNormalize(timed, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
     model = PPO(
@@ -175,16 +176,14 @@ def _train(venv, n_steps: int, samples: int) -> dict:
         seed=0,
         verbose=0,
     )
-    start = time.perf_counter()
-    model.learn(total_timesteps=samples)
-    wall = time.perf_counter() - start
-    done = int(model.num_timesteps)
-    norm.close()
-    return {"samples": done, "wall_s": wall, "samples_per_s": done / wall, "env_share": timed.seconds / wall}
+    return model, timed
 
 
 def measure_training(quick: bool = False) -> list[dict]:
-    """PPO samples/s and env share of wall time, SingleAgentEnv vs the vector env (M = 16)."""
+    """PPO samples/s and the envs' share of its wall time: today's ``SingleAgentEnv``, the
+    ``SingleAgentEnv`` with the batched controller, and the vector env (M = 16), one rollout
+    of 2048 samples (and its update) each in turn, so that load drift falls on all alike."""
+    import torch
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -192,22 +191,39 @@ def measure_training(quick: bool = False) -> list[dict]:
     from formation_env.integrations.sb3_learner import make_learner_vec_env
     from formation_env.wrappers import SingleAgentEnv
 
-    samples = TRAIN_SAMPLES[1 if quick else 0]
+    torch.set_num_threads(1)
+    rollouts = TRAIN_SAMPLES[1 if quick else 0] // ROLLOUT
 
     def single(others: object) -> DummyVecEnv:
         env = SingleAgentEnv(TASK, others=others, overrides=TRAIN_OVERRIDES)
         return DummyVecEnv([lambda: Monitor(FirstResetSeed(env, 0), info_keywords=("is_success",))])
 
-    rows = [
-        {
-            "env": "DummyVecEnv(SingleAgentEnv) today",
-            "worlds": 1,
-            **_train(single(todays_incumbents), 2048, samples),
-        },
-        {"env": "DummyVecEnv(SingleAgentEnv)", "worlds": 1, **_train(single(None), 2048, samples)},
-    ]
     vector = make_learner_vec_env(TASK, 16, list(range(16)), overrides=TRAIN_OVERRIDES, num_threads=1)
-    rows.append({"env": "LearnerSB3VecEnv", "worlds": 16, **_train(vector, 128, samples)})
+    cases = {
+        "DummyVecEnv(SingleAgentEnv) today": (1, _model(single(todays_incumbents), ROLLOUT)),
+        "DummyVecEnv(SingleAgentEnv)": (1, _model(single(None), ROLLOUT)),
+        "LearnerSB3VecEnv": (16, _model(vector, ROLLOUT // 16)),
+    }
+    wall = dict.fromkeys(cases, 0.0)
+    for k in range(rollouts):
+        for name, (_, (model, _)) in cases.items():
+            start = time.perf_counter()
+            model.learn(total_timesteps=ROLLOUT, reset_num_timesteps=k == 0)
+            wall[name] += time.perf_counter() - start
+    rows = []
+    for name, (worlds, (model, timed)) in cases.items():
+        done = int(model.num_timesteps)
+        rows.append(
+            {
+                "env": name,
+                "worlds": worlds,
+                "samples": done,
+                "wall_s": wall[name],
+                "samples_per_s": done / wall[name],
+                "env_share": timed.seconds / wall[name],
+            }
+        )
+        model.get_env().close()
     for r in rows:
         r["vs_today"] = r["samples_per_s"] / rows[0]["samples_per_s"]
     return rows
