@@ -142,5 +142,9 @@ def make_learner_vec_env(
 ) -> LearnerSB3VecEnv:
     """The training envs of a learner task as one vector env: ``num_worlds`` worlds, world m's
     first episode seeded with ``seeds[m]`` (the rank seeds the ``n_envs`` path gives env m),
-    later episodes continuing its generator. ``kwargs`` go to :class:`LearnerVectorEnv`."""
+    later episodes continuing its generator. ``kwargs`` go to :class:`LearnerVectorEnv`;
+    ``num_threads`` defaults to 1 there: the trainer's torch shares the process, and numba
+    threads left spinning after a parallel cast were measured to slow PPO's update ~9x on
+    the 2-core machine."""
+    kwargs.setdefault("num_threads", 1)
     return LearnerSB3VecEnv(task, num_worlds=num_worlds, seed=seeds, **kwargs)
