@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import copy
 import inspect
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -370,7 +370,7 @@ class LearnerVectorEnv:
         normalised = self._checked(actions)
         worlds = self._worlds
         incumbent_commands = self._incumbents.act(worlds)
-        pending = []
+        all_commands = []
         for m, (world, inc) in enumerate(zip(worlds, incumbent_commands, strict=True)):
             env = world.env
             commands = np.zeros((len(env.agents), 2))
@@ -387,7 +387,8 @@ class LearnerVectorEnv:
             bound = env.config.robot.max_speed
             np.minimum(commands, bound, out=commands)
             np.maximum(commands, -bound, out=commands)
-            pending.append(env._advance(commands))
+            all_commands.append(commands)
+        pending = [w.env._advance(c) for w, c in zip(worlds, all_commands, strict=True)]  # all checked
         _scan_worlds([w.env for w in worlds])
         m_count = self.num_worlds
         obs = np.zeros((m_count, self.observation_space.shape[0]), np.float32)
@@ -506,12 +507,3 @@ class LearnerVectorEnv:
             return [None if s is None else int(s) for s in seed]
         state = np.random.SeedSequence(int(seed)).generate_state(self.num_worlds, dtype=np.uint64)
         return [int(s) for s in state]
-
-
-def make_learner_vector_env(task: str, **kwargs: Any) -> Callable[[], LearnerVectorEnv]:
-    """A zero-argument constructor of ``LearnerVectorEnv(task, **kwargs)``."""
-
-    def build() -> LearnerVectorEnv:
-        return LearnerVectorEnv(task, **kwargs)
-
-    return build
