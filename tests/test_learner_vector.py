@@ -281,3 +281,22 @@ def test_sb3_adapter_api_and_normalization() -> None:
     raw = venv.vector.observation_space
     assert raw.contains(norm.get_original_obs()[0])
     norm.close()
+
+
+def test_train_config_num_worlds_builds_the_vector_env() -> None:
+    pytest.importorskip("stable_baselines3")
+    from baselines.learned.config import load_train_config, training_seed
+    from baselines.learned.envs import make_vec_env
+    from formation_env.config import ConfigError
+    from formation_env.integrations.sb3_learner import LearnerSB3VecEnv
+    from formation_env.wrappers import load_task
+
+    with pytest.raises(ConfigError, match="num_worlds"):
+        load_train_config("join_near", overrides=["num_worlds=4", "n_envs=2"])
+    config = load_train_config("join_near", overrides=["num_worlds=2"])
+    task = load_task(config.task, [*config.task_overrides, *SHORT])
+    venv = make_vec_env(config, task)
+    assert isinstance(venv.venv, LearnerSB3VecEnv) and venv.num_envs == 2
+    venv.reset()
+    assert venv.venv.vector.world_seeds == [training_seed(config.seed, rank) for rank in range(2)]
+    venv.close()
