@@ -6,8 +6,8 @@ Sections: world + LIDAR scans, ``env.step``, VMAS as an optional reference (skip
 without the ``bench`` extra), the compiled kernel's ray-disc tests/s against the core's limit,
 the vector env (skipped while ``formation_env.vector`` does not exist) with Chipmunk's own
 step beside it, the default thread count with another process burning one core, the SB3
-adapter and the thesis controller (Python against compiled, ``benchmarks/controller.py``).
-``--quick`` keeps
+adapter, the thesis controller (Python against compiled, ``benchmarks/controller.py``) and the
+learner env (``SingleAgentEnv`` vs ``LearnerVectorEnv``, PPO on each). ``--quick`` keeps
 each section to about 20 s.
 
 Shared machines drift in speed from hour to hour, so besides raw throughputs the
@@ -30,6 +30,7 @@ from benchmarks import (
     controller,
     env_step,
     kernel_throughput,
+    learner_env,
     sb3_adapter,
     threads,
     vector_env,
@@ -195,6 +196,17 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(_table(ctrl["targets"]))
     _took(results, "controller")
+
+    learner = _section(
+        results,
+        "learner_env",
+        "learner env: SingleAgentEnv vs LearnerVectorEnv on join_near (one core), and PPO on each",
+        lambda: learner_env.run(quick=args.quick),
+    )
+    print(_table(learner["steps"]))
+    print()
+    print(_table(learner["training"]))
+    _took(results, "learner_env")
 
     write_json_atomic(args.out, results)
     print(f"\nwritten {args.out}")

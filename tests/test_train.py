@@ -410,7 +410,7 @@ def _no_env_may_be_built(monkeypatch) -> None:
          ["algorithm: ppo does not train task kind formation; use masked_ppo", "num_worlds: Input should be"]),
         (smoke_config, {"hyperparameters": {"batch_size": 1}}, ["hyperparameters: `batch_size` must be greater than 1"]),
         (_formation, {"hyperparameters": {"batch_size": 1}}, ["hyperparameters: `batch_size` must be greater than 1"]),
-        (smoke_config, {"num_worlds": 4}, ["num_worlds: more than 1 world per env needs the learner vector env"]),
+        (smoke_config, {"num_worlds": 4, "n_envs": 2}, ["num_worlds: 4 worlds run in one process (the learner vector env); set n_envs: 1 (got 2)"]),
     ],
     ids=["learner-schema", "formation-schema", "learner-sb3", "formation-sb3", "num_worlds"],
 )  # fmt: skip

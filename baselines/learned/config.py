@@ -8,7 +8,7 @@ kind                      model
 ========================  ====================================================================
 a learner task            :class:`LearnerTrainConfig`: ``task`` names a learner task (shipped
                           name, YAML path or inline mapping) with ``task_overrides``; one
-                          learner per env, ``n_envs`` envs (``num_worlds`` worlds each)
+                          learner per world, ``n_envs`` envs, or ``num_worlds`` worlds in one
 ``task: formation``       :class:`FormationTrainConfig`: one shared policy for every robot of
                           a churn ``scenario`` in ``num_worlds`` worlds (``masked_ppo``)
 ========================  ====================================================================
@@ -27,7 +27,7 @@ overrides (``--set``) are applied before validation::
     hyperparameters: {n_steps: 2048, batch_size: 256, learning_rate: lin_3.0e-4}
     network: {net_arch: [128, 128], activation: tanh}
     n_envs: 1
-    num_worlds: 1                   # worlds per env (the learner vector env; 1 today)
+    num_worlds: 1                   # > 1: that many worlds in one process (needs n_envs: 1)
     vec_env: auto                   # auto (subproc when n_envs > 1) | subproc | dummy
     normalize: {observations: true, rewards: true, clip_obs: 10.0}
     total_timesteps: 1200000
@@ -243,13 +243,31 @@ class LearnerTrainConfig(TrainBase):
     task: str | dict[str, Any] = Field(description="learner task: shipped name, YAML path or mapping")
     task_overrides: list[str] = Field(default_factory=list, description="dotted key=value on the task")
     n_envs: Int = Field(1, ge=1, description="training envs")
-    num_worlds: Int = Field(1, ge=1, description="worlds per training env (learner vector env)")
+    num_worlds: Int = Field(
+        1,
+        ge=1,
+        description="> 1: that many worlds stepped in one process by the learner vector env (n_envs: 1)",
+    )
     vec_env: Literal["auto", "subproc", "dummy"] = Field(
         "auto", description="auto: subprocesses when n_envs > 1"
     )
     evaluation: EvaluationBase = Field(default_factory=EvaluationBase)
 
     KIND: ClassVar[str] = "learner"
+
+    @model_validator(mode="after")
+    def _check_worlds(self) -> LearnerTrainConfig:
+        if self.num_worlds > 1 and self.n_envs > 1:
+            raise ConfigProblems(
+                [
+                    (
+                        "num_worlds",
+                        f"{self.num_worlds} worlds run in one process (the learner vector env); "
+                        f"set n_envs: 1 (got {self.n_envs})",
+                    )
+                ]
+            )
+        return self
 
     @property
     def vec_env_kind(self) -> str:

@@ -40,6 +40,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, TrainConfig, training_seed
 from baselines.learned.evaluation import row_encoder
 from formation_env.integrations.sb3 import SB3VecEnv
+from formation_env.integrations.sb3_learner import make_learner_vec_env
 from formation_env.sim.compiled import set_thread_limit
 from formation_env.wrappers import SingleAgentEnv
 from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch, observation_space
@@ -104,9 +105,13 @@ def make_vec_env(
     config: LearnerTrainConfig, task: Any, start_step: int = 0, avoid: Sequence[tuple[int, int]] = ()
 ) -> TimedVecEnv:
     """The learner backend's training env: ``config.n_envs`` envs of ``task``, env ``rank``
-    seeded with ``training_seed(config.seed, rank, start_step, avoid)``."""
-    if config.num_worlds > 1:  # TODO(learner vector env): M worlds per env plug in here
-        raise NotImplementedError("num_worlds > 1 needs the learner vector env")
+    seeded with ``training_seed(config.seed, rank, start_step, avoid)``; or, with
+    ``config.num_worlds > 1``, one :class:`~formation_env.integrations.sb3_learner.LearnerSB3VecEnv`
+    of that many worlds in this process (world m seeded as rank m would be, so the worlds draw
+    the episodes of as many ranks; the incumbents of all worlds act in one batched call)."""
+    if config.num_worlds > 1:
+        seeds = [training_seed(config.seed, rank, start_step, avoid) for rank in range(config.num_worlds)]
+        return TimedVecEnv(make_learner_vec_env(task, config.num_worlds, seeds))
     subproc = config.vec_env_kind == "subproc"
     factories = [
         EnvFactory(task, training_seed(config.seed, rank, start_step, avoid), in_worker=subproc)

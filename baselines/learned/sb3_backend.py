@@ -124,10 +124,6 @@ class SB3Backend:
     # ------------------------------------------------------------------ preflight
     def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
         """What SB3 would refuse, found on a throwaway model on the env's spaces (no world built)."""
-        if getattr(config, "num_worlds", 1) > 1 and config.kind == "learner":
-            return [
-                ("num_worlds", "more than 1 world per env needs the learner vector env (not available yet)")
-            ]
         hyperparameters = dict(config.hyperparameters)
         size = hyperparameters.get("buffer_size")
         if isinstance(size, int) and not isinstance(size, bool) and size > _PROBE_BUFFER:
