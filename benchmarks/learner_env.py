@@ -161,6 +161,7 @@ def _model(venv, n_steps: int):
     from stable_baselines3.common.vec_env import VecNormalize
 
     from baselines.learned.algorithms import policy_kwargs
+    from baselines.learned.config import NetworkConfig
     from baselines.learned.envs import TimedVecEnv
 
     timed = TimedVecEnv(venv)
@@ -172,7 +173,7 @@ def _model(venv, n_steps: int):
         batch_size=256,
         n_epochs=10,
         learning_rate=3e-4,
-        policy_kwargs=policy_kwargs([128, 128], "tanh", -1.0),
+        policy_kwargs=policy_kwargs(NetworkConfig(net_arch=[128, 128], activation="tanh", log_std_init=-1.0)),
         seed=0,
         verbose=0,
     )

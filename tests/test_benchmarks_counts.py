@@ -167,10 +167,22 @@ def test_run_writes_every_section_and_prints_the_skip_notes(monkeypatch, tmp_pat
     monkeypatch.setattr(run.env_step, "run", lambda quick: [{"agent_steps_per_s": 7.0, "steps_per_s": 1.0}])
     monkeypatch.setattr(run.kernel_throughput, "run", lambda quick: {"skipped": "no kernel"})
     monkeypatch.setattr(run.vector_env, "run", lambda quick, vmas_best: {"skipped": vector_env.SKIP_NOTE})
+    # the sections that train or time controllers have their own tests; here only their place
+    monkeypatch.setattr(run.sb3_adapter, "run", lambda quick: [{"robot_steps_per_s": 1.0}])
+    one = {"per_robot": [{"robots": 7}], "variants": [{}], "closed_loop": {}, "targets": [{}]}
+    monkeypatch.setattr(run.controller, "run", lambda quick: one)
+    monkeypatch.setattr(run.learner_env, "run", lambda quick: {"steps": [{}], "training": [{}]})
     out = tmp_path / "results.json"
     assert run.main(["--quick", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert vmas_reference.SKIP_NOTE in printed and vector_env.SKIP_NOTE in printed
     results = json.loads(out.read_text())
     assert results["vmas_reference"] == {"skipped": vmas_reference.SKIP_NOTE}
-    assert set(results) >= {"world_lidar", "env_step", "kernel_throughput", "vector_env"}
+    assert set(results) >= {
+        "world_lidar",
+        "env_step",
+        "kernel_throughput",
+        "vector_env",
+        "controller",
+        "learner_env",
+    }
