@@ -270,7 +270,10 @@ class _Run:
 
     def total_split(self) -> TimeSplit:
         now = TimeSplit(**{**self.split.__dict__, **self.backend.split})
-        now.wall = time.perf_counter() - self.started
+        # The parts are timed by separate clocks (the backend derives ``policy`` as a rollout's
+        # time minus its env time), so under load their sum can pass the wall clock by a few
+        # ms; the wall is never less than the parts it contains.
+        now.wall = max(time.perf_counter() - self.started, now.accounted)
         return self.previous.plus(now)
 
     def validate(self) -> None:

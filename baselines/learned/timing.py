@@ -42,9 +42,14 @@ class TimeSplit:
     wall: float = 0.0
 
     @property
+    def accounted(self) -> float:
+        """The sum of the parts, s."""
+        return sum(getattr(self, part) for part in _PARTS)
+
+    @property
     def other(self) -> float:
         """``wall`` not accounted for by the other parts, s."""
-        return self.wall - sum(getattr(self, part) for part in _PARTS)
+        return self.wall - self.accounted
 
     @contextlib.contextmanager
     def measure(self, part: str) -> Iterator[None]:
