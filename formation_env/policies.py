@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import cache
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
@@ -64,6 +65,7 @@ __all__ = [
     "policy_names",
     "policy_parts",
     "pretrained_models",
+    "registered_policies",
     "split_options",
     "split_spec_list",
 ]
@@ -79,8 +81,21 @@ LEARNER_ROLE = "learner"
 _ROLE_FORMAT = "a role mapping is MODEL@ROLE+POLICY, e.g. model.zip@learner+thesis"
 
 
+@cache
+def _entry_table(group: str) -> tuple[Any, ...]:
+    """The entry points of ``group``, read once per process (``entry_points()`` reads the
+    metadata of every installed distribution: about 15 ms, which a sweep's plan check paid
+    hundreds of times)."""
+    return tuple(entry_points(group=group))
+
+
 def _entries() -> dict[str, Any]:
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return {ep.name: ep for ep in _entry_table(ENTRY_POINT_GROUP)}
+
+
+def registered_policies() -> dict[str, Any]:
+    """``{name: entry point}`` of every registered policy (read once per process)."""
+    return _entries()
 
 
 def policy_names() -> list[str]:
@@ -92,7 +107,7 @@ def pretrained_models() -> dict[str, Path]:
     """``{name: model file}`` of every shipped model (``learned:NAME``), from every package
     that registers a ``formation_env.pretrained`` entry point; sorted by name."""
     models: dict[str, Path] = {}
-    for entry in entry_points(group=PRETRAINED_GROUP):
+    for entry in _entry_table(PRETRAINED_GROUP):
         models.update({str(k): Path(v) for k, v in dict(entry.load()).items()})
     return dict(sorted(models.items()))
 

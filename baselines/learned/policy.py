@@ -35,7 +35,7 @@ import numpy as np
 
 from baselines.base import PerAgentPolicy
 from baselines.learned.model_io import LoadedModel, ModelLoadError, load_model
-from formation_env.wrappers.observation import ObservationHistory
+from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch
 
 __all__ = ["SB3Policy", "sb3_factory"]
 
@@ -118,6 +118,26 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         state.observation = vector
         return vector
 
+    def _frames(self, scans: list[np.ndarray]) -> list[np.ndarray]:
+        """The observation frame of each scan: the scan itself, or, with the ``objects``
+        encoding, every agent's objects in one compiled call (:func:`encode_objects_batch`, bit
+        for bit the per-scan encoding)."""
+        for scan in scans:
+            if np.shape(scan) != (self.rays,):
+                raise ValueError(f"scan: expected shape ({self.rays},), got {np.shape(scan)}")
+        if self.encoding != "objects":
+            return [np.asarray(scan, dtype=np.float32) for scan in scans]
+        return list(encode_objects_batch(np.stack(scans), self.objects, self.no_return))
+
+    def _observe_frame(self, state: LearnedAgentState, frame: np.ndarray) -> np.ndarray:
+        if state.started:
+            vector = state.history.push_frame(frame, state.last_action)
+        else:
+            vector = state.history.reset_frame(frame)
+            state.started = True
+        state.observation = vector
+        return vector
+
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Actions (float32 ``(2,)``, m/s) of every agent in ``observations``, one forward pass."""
         for agent_id in [a for a in self._states if a not in observations]:
@@ -129,7 +149,8 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
             if agent_id not in self._states:
                 self._states[agent_id] = self.initial_state(agent_id)
             states.append(self._states[agent_id])
-        batch = np.stack([self._observe(s, o) for s, o in zip(states, observations.values(), strict=True)])
+        frames = self._frames(list(observations.values()))
+        batch = np.stack([self._observe_frame(s, f) for s, f in zip(states, frames, strict=True)])
         normalised = self.model.predict(batch)
         actions = {}
         for agent_id, state, action in zip(observations, states, normalised, strict=True):

@@ -67,12 +67,12 @@ import json
 import os
 from dataclasses import dataclass
 from functools import cache
-from importlib.metadata import PackageNotFoundError, entry_points, packages_distributions, version
+from importlib.metadata import PackageNotFoundError, packages_distributions, version
 from pathlib import Path
 from typing import Any
 
 from formation_env.config import ScenarioConfig
-from formation_env.policies import ENTRY_POINT_GROUP, PolicyPart, policy_names, policy_parts
+from formation_env.policies import PolicyPart, policy_names, policy_parts, registered_policies
 from formation_env.util.atomic import write_text_atomic
 
 __all__ = [
@@ -215,7 +215,7 @@ def _release(package: str) -> str:
     package's own name, and only then through ``packages_distributions()``, which reads the
     metadata of every installed distribution (half a second with torch and ray installed).
     """
-    for entry in entry_points(group=ENTRY_POINT_GROUP):
+    for entry in registered_policies().values():
         if entry.module.split(".")[0] == package and entry.dist is not None:
             return entry.dist.version
     for name in (package, package.replace("_", "-")):
@@ -229,9 +229,9 @@ def _release(package: str) -> str:
 
 def _entry_package(entry_name: str) -> str:
     """Top-level package of the entry point registered as ``entry_name``."""
-    for entry in entry_points(group=ENTRY_POINT_GROUP):
-        if entry.name == entry_name:
-            return entry.module.split(".")[0]
+    entry = registered_policies().get(entry_name)
+    if entry is not None:
+        return entry.module.split(".")[0]
     raise ValueError(f"unknown policy {entry_name!r}; known policies: {', '.join(policy_names())}")
 
 
