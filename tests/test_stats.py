@@ -13,6 +13,7 @@ from formation_env.experiments.benchmark.stats import (
     mcnemar_exact,
     mean_interval,
     paired_difference,
+    signed_rank_p,
     stable_seed,
     t_interval,
     wilson_interval,
@@ -126,8 +127,8 @@ def _exact_wilcoxon(d: np.ndarray) -> float:
 
 
 def test_paired_difference_against_enumerated_wilcoxon_and_its_own_interval():
-    policy = [0.010, 0.012, 0.011, 0.020, 0.009, 0.015, 0.013, 0.011]
-    reference = [0.015, 0.014, 0.019, 0.021, 0.016, 0.014, 0.020, 0.018]
+    policy = [0.010, 0.012, 0.011, 0.020, 0.009, 0.015, 0.013, 0.0105]
+    reference = [0.015, 0.0145, 0.019, 0.0213, 0.016, 0.0138, 0.0202, 0.018]  # no tied |d|
     result = paired_difference(policy, reference, 11)
     d = np.asarray(policy) - np.asarray(reference)
     assert result.n == 8
@@ -135,6 +136,32 @@ def test_paired_difference_against_enumerated_wilcoxon_and_its_own_interval():
     assert result.p_value == pytest.approx(_exact_wilcoxon(d))
     assert (result.low, result.high) == pytest.approx(mean_interval(d, 11)[1:])
     assert result.high < 0  # the policy is lower on every seed but one: the interval says so
+
+
+def test_signed_rank_p_with_ties_is_exact_and_above_fourteen_approximate():
+    """Five equal negative differences (tied |d|): every sign pattern, p = 2 / 32; a tie of
+    +1 and -1 among three: the patterns of mid-ranks, by enumeration; 20 differences: scipy's
+    normal approximation."""
+    assert signed_rank_p([-0.01] * 5) == pytest.approx(2 / 32)
+    assert signed_rank_p([1.0, -1.0, 2.0]) == pytest.approx(
+        _exact_wilcoxon_midranks(np.array([1.0, -1.0, 2.0]))
+    )
+    assert signed_rank_p([0.0, 0.0]) == 1.0
+    from scipy import stats
+
+    d = np.linspace(-0.5, 2.0, 20)
+    assert signed_rank_p(d) == pytest.approx(stats.wilcoxon(d, method="approx").pvalue)
+
+
+def _exact_wilcoxon_midranks(d: np.ndarray) -> float:
+    ranks = np.array([np.mean([k + 1 for k, v in enumerate(sorted(np.abs(d))) if v == a]) for a in np.abs(d)])
+    observed = ranks[d > 0].sum()
+    centre = ranks.sum() / 2
+    sums = [
+        sum(r for r, s in zip(ranks, signs, strict=True) if s)
+        for signs in itertools.product((0, 1), repeat=d.size)
+    ]
+    return sum(abs(t - centre) >= abs(observed - centre) - 1e-12 for t in sums) / len(sums)
 
 
 def test_paired_difference_skips_undefined_pairs_and_equal_runs():

@@ -21,7 +21,9 @@ of a mean must cover at that size, so:
   ``binomtest(...).proportion_ci(method="wilson")``), the one home of it in this package.
 * **paired comparisons** against a reference policy on the same (scenario, seed) cells:
   :func:`paired_difference` (mean of the per-seed differences ``policy - reference`` with its
-  interval, and the Wilcoxon signed-rank p-value of scipy) and :func:`mcnemar_exact` for
+  interval, and the Wilcoxon signed-rank p-value, :func:`signed_rank_p`: exact over every sign
+  pattern up to 14 nonzero differences, ties included, scipy's normal approximation above)
+  and :func:`mcnemar_exact` for
   success (the exact binomial test on the discordant pairs). The pairing removes the
   seed-to-seed spread both policies share (the same episodes, the same noise).
 
@@ -36,6 +38,7 @@ import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -46,6 +49,7 @@ __all__ = [
     "mcnemar_exact",
     "mean_interval",
     "paired_difference",
+    "signed_rank_p",
     "stable_seed",
     "t_interval",
     "wilson_interval",
@@ -191,12 +195,43 @@ def paired_difference(
     if not diffs:
         return PairedDifference(0, math.nan, math.nan, math.nan, math.nan)
     mean, low, high = mean_interval(diffs, seed, confidence=confidence)
-    d = np.asarray(diffs)
-    if np.all(d == 0):
-        p = 1.0
-    else:
-        p = float(_scipy_stats().wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
-    return PairedDifference(len(diffs), mean, low, high, p)
+    return PairedDifference(len(diffs), mean, low, high, signed_rank_p(diffs))
+
+
+#: Up to this many nonzero differences the signed-rank p-value is exact (every sign pattern).
+EXACT_SIGNED_RANK_MAX = 14
+
+
+@cache
+def _sign_patterns(n: int) -> np.ndarray:
+    """Every pattern of n signs as a (2**n, n) 0/1 matrix (1: positive)."""
+    codes = np.arange(2**n, dtype=np.int64)[:, None]
+    return ((codes >> np.arange(n)) & 1).astype(np.float64)
+
+
+def signed_rank_p(differences: Sequence[float]) -> float:
+    """Two-sided Wilcoxon signed-rank p-value of a zero median difference.
+
+    Zero differences are dropped (Wilcoxon's rule); ties among the others get mid-ranks. Up to
+    :data:`EXACT_SIGNED_RANK_MAX` nonzero differences the p-value is exact: the share of all
+    ``2**n`` sign patterns whose rank sum lies at least as far from its mean as the observed
+    one (with ties too, where scipy's exact method does not apply and its permutation test is
+    slow; five equal negative differences give ``2 / 32``). Above that, scipy's normal
+    approximation with tie correction. 1.0 with no nonzero difference.
+    """
+    d = np.asarray(differences, dtype=np.float64)
+    d = d[d != 0]
+    n = d.size
+    if n == 0:
+        return 1.0
+    if n > EXACT_SIGNED_RANK_MAX:
+        return float(_scipy_stats().wilcoxon(d, alternative="two-sided", method="approx").pvalue)
+    ranks = _scipy_stats().rankdata(np.abs(d))
+    observed = float(ranks[d > 0].sum())
+    sums = _sign_patterns(n) @ ranks
+    centre = float(ranks.sum()) / 2.0
+    tol = 1e-9 * max(1.0, centre)
+    return float(np.mean(np.abs(sums - centre) >= abs(observed - centre) - tol))
 
 
 def mcnemar_exact(successes: Sequence[bool], reference: Sequence[bool]) -> tuple[int, int, float]:
