@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import gc
+import math
 import os
 import signal
 import subprocess
@@ -498,3 +499,27 @@ def test_a_rerun_with_every_cell_up_to_date_starts_no_worker_and_writes_nothing(
     (out / "figures" / "collisions.png").unlink()  # an output gone: all are written again
     assert _bench(*args, "--jobs", "1") == 0
     assert (out / "figures" / "collisions.png").is_file()
+
+
+def test_cells_that_repeat_one_episode_get_no_p_value():
+    """A deterministic scenario gives each policy the same cell on every seed: the paired
+    difference is reported, its p-value is not (one episode, not five)."""
+    rows = []
+    for seed in range(5):
+        base = {m: None for m in METRICS}
+        rows.append(
+            dict(base, policy="a", scenario="s", seed=seed, key="k", success=1, steady_rms_error=0.02)
+        )
+        rows.append(
+            dict(base, policy="b", scenario="s", seed=seed, key="k", success=0, steady_rms_error=0.05)
+        )
+    b = {r["policy"]: r for r in report.summarize(rows, ["a", "b"], ["s"])}["b"]
+    assert b["steady_rms_error_diff"] == pytest.approx(0.03) and math.isnan(b["steady_rms_error_diff_p"])
+    assert (b["success_wins"], b["success_losses"]) == (0, 5) and math.isnan(b["success_p"])
+    text = report.summary_markdown(
+        list({r["policy"]: r for r in report.summarize(rows, ["a", "b"], ["s"])}.values()),
+        ["a", "b"],
+        ["s"],
+        range(5),
+    )
+    assert "| s | +0 / −5 (one episode) |" in text and "| s | +0.0300 (one episode) |" in text

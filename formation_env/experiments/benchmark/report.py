@@ -13,7 +13,8 @@
   ``success_wins`` / ``success_losses`` (seeds where only this policy / only the reference
   succeeded) and ``success_p`` (McNemar's exact test), and per metric ``<metric>_diff``,
   ``_diff_low``, ``_diff_high`` (mean of ``policy - reference`` over the seeds where both are
-  defined, with its 95 % interval) and ``_diff_p`` (Wilcoxon signed-rank).
+  defined, with its 95 % interval) and ``_diff_p`` (Wilcoxon signed-rank); the p-values are
+  empty where both policies' cells are the same on every seed (one episode repeated).
 * ``summary.md``: the headline metrics as scenario x policy tables, then the same metrics
   paired with the reference.
 * ``figures/<metric>.png``: :func:`formation_env.viz.benchmark_plot.metric_figure`.
@@ -130,10 +131,17 @@ def _paired(
     ]
     if not pairs:
         return {}
+    # Both policies' cells the same on every seed: one episode counted n times (no noise, a
+    # deterministic policy), which no test can take as n observations: no p-value.
+    repeated = all(_same_cells([a for a, _ in pairs])) and all(_same_cells([b for _, b in pairs]))
     wins, losses, p = mcnemar_exact(
         [bool(int(a["success"])) for a, _ in pairs], [bool(int(b["success"])) for _, b in pairs]
     )
-    out: dict[str, Any] = {"success_wins": wins, "success_losses": losses, "success_p": p}
+    out: dict[str, Any] = {
+        "success_wins": wins,
+        "success_losses": losses,
+        "success_p": math.nan if repeated else p,
+    }
     for metric in METRICS:
         if metric == "success":
             continue
@@ -146,10 +154,15 @@ def _paired(
                     f"{metric}_diff": result.mean,
                     f"{metric}_diff_low": result.low,
                     f"{metric}_diff_high": result.high,
-                    f"{metric}_diff_p": result.p_value,
+                    f"{metric}_diff_p": math.nan if repeated else result.p_value,
                 }
             )
     return out
+
+
+def _same_cells(cells: Sequence[dict[str, Any]]) -> list[bool]:
+    """Per metric, whether every cell holds the same value."""
+    return [len({c.get(m) for c in cells}) == 1 for m in METRICS]
 
 
 def summarize(
@@ -285,6 +298,8 @@ def _paired_text(summary: dict[str, Any], metric: str) -> str:
         if wins is None:
             return "–"
         text = f"+{wins} / −{losses}"
+        if not math.isfinite(p):
+            return f"{text} (one episode)"
         return f"**{text}** (p {p:.3f})" if p < SIGNIFICANT else f"{text} (p {p:.2f})"
     mean = summary.get(f"{metric}_diff")
     if mean is None:
@@ -295,6 +310,8 @@ def _paired_text(summary: dict[str, Any], metric: str) -> str:
     text = signed(mean)
     if signed(low) != text or signed(high) != text:  # an interval that shows at this precision
         text += f" ({signed(low)} to {signed(high)})"
+    if not math.isfinite(p):
+        return f"{text} (one episode)"
     return f"**{text}** p {p:.3f}" if p < SIGNIFICANT else f"{text} p {p:.2f}"
 
 
@@ -312,7 +329,9 @@ def _paired_markdown(
         f"Each policy against `{reference}` on the same (scenario, seed) episodes. Success: seeds "
         f"where only the policy succeeded / only `{reference}` did, and McNemar's exact p. Other "
         "metrics: mean per-seed difference (policy minus reference) with its 95 % interval and the "
-        f"Wilcoxon signed-rank p. **Bold**: p < {SIGNIFICANT}.",
+        f"Wilcoxon signed-rank p. **Bold**: p < {SIGNIFICANT}. *One episode*: both policies' cells "
+        "are the same on every seed (no noise, deterministic policies), so the seeds are one "
+        "episode repeated and no test applies.",
     ]
     for metric in HEADLINE:
         title, unit, _ = METRIC_INFO[metric]
