@@ -52,7 +52,30 @@ from formation_env.vector import FormationVectorEnv
 __all__ = ["SB3VecEnv"]
 
 
-class SB3VecEnv(VecEnv):
+class RowsOfOneVectorEnv(VecEnv):
+    """A stable-baselines3 ``VecEnv`` whose rows all live in one vector env, ``self.vector``:
+    attributes and methods are the vector env's, shared by every row."""
+
+    vector: Any
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """An attribute of the vector env, once per selected row."""
+        value = getattr(self.vector, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Set an attribute of the vector env (shared by every row)."""
+        setattr(self.vector, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Call a method of the vector env once per selected row."""
+        method = getattr(self.vector, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+
+class SB3VecEnv(RowsOfOneVectorEnv):
     """``M * K`` SB3 rows over a :class:`FormationVectorEnv` (see the module docstring)."""
 
     def __init__(
@@ -144,22 +167,6 @@ class SB3VecEnv(VecEnv):
         """Seed the next :meth:`reset` (world seeds derive from ``seed``)."""
         self._seed = seed
         return [seed] * self.num_envs
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        """An attribute of the vector env, once per selected row."""
-        value = getattr(self.vector, attr_name)
-        return [value for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        """Set an attribute of the vector env (shared by every row)."""
-        setattr(self.vector, attr_name, value)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
-    ) -> list[Any]:
-        """Call a method of the vector env once per selected row."""
-        method = getattr(self.vector, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         """No row is wrapped by a Gymnasium wrapper."""

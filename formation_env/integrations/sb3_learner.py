@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import VecEnv
 
 from formation_env.config.learner import LearnerTaskConfig
+from formation_env.integrations.sb3 import RowsOfOneVectorEnv
 from formation_env.wrappers.learner_vector import LearnerVectorEnv
 
 __all__ = ["LearnerSB3VecEnv", "make_learner_vec_env"]
@@ -47,7 +47,7 @@ __all__ = ["LearnerSB3VecEnv", "make_learner_vec_env"]
 INFO_KEYWORDS: tuple[str, ...] = ("is_success",)
 
 
-class LearnerSB3VecEnv(VecEnv):
+class LearnerSB3VecEnv(RowsOfOneVectorEnv):
     """``M`` SB3 rows over a :class:`LearnerVectorEnv` (see the module docstring).
 
     Args:
@@ -108,22 +108,6 @@ class LearnerSB3VecEnv(VecEnv):
 
     def close(self) -> None:
         self.vector.close()
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        """An attribute of the :class:`LearnerVectorEnv`, once per selected row."""
-        value = getattr(self.vector, attr_name)
-        return [value for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        """Set an attribute of the :class:`LearnerVectorEnv` (shared by every row)."""
-        setattr(self.vector, attr_name, value)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
-    ) -> list[Any]:
-        """Call a method of the :class:`LearnerVectorEnv` once per selected row."""
-        method = getattr(self.vector, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         """True for ``Monitor`` (the rows write its ``episode`` info), else False."""
