@@ -194,8 +194,9 @@ def constructor_value(name: str, value: Any) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
-def policy_kwargs(network: Any) -> dict[str, Any]:
-    """SB3's ``policy_kwargs`` for a ``network`` section."""
+def policy_kwargs(network: Any, observation: Any = None) -> dict[str, Any]:
+    """SB3's ``policy_kwargs`` for a ``network`` section (and, for ``extractor: object_set``,
+    the shared policy's ``observation`` section: objects per frame and the encoding)."""
     import torch
 
     arch = network.net_arch
@@ -204,10 +205,24 @@ def policy_kwargs(network: Any) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"net_arch": arch, "activation_fn": activation}
     if network.log_std_init is not None:
         kwargs["log_std_init"] = float(network.log_std_init)
+    if getattr(network, "extractor", "flatten") == "object_set":
+        from baselines.learned.extractors import ObjectSetExtractor
+
+        if observation is None or observation.encoding == "scan":
+            raise ValueError("network.extractor object_set needs an object encoding (observation.encoding)")
+        kwargs["features_extractor_class"] = ObjectSetExtractor
+        kwargs["features_extractor_kwargs"] = {
+            "objects": int(observation.objects),
+            "width": 4 if observation.encoding == "objects_range" else 3,
+            "hidden": list(network.object_layers),
+            "activation": network.activation,
+        }
     return kwargs
 
 
-def build_model(algorithm: str, env: Any, hyperparameters: dict[str, Any], network: Any) -> Any:
+def build_model(
+    algorithm: str, env: Any, hyperparameters: dict[str, Any], network: Any, observation: Any = None
+) -> Any:
     """A new ``algorithm`` model on ``env`` (``MlpPolicy``, verbose 0; seed the global
     generators before).
 
@@ -216,4 +231,4 @@ def build_model(algorithm: str, env: Any, hyperparameters: dict[str, Any], netwo
     """
     kwargs = {name: constructor_value(name, value) for name, value in hyperparameters.items()}
     cls = ALGORITHMS[algorithm].load()
-    return cls("MlpPolicy", env, policy_kwargs=policy_kwargs(network), verbose=0, **kwargs)
+    return cls("MlpPolicy", env, policy_kwargs=policy_kwargs(network, observation), verbose=0, **kwargs)

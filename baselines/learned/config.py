@@ -104,6 +104,14 @@ class NetworkConfig(StrictModel):
     log_std_init: Float | None = Field(
         None, description="ppo: initial log std of the Gaussian actions (normalised units)"
     )
+    extractor: Literal["flatten", "object_set"] = Field(
+        "flatten",
+        description="flatten: the observation as it is; object_set: one MLP per object, summed (task formation)",
+    )
+    object_layers: Layers = Field(
+        default_factory=lambda: [64, 64],
+        description="hidden layers of the per-object MLP (extractor object_set)",
+    )
 
     @field_validator("net_arch")
     @classmethod
@@ -178,8 +186,53 @@ class FormationEvaluation(EvaluationBase):
 class ObservationConfig(StrictModel):
     """How each robot's scan is encoded for the shared policy (one frame)."""
 
-    encoding: Literal["scan", "objects"] = "objects"
-    objects: Int = Field(6, ge=1, description="nearest objects per scan (objects encoding)")
+    encoding: Literal["scan", "objects", "objects_range"] = "objects"
+    objects: Int = Field(6, ge=1, description="nearest objects per scan (object encodings)")
+
+
+class ActionConfig(StrictModel):
+    """What a normalised action of the shared policy means (``action``).
+
+    ``scale`` is the speed (m/s) of a normalised action of 1 in each component (default: the
+    robot's ``max_speed``); the thesis controller's commands are ~0.015 m/s RMS while holding a
+    formation, so a policy that must be precise to the centimetre does better with a scale of
+    the controller's command range than with the robot's top speed. ``residual: thesis`` adds
+    the thesis controller's command to the scaled action (a learned correction; its output
+    layer starts at zero, so the untrained policy is the controller exactly).
+    """
+
+    scale: Float | None = Field(
+        None, gt=0, description="m/s of a normalised action of 1 (default: max_speed)"
+    )
+    residual: Literal["none", "thesis"] = Field(
+        "none", description="thesis: the policy's action is added to the thesis controller's command"
+    )
+
+
+class ImitationConfig(StrictModel):
+    """Behaviour cloning from the thesis controller with DAgger (``imitation``,
+    :mod:`baselines.learned.imitation`), before any PPO step.
+
+    Round ``r`` (0-based) runs the training worlds for ``samples_per_round`` active rows,
+    acting with the controller with probability ``beta ** r`` per row and step and with the
+    current policy otherwise (round 0 is plain behaviour cloning), labels every visited row
+    with the controller's command, adds the rows to the data set and fits the policy's mean
+    action to the labels (mean squared error in normalised units) for ``epochs`` passes.
+    The rows count as training steps: PPO follows for ``total_timesteps`` minus them.
+    """
+
+    rounds: Int = Field(4, ge=1, description="DAgger rounds (1: behaviour cloning only)")
+    samples_per_round: Int = Field(200_000, ge=1, description="active rows collected per round")
+    beta: Float = Field(0.5, ge=0, le=1, description="expert probability decay per round")
+    epochs: Int = Field(10, ge=1, description="passes over the data set after each round")
+    batch_size: Int = Field(4096, ge=1, description="minibatch of the regression")
+    learning_rate: Float = Field(1.0e-3, gt=0, description="Adam step size of the regression")
+    max_samples: Int = Field(2_000_000, ge=1, description="data set cap (oldest rows dropped)")
+
+    @property
+    def timesteps(self) -> int:
+        """Rows the imitation phase counts as trained."""
+        return self.rounds * self.samples_per_round
 
 
 class TrainBase(StrictModel):
@@ -255,6 +308,13 @@ class LearnerTrainConfig(TrainBase):
 
     KIND: ClassVar[str] = "learner"
 
+    @field_validator("network")
+    @classmethod
+    def _check_extractor(cls, value: NetworkConfig) -> NetworkConfig:
+        if value.extractor != "flatten":
+            raise ValueError("extractor: object_set is for task formation (one frame of objects per row)")
+        return value
+
     @model_validator(mode="after")
     def _check_worlds(self) -> LearnerTrainConfig:
         if self.num_worlds > 1 and self.n_envs > 1:
@@ -287,11 +347,57 @@ class FormationTrainConfig(TrainBase):
     scenario_overrides: list[str] = Field(default_factory=list)
     num_worlds: Int = Field(8, ge=1)
     observation: ObservationConfig = Field(default_factory=ObservationConfig)
+    action: ActionConfig = Field(default_factory=ActionConfig)
+    imitation: ImitationConfig | None = Field(None, description="DAgger from the thesis controller first")
+    init_from: str | None = Field(
+        None, description="a trained model.zip whose actor (and normaliser) the new model starts from"
+    )
+    critic_warmup: Int = Field(
+        0, ge=0, description="PPO steps (rows) after the start in which only the critic learns"
+    )
     total_timesteps: Int = Field(20_000_000, ge=1)
     evaluation: FormationEvaluation = Field(default_factory=FormationEvaluation)
     checkpoint: CheckpointConfig = Field(default_factory=lambda: CheckpointConfig(every=2_000_000, keep=2))
 
     KIND: ClassVar[str] = FORMATION
+
+    @model_validator(mode="after")
+    def _check_phases(self) -> FormationTrainConfig:
+        problems = []
+        if self.imitation is not None and self.action.residual != "none":
+            problems.append(
+                ("imitation", "a residual policy starts as the controller; it has nothing to clone")
+            )
+        if self.imitation is not None and self.imitation.timesteps > self.total_timesteps:
+            problems.append(
+                (
+                    "imitation",
+                    f"{self.imitation.timesteps} rows of DAgger (rounds x samples_per_round) exceed "
+                    f"total_timesteps {self.total_timesteps}",
+                )
+            )
+        if self.init_from is not None and self.action.residual != "none":
+            problems.append(("init_from", "a residual policy starts from zero corrections"))
+        if self.network.extractor == "object_set":
+            if self.observation.encoding == "scan":
+                problems.append(
+                    ("network.extractor", "object_set needs observation.encoding objects or objects_range")
+                )
+            if self.normalize.observations:
+                problems.append(
+                    (
+                        "network.extractor",
+                        "object_set reads raw metres; set normalize.observations: false",
+                    )
+                )
+        if problems:
+            raise ConfigProblems(problems)
+        return self
+
+    def action_scale(self, scenario: Any) -> float:
+        """m/s of a normalised action of 1 (``action.scale``, or the robot's ``max_speed``)."""
+        scale = self.action.scale
+        return float(scenario.robot.max_speed if scale is None else scale)
 
 
 TrainConfig = LearnerTrainConfig | FormationTrainConfig

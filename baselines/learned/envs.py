@@ -43,7 +43,7 @@ from formation_env.integrations.sb3 import SB3VecEnv
 from formation_env.integrations.sb3_learner import make_learner_vec_env
 from formation_env.sim.compiled import set_thread_limit
 from formation_env.wrappers import SingleAgentEnv
-from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch, observation_space
+from formation_env.wrappers.observation import ObservationHistory, encode_frames, observation_space
 
 __all__ = ["EncodedRows", "TimedVecEnv", "make_normalizer", "make_rows_env", "make_vec_env", "probe_spaces"]
 
@@ -121,31 +121,60 @@ def make_vec_env(
 
 
 class EncodedRows(VecEnvWrapper):
-    """Encodes every row's scan (one frame) and scales actions from ``[-1, 1]`` to m/s; idle
-    rows stay zero."""
+    """Encodes every row's scan (one frame) and scales actions from ``[-1, 1]`` to m/s
+    (``scale`` m/s per unit, default the robot's ``max_speed``); idle rows stay zero.
 
-    def __init__(self, venv: SB3VecEnv, encoder: ObservationHistory) -> None:
+    With a ``controller`` (a thesis controller with ``act_batch``) every row's command is the
+    controller's on the row's current scan plus the scaled action (a residual policy); the
+    controller's slots follow the rows' owners and the worlds' restarts. :attr:`scans` holds
+    the raw scans of the last returned observation, ``(M * K, rays)`` m, for a labeller.
+    """
+
+    def __init__(
+        self, venv: SB3VecEnv, encoder: ObservationHistory, scale: float | None = None, controller: Any = None
+    ) -> None:
         cfg = venv.vector.config
-        self.encoder, self.max_speed = encoder, float(cfg.robot.max_speed)
+        self.encoder = encoder
+        self.max_speed = float(cfg.robot.max_speed if scale is None else scale)
+        self.controller = controller
         obs_space = _row_space(cfg, encoder)
         super().__init__(
             venv, observation_space=obs_space, action_space=spaces.Box(-1.0, 1.0, (2,), np.float32)
         )
+        self.scans = np.zeros((venv.num_envs, cfg.lidar.rays), np.float32)
 
     def encode(self, obs: np.ndarray) -> np.ndarray:
         """(n, rays) scans -> (n, frame) rows; an all-zero (idle) row encodes to zeros."""
-        if self.encoder.encoding == "scan":
-            return np.asarray(obs, np.float32)
-        return encode_objects_batch(obs, self.encoder.objects, self.encoder.no_return)
+        return encode_frames(obs, self.encoder.encoding, self.encoder.objects, self.encoder.no_return)
+
+    def base_commands(self) -> np.ndarray:
+        """The controller's commands on the current scans, (M * K, 2) m/s (zeros without one)."""
+        n = self.venv.num_envs
+        if self.controller is None:
+            return np.zeros((n, 2), np.float32)
+        m, k = self.venv.num_worlds, self.venv.num_slots
+        commands = self.controller.act_batch(
+            self.scans.reshape(m, k, -1),
+            self.venv.active.reshape(m, k),
+            self.venv.agent_id.reshape(m, k),
+            episode_start=self.venv.world_reset,
+        )
+        return commands.reshape(n, 2)
 
     def reset(self) -> np.ndarray:
-        return self.encode(self.venv.reset())
+        obs = self.venv.reset()
+        self.scans = np.asarray(obs, np.float32).copy()
+        return self.encode(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(np.clip(np.asarray(actions, np.float32), -1.0, 1.0) * self.max_speed)
+        commands = np.clip(np.asarray(actions, np.float32), -1.0, 1.0) * np.float32(self.max_speed)
+        if self.controller is not None:
+            commands = commands + self.base_commands()
+        self.venv.step_async(commands.astype(np.float32))
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
+        self.scans = np.asarray(obs, np.float32).copy()
         for info in infos:
             if "terminal_observation" in info:
                 info["terminal_observation"] = self.encode(info["terminal_observation"][None])[0]
@@ -162,7 +191,17 @@ def make_rows_env(config: FormationTrainConfig, scenario: Any, start_step: int =
     """The masked backend's training env: ``config.num_worlds`` worlds of ``scenario``."""
     seed = training_seed(config.seed, 0, start_step) % 2**32
     venv = SB3VecEnv(scenario, num_worlds=config.num_worlds, seed=seed, num_threads=1)
-    return TimedVecEnv(EncodedRows(venv, row_encoder(scenario, config)))
+    controller = thesis_controller(scenario) if config.action.residual == "thesis" else None
+    encoded = EncodedRows(venv, row_encoder(scenario, config), config.action_scale(scenario), controller)
+    return TimedVecEnv(encoded)
+
+
+def thesis_controller(scenario: Any) -> Any:
+    """The thesis controller (the ``thesis`` policy's defaults) for the robots of ``scenario``."""
+    from baselines.thesis import ThesisController
+    from formation_env.env import FormationParallelEnv
+
+    return ThesisController.from_env(FormationParallelEnv(scenario))
 
 
 def probe_spaces(config: TrainConfig, target: Any) -> tuple[spaces.Box, spaces.Box]:

@@ -130,21 +130,29 @@ def row_encoder(scenario: Any, config: Any) -> ObservationHistory:
 
 class RowsPolicy:
     """A ``predict`` function as a multi-agent policy: every robot's scan encoded as in
-    training (one frame), actions times ``max_speed`` (m/s)."""
+    training (one frame), actions times the config's action scale (m/s), plus the thesis
+    controller's command for a residual config."""
 
     def __init__(self, predict: Predict, env: Any, config: Any) -> None:
-        self.predict, self.max_speed = predict, float(env.max_speed)
+        self.predict = predict
+        self.max_speed = float(config.action_scale(env.config))
         self.encoder = row_encoder(env.config, config)
+        self.controller = make_policy("thesis", env) if config.action.residual == "thesis" else None
 
     def reset(self, seed: int | None = None) -> None:
-        """Feed-forward: nothing to reset."""
+        """Feed-forward, but a residual's controller starts afresh."""
+        if self.controller is not None:
+            self.controller.reset(seed)
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         if not observations:
             return {}
         names = list(observations)
         rows = np.stack([self.encoder.reset(observations[a]) for a in names]).astype(np.float32)
-        actions = np.clip(self.predict(rows), -1.0, 1.0) * self.max_speed
+        actions = np.clip(self.predict(rows), -1.0, 1.0).astype(np.float64) * self.max_speed
+        if self.controller is not None:
+            base = self.controller.act(observations)
+            actions = actions + np.stack([base[a] for a in names])
         return dict(zip(names, actions.astype(np.float32), strict=True))
 
 

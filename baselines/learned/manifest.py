@@ -6,9 +6,9 @@ anything from the archive (:mod:`baselines.learned.model_io`)::
     {"format": 1,
      "algorithm": "ppo" | "sac",
      "observation": {"rays": int, "history": int, "last_action": bool,
-                     "encoding": "scan" | "objects", "objects": int, "no_return": float,
+                     "encoding": "scan" | "objects" | "objects_range", "objects": int, "no_return": float,
                      "size": int, "low": float, "high": float},
-     "action": {"size": 2, "max_speed": float},
+     "action": {"size": 2, "max_speed": float, "scale": float, "residual": "thesis"},
      "network": {"net_arch": [int, ...] | {"pi": [...], "vf" | "qf": [...]},
                  "activation": "tanh" | "relu"},
      "task": str, "learner": str, "normalizer": bool}
@@ -23,12 +23,16 @@ field              meaning
                    ``history`` frames of scans of ``rays`` readings (oldest first), then the
                    last normalised action if ``last_action``; a frame is the scan
                    (``encoding`` ``scan``, the default, ``rays`` values in m) or its
-                   ``objects`` nearest objects (``objects``: ``3 * objects`` values);
+                   ``objects`` nearest objects (``objects``: ``3 * objects`` values,
+                   ``objects_range``: ``4 * objects``);
                    ``no_return`` is the scan's no-return reading (default 0);
                    ``size = history * frame + 2 * last_action``; ``low``/``high`` bound
                    the readings (m)
 ``action``         ``size`` 2: body-frame (vx, vy) in ``[-1, 1]``, times ``max_speed``
-                   (m/s) gives the command
+                   (m/s) gives the command; with ``scale`` (optional, m/s) times
+                   ``scale`` instead, whatever the robot's top speed; with ``residual``
+                   (optional, ``thesis``) that command is added to the thesis
+                   controller's (a learned correction)
 ``network``        SB3's ``net_arch`` and the activation function of the hidden layers
 ``task``           name of the learner task the model was trained on
 ``learner``        agent id of the learner in that task
@@ -88,7 +92,13 @@ class ManifestError(ValueError):
 
 
 #: Frame encodings a manifest may name (:mod:`formation_env.wrappers.observation`).
-ENCODINGS = ("scan", "objects")
+ENCODINGS = ("scan", "objects", "objects_range")
+#: Features extractors a manifest may name (:mod:`baselines.learned.extractors`).
+EXTRACTOR_KINDS = ("object_set",)
+#: Controllers a residual policy may add its correction to.
+RESIDUALS = ("thesis",)
+#: Numbers per object of each object encoding.
+_OBJECT_WIDTH = {"objects": 3, "objects_range": 4}
 
 
 def observation_size(
@@ -96,7 +106,7 @@ def observation_size(
 ) -> int:
     """Length of the observation vector: ``history * frame + 2 * last_action`` with ``frame``
     ``rays`` (``scan``) or ``3 * objects`` (``objects``)."""
-    frame = rays if encoding == "scan" else 3 * objects
+    frame = rays if encoding == "scan" else _OBJECT_WIDTH.get(encoding, 3) * objects
     return history * frame + (2 if last_action else 0)
 
 
@@ -162,6 +172,44 @@ def _net_arch(value: Any, algorithm: str) -> list[int] | dict[str, list[int]]:
     return _layers(value, field)
 
 
+def _extractor(value: Any, algorithm: str, observation: dict[str, Any]) -> dict[str, Any]:
+    """The checked ``network.extractor`` (``object_set``: a per-object MLP, one frame)."""
+    field = "network.extractor"
+    if not isinstance(value, dict) or value.get("kind") not in EXTRACTOR_KINDS:
+        raise ManifestError(
+            field, f"expected a mapping with kind one of {', '.join(EXTRACTOR_KINDS)}, got {value!r}"
+        )
+    if algorithm != "ppo":
+        raise ManifestError(field, f"only ppo models have one, this is {algorithm}")
+    objects = _int(value, "objects", field + ".")
+    width = _int(value, "width", field + ".")
+    hidden = _layers(_get(value, "hidden", field + "."), field + ".hidden")
+    activation = _get(value, "activation", field + ".")
+    if activation not in ACTIVATIONS:
+        raise ManifestError(
+            f"{field}.activation", f"expected one of {', '.join(ACTIVATIONS)}, got {activation!r}"
+        )
+    frame = (
+        observation["encoding"],
+        observation["objects"],
+        observation["history"],
+        observation["last_action"],
+    )
+    if frame != ({3: "objects", 4: "objects_range"}.get(width), objects, 1, False):
+        raise ManifestError(
+            field,
+            f"{objects} objects x {width} numbers do not match the observation (one frame of "
+            f"{observation['objects']} objects, encoding {observation['encoding']})",
+        )
+    return {
+        "kind": value["kind"],
+        "objects": objects,
+        "width": width,
+        "hidden": hidden,
+        "activation": activation,
+    }
+
+
 def check_manifest(manifest: Any) -> dict[str, Any]:
     """A validated copy of ``manifest`` (the module docstring gives the layout).
 
@@ -217,6 +265,15 @@ def check_manifest(manifest: Any) -> dict[str, Any]:
     if not max_speed > 0:
         raise ManifestError("action.max_speed", f"expected a speed > 0 m/s, got {max_speed}")
     out["action"] = {**action, "size": 2, "max_speed": max_speed}
+    if "scale" in action:
+        scale = _float(action, "scale", "action.")
+        if not scale > 0:
+            raise ManifestError("action.scale", f"expected a speed > 0 m/s, got {scale}")
+        out["action"]["scale"] = scale
+    if "residual" in action and action["residual"] not in RESIDUALS:
+        raise ManifestError(
+            "action.residual", f"expected one of {', '.join(RESIDUALS)}, got {action['residual']!r}"
+        )
 
     network = _section(manifest, "network")
     net_arch = _net_arch(_get(network, "net_arch", "network."), algorithm)
@@ -226,6 +283,8 @@ def check_manifest(manifest: Any) -> dict[str, Any]:
             "network.activation", f"expected one of {', '.join(ACTIVATIONS)}, got {activation!r}"
         )
     out["network"] = {**network, "net_arch": net_arch, "activation": activation}
+    if "extractor" in network:
+        out["network"]["extractor"] = _extractor(network["extractor"], algorithm, out["observation"])
 
     out["task"] = _str(manifest, "task")
     out["learner"] = _str(manifest, "learner")

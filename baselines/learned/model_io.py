@@ -51,6 +51,7 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 from torch import nn
 
 from baselines.learned.algorithms import MANIFEST_FAMILIES, algorithm_of
+from baselines.learned.extractors import EXTRACTORS, extractor_kwargs
 from baselines.learned.manifest import (
     _MANIFEST_LIMIT,
     FORMAT,
@@ -109,10 +110,13 @@ def network_of(model: Any) -> dict[str, Any]:
     expected = ActorCriticPolicy if algorithm == "ppo" else SACPolicy
     if type(policy) is not expected:
         raise ValueError(f"model: only the MlpPolicy can be rebuilt, got {type(policy).__name__}")
+    extractor = None
     if policy.features_extractor_class is not FlattenExtractor:
-        raise ValueError(
-            f"model: features extractor {policy.features_extractor_class.__name__} is not supported"
-        )
+        if algorithm != "ppo" or policy.features_extractor_class not in EXTRACTORS.values():
+            raise ValueError(
+                f"model: features extractor {policy.features_extractor_class.__name__} is not supported"
+            )
+        extractor = extractor_kwargs(policy.features_extractor)
     if (policy.use_sde if algorithm == "ppo" else policy.actor.use_sde) or policy.squash_output != (
         algorithm == "sac"
     ):
@@ -122,7 +126,10 @@ def network_of(model: Any) -> dict[str, Any]:
         raise ValueError(
             f"model: activation {policy.activation_fn.__name__} is not supported ({', '.join(_ACTIVATIONS)})"
         )
-    return {"net_arch": json.loads(json.dumps(policy.net_arch)), "activation": names[0]}
+    network = {"net_arch": json.loads(json.dumps(policy.net_arch)), "activation": names[0]}
+    if extractor is not None:
+        network["extractor"] = extractor
+    return network
 
 
 def _completed(model: Any, manifest: dict[str, Any], normalizer: Any) -> dict[str, Any]:
@@ -233,6 +240,11 @@ def _build_network(manifest: dict[str, Any]) -> BasePolicy:
     network = manifest["network"]
     activation = _ACTIVATIONS[network["activation"]]
     net_arch = copy.deepcopy(network["net_arch"])
+    extra: dict[str, Any] = {}
+    if "extractor" in network:
+        spec = dict(network["extractor"])
+        extra["features_extractor_class"] = EXTRACTORS[spec.pop("kind")]
+        extra["features_extractor_kwargs"] = spec
     with torch.random.fork_rng(devices=[]):  # building draws initial weights: keep the caller's stream
         if manifest["algorithm"] == "ppo":
             policy: BasePolicy = ActorCriticPolicy(
@@ -242,6 +254,7 @@ def _build_network(manifest: dict[str, Any]) -> BasePolicy:
                 net_arch=net_arch,
                 activation_fn=activation,
                 ortho_init=False,
+                **extra,
             )
         else:
             actor_arch, _ = get_actor_critic_arch(net_arch)

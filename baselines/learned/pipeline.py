@@ -69,6 +69,7 @@ from baselines.learned.timing import TimeSplit
 from formation_env.config import ConfigError
 from formation_env.util.atomic import make_directories, write_text_atomic
 from formation_env.wrappers import SingleAgentEnv
+from formation_env.wrappers.observation import frame_size
 
 __all__ = ["Backend", "TrainResult", "TrainingInterrupted", "manifest_of", "prepare", "run_training"]
 
@@ -205,7 +206,16 @@ def prepare(
 def manifest_of(config: TrainConfig, target: Any, timesteps: int) -> dict[str, Any]:
     """The manifest of ``model.zip``, the same for every backend."""
     net = config.network
-    network = {"net_arch": net.net_arch, "activation": net.activation}
+    network: dict[str, Any] = {"net_arch": net.net_arch, "activation": net.activation}
+    if getattr(net, "extractor", "flatten") == "object_set":
+        obs = config.observation
+        network["extractor"] = {
+            "kind": "object_set",
+            "objects": obs.objects,
+            "width": 4 if obs.encoding == "objects_range" else 3,
+            "hidden": list(net.object_layers),
+            "activation": net.activation,
+        }
     common = {
         "format": 1,
         "algorithm": ALGORITHMS[config.algorithm].manifest,
@@ -216,7 +226,7 @@ def manifest_of(config: TrainConfig, target: Any, timesteps: int) -> dict[str, A
     }
     if isinstance(config, FormationTrainConfig):
         lidar, obs = target.lidar, config.observation
-        frame = lidar.rays if obs.encoding == "scan" else 3 * obs.objects
+        frame = frame_size(lidar.rays, obs.encoding, obs.objects)
         layout = {
             "rays": lidar.rays,
             "history": 1,
@@ -228,8 +238,12 @@ def manifest_of(config: TrainConfig, target: Any, timesteps: int) -> dict[str, A
             "low": float(min(0.0, lidar.no_return)),
             "high": float(max(lidar.range_max, lidar.no_return)),
         }
-        speed = float(target.robot.max_speed)
-        return {**common, "observation": layout, "action": {"size": 2, "max_speed": speed},
+        action = {"size": 2, "max_speed": float(target.robot.max_speed)}
+        if config.action.scale is not None:
+            action["scale"] = float(config.action.scale)
+        if config.action.residual != "none":
+            action["residual"] = config.action.residual
+        return {**common, "observation": layout, "action": action,
                 "task": "formation", "learner": "all", "slots": len(target.possible_agents())}  # fmt: skip
     env = SingleAgentEnv(target)  # spaces and layout only: no world is built
     return {**common, "observation": env.observation_layout(), "action": {"size": 2, "max_speed": float(env.max_speed)},

@@ -15,7 +15,11 @@ observations in the same order always give the same actions.
 Actions are float32 ``(2,)``, body-frame (vx, vy) in m/s: the model's normalised action in
 ``[-1, 1]`` times ``max_speed``. That is the env's ``max_speed`` when an env is given (so a
 model trained at 0.6 m/s keeps commanding "full speed" as full speed on a robot with another
-limit; the env clips to its bound anyway), else the manifest's ``action.max_speed``.
+limit; the env clips to its bound anyway), else the manifest's ``action.max_speed``. A model
+whose manifest has ``action.scale`` was trained with that fixed scale (m/s per unit) and acts
+with it on any robot. A **residual** model (``action.residual: thesis``) is a correction: its
+scaled action is added to the command of a thesis controller built for the same env (and
+reset with the policy), so an untrained residual model acts as the controller exactly.
 
 The registry entry ``learned`` (``sb3_factory``) is what
 :func:`formation_env.policies.make_policy` calls for a model path: ``make_policy("runs/x/model.zip",
@@ -35,7 +39,7 @@ import numpy as np
 
 from baselines.base import PerAgentPolicy
 from baselines.learned.model_io import LoadedModel, ModelLoadError, load_model
-from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch
+from formation_env.wrappers.observation import ObservationHistory, encode_frames
 
 __all__ = ["SB3Policy", "sb3_factory"]
 
@@ -82,7 +86,17 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         self.encoding = str(observation["encoding"])
         self.objects = int(observation["objects"])
         self.no_return = float(observation["no_return"])
+        action = self.model.manifest["action"]
         self.max_speed = self.model.max_speed
+        self.fixed_scale = action.get("scale")
+        self.residual = action.get("residual")
+        self.controller: Any = None
+        if self.residual is not None:
+            if env is None:
+                raise ModelLoadError(self.model.path, "a residual model acts on a controller: give the env")
+            from baselines.thesis import ThesisController
+
+            self.controller = ThesisController.from_env(env)
         if env is not None:
             rays = _env_rays(env)
             if rays is not None and rays != self.rays:
@@ -94,6 +108,13 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
             speed = getattr(env, "max_speed", None)
             if speed is not None:
                 self.max_speed = float(speed)
+        if self.fixed_scale is not None:
+            self.max_speed = float(self.fixed_scale)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        if self.controller is not None:
+            self.controller.reset(seed)
 
     @classmethod
     def from_env(cls, env: Any, path: str | Path, **options: Any) -> SB3Policy:
@@ -125,9 +146,9 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         for scan in scans:
             if np.shape(scan) != (self.rays,):
                 raise ValueError(f"scan: expected shape ({self.rays},), got {np.shape(scan)}")
-        if self.encoding != "objects":
+        if self.encoding == "scan":
             return [np.asarray(scan, dtype=np.float32) for scan in scans]
-        return list(encode_objects_batch(np.stack(scans), self.objects, self.no_return))
+        return list(encode_frames(np.stack(scans), self.encoding, self.objects, self.no_return))
 
     def _observe_frame(self, state: LearnedAgentState, frame: np.ndarray) -> np.ndarray:
         if state.started:
@@ -152,14 +173,22 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         frames = self._frames(list(observations.values()))
         batch = np.stack([self._observe_frame(s, f) for s, f in zip(states, frames, strict=True)])
         normalised = self.model.predict(batch)
+        base = self.controller.act(observations) if self.controller is not None else None
         actions = {}
         for agent_id, state, action in zip(observations, states, normalised, strict=True):
             state.last_action = action.copy()
-            actions[agent_id] = (action.astype(np.float64) * self.max_speed).astype(np.float32)
+            command = action.astype(np.float64) * self.max_speed
+            if base is not None:
+                command = command + base[agent_id]
+            actions[agent_id] = command.astype(np.float32)
         return actions
 
     def act_agent(self, agent_id: str, observation: np.ndarray, state: LearnedAgentState) -> np.ndarray:
         """One agent's action (m/s); :meth:`act` batches instead of calling this."""
+        if self.controller is not None:
+            raise TypeError(
+                "a residual model acts on every agent at once (its controller's state): call act()"
+            )
         vector = self._observe(state, observation)
         action = self.model.predict(vector[None])[0]
         state.last_action = action.copy()

@@ -10,6 +10,13 @@ archive (:func:`baselines.learned.model_io.save_model`, plus SB3's ``vecnormaliz
 
 Schedules run over the whole run: the progress SB3 feeds a schedule is ``1 - step /
 total_timesteps`` of the run, not of the current chunk.
+
+Task ``formation`` may start otherwise than from a fresh network
+(:mod:`baselines.learned.imitation`): ``init_from`` loads a trained actor and its normaliser;
+``imitation`` runs DAgger rounds from the thesis controller before PPO (``learn`` runs whole
+rounds while the step count is inside the imitation budget); ``critic_warmup`` trains only the
+critic for that many PPO steps after the imitation phase; ``action.residual`` zeroes the
+output layer, so the untrained policy adds nothing to the controller.
 """
 
 from __future__ import annotations
@@ -33,7 +40,14 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from baselines.learned.algorithms import ALGORITHMS, build_model
 from baselines.learned.checkpoints import CheckpointLoadError
-from baselines.learned.envs import make_normalizer, make_rows_env, make_vec_env, probe_spaces
+from baselines.learned.envs import (
+    make_normalizer,
+    make_rows_env,
+    make_vec_env,
+    probe_spaces,
+    thesis_controller,
+)
+from baselines.learned.imitation import Dagger, freeze_actor, warm_start
 from baselines.learned.model_io import save_model
 from baselines.learned.signals import StopFlag
 from formation_env.util.atomic import atomic_path
@@ -132,7 +146,13 @@ class SB3Backend:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                build_model(config.algorithm, env, hyperparameters, config.network)
+                build_model(
+                    config.algorithm,
+                    env,
+                    hyperparameters,
+                    config.network,
+                    getattr(config, "observation", None),
+                )
         except (TypeError, ValueError, AssertionError) as exc:
             return [("hyperparameters", " ".join(str(exc).split()) or type(exc).__name__)]
         return []
@@ -153,16 +173,51 @@ class SB3Backend:
             if checkpoint is None:
                 self.normalizer = make_normalizer(config, self.venv)
                 self.model = build_model(
-                    config.algorithm, self.normalizer or self.venv, config.hyperparameters, config.network
+                    config.algorithm,
+                    self.normalizer or self.venv,
+                    config.hyperparameters,
+                    config.network,
+                    getattr(config, "observation", None),
                 )
+                self._initialise(config)
             else:
                 self._restore(checkpoint.path)
+            self._start_imitation(config, target, checkpoint, seed)
         except BaseException:
             self.venv.close()
             raise
         self.model.action_space.seed(seed)
         self._progress = _RunProgress(self.model, config.total_timesteps)
         self.model._update_current_progress_remaining = self._progress
+
+    def _initialise(self, config: Any) -> None:
+        """A new model's start: a warm start, or a residual's zero output layer."""
+        init_from = getattr(config, "init_from", None)
+        if init_from is not None:
+            warm_start(self.model, self.normalizer, init_from)
+        action = getattr(config, "action", None)
+        if action is not None and action.residual != "none":
+            with torch.no_grad():
+                self.model.policy.action_net.weight.zero_()
+                self.model.policy.action_net.bias.zero_()
+
+    def _start_imitation(self, config: Any, target: Any, checkpoint: Any, seed: int) -> None:
+        spec = getattr(config, "imitation", None)
+        self.dagger: Dagger | None = None
+        self.imitation_steps = 0 if spec is None else spec.timesteps
+        if spec is None:
+            return
+        done = int(checkpoint.state.get("imitation_rounds", 0)) if checkpoint is not None else 0
+        self.dagger = Dagger(
+            self.model,
+            self.normalizer or self.venv,
+            self.venv.venv,
+            thesis_controller(target),
+            spec,
+            config.action_scale(target),
+            seed,
+            done,
+        )
 
     def _restore(self, folder: Path) -> None:
         pkl = folder / "vecnormalize.pkl"
@@ -190,9 +245,26 @@ class SB3Backend:
         self.model.set_logger(configure(str(out / "tensorboard"), ["tensorboard"]))
 
     def learn(self, until: int, flag: StopFlag) -> None:
-        """Train to ``until`` steps (the rollout boundary at or past it), or until ``flag``."""
+        """Train to ``until`` steps (the rollout boundary at or past it), or until ``flag``:
+        whole DAgger rounds inside the imitation budget, PPO with a frozen actor inside the
+        critic warm-up, else PPO (module docstring)."""
         if until <= self.step:
             return
+        if self.dagger is not None and not self.dagger.done:
+            start = time.perf_counter()
+            while not self.dagger.done and self.step < until and not flag.is_set():
+                self.dagger.run_round()
+            self.split["update"] += time.perf_counter() - start
+            self.split["env"] = self.venv.seconds
+            return
+        warmup_end = self.imitation_steps + int(getattr(self.config, "critic_warmup", 0))
+        if self.step < warmup_end:
+            with freeze_actor(self.model.policy):
+                self._learn(min(until, warmup_end), flag)
+            return
+        self._learn(until, flag)
+
+    def _learn(self, until: int, flag: StopFlag) -> None:
         self.model.learn(
             total_timesteps=until - self.step,
             callback=CallbackList([_Timing(self), _StopOnFlag(flag)]),
@@ -233,8 +305,12 @@ class SB3Backend:
             self.model.save_replay_buffer(folder / "replay_buffer.pkl")
 
     def counters(self) -> dict[str, Any]:
-        """Nothing beyond SB3's own step count."""
-        return {}
+        """DAgger rounds done (task ``formation`` with ``imitation``), else nothing beyond
+        SB3's own step count."""
+        dagger = getattr(self, "dagger", None)
+        return (
+            {} if dagger is None else {"imitation_rounds": dagger.round, "imitation_mse": dagger.losses[-1:]}
+        )
 
     def export(self, path: Path, manifest: dict[str, Any]) -> None:
         """``model.zip`` (the inference archive) and SB3's ``vecnormalize.pkl`` beside it."""

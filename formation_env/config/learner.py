@@ -128,10 +128,11 @@ class ObservationConfig(StrictModel):
 
     history: Int = Field(1, ge=1, le=16, description="number of most recent frames stacked")
     last_action: bool = Field(True, description="append the previous normalised action")
-    encoding: Literal["scan", "objects"] = Field(
-        "scan", description="frame of one scan: the readings, or the nearest objects' [present, x, y]"
+    encoding: Literal["scan", "objects", "objects_range"] = Field(
+        "scan",
+        description="frame of one scan: the readings, or the nearest objects' [present, x, y] (objects_range: [present, x, y, range])",
     )
-    objects: Int = Field(6, ge=1, le=64, description="objects per frame (encoding: objects)")
+    objects: Int = Field(6, ge=1, le=64, description="objects per frame (object encodings)")
 
 
 class LearnerTaskConfig(StrictModel):

@@ -84,7 +84,7 @@ from ray.rllib.env.multi_agent_env import MultiAgentEnv
 from formation_env.config import load_config
 from formation_env.config.loader import CONFIG_DIR
 from formation_env.env import FormationParallelEnv
-from formation_env.wrappers.observation import ENCODINGS, encode_objects_batch
+from formation_env.wrappers.observation import ENCODINGS, OBJECT_WIDTH, encode_frames
 
 __all__ = [
     "ENV_NAME",
@@ -145,7 +145,7 @@ class FormationMultiAgentEnv(MultiAgentEnv):
             observation = str(observation.get("encoding", "scan"))
         if observation not in ENCODINGS:
             raise ValueError(f"observation: {observation!r} is not one of {', '.join(ENCODINGS)}")
-        if observation == "objects" and objects < 1:
+        if observation != "scan" and objects < 1:
             raise ValueError(f"objects: must be >= 1, got {objects}")
         super().__init__()
         self.par_env = FormationParallelEnv(
@@ -162,7 +162,8 @@ class FormationMultiAgentEnv(MultiAgentEnv):
         else:
             high = max(float(cfg.lidar.range_max), 1.0)
             self.observation_spaces = {
-                a: spaces.Box(-high, high, (3 * self.objects,), np.float32) for a in self.possible_agents
+                a: spaces.Box(-high, high, (OBJECT_WIDTH[observation] * self.objects,), np.float32)
+                for a in self.possible_agents
             }
         self.action_spaces = dict(self.par_env.action_spaces)
 
@@ -208,12 +209,13 @@ def encode_observations(
     observations: Mapping[str, np.ndarray], encoding: str = "scan", objects: int = 6, no_return: float = 0.0
 ) -> dict[str, np.ndarray]:
     """Scans (m, ``(rays,)`` each) -> the observations of ``encoding``, in the same key order:
-    ``"scan"`` the float32 scans themselves, ``"objects"`` ``(3 * objects,)`` rows of
-    :func:`formation_env.wrappers.observation.encode_objects_batch` (one batch over agents)."""
+    ``"scan"`` the float32 scans themselves, ``"objects"`` ``(3 * objects,)`` (or
+    ``"objects_range"`` ``(4 * objects,)``) rows of
+    :func:`formation_env.wrappers.observation.encode_frames` (one batch over agents)."""
     if encoding == "scan" or not observations:
         return {a: np.asarray(o, np.float32) for a, o in observations.items()}
     names = list(observations)
-    rows = encode_objects_batch(np.stack([observations[a] for a in names]), objects, no_return)
+    rows = encode_frames(np.stack([observations[a] for a in names]), encoding, objects, no_return)
     return {a: rows[k] for k, a in enumerate(names)}
 
 

@@ -95,6 +95,10 @@ class SB3VecEnv(RowsOfOneVectorEnv):
         self.active = np.zeros(m * k, dtype=bool)
         #: Rows that held a robot when the last actions were taken (what a learner trains on).
         self.acted = np.zeros(m * k, dtype=bool)
+        #: The n of ``nexus_n`` in each row of the last returned observation, (M * K,) int64.
+        self.agent_id = np.zeros(m * k, dtype=np.int64)
+        #: Worlds whose episode starts with the last returned observation, (M,) bool.
+        self.world_reset = np.ones(m, dtype=bool)
         self._returns = np.zeros(m * k)
         self._lengths = np.zeros(m * k, dtype=np.int64)
         self._starts = np.zeros(m * k)
@@ -105,6 +109,8 @@ class SB3VecEnv(RowsOfOneVectorEnv):
         obs, info = self.vector.reset(seed=self._seed)
         self._seed = None
         self.active = info["active"].reshape(-1).copy()
+        self.agent_id = info["agent_id"].reshape(-1).copy()
+        self.world_reset = np.ones(self.num_worlds, dtype=bool)
         self._returns[:] = 0.0
         self._lengths[:] = 0
         self._starts[:] = time.time()
@@ -158,6 +164,8 @@ class SB3VecEnv(RowsOfOneVectorEnv):
         for i, info_i in enumerate(infos):
             info_i["active"] = bool(active[i])
         self.active = active
+        self.agent_id = np.where(active, info["agent_id"].reshape(-1), 0)
+        self.world_reset = np.asarray(info["reset"], dtype=bool).copy()
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -71,7 +71,7 @@ from formation_env.scenario.tasks import EpisodePlan, draw_episode, learner_rewa
 from formation_env.scenario.tasks.learner_batch import BatchMeasures
 from formation_env.sensors.lidar import cast_many, to_readings
 from formation_env.sim.ids import agent_index
-from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch
+from formation_env.wrappers.observation import ObservationHistory, encode_frames
 from formation_env.wrappers.single_agent import SingleAgentEnv, end_flags, step_info
 
 __all__ = ["LearnerVectorEnv"]
@@ -410,8 +410,10 @@ class LearnerVectorEnv:
         times = np.array([w.env.time for w in worlds])
         snapshots = self._measures.update(positions, collided, times)
         frames = np.stack([w.env._scan_rows[w.learner_row] for w in worlds])
-        if self._layout["encoding"] == "objects":  # one compiled call, bit for bit encode_objects
-            frames = encode_objects_batch(frames, self._layout["objects"], self._layout["no_return"])
+        if self._layout["encoding"] != "scan":  # one compiled call, bit for bit the per-scan frames
+            frames = encode_frames(
+                frames, self._layout["encoding"], self._layout["objects"], self._layout["no_return"]
+            )
         for m, (world, snapshot) in enumerate(zip(worlds, snapshots, strict=True)):
             reward, terms = learner_reward(self.task, snapshot, normalised[m])
             term, trunc, world.success_time = end_flags(self.task, snapshot, world.success_time, time_out[m])

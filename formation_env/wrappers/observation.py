@@ -14,7 +14,10 @@ A **frame** encodes one scan of the robot's own LIDAR (ray ``i`` at bearing
   returns (:func:`segment_objects`): neighbouring rays (at most :data:`MAX_GAP` rays apart, so
   a dropped return does not split a mast) whose readings differ by less than
   :data:`MAX_JUMP` m, so that two masts at nearly the same bearing but different ranges stay
-  apart (the thesis's index-only clustering would merge them). Computed from the scan alone.
+  apart (the thesis's index-only clustering would merge them). Computed from the scan alone;
+- ``encoding="objects_range"``: the same objects, each ``[present, x, y, range]`` with
+  ``range = hypot(x, y)`` (m) spelled out, shape ``(4 * objects,)``. The gradient law acts on
+  each neighbour's distance; a network given only ``(x, y)`` must learn the norm itself.
 
 ``last_action`` is the normalised command of the previous step in ``[-1, 1]`` (times
 ``max_speed`` for m/s, body frame), zeros before the first step. At reset the first frame fills
@@ -37,15 +40,21 @@ __all__ = [
     "ENCODINGS",
     "MAX_GAP",
     "MAX_JUMP",
+    "OBJECT_WIDTH",
     "ObservationHistory",
+    "encode_frames",
     "encode_objects",
     "encode_objects_batch",
+    "frame_size",
     "observation_space",
     "segment_objects",
+    "with_ranges",
 ]
 
 #: Frame encodings of a scan.
-ENCODINGS = ("scan", "objects")
+ENCODINGS = ("scan", "objects", "objects_range")
+#: Numbers per object of each object encoding.
+OBJECT_WIDTH = {"objects": 3, "objects_range": 4}
 #: Largest index step between two rays of one object (1 = adjacent rays).
 MAX_GAP = 2
 #: Largest reading difference between consecutive rays of one object, m.
@@ -74,10 +83,37 @@ def segment_objects(scan: np.ndarray, no_return: float = 0.0) -> np.ndarray:
     return np.array([points[g].mean(axis=0) for g in groups])
 
 
-def _frame_size(rays: int, encoding: str, objects: int) -> int:
+def frame_size(rays: int, encoding: str, objects: int) -> int:
+    """Numbers in one frame of ``encoding`` (module docstring).
+
+    Raises:
+        ValueError: an unknown encoding (named).
+    """
     if encoding not in ENCODINGS:
         raise ValueError(f"encoding: {encoding!r} is not one of {', '.join(ENCODINGS)}")
-    return rays if encoding == "scan" else 3 * objects
+    return rays if encoding == "scan" else OBJECT_WIDTH[encoding] * objects
+
+
+_frame_size = frame_size
+
+
+def with_ranges(frames: np.ndarray, objects: int) -> np.ndarray:
+    """``(n, 3 * objects)`` ``[present, x, y]`` rows -> ``(n, 4 * objects)`` ``[present, x, y,
+    range]`` rows (float32; ``range = hypot(x, y)`` in float64, m; 0 for absent objects)."""
+    rows = np.asarray(frames, np.float32).reshape(len(frames), objects, 3)
+    ranges = np.hypot(rows[:, :, 1].astype(np.float64), rows[:, :, 2].astype(np.float64))
+    out = np.concatenate([rows, ranges.astype(np.float32)[:, :, None]], axis=2)
+    return out.reshape(len(frames), 4 * objects)
+
+
+def encode_frames(scans: np.ndarray, encoding: str, objects: int, no_return: float = 0.0) -> np.ndarray:
+    """The frames of ``encoding`` of every row of ``scans`` ((n, rays) m): (n, frame) float32;
+    an all-``no_return`` (idle) row encodes to zeros with either object encoding."""
+    if encoding == "scan":
+        return np.asarray(scans, np.float32)
+    frame_size(0, encoding, objects)
+    frames = encode_objects_batch(scans, objects, no_return)
+    return with_ranges(frames, objects) if encoding == "objects_range" else frames
 
 
 def encode_objects(scan: np.ndarray, objects: int, no_return: float = 0.0) -> np.ndarray:
@@ -189,9 +225,12 @@ def observation_space(
     frame = _frame_size(rays, encoding, objects)
     if encoding == "scan":
         frame_lo, frame_hi = np.full(frame, low), np.full(frame, high)
-    else:
+    elif encoding == "objects":
         frame_lo = np.tile([0.0, -high, -high], objects)
         frame_hi = np.tile([1.0, high, high], objects)
+    else:
+        frame_lo = np.tile([0.0, -high, -high, 0.0], objects)
+        frame_hi = np.tile([1.0, high, high, high], objects)
     lo, hi = np.tile(frame_lo, history), np.tile(frame_hi, history)
     if last_action:
         lo, hi = np.append(lo, [-1.0, -1.0]), np.append(hi, [1.0, 1.0])
@@ -205,8 +244,8 @@ class ObservationHistory:
         rays: readings per scan.
         history: number of frames kept, >= 1.
         last_action: append the last normalised action.
-        encoding: ``"scan"`` or ``"objects"``.
-        objects: objects per frame (``"objects"`` only).
+        encoding: ``"scan"``, ``"objects"`` or ``"objects_range"``.
+        objects: objects per frame (object encodings only).
         no_return: the scan's no-return reading.
     """
 
@@ -221,7 +260,7 @@ class ObservationHistory:
     ) -> None:
         if history < 1:
             raise ValueError(f"history: must be >= 1 frames, got {history}")
-        if encoding == "objects" and objects < 1:
+        if encoding != "scan" and objects < 1:
             raise ValueError(f"objects: must be >= 1, got {objects}")
         self.rays, self.history, self.last_action = int(rays), int(history), bool(last_action)
         self.encoding, self.objects, self.no_return = encoding, int(objects), float(no_return)
@@ -267,4 +306,5 @@ class ObservationHistory:
             raise ValueError(f"scan: expected shape ({self.rays},), got {scan.shape}")
         if self.encoding == "scan":
             return scan
-        return encode_objects(scan, self.objects, self.no_return)
+        frame = encode_objects(scan, self.objects, self.no_return)
+        return with_ranges(frame[None], self.objects)[0] if self.encoding == "objects_range" else frame

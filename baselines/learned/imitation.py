@@ -1,0 +1,249 @@
+"""Imitation of the thesis controller for the shared policy: behaviour cloning with DAgger, and
+warm starts from a trained model.
+
+Why a module of our own: the ``imitation`` package (1.0.1) pins gymnasium ~0.29 and
+stable-baselines3 ~2.2, older than this project's; what the shared policy needs is small
+enough to own: the labeller is the thesis controller, which already acts on every (world,
+slot) of the training worlds in one compiled call.
+
+:class:`Dagger` runs the ``imitation`` section of a formation train config
+(:class:`~baselines.learned.config.ImitationConfig`) on the training env itself
+(:class:`~baselines.learned.envs.EncodedRows` under ``VecNormalize``):
+
+1. round ``r`` steps the worlds until ``samples_per_round`` rows that held a robot were seen;
+   every row acts with the controller's command with probability ``beta ** r`` (drawn per row
+   and step from the run's generator) and with the current policy's deterministic action
+   otherwise, so round 0 is plain behaviour cloning and later rounds visit the states the
+   policy itself reaches;
+2. every visited active row is labelled with the controller's command on that row's scan, in
+   normalised units (``command / action.scale``, clipped to ``[-1, 1]``), and stored with its
+   raw (unnormalised) observation; the data set keeps the newest ``max_samples`` rows;
+3. the policy's mean action (SB3's actor: ``mlp_extractor.policy_net`` then ``action_net``,
+   on observations normalised by the run's current statistics) is fitted to the labels by
+   mean squared error, Adam, ``epochs`` passes of shuffled minibatches. The critic and
+   ``log_std`` are left as built.
+
+The rows count as training steps (``model.num_timesteps`` grows by them), so the curve, the
+checkpoints and the budget see one clock; PPO continues from the cloned actor with the same
+normaliser. The data set is not checkpointed: a run resumed inside the imitation phase starts
+its remaining rounds with an empty set (the policy it collects with is the checkpoint's).
+
+:func:`warm_start` copies a trained model's actor and observation statistics into a new
+model (``init_from``): at step 0 the new model's deterministic actions equal the loaded
+model's bit for bit (``tests/test_imitation.py``). :func:`freeze_actor` is the critic warm-up.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from baselines.learned.manifest import NORMALIZER_MEMBER, WEIGHTS_MEMBER
+from baselines.learned.normalizer import ObservationNormalizer
+
+__all__ = ["Dagger", "actor_parameters", "freeze_actor", "mean_actions", "warm_start"]
+
+
+def actor_parameters(policy: Any) -> list[torch.nn.Parameter]:
+    """The parameters of SB3's ``ActorCriticPolicy`` that shape the mean action (not ``log_std``)."""
+    return [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+
+
+def mean_actions(policy: Any, observations: torch.Tensor) -> torch.Tensor:
+    """The actor's mean action (normalised units, before any clip) of normalised observations."""
+    features = policy.extract_features(observations, policy.pi_features_extractor)
+    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+@contextlib.contextmanager
+def freeze_actor(policy: Any) -> Iterator[None]:
+    """Within the block the actor's parameters and ``log_std`` get no gradient (PPO's update
+    then trains the critic only); Adam skips parameters without a gradient."""
+    frozen = [*actor_parameters(policy), policy.log_std]
+    before = [p.requires_grad for p in frozen]
+    for p in frozen:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in zip(frozen, before, strict=True):
+            p.requires_grad_(flag)
+
+
+def warm_start(model: Any, normalizer: Any, path: str | Path) -> None:
+    """Load the actor (and the observation statistics) of the model file at ``path`` into
+    ``model`` (and ``normalizer``), read without unpickling (as :func:`~baselines.learned.model_io.load_model`).
+
+    Raises:
+        ModelLoadError: the file is not a usable model, or its observation size differs.
+    """
+    from baselines.learned.model_io import ModelLoadError, _read_weights, load_model
+
+    loaded = load_model(path)  # every check of a model file, and the manifest
+    size = int(model.observation_space.shape[0])
+    if loaded.observation_size != size:
+        raise ModelLoadError(
+            loaded.path, f"init_from: the model observes {loaded.observation_size} numbers, this run {size}"
+        )
+    with zipfile.ZipFile(loaded.path) as archive:
+        state = _read_weights(loaded.path, archive.read(WEIGHTS_MEMBER))
+        stats = archive.read(NORMALIZER_MEMBER) if NORMALIZER_MEMBER in archive.namelist() else None
+    prefixes = ("mlp_extractor.policy_net.", "action_net.", "pi_features_extractor.", "features_extractor.")
+    actor = {k: v for k, v in state.items() if k.startswith(prefixes)}
+    own = model.policy.state_dict()
+    wrong = [k for k, v in actor.items() if k not in own or own[k].shape != v.shape]
+    if wrong:
+        raise ModelLoadError(
+            loaded.path, f"init_from: weights do not fit this run's network: {', '.join(wrong)}"
+        )
+    model.policy.load_state_dict({**own, **actor})
+    if normalizer is not None and getattr(normalizer, "norm_obs", False):
+        if stats is None:
+            raise ModelLoadError(
+                loaded.path, "init_from: the model has no observation statistics, this run normalises"
+            )
+        restored = ObservationNormalizer.from_bytes(stats, size)
+        normalizer.obs_rms.mean = restored.mean.copy()
+        normalizer.obs_rms.var = restored.var.copy()
+        normalizer.obs_rms.count = restored.count
+    elif stats is not None:
+        raise ModelLoadError(loaded.path, "init_from: the model normalises observations, this run does not")
+
+
+class Dagger:
+    """The imitation phase of one run (module docstring).
+
+    Args:
+        model: the SB3 PPO/MaskedPPO model (its ``policy`` is fitted).
+        venv: the training env as the model sees it (``VecNormalize`` or the timed env).
+        rows: the :class:`~baselines.learned.envs.EncodedRows` inside it.
+        expert: a thesis controller with ``act_batch`` (its own instance: the labeller).
+        spec: the config's ``imitation`` section.
+        scale: m/s of a normalised action of 1.
+        seed: seeds the mixing draws and the minibatch order.
+        round_index: rounds already done (a resumed run).
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        venv: Any,
+        rows: Any,
+        expert: Any,
+        spec: Any,
+        scale: float,
+        seed: int,
+        round_index: int = 0,
+    ) -> None:
+        self.model, self.venv, self.rows, self.expert, self.spec = model, venv, rows, expert, spec
+        self.scale = float(scale)
+        self.rng = np.random.default_rng(np.random.SeedSequence([seed, 0x64616767, round_index]))
+        self.round = int(round_index)
+        self.observations: list[np.ndarray] = []
+        self.labels: list[np.ndarray] = []
+        self.losses: list[float] = []
+        self._obs: np.ndarray | None = None
+        self.optimizer = torch.optim.Adam(actor_parameters(model.policy), lr=spec.learning_rate)
+
+    @property
+    def done(self) -> bool:
+        """All rounds run."""
+        return self.round >= self.spec.rounds
+
+    # ------------------------------------------------------------------ collection
+    def _normalise(self, raw: np.ndarray) -> np.ndarray:
+        normalizer = getattr(self.venv, "normalize_obs", None)
+        return raw if normalizer is None else normalizer(raw)
+
+    def _raw(self, returned: np.ndarray) -> np.ndarray:
+        original = getattr(self.venv, "get_original_obs", None)
+        return returned if original is None else original()
+
+    def _labels(self) -> np.ndarray:
+        rows = self.rows
+        m, k = rows.venv.num_worlds, rows.venv.num_slots
+        commands = self.expert.act_batch(
+            rows.scans.reshape(m, k, -1),
+            rows.venv.active.reshape(m, k),
+            rows.venv.agent_id.reshape(m, k),
+            episode_start=rows.venv.world_reset,
+        )
+        return np.clip(commands.reshape(m * k, 2) / np.float32(self.scale), -1.0, 1.0).astype(np.float32)
+
+    def collect(self) -> int:
+        """One round's rows (module docstring, step 1-2); returns the rows collected."""
+        beta = float(self.spec.beta) ** self.round
+        if self._obs is None:
+            self._obs = self._raw(self.venv.reset())
+        wanted, seen = int(self.spec.samples_per_round), 0
+        while seen < wanted:
+            raw = self._obs
+            active = self.rows.venv.active.copy()
+            labels = self._labels()
+            actions = labels
+            if beta < 1.0:
+                own, _ = self.model.predict(self._normalise(raw), deterministic=True)
+                expert = self.rng.random(len(labels)) < beta
+                actions = np.where(expert[:, None], labels, np.clip(own, -1.0, 1.0)).astype(np.float32)
+            self.observations.append(raw[active].astype(np.float32))
+            self.labels.append(labels[active])
+            seen += int(active.sum())
+            returned, _rewards, _dones, _infos = self.venv.step(actions)
+            self._obs = self._raw(returned)
+        self._trim()
+        return seen
+
+    def _trim(self) -> None:
+        total = sum(len(o) for o in self.observations)
+        while total > self.spec.max_samples and len(self.observations) > 1:
+            total -= len(self.observations.pop(0))
+            self.labels.pop(0)
+
+    # ------------------------------------------------------------------ regression
+    def fit(self) -> float:
+        """Fit the actor to the data set (module docstring, step 3); returns the last epoch's
+        mean squared error (normalised units)."""
+        obs = self._normalise(np.concatenate(self.observations))
+        target = torch.as_tensor(np.concatenate(self.labels))
+        inputs = torch.as_tensor(np.asarray(obs, np.float32))
+        policy = self.model.policy
+        policy.set_training_mode(True)
+        batch = int(self.spec.batch_size)
+        loss_sum = 0.0
+        for _ in range(int(self.spec.epochs)):
+            order = torch.as_tensor(self.rng.permutation(len(inputs)))
+            loss_sum, count = 0.0, 0
+            for start in range(0, len(order), batch):
+                index = order[start : start + batch]
+                loss = torch.nn.functional.mse_loss(mean_actions(policy, inputs[index]), target[index])
+                self.optimizer.zero_grad()
+                loss.backward()
+                self.optimizer.step()
+                loss_sum += float(loss.detach()) * len(index)
+                count += len(index)
+            loss_sum /= max(count, 1)
+        policy.set_training_mode(False)
+        self.losses.append(loss_sum)
+        return loss_sum
+
+    def run_round(self) -> int:
+        """Collect, fit, count the rows as trained; returns the rows."""
+        rows = self.collect()
+        self.fit()
+        self.model.num_timesteps += rows
+        self.round += 1
+        return rows
+
+    def held_out_r2(self, raw: np.ndarray, labels: np.ndarray) -> float:
+        """R^2 of the actor's mean action against ``labels`` on ``raw`` observations (diagnostic)."""
+        with torch.no_grad():
+            pred = mean_actions(self.model.policy, torch.as_tensor(self._normalise(raw))).numpy()
+        residual = float(((pred - labels) ** 2).sum())
+        spread = float(((labels - labels.mean(axis=0)) ** 2).sum())
+        return 1.0 - residual / spread if spread > 0 else float("nan")

@@ -1,0 +1,382 @@
+"""Starting the shared policy right: ranges in the observation, the action scale, behaviour
+cloning with DAgger, warm starts, the critic warm-up and residual policies."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import torch
+
+from baselines.learned.algorithms import build_model
+from baselines.learned.config import FormationTrainConfig, resolve
+from baselines.learned.envs import EncodedRows, make_normalizer, make_rows_env, thesis_controller
+from baselines.learned.imitation import Dagger, actor_parameters, freeze_actor, mean_actions, warm_start
+from baselines.learned.manifest import ManifestError, check_manifest
+from baselines.learned.model_io import ModelLoadError, load_model, save_model
+from baselines.learned.pipeline import manifest_of
+from baselines.learned.policy import SB3Policy
+from formation_env import parallel_env
+from formation_env.config import ConfigError
+from formation_env.policies import make_policy
+from formation_env.wrappers.observation import (
+    ObservationHistory,
+    encode_frames,
+    encode_objects,
+    frame_size,
+    observation_space,
+)
+
+SCENARIO = {
+    "name": "tiny_churn",
+    "world": {"max_time": 4.0},
+    "agents": {"lattice": {"n": 4, "jitter": 0.1}},
+    "events": [{"type": "random", "join_rate": 2.0, "max_joins": 2, "start": 0.5, "stop": 3.0}],
+}
+
+
+def config(**fields) -> FormationTrainConfig:
+    base = {
+        "task": "formation",
+        "scenario": SCENARIO,
+        "num_worlds": 2,
+        "observation": {"encoding": "objects_range", "objects": 4},
+        "action": {"scale": 0.2},
+        "hyperparameters": {"n_steps": 16, "batch_size": 64, "n_epochs": 1},
+        "network": {"net_arch": [16, 16], "log_std_init": -3.0},
+        "total_timesteps": 10_000,
+    }
+    base.update(fields)
+    return FormationTrainConfig.model_validate(base)
+
+
+def built(cfg: FormationTrainConfig):
+    resolved, scenario = resolve(cfg)
+    torch.manual_seed(0)
+    venv = make_rows_env(resolved, scenario)
+    normalizer = make_normalizer(resolved, venv)
+    model = build_model(
+        resolved.algorithm,
+        normalizer or venv,
+        resolved.hyperparameters,
+        resolved.network,
+        resolved.observation,
+    )
+    return resolved, scenario, venv, normalizer, model
+
+
+# --------------------------------------------------------------------------- observation
+
+
+def test_objects_range_rows_are_the_objects_with_their_distance():
+    rng = np.random.default_rng(3)
+    scans = np.where(rng.random((5, 360)) < 0.1, rng.uniform(0.3, 2.0, (5, 360)), 0.0).astype(np.float32)
+    frames = encode_frames(scans, "objects_range", 5)
+    assert frames.shape == (5, 20) == (5, frame_size(360, "objects_range", 5))
+    for scan, row in zip(scans, frames, strict=True):
+        plain = encode_objects(scan, 5).reshape(5, 3)
+        rows = row.reshape(5, 4)
+        np.testing.assert_array_equal(rows[:, :3], plain)
+        np.testing.assert_allclose(rows[:, 3], np.hypot(plain[:, 1], plain[:, 2]), rtol=1e-6)
+        np.testing.assert_array_equal(rows[plain[:, 0] == 0, 3], 0.0)
+        # the history's per-scan path gives the same frame as the batch
+        np.testing.assert_array_equal(ObservationHistory(360, 1, False, "objects_range", 5).reset(scan), row)
+    space = observation_space(360, 1, False, 0.0, 2.5, "objects_range", 5)
+    assert space.shape == (20,) and all(space.contains(f) for f in frames)
+
+
+def test_an_unknown_encoding_is_named():
+    with pytest.raises(ValueError, match="encoding: 'object'"):
+        frame_size(360, "object", 6)
+
+
+# --------------------------------------------------------------------------- config
+
+
+@pytest.mark.parametrize(
+    ("fields", "field"),
+    [
+        (
+            {"imitation": {"rounds": 1, "samples_per_round": 100}, "action": {"residual": "thesis"}},
+            "imitation",
+        ),
+        ({"imitation": {"rounds": 3, "samples_per_round": 5000}, "total_timesteps": 10_000}, "imitation"),
+        ({"init_from": "x.zip", "action": {"residual": "thesis"}}, "init_from"),
+        ({"action": {"scale": 0.0}}, "action.scale"),
+        ({"action": {"residual": "pid"}}, "action.residual"),
+        ({"imitation": {"rounds": 1, "samples_per_round": 10, "betta": 0.5}}, "imitation.betta"),
+    ],
+)
+def test_bad_phases_are_config_errors_naming_the_field(fields, field):
+    with pytest.raises((ConfigError, ValueError)) as info:
+        config(**fields)
+    assert field in str(info.value)
+
+
+def test_manifest_checks_scale_and_residual():
+    cfg = config(action={"scale": 0.2, "residual": "thesis"})
+    resolved, scenario = resolve(cfg)
+    manifest = manifest_of(resolved, scenario, 0)
+    assert manifest["action"]["scale"] == 0.2 and manifest["action"]["residual"] == "thesis"
+    check_manifest(manifest)
+    for key, value in (("scale", -1.0), ("residual", "pid")):
+        broken = copy.deepcopy(manifest)
+        broken["action"][key] = value
+        with pytest.raises(ManifestError, match=f"action.{key}"):
+            check_manifest(broken)
+
+
+# --------------------------------------------------------------------------- action scale, residual
+
+
+def test_actions_are_scaled_by_the_action_scale_not_the_top_speed():
+    _resolved, _scenario, venv, _, _ = built(config(action={"scale": 0.05}))
+    rows: EncodedRows = venv.venv
+    rows.reset()
+    sent = {}
+    original = rows.venv.step_async
+    rows.venv.step_async = lambda a: (sent.setdefault("a", np.array(a)), original(a))
+    rows.step_async(np.full((rows.num_envs, 2), 2.0, np.float32))  # clipped to 1
+    rows.step_wait()
+    np.testing.assert_array_equal(sent["a"], np.float32(0.05))
+    venv.close()
+
+
+def test_a_residual_run_starts_as_the_thesis_controller_exactly(tmp_path):
+    """Zero output layer: the env gets the controller's commands, and the exported policy
+    acts as the registered ``thesis`` policy on every step of an episode."""
+    from baselines.learned.sb3_backend import SB3Backend
+
+    cfg = config(action={"scale": 0.05, "residual": "thesis"})
+    resolved, scenario = resolve(cfg)
+    backend = SB3Backend()
+    backend.start(resolved, scenario, None, seed=0)
+    rows: EncodedRows = backend.venv.venv
+    obs = backend.normalizer.reset()
+    expert = thesis_controller(scenario)
+    for _ in range(30):
+        actions, _ = backend.model.predict(obs, deterministic=True)
+        np.testing.assert_array_equal(actions, 0.0)
+        m, k = rows.venv.num_worlds, rows.venv.num_slots
+        want = expert.act_batch(
+            rows.scans.reshape(m, k, -1),
+            rows.venv.active.reshape(m, k),
+            rows.venv.agent_id.reshape(m, k),
+            episode_start=rows.venv.world_reset,
+        ).reshape(-1, 2)
+        sent = {}
+        original = rows.venv.step_async
+        rows.venv.step_async = lambda a, o=original, s=sent: (s.setdefault("a", np.array(a)), o(a))
+        obs, *_ = backend.normalizer.step(actions)
+        rows.venv.step_async = original
+        np.testing.assert_array_equal(sent["a"], want)
+    path = tmp_path / "model.zip"
+    backend.export(path, manifest_of(resolved, scenario, 0))
+    backend.close()
+
+    env = parallel_env(SCENARIO)
+    residual, thesis = SB3Policy(path, env), make_policy("thesis", env)
+    observations, _ = env.reset(seed=5)
+    residual.reset(5), thesis.reset(5)
+    for _ in range(40):
+        mine, want = residual.act(observations), thesis.act(observations)
+        assert mine.keys() == want.keys()
+        for agent in want:
+            np.testing.assert_array_equal(mine[agent], want[agent])
+        observations, *_ = env.step(want)
+        if not env.agents:
+            break
+    with pytest.raises(ModelLoadError, match="give the env"):
+        SB3Policy(path)
+
+
+# --------------------------------------------------------------------------- DAgger
+
+
+def test_dagger_round_zero_executes_and_labels_the_controller():
+    resolved, scenario, venv, normalizer, model = built(
+        config(imitation={"rounds": 2, "samples_per_round": 200, "epochs": 1, "batch_size": 64})
+    )
+    rows: EncodedRows = venv.venv
+    dagger = Dagger(model, normalizer, rows, thesis_controller(scenario), resolved.imitation, 0.2, seed=0)
+    twin = thesis_controller(scenario)
+    sent = []
+    original = rows.venv.step_async
+    rows.venv.step_async = lambda a: (sent.append(np.array(a)), original(a))
+    seen = dagger.collect()
+    rows.venv.step_async = original
+    assert seen >= 200 and sum(len(o) for o in dagger.observations) == seen
+    # replay: a fresh env of the same seed driven by a twin controller sends the same commands
+    again = make_rows_env(resolved, scenario)
+    replay: EncodedRows = again.venv
+    replay.reset()
+    m, k = replay.venv.num_worlds, replay.venv.num_slots
+    for commands in sent:
+        want = twin.act_batch(
+            replay.scans.reshape(m, k, -1),
+            replay.venv.active.reshape(m, k),
+            replay.venv.agent_id.reshape(m, k),
+            episode_start=replay.venv.world_reset,
+        ).reshape(-1, 2)
+        np.testing.assert_array_equal(commands, np.clip(want / np.float32(0.2), -1, 1) * np.float32(0.2))
+        replay.step_async(np.clip(want / np.float32(0.2), -1, 1))
+        replay.step_wait()
+    # labels are the controller's commands in units of the scale
+    labels = np.concatenate(dagger.labels)
+    assert np.abs(labels).max() <= 1.0 and np.abs(labels).max() > 0
+    venv.close(), again.close()
+
+
+def test_dagger_fitting_moves_only_the_actor_towards_the_labels():
+    resolved, scenario, venv, normalizer, model = built(
+        config(
+            imitation={
+                "rounds": 1,
+                "samples_per_round": 2000,
+                "epochs": 100,
+                "batch_size": 256,
+                "learning_rate": 3e-3,
+            }
+        )
+    )
+    rows: EncodedRows = venv.venv
+    dagger = Dagger(model, normalizer, rows, thesis_controller(scenario), resolved.imitation, 0.2, seed=0)
+    dagger.collect()
+    critic = {k: v.clone() for k, v in model.policy.state_dict().items() if "value" in k}
+    log_std = model.policy.log_std.detach().clone()
+    raw, labels = np.concatenate(dagger.observations), np.concatenate(dagger.labels)
+    with torch.no_grad():
+        before = float(
+            (
+                (mean_actions(model.policy, torch.as_tensor(normalizer.normalize_obs(raw))).numpy() - labels)
+                ** 2
+            ).mean()
+        )
+    dagger.fit()
+    assert dagger.losses[-1] < 0.5 * before
+    assert dagger.held_out_r2(raw, labels) > 0.7
+    for key, value in model.policy.state_dict().items():
+        if key in critic:
+            torch.testing.assert_close(value, critic[key], rtol=0, atol=0)
+    torch.testing.assert_close(model.policy.log_std.detach(), log_std, rtol=0, atol=0)
+    venv.close()
+
+
+def test_freeze_actor_keeps_the_actor_while_the_critic_learns():
+    _resolved, _scenario, venv, _normalizer, model = built(config())
+    actor = [p.detach().clone() for p in actor_parameters(model.policy)]
+    critic = [p.detach().clone() for p in model.policy.value_net.parameters()]
+    with freeze_actor(model.policy):
+        model.learn(total_timesteps=200)
+    for p, q in zip(actor_parameters(model.policy), actor, strict=True):
+        torch.testing.assert_close(p.detach(), q, rtol=0, atol=0)
+    assert any(
+        not torch.equal(p.detach(), q)
+        for p, q in zip(model.policy.value_net.parameters(), critic, strict=True)
+    )
+    assert all(p.requires_grad for p in actor_parameters(model.policy))
+    venv.close()
+
+
+# --------------------------------------------------------------------------- warm start
+
+
+def test_a_warm_started_model_acts_exactly_as_the_cloned_one_at_step_zero(tmp_path):
+    resolved, scenario, venv, normalizer, model = built(
+        config(imitation={"rounds": 1, "samples_per_round": 500, "epochs": 2, "batch_size": 128})
+    )
+    dagger = Dagger(
+        model, normalizer, venv.venv, thesis_controller(scenario), resolved.imitation, 0.2, seed=0
+    )
+    dagger.run_round()
+    path = save_model(
+        model, tmp_path / "bc.zip", manifest_of(resolved, scenario, model.num_timesteps), normalizer
+    )
+    venv.close()
+
+    from baselines.learned.sb3_backend import SB3Backend
+
+    fresh, scenario = resolve(config(init_from=str(path), seed=7))
+    backend = SB3Backend()
+    backend.start(fresh, scenario, None, seed=7)  # the trainer's own start: warm_start inside
+    cloned = load_model(path)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(0.0, 1.0, (64, cloned.observation_size)).astype(np.float32)
+    np.testing.assert_array_equal(backend.predict(obs), cloned.predict(obs))
+    # the critic is the new model's own
+    assert not torch.equal(backend.model.policy.value_net.weight, model.policy.value_net.weight)
+    backend.close()
+
+
+def test_warm_start_refuses_a_model_of_another_observation(tmp_path):
+    resolved, scenario, venv, normalizer, model = built(config())
+    path = save_model(model, tmp_path / "m.zip", manifest_of(resolved, scenario, 0), normalizer)
+    venv.close()
+    _, _, venv2, normalizer2, model2 = built(config(observation={"encoding": "objects", "objects": 4}))
+    with pytest.raises(ModelLoadError, match="init_from: the model observes 16 numbers, this run 12"):
+        warm_start(model2, normalizer2, path)
+    venv2.close()
+
+
+# --------------------------------------------------------------------------- object-set extractor
+
+
+def test_object_set_features_ignore_the_order_of_the_objects():
+    from gymnasium import spaces
+
+    from baselines.learned.extractors import ObjectSetExtractor
+
+    torch.manual_seed(0)
+    extractor = ObjectSetExtractor(spaces.Box(-5, 5, (24,)), objects=6, width=4, hidden=[8, 8])
+    rng = np.random.default_rng(1)
+    frames = encode_frames(
+        np.where(rng.random((4, 360)) < 0.08, rng.uniform(0.3, 2.0, (4, 360)), 0.0).astype(np.float32),
+        "objects_range",
+        6,
+    )
+    rows = frames.reshape(4, 6, 4)
+    shuffled = rows[:, rng.permutation(6)].reshape(4, 24)
+    with torch.no_grad():
+        a, b = extractor(torch.as_tensor(frames)), extractor(torch.as_tensor(shuffled))
+    torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-6)
+    # an absent object (zero row) adds nothing; a present one does
+    with torch.no_grad():
+        one = torch.zeros(1, 24)
+        assert torch.equal(extractor(one), torch.zeros(1, 8))
+        one[0, :4] = torch.tensor([1.0, 0.5, 0.0, 0.5])
+        assert extractor(one).abs().sum() > 0
+    with pytest.raises(ValueError, match="6 objects x 4 numbers"):
+        ObjectSetExtractor(spaces.Box(-5, 5, (18,)), objects=6, width=4)
+
+
+def test_an_object_set_model_saves_and_loads_without_pickles(tmp_path):
+    cfg = config(
+        network={"net_arch": [8], "extractor": "object_set", "object_layers": [8, 8]},
+        normalize={"observations": False},
+    )
+    resolved, scenario, venv, normalizer, model = built(cfg)
+    path = save_model(model, tmp_path / "set.zip", manifest_of(resolved, scenario, 0), normalizer)
+    loaded = load_model(path)
+    assert loaded.manifest["network"]["extractor"] == {
+        "kind": "object_set", "objects": 4, "width": 4, "hidden": [8, 8], "activation": "tanh",
+    }  # fmt: skip
+    obs = encode_frames(np.full((3, 360), 0.0, np.float32), "objects_range", 4)
+    obs[:, :4] = [1.0, 0.4, -0.2, np.hypot(0.4, 0.2)]
+    want, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(loaded.predict(obs), np.clip(want, -1, 1))
+    venv.close()
+
+
+def test_object_set_needs_raw_metres_and_objects():
+    with pytest.raises(ValueError, match="normalize.observations: false"):
+        config(network={"extractor": "object_set"})
+    with pytest.raises(ValueError, match="object_set needs observation.encoding"):
+        config(
+            network={"extractor": "object_set"},
+            observation={"encoding": "scan"},
+            normalize={"observations": False},
+        )
