@@ -228,3 +228,23 @@ def test_isolation_term_pays_per_missing_neighbor_below_the_minimum(min_neighbor
         missing = max(0, min_neighbors - counts[agent])
         assert reward == pytest.approx(-0.7 * e2 - 0.25 * missing, abs=1e-12)
     assert rewards["nexus_4"] == -0.25 * min_neighbors  # nobody in range: the whole minimum is missing
+
+
+def test_root_term_is_linear_in_each_robots_error():
+    # The geometry of the first test: e_12 = 0.1, e_13 = 0.15 (nexus_1), e_21 = 0.2, e_31 = 0.15.
+    # With error_root_weight 2 and no other weight: r_i = -2 * sqrt(sum_j e_ij^2).
+    task = {"error_weight": 0.0, "error_root_weight": 2.0, "effort_weight": 0.0, "collision_weight": 0.0}
+    env = _env(
+        [_robot("nexus_1", 0, 0), _robot("nexus_2", 0.95, 0, distance=0.7), _robot("nexus_3", 0, -1.0)],
+        task=task,
+    )
+    env.reset(seed=0)
+    _, rewards, _, _, _ = env.step({})
+    assert rewards["nexus_1"] == pytest.approx(-2.0 * math.sqrt(0.1**2 + 0.15**2), abs=1e-12)  # -0.3606
+    assert rewards["nexus_2"] == pytest.approx(-2.0 * 0.2, abs=1e-12)
+    assert rewards["nexus_3"] == pytest.approx(-2.0 * 0.15, abs=1e-12)
+    # a 1 cm error costs 100x more through the root than through the square (weights 1)
+    env = _env([_robot("nexus_1", 0, 0), _robot("nexus_2", 0.86, 0)], task={**task, "error_root_weight": 1.0})
+    env.reset(seed=0)
+    _, rewards, _, _, _ = env.step({})
+    assert rewards["nexus_1"] == pytest.approx(-0.01, abs=1e-12)

@@ -4,7 +4,7 @@
 # and it learns by regression on the controller's commands at the states it visits itself.
 # No PPO step: total_timesteps is the imitation budget (rounds x samples_per_round rows).
 name: formation_bc
-description: Shared policy cloned from the thesis controller with DAgger (4 rounds x 200k rows), [128, 128] tanh, objects with ranges, action scale 0.2 m/s.
+description: Shared policy cloned from the thesis controller with DAgger (4 rounds x 150k rows, 30 epochs each), [128, 128] tanh, objects with ranges, action scale 0.2 m/s.
 task: formation
 scenario: train/scenarios/churn_train.yaml
 num_worlds: 8
@@ -12,20 +12,20 @@ observation: {encoding: objects_range, objects: 6}
 action: {scale: 0.2}
 imitation:
   rounds: 4
-  samples_per_round: 200000
+  samples_per_round: 150000
   beta: 0.5
-  epochs: 10
-  batch_size: 4096
+  epochs: 30
+  batch_size: 1024
   learning_rate: 1.0e-3
 network: {net_arch: [128, 128], activation: tanh, log_std_init: -3.0}
 normalize: {observations: true, rewards: true, clip_obs: 10.0}
-total_timesteps: 800000
+total_timesteps: 600000
 seed: 0
 torch_threads: 1
 evaluation:
-  every: 200000
+  every: 150000
   churn: train/scenarios/churn_eval.yaml
   validation_seeds: [10000, 10003]
   test_seeds: [20000, 20020]
   scenarios: [thesis/basic_4, thesis/addition, thesis/extraction]
-checkpoint: {every: 200000, keep: 2}
+checkpoint: {every: 150000, keep: 2}

@@ -249,6 +249,11 @@ class TaskConfig(StrictModel):
 
     name: TaskName = Field("formation", description="which reward/termination the env uses")
     error_weight: Float = Field(1.0, ge=0, description="weight of the formation error term")
+    error_root_weight: Float = Field(
+        0.0,
+        ge=0,
+        description="w_r, weight of sqrt(sum_j e_ij^2) (m): centimetre errors visible beside the discrete terms (0: off)",
+    )
     effort_weight: Float = Field(0.01, ge=0, description="w_u, weight of the control effort")
     collision_weight: Float = Field(1.0, ge=0, description="w_c, weight of a collision")
     isolation_weight: Float = Field(

@@ -15,14 +15,18 @@ config validation and then fail in the env, a name only here could never be sele
 
 ``formation`` (default)::
 
-    r_i = - error_weight * sum_j e_ij^2  - effort_weight * |a_i|^2  - collision_weight * collision_i
+    r_i = - error_weight * sum_j e_ij^2  - error_root_weight * sqrt(sum_j e_ij^2)
+          - effort_weight * |a_i|^2  - collision_weight * collision_i
           - isolation_weight * max(0, min_neighbors - n_i)
 
 over robot i's true neighbours j (the sensing graph of ``formation.neighbor_range``), with
 ``e_ij = |p_i - p_j| - mast_radius - d_i`` in m, ``a_i`` the clipped body-frame action in m/s
 ``collision_i`` 1 when i's body touches anything and ``n_i`` i's number of true neighbours.
 The isolation term (off by default) stops a learner from escaping the error term by leaving
-its neighbours: a robot with no neighbour has no edge error to pay.
+its neighbours: a robot with no neighbour has no edge error to pay. The root term (off by
+default) is linear in the error: an edge 1 cm off costs ``1e-4 * error_weight`` through the
+square but ``1e-2 * error_root_weight`` through the root, so precision is not drowned by
+the isolation (0.1 per missing neighbour) and collision (1) terms.
 """
 
 from __future__ import annotations
@@ -79,6 +83,7 @@ def formation_reward(ctx: StepContext, task: TaskConfig) -> np.ndarray:
     """Keep every true edge at its desired length with little effort and no contact: (n,) float64."""
     return (
         -task.error_weight * ctx.squared_error
+        - task.error_root_weight * np.sqrt(ctx.squared_error)
         - task.effort_weight * (ctx.actions * ctx.actions).sum(axis=1)
         - task.collision_weight * ctx.collisions
         - task.isolation_weight * np.maximum(task.min_neighbors - ctx.neighbor_count, 0)
