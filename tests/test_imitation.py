@@ -372,9 +372,9 @@ def test_an_object_set_model_saves_and_loads_without_pickles(tmp_path):
 
 
 def test_object_set_needs_raw_metres_and_objects():
-    with pytest.raises(ValueError, match="normalize.observations: false"):
+    with pytest.raises(ValueError, match=r"normalize\.observations: false"):
         config(network={"extractor": "object_set"})
-    with pytest.raises(ValueError, match="object_set needs observation.encoding"):
+    with pytest.raises(ValueError, match=r"object_set needs observation\.encoding"):
         config(
             network={"extractor": "object_set"},
             observation={"encoding": "scan"},
