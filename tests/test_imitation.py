@@ -380,3 +380,54 @@ def test_object_set_needs_raw_metres_and_objects():
             observation={"encoding": "scan"},
             normalize={"observations": False},
         )
+
+
+# --------------------------------------------------------------------------- residual joiner
+
+
+def test_an_untrained_residual_joiner_is_the_thesis_controller(tmp_path):
+    from baselines.learned.config import LearnerTrainConfig
+    from baselines.learned.residual import ResidualDriver
+    from baselines.learned.sb3_backend import SB3Backend
+    from formation_env.experiments.learner_eval import ScanPolicyDriver, evaluate
+    from formation_env.wrappers import SingleAgentEnv
+
+    cfg = LearnerTrainConfig.model_validate(
+        {
+            "task": "join_near",
+            "task_overrides": ["observation.encoding=objects_range", "max_time=6"],
+            "action": {"residual": "thesis", "scale": 0.1},
+            "hyperparameters": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+            "network": {"net_arch": [16]},
+            "total_timesteps": 64,
+        }
+    )
+    resolved, task = resolve(cfg)
+    backend = SB3Backend()
+    backend.start(resolved, task, None, seed=0)
+    env = SingleAgentEnv(task)
+    mine = evaluate(env, ResidualDriver(backend.predict, 0.1), range(3))
+    want = evaluate(env, ScanPolicyDriver("thesis"), range(3))
+    assert [r.to_dict() for r in mine] == [r.to_dict() for r in want]
+    # the exported model acts for the learner as the controller does, in any env
+    path = tmp_path / "joiner.zip"
+    backend.export(path, manifest_of(resolved, task, 0))
+    backend.close()
+    scenario = parallel_env("thesis/addition")
+    learned = make_policy(f"{path}@learner+thesis", scenario)
+    thesis = make_policy("thesis", scenario)
+    observations, _ = scenario.reset(seed=1)
+    learned.reset(1), thesis.reset(1)
+    for _ in range(80):
+        a, b = learned.act(observations), thesis.act(observations)
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in b)
+        observations, *_ = scenario.step(b)
+
+
+def test_a_residual_learner_needs_one_world_per_env():
+    from baselines.learned.config import LearnerTrainConfig
+
+    with pytest.raises(ValueError, match="action.residual"):
+        LearnerTrainConfig.model_validate(
+            {"task": "join_near", "num_worlds": 4, "action": {"residual": "thesis"}}
+        )

@@ -190,25 +190,6 @@ class ObservationConfig(StrictModel):
     objects: Int = Field(6, ge=1, description="nearest objects per scan (object encodings)")
 
 
-class ActionConfig(StrictModel):
-    """What a normalised action of the shared policy means (``action``).
-
-    ``scale`` is the speed (m/s) of a normalised action of 1 in each component (default: the
-    robot's ``max_speed``); the thesis controller's commands are ~0.015 m/s RMS while holding a
-    formation, so a policy that must be precise to the centimetre does better with a scale of
-    the controller's command range than with the robot's top speed. ``residual: thesis`` adds
-    the thesis controller's command to the scaled action (a learned correction; its output
-    layer starts at zero, so the untrained policy is the controller exactly).
-    """
-
-    scale: Float | None = Field(
-        None, gt=0, description="m/s of a normalised action of 1 (default: max_speed)"
-    )
-    residual: Literal["none", "thesis"] = Field(
-        "none", description="thesis: the policy's action is added to the thesis controller's command"
-    )
-
-
 class ImitationConfig(StrictModel):
     """Behaviour cloning from the thesis controller with DAgger (``imitation``,
     :mod:`baselines.learned.imitation`), before any PPO step.
@@ -235,6 +216,25 @@ class ImitationConfig(StrictModel):
         return self.rounds * self.samples_per_round
 
 
+class ActionConfig(StrictModel):
+    """What a normalised action of the shared policy means (``action``).
+
+    ``scale`` is the speed (m/s) of a normalised action of 1 in each component (default: the
+    robot's ``max_speed``); the thesis controller's commands are ~0.015 m/s RMS while holding a
+    formation, so a policy that must be precise to the centimetre does better with a scale of
+    the controller's command range than with the robot's top speed. ``residual: thesis`` adds
+    the thesis controller's command to the scaled action (a learned correction; its output
+    layer starts at zero, so the untrained policy is the controller exactly).
+    """
+
+    scale: Float | None = Field(
+        None, gt=0, description="m/s of a normalised action of 1 (default: max_speed)"
+    )
+    residual: Literal["none", "thesis"] = Field(
+        "none", description="thesis: the policy's action is added to the thesis controller's command"
+    )
+
+
 class TrainBase(StrictModel):
     """What every kind of train config has (module docstring)."""
 
@@ -247,6 +247,7 @@ class TrainBase(StrictModel):
     total_timesteps: Int = Field(1_000_000, ge=1, description="steps (rows for formation) to train")
     seed: Int = Field(0, ge=0, description="seeds the networks, the sampling and the training envs")
     torch_threads: Int = Field(1, ge=1, description="torch intra-op threads")
+    action: ActionConfig = Field(default_factory=ActionConfig)
     checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
 
     # Field validators, not a model validator: they run (and report) even when other fields fail.
@@ -317,6 +318,10 @@ class LearnerTrainConfig(TrainBase):
 
     @model_validator(mode="after")
     def _check_worlds(self) -> LearnerTrainConfig:
+        if self.num_worlds > 1 and self.action.residual != "none":
+            raise ConfigProblems(
+                [("action.residual", "a residual learner runs in n_envs envs; set num_worlds: 1")]
+            )
         if self.num_worlds > 1 and self.n_envs > 1:
             raise ConfigProblems(
                 [
@@ -328,6 +333,14 @@ class LearnerTrainConfig(TrainBase):
                 ]
             )
         return self
+
+    def action_scale(self, task: Any) -> float:
+        """m/s of a normalised action of 1 (``action.scale``, or the learner's ``max_speed``)."""
+        if self.action.scale is not None:
+            return float(self.action.scale)
+        from formation_env.wrappers import SingleAgentEnv
+
+        return float(SingleAgentEnv(task).max_speed)
 
     @property
     def vec_env_kind(self) -> str:
@@ -347,7 +360,6 @@ class FormationTrainConfig(TrainBase):
     scenario_overrides: list[str] = Field(default_factory=list)
     num_worlds: Int = Field(8, ge=1)
     observation: ObservationConfig = Field(default_factory=ObservationConfig)
-    action: ActionConfig = Field(default_factory=ActionConfig)
     imitation: ImitationConfig | None = Field(None, description="DAgger from the thesis controller first")
     init_from: str | None = Field(
         None, description="a trained model.zip whose actor (and normaliser) the new model starts from"

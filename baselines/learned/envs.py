@@ -64,8 +64,9 @@ class FirstResetSeed(gymnasium.Wrapper):
 class EnvFactory:
     """Builds training env ``rank`` (picklable, for SB3's vector envs)."""
 
-    def __init__(self, task: Any, seed: int, in_worker: bool) -> None:
+    def __init__(self, task: Any, seed: int, in_worker: bool, residual_scale: float | None = None) -> None:
         self.task, self.seed, self.in_worker = task, int(seed), in_worker
+        self.residual_scale = residual_scale
 
     def __call__(self) -> gymnasium.Env:
         if self.in_worker:
@@ -74,7 +75,12 @@ class EnvFactory:
             if not os.environ.get("FORMATION_ENV_THREADS"):
                 set_thread_limit(1)
             torch.set_num_threads(1)
-        return Monitor(FirstResetSeed(SingleAgentEnv(self.task), self.seed), info_keywords=("is_success",))
+        env: gymnasium.Env = SingleAgentEnv(self.task)
+        if self.residual_scale is not None:
+            from baselines.learned.residual import ResidualLearner
+
+            env = ResidualLearner(env, self.residual_scale)
+        return Monitor(FirstResetSeed(env, self.seed), info_keywords=("is_success",))
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -113,8 +119,9 @@ def make_vec_env(
         seeds = [training_seed(config.seed, rank, start_step, avoid) for rank in range(config.num_worlds)]
         return TimedVecEnv(make_learner_vec_env(task, config.num_worlds, seeds))
     subproc = config.vec_env_kind == "subproc"
+    residual = config.action_scale(task) if config.action.residual != "none" else None
     factories = [
-        EnvFactory(task, training_seed(config.seed, rank, start_step, avoid), in_worker=subproc)
+        EnvFactory(task, training_seed(config.seed, rank, start_step, avoid), subproc, residual)
         for rank in range(config.n_envs)
     ]
     return TimedVecEnv(SubprocVecEnv(factories) if subproc else DummyVecEnv(factories))

@@ -95,17 +95,25 @@ class LearnerEvaluator:
         self.baselines = {name: s for name, (_, s) in results.items()}
         return [f"validation baseline: {_describe(n, s)}" for n, s in self.baselines.items()]
 
+    def _learned(self, predict: Predict) -> Any:
+        """The learned policy's driver: ``predict`` alone, or the residual on the controller."""
+        if self.config.action.residual == "none":
+            return _PredictDriver(predict)
+        from baselines.learned.residual import ResidualDriver
+
+        return ResidualDriver(predict, self.config.action_scale(self.task))
+
     def validate(
         self, predict: Predict, step: int, wall: float, rollout: dict[str, float]
     ) -> tuple[dict, str]:
         """One learning-curve row and its line."""
         seeds = self.config.evaluation.validation_seeds
-        _, summary = self._run({LEARNED: _PredictDriver(predict)}, seeds)[LEARNED]
+        _, summary = self._run({LEARNED: self._learned(predict)}, seeds)[LEARNED]
         return curve_row(step, wall, summary, rollout), f"step {step}: {_describe(LEARNED, summary)}"
 
     def test(self, predict: Predict) -> dict[str, Any]:
         """``eval.json``'s results on the test seeds: summaries and episodes per driver."""
-        drivers = {LEARNED: _PredictDriver(predict), **comparison_drivers(self.task)}
+        drivers = {LEARNED: self._learned(predict), **comparison_drivers(self.task)}
         test = self._run(drivers, self.config.evaluation.test_seeds)
         return {
             "summaries": {name: summary for name, (_, summary) in test.items()},

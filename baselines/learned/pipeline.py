@@ -246,7 +246,12 @@ def manifest_of(config: TrainConfig, target: Any, timesteps: int) -> dict[str, A
         return {**common, "observation": layout, "action": action,
                 "task": "formation", "learner": "all", "slots": len(target.possible_agents())}  # fmt: skip
     env = SingleAgentEnv(target)  # spaces and layout only: no world is built
-    return {**common, "observation": env.observation_layout(), "action": {"size": 2, "max_speed": float(env.max_speed)},
+    action = {"size": 2, "max_speed": float(env.max_speed)}
+    if config.action.scale is not None:
+        action["scale"] = float(config.action.scale)
+    if config.action.residual != "none":
+        action["residual"] = config.action.residual
+    return {**common, "observation": env.observation_layout(), "action": action,
             "task": target.name, "learner": target.learner}  # fmt: skip
 
 

@@ -197,9 +197,11 @@ class SB3Backend:
             warm_start(self.model, self.normalizer, init_from)
         action = getattr(config, "action", None)
         if action is not None and action.residual != "none":
+            policy = self.model.policy
+            head = policy.action_net if hasattr(policy, "action_net") else policy.actor.mu  # PPO | SAC
             with torch.no_grad():
-                self.model.policy.action_net.weight.zero_()
-                self.model.policy.action_net.bias.zero_()
+                head.weight.zero_()
+                head.bias.zero_()
 
     def _start_imitation(self, config: Any, target: Any, checkpoint: Any, seed: int) -> None:
         spec = getattr(config, "imitation", None)
