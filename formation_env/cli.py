@@ -6,7 +6,7 @@
 ``formation-env reproduce [--out runs/thesis] [--only NAME ...] [--jobs N]``
     every scenario of ``configs/thesis/`` plus the estimator ablation, and ``index.md``;
     ``--jobs`` experiments at once (default the core count), each whole in one worker process.
-``formation-env benchmark --policies SPEC[,SPEC...] --scenarios PATH|DIR[,...] --seeds 0-19 --out runs/bench [--jobs N] [--force] [--backend local|ray] [--address ADDR]``
+``formation-env benchmark --policies SPEC[,SPEC...] --scenarios PATH|DIR[,...] --seeds 0-19 --out runs/bench [--jobs N] [--force] [--backend local|ray] [--address ADDR] [--resources NAME=AMOUNT]``
     every policy on every scenario with every seed (:mod:`formation_env.experiments.benchmark`):
     ``cells.csv``, ``summary.csv``, ``summary.md`` and ``figures/``; resumes a killed sweep.
     ``--backend ray`` runs the cells as Ray tasks (:mod:`formation_env.integrations.ray_sweep`).
@@ -163,11 +163,15 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
 
     runner = None
     if args.backend == "ray":
+        from formation_env.integrations.ray_session import parse_resources
         from formation_env.integrations.ray_sweep import ray_runner  # ray: the optional 'ray' extra
 
-        runner = ray_runner(args.address, num_cpus=args.jobs)
+        resources = None if args.resources is None else parse_resources(args.resources)
+        runner = ray_runner(args.address, num_cpus=args.jobs, resources=resources)
     elif args.address is not None:
         raise CliError("--address: only with --backend ray")
+    elif args.resources is not None:
+        raise CliError("--resources: only with --backend ray")
     result = run_sweep(
         plan,
         Path(args.out),
@@ -338,6 +342,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="with --backend ray: a running Ray head (HOST:PORT from `ray start --head`, or auto); "
         "default: start a local instance with --jobs CPUs",
+    )
+    bench.add_argument(
+        "--resources",
+        default=None,
+        metavar="NAME=AMOUNT[,...]",
+        help="with --backend ray: custom Ray resources every cell needs, so cells run only on "
+        "nodes started with them (ray start --resources '{\"sim\": 2}'); default none",
     )
     bench.add_argument("--force", action="store_true", help="run every cell again, even up-to-date ones")
     bench.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -166,6 +166,61 @@ def test_everyone_leaving_terminates_the_episode() -> None:
     assert steps == 5 and list(obs) == ["nexus_2"] and terminateds["nexus_2"] and not truncateds["__all__"]
 
 
+#: 1 s (10 steps); nexus_2 leaves at 0.5 s, the other two are still there at the time-out.
+TIME_OUT = {
+    "name": "time_out",
+    "world": {"max_time": 1.0},
+    "agents": {"lattice": {"n": 3, "jitter": 0.1}},
+    "events": [{"type": "despawn", "name": "nexus_2", "time": 0.5}],
+}
+
+
+def test_a_time_out_is_a_truncation_for_every_robot_still_there() -> None:
+    env = FormationMultiAgentEnv(TIME_OUT)
+    env.reset(seed=0)
+    for _ in range(9):  # 1 s at 0.1 s per step: the tenth step is the time-out
+        _, _, terminateds, truncateds, _ = env.step({})
+        assert not terminateds["__all__"] and not truncateds["__all__"]
+    obs, _, terminateds, truncateds, _ = env.step({})
+    assert sorted(obs) == ["nexus_1", "nexus_3"] and env.agents == []
+    assert terminateds == {"nexus_1": False, "nexus_3": False, "__all__": False}
+    assert truncateds == {"nexus_1": True, "nexus_3": True, "__all__": True}
+
+
+def test_rllib_episodes_of_the_training_backend_end_truncated_at_the_time_out(tmp_path) -> None:
+    """RLlib's own episodes, sampled by an env runner built from the rllib backend's PPO
+    config: the time-out is a truncation (bootstrapped), the leave a termination."""
+    import yaml
+    from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
+
+    from baselines.learned.pipeline import prepare
+    from baselines.learned.rllib_backend import RLlibBackend
+
+    (tmp_path / "time_out.yaml").write_text(yaml.safe_dump(TIME_OUT))
+    train = {
+        "name": "time_out_rllib", "task": "formation", "scenario": str(tmp_path / "time_out.yaml"),
+        "num_worlds": 1, "network": {"net_arch": [8]}, "total_timesteps": 100,
+        "hyperparameters": {"n_steps": 8, "batch_size": 8, "n_epochs": 1},
+        "normalize": {"observations": False, "rewards": False},
+        "evaluation": {"every": 10**9, "churn": TIME_OUT, "scenarios": [], "validation_seeds": [1, 2],
+                       "test_seeds": [3, 4]},
+    }  # fmt: skip
+    (tmp_path / "train.yaml").write_text(yaml.safe_dump(train))
+    backend = RLlibBackend()
+    config, scenario, _ = prepare(tmp_path / "train.yaml", tmp_path / "run", backend)
+    runner = MultiAgentEnvRunner(config=backend._ppo_config(config, scenario, seed=0))
+    try:
+        episodes = runner.sample(num_episodes=2, random_actions=True)
+    finally:
+        runner.stop()
+    assert len(episodes) == 2
+    for episode in episodes:
+        assert len(episode) == 10
+        assert (episode.is_truncated, episode.is_terminated) == (True, False)
+        flags = {a: (e.is_terminated, e.is_truncated) for a, e in episode.agent_episodes.items()}
+        assert flags == {"nexus_1": (False, True), "nexus_2": (True, False), "nexus_3": (False, True)}
+
+
 def test_rllib_env_checker_passes() -> None:
     from ray.rllib.utils.pre_checks.env import check_multiagent_environments
 

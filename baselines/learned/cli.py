@@ -6,6 +6,7 @@
                         [--total-timesteps N] [--seed S] [--set KEY=VALUE ...]
                         [--resume | --force] [--quiet]
                         [--backend sb3|rllib] [--address ADDR] [--num-env-runners N] [--num-cpus N]
+                        [--resources NAME=AMOUNT[,...]]
 
 ``--set KEY=VALUE`` overrides a train config field (``--set hyperparameters.n_steps=1024``);
 ``--set task.KEY=VALUE`` a field of a learner task (appended to ``task_overrides``).
@@ -18,7 +19,8 @@ What is written: :mod:`baselines.learned.pipeline`.
 ``--backend sb3`` (default) trains every task kind; ``--backend rllib`` (the ``ray`` extra)
 trains task ``formation`` with RLlib's PPO on a local Ray instance or, with ``--address``,
 a running cluster, sampling on ``--num-env-runners N`` actors (``--num-cpus N`` sizes the
-local instance)
+local instance; ``--resources NAME=AMOUNT`` puts the actors on nodes that have that custom Ray
+resource)
 (:mod:`baselines.learned.rllib_backend`).
 
 Exit status: 0 done (one summary line on stdout); 2 a bad request, found before any env is
@@ -93,6 +95,12 @@ def build_parser(prog: str = "train.py") -> argparse.ArgumentParser:
         help="rllib: sampling actors (default 0: the driver samples)",
     )
     parser.add_argument(
+        "--resources",
+        metavar="NAME=AMOUNT[,...]",
+        help="rllib: custom Ray resources each env runner needs, so runners start only on nodes "
+        "started with them (ray start --resources '{\"sim\": 2}'); needs --num-env-runners >= 1",
+    )
+    parser.add_argument(
         "--num-cpus",
         type=int,
         metavar="N",
@@ -144,6 +152,7 @@ def _backend(args: argparse.Namespace):
             ("--address", args.address),
             ("--num-env-runners", args.num_env_runners),
             ("--num-cpus", args.num_cpus),
+            ("--resources", args.resources),
         )
         for option, value in rllib_only:
             if value is not None:
@@ -155,7 +164,13 @@ def _backend(args: argparse.Namespace):
 
     if args.num_cpus is not None and (args.num_cpus < 1 or args.address is not None):
         raise CliError("--num-cpus: an integer >= 1, for a local Ray instance only (not with --address)")
-    return RLlibBackend(args.address, args.num_env_runners or 0, args.num_cpus)
+    from formation_env.integrations.ray_session import parse_resources
+
+    try:
+        resources = None if args.resources is None else parse_resources(args.resources)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    return RLlibBackend(args.address, args.num_env_runners or 0, args.num_cpus, resources)
 
 
 def main(argv: list[str] | None = None, prog: str = "train.py") -> int:

@@ -21,8 +21,14 @@ missing hyperparameters                 SB3's PPO defaults (one config means one
 ``observation``                         the env's ``observation`` option (``scan`` or ``objects``)
 ``num_worlds``                          envs per step: ``ceil(num_worlds / max(N, 1))`` on each of
                                         ``N = --num-env-runners`` runners (0: the driver samples)
+``--resources NAME=AMOUNT``             ``custom_resources_per_env_runner``: custom Ray resources each
+                                        env runner needs besides its CPU, so runners start only on nodes
+                                        that have them (needs ``N >= 1``; default none)
 ``total_timesteps``                     rows, as SB3 counts them: ``env steps * K``
 ``seed``                                ``debugging(seed=...)``
+time-outs                               ``callbacks(on_episode_step=keep_time_outs_truncated)``: an
+                                        episode that times out stays truncated for every robot
+                                        (:mod:`formation_env.integrations.rllib`)
 ``normalize``                           refused unless both are off (RLlib sees raw encoded
                                         observations and rewards)
 ======================================  ==============================================================
@@ -50,7 +56,13 @@ import numpy as np
 from baselines.learned.checkpoints import CheckpointLoadError
 from baselines.learned.manifest import MANIFEST_MEMBER, WEIGHTS_MEMBER, check_manifest
 from baselines.learned.signals import StopFlag
-from formation_env.integrations.ray_session import check_address, import_ray, start_ray, stop_ray
+from formation_env.integrations.ray_session import (
+    check_address,
+    check_resources,
+    import_ray,
+    start_ray,
+    stop_ray,
+)
 from formation_env.util.atomic import atomic_path
 
 __all__ = ["SB3_PPO_DEFAULTS", "RLlibBackend", "export_module", "ppo_settings"]
@@ -132,9 +144,21 @@ class RLlibBackend:
     kinds = ("formation",)
 
     def __init__(
-        self, address: str | None = None, num_env_runners: int = 0, num_cpus: int | None = None
+        self,
+        address: str | None = None,
+        num_env_runners: int = 0,
+        num_cpus: int | None = None,
+        env_runner_resources: dict[str, float] | None = None,
     ) -> None:
+        """``address``: a running cluster (None: a local instance of ``num_cpus`` CPUs);
+        ``num_env_runners`` sampling actors (0: the driver samples), each needing
+        ``env_runner_resources`` (custom Ray resources, ``{"sim": 1}``) besides one CPU.
+
+        Raises:
+            ValueError: bad ``env_runner_resources`` (names ``--resources``).
+        """
         self.address, self.num_env_runners, self.num_cpus = address, int(num_env_runners), num_cpus
+        self.env_runner_resources = check_resources(env_runner_resources, "--resources")
         self.algo: Any = None
         self.split = {"env": 0.0, "policy": 0.0, "update": 0.0}
         self.counters_ = {"env_steps": 0, "agent_steps": 0, "rows": 0, "iterations": 0}
@@ -168,6 +192,13 @@ class RLlibBackend:
                 )
         if self.num_env_runners < 0:
             problems.append(("--num-env-runners", f"must be >= 0, got {self.num_env_runners}"))
+        elif self.env_runner_resources and self.num_env_runners == 0:
+            problems.append(
+                (
+                    "--resources",
+                    "places env runners; with --num-env-runners 0 the driver samples (give N >= 1)",
+                )
+            )
         if not problems:
             try:
                 self._ppo_config(config, target, config.seed).copy(copy_frozen=False).validate()
@@ -181,7 +212,12 @@ class RLlibBackend:
         from ray.rllib.algorithms.ppo import PPOConfig
         from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
-        from formation_env.integrations.rllib import ENV_NAME, register, shared_policy_mapping
+        from formation_env.integrations.rllib import (
+            ENV_NAME,
+            keep_time_outs_truncated,
+            register,
+            shared_policy_mapping,
+        )
 
         register()
         model = DefaultModelConfig(
@@ -204,11 +240,13 @@ class RLlibBackend:
                 num_envs_per_env_runner=_envs_per_runner(config, self.num_env_runners),
                 rollout_fragment_length="auto",
                 num_cpus_per_env_runner=1,
+                custom_resources_per_env_runner=dict(self.env_runner_resources),
             )
             .learners(num_learners=0)
             .training(**ppo_settings(config)[0])
             .multi_agent(policies={"shared"}, policy_mapping_fn=shared_policy_mapping)
             .rl_module(model_config=model)
+            .callbacks(on_episode_step=keep_time_outs_truncated)
             .debugging(seed=int(seed) % 2**31, log_level="ERROR")
             .reporting(metrics_num_episodes_for_smoothing=20)
         )

@@ -17,13 +17,23 @@ is asked (``ray.init`` itself may retry for minutes where nothing listens) and r
 (``RAY_USAGE_STATS_ENABLED=0``) unless the environment says otherwise. Ray is imported only
 inside :func:`start_ray`. A local instance whose start times out (Ray gives its raylet a fixed
 30 s, which a busy machine can exceed) is tried again, up to :data:`START_ATTEMPTS` times.
+
+**Placement** (``--resources NAME=AMOUNT[,...]``, :func:`parse_resources`): custom Ray resources
+that every sweep cell (``formation-env benchmark --backend ray``) or every RLlib env runner
+(``train.py --backend rllib --num-env-runners N``) requires, on top of its one CPU. Ray then
+schedules that work only on nodes started with the resource (``ray start --address HEAD
+--resources '{"sim": 4}'``): with ``--resources sim=1`` a node with ``sim: 4`` runs at most four
+cells at once and the head, started without it, runs none. Default: none (any node with a free
+CPU).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import socket
+from collections.abc import Mapping
 from typing import Any
 
 __all__ = [
@@ -31,7 +41,9 @@ __all__ = [
     "START_ATTEMPTS",
     "RayUnavailable",
     "check_address",
+    "check_resources",
     "parse_address",
+    "parse_resources",
     "start_ray",
     "stop_ray",
 ]
@@ -75,6 +87,61 @@ def check_address(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
             f"--address {address}: no Ray cluster reachable there ({reason}); start one with "
             "`ray start --head` and pass the address it prints, or drop --address for a local instance"
         ) from None
+
+
+#: Ray's own resource names, which have their own options (``num_cpus``, ...), not ``resources``.
+RESERVED_RESOURCES = ("CPU", "GPU", "memory", "object_store_memory")
+
+
+def check_resources(resources: Mapping[str, float] | None, option: str = "resources") -> dict[str, float]:
+    """``resources`` as a plain ``{name: amount}`` dict (``{}`` for None), checked.
+
+    Raises:
+        ValueError: a name that is empty or one of :data:`RESERVED_RESOURCES`, or an amount
+            that is not a finite number > 0 (whole above 1, as Ray requires); the message
+            names ``option`` and the resource.
+    """
+    checked: dict[str, float] = {}
+    for name, amount in dict(resources or {}).items():
+        if not isinstance(name, str) or not name.strip():
+            raise ValueError(f"{option}: a resource name must be a non-empty string, got {name!r}")
+        if name in RESERVED_RESOURCES:
+            raise ValueError(f"{option}: {name} is Ray's own resource, not a custom one")
+        if isinstance(amount, bool) or not isinstance(amount, (int, float)):
+            raise ValueError(f"{option}: {name}: the amount must be a number, got {amount!r}")
+        value = float(amount)
+        if not math.isfinite(value) or value <= 0 or (value > 1 and not value.is_integer()):
+            raise ValueError(
+                f"{option}: {name}: the amount must be > 0, a fraction up to 1 or a whole number, got {amount!r}"
+            )
+        checked[name] = value
+    return checked
+
+
+def parse_resources(text: str, option: str = "--resources") -> dict[str, float]:
+    """``NAME=AMOUNT[,NAME=AMOUNT...]`` as ``{name: amount}`` (:func:`check_resources`).
+
+    >>> parse_resources("sim=1"), parse_resources("sim=0.5, gpu_box=2")
+    ({'sim': 1.0}, {'sim': 0.5, 'gpu_box': 2.0})
+
+    Raises:
+        ValueError: one line naming ``option`` and the bad part.
+    """
+    resources: dict[str, float] = {}
+    for part in text.split(","):
+        name, sep, amount = part.strip().partition("=")
+        try:
+            value = float(amount)
+        except ValueError:
+            value = None
+        if not sep or not name.strip() or value is None:
+            raise ValueError(
+                f"{option}: expected NAME=AMOUNT[,NAME=AMOUNT...] (e.g. sim=1), got {part.strip()!r}"
+            )
+        if name.strip() in resources:
+            raise ValueError(f"{option}: {name.strip()} given twice")
+        resources[name.strip()] = value
+    return check_resources(resources, option)
 
 
 def import_ray(what: str = "this backend") -> Any:

@@ -12,6 +12,11 @@ loses only the cells in flight.
   ``address`` (``HOST:PORT`` of a head started by ``ray start --head``, or ``auto``) the
   driver joins that cluster and leaves it running; every node must have this project
   installed (the same version: a cell's key names the code).
+* **Which nodes**: ``resources`` (``--resources NAME=AMOUNT``) are custom Ray resources every
+  cell requires besides its CPU, so cells run only on nodes that have them (a node started
+  with ``ray start --resources '{"sim": 2}'`` runs two at a time with ``sim=1``; see
+  :mod:`~formation_env.integrations.ray_session`). A cell whose node is lost is retried on
+  another node with the resources; while none is up it waits (Ray queues it).
 * **Dead workers**: a task whose worker process dies (killed, out of memory, a lost node) is
   retried by Ray up to ``max_retries`` times, so the cell is not lost; an exception raised by
   the cell itself is not retried and stops the sweep, as it does locally.
@@ -23,12 +28,18 @@ Ray is imported only when a runner is made; ``import formation_env`` never impor
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from formation_env.experiments.benchmark.cells import Cell
 from formation_env.experiments.benchmark.sweep import timed_cell
-from formation_env.integrations.ray_session import RayUnavailable, check_address, import_ray, start_ray
+from formation_env.integrations.ray_session import (
+    RayUnavailable,
+    check_address,
+    check_resources,
+    import_ray,
+    start_ray,
+)
 
 __all__ = ["RayUnavailable", "check_address", "ray_runner"]
 
@@ -41,6 +52,7 @@ def ray_runner(
     *,
     num_cpus: int | None = None,
     max_retries: int = MAX_RETRIES,
+    resources: Mapping[str, float] | None = None,
     cell_function: Callable[[Cell], tuple[dict[str, Any], float]] = timed_cell,
 ) -> Callable[[list[Cell], Callable[[Cell, dict[str, Any], float], None]], None]:
     """A ``run_sweep`` runner that runs cells as Ray tasks (module docstring).
@@ -51,12 +63,16 @@ def ray_runner(
         num_cpus: CPUs of the local instance (default: the core count); ignored with
             ``address``.
         max_retries: retries of a cell whose worker died.
+        resources: custom Ray resources each cell requires (``{"sim": 1}``); None = none, any
+            node with a free CPU runs cells.
         cell_function: what a task runs for a cell (``(row, wall_time)``; tests substitute one).
 
     Raises:
         RayUnavailable: Ray is not installed, or ``address`` does not answer (raised here,
             before any cell runs).
+        ValueError: bad ``resources`` (:func:`~formation_env.integrations.ray_session.check_resources`).
     """
+    needs = check_resources(resources, "--resources")
     ray = import_ray("--backend ray")
     if address is not None:
         check_address(address)
@@ -65,7 +81,9 @@ def ray_runner(
         started = start_ray(address, num_cpus=num_cpus)
         pending: dict[Any, Cell] = {}
         try:
-            task = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(cell_function)
+            task = ray.remote(
+                num_cpus=1, resources=needs or None, max_retries=max_retries, retry_exceptions=False
+            )(cell_function)
             pending.update({task.remote(cell): cell for cell in cells})
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)

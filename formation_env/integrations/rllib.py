@@ -35,6 +35,13 @@ Episode semantics (what RLlib's ``MultiAgentEpisode`` sees):
 * ``terminateds["__all__"]`` is True when no robot is left (every one has left);
   ``truncateds["__all__"]`` and every robot's ``truncated`` are True when simulated time
   reaches ``world.max_time``. Both dicts always carry ``"__all__"``.
+* **Time-outs stay truncations in RLlib's episodes** only with the callback
+  :func:`keep_time_outs_truncated` (``config.callbacks(on_episode_step=keep_time_outs_truncated)``;
+  the rllib training backend sets it). Without it RLlib's ``MultiAgentEpisode`` marks an
+  episode whose robots are all done, one of them by termination, as terminated, and passes
+  that on to every robot still present: a churn episode in which one robot left earlier and
+  which then times out would end *terminated* for every survivor, and PPO would not
+  bootstrap their last values. The callback puts back the env's own flags of the last step.
 * Actions are the ParallelEnv's: clipped to the box, non-finite ones raise ``ValueError``
   naming the robot, a robot missing from ``action_dict`` commands zero.
 * Infos are the ParallelEnv's; by default ``lean_infos=True`` keeps only ``collision``
@@ -46,13 +53,16 @@ Episode semantics (what RLlib's ``MultiAgentEpisode`` sees):
 Example (no Ray cluster needed to step the env; training: ``train.py --backend rllib``)::
 
     from ray.rllib.algorithms.ppo import PPOConfig
-    from formation_env.integrations.rllib import ENV_NAME, register, shared_policy_mapping
+    from formation_env.integrations.rllib import (
+        ENV_NAME, keep_time_outs_truncated, register, shared_policy_mapping
+    )
 
     register()                                  # ray.tune name "formation_env"
     config = (
         PPOConfig()
         .environment(ENV_NAME, env_config={"config": "random_churn", "observation": "objects"})
         .multi_agent(policies={"shared"}, policy_mapping_fn=shared_policy_mapping)
+        .callbacks(on_episode_step=keep_time_outs_truncated)
     )
     algo = config.build_algo()
     algo.train()
@@ -92,6 +102,7 @@ __all__ = [
     "FormationMultiAgentEnv",
     "RolePolicyMapping",
     "encode_observations",
+    "keep_time_outs_truncated",
     "learner_agents",
     "make_env",
     "register",
@@ -157,6 +168,8 @@ class FormationMultiAgentEnv(MultiAgentEnv):
         self.no_return = float(cfg.lidar.no_return)
         self.possible_agents = list(self.par_env.possible_agents)
         self.agents = []
+        #: ``(terminateds, truncateds)`` of the last step (:func:`keep_time_outs_truncated`).
+        self.last_dones: tuple[dict[str, bool], dict[str, bool]] = ({}, {})
         if observation == "scan":
             self.observation_spaces = dict(self.par_env.observation_spaces)
         else:
@@ -173,6 +186,7 @@ class FormationMultiAgentEnv(MultiAgentEnv):
         """Start an episode: ``({agent: obs}, {agent: info})`` for the robots at ``t = 0``."""
         observations, infos = self.par_env.reset(seed=seed, options=options)
         self.agents = list(self.par_env.agents)
+        self.last_dones = ({}, {})
         return self._encode(observations), dict(infos)
 
     def step(self, action_dict: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -185,6 +199,7 @@ class FormationMultiAgentEnv(MultiAgentEnv):
         truncateds: dict[str, bool] = {a: bool(v) for a, v in truncated.items()}
         terminateds["__all__"] = over and not timed_out
         truncateds["__all__"] = timed_out
+        self.last_dones = (dict(terminateds), dict(truncateds))
         return (
             self._encode(observations),
             {a: float(r) for a, r in rewards.items()},
@@ -215,6 +230,37 @@ def encode_observations(
     names = list(observations)
     rows = encode_objects_batch(np.stack([observations[a] for a in names]), objects, no_return)
     return {a: rows[k] for k, a in enumerate(names)}
+
+
+# --------------------------------------------------------------------------- time-outs
+def keep_time_outs_truncated(*, episode: Any, env: Any = None, env_index: int = 0, **kwargs: Any) -> None:
+    """RLlib ``on_episode_step`` callback: an episode that ended by time-out stays truncated.
+
+    After the step in which ``truncateds["__all__"]`` was True (and ``terminateds["__all__"]``
+    False), the ``MultiAgentEpisode`` is set truncated and not terminated, and every robot
+    reported in that step gets the env's flags (a robot that left in that very step stays
+    terminated); robots that left earlier keep theirs. Any other step is left alone. ``env``
+    is the env runner's vector env (``env.envs[env_index]``) or the env itself; an env that is
+    not a :class:`FormationMultiAgentEnv` is left alone too.
+    """
+    envs = getattr(env, "envs", None)
+    single = envs[env_index] if envs is not None else env
+    formation = getattr(single, "unwrapped", single)
+    if not isinstance(formation, FormationMultiAgentEnv):
+        return
+    terminateds, truncateds = formation.last_dones
+    if not truncateds.get("__all__") or terminateds.get("__all__"):
+        return
+    episode.is_terminated, episode.is_truncated = False, True
+    for agent, truncated in truncateds.items():
+        agent_episode = episode.agent_episodes.get(agent)
+        if agent == "__all__" or agent_episode is None:
+            continue
+        terminated = bool(terminateds.get(agent, False))
+        agent_episode.is_terminated, agent_episode.is_truncated = (
+            terminated,
+            bool(truncated) and not terminated,
+        )
 
 
 # --------------------------------------------------------------------------- policy mappings
