@@ -111,3 +111,57 @@ def learner_observations():
         rows.append(observation)
         observation, *_ = env.step(env.action_space.sample())
     return np.stack(rows).astype(np.float32)
+
+
+# --------------------------------------------------------------------------- tiny rllib runs
+#: 1 s (10 steps); nexus_2 leaves at 0.5 s, the other two are still there at the time-out.
+TIME_OUT_SCENARIO = {
+    "name": "time_out",
+    "world": {"max_time": 1.0},
+    "agents": {"lattice": {"n": 3, "jitter": 0.1}},
+    "events": [{"type": "despawn", "name": "nexus_2", "time": 0.5}],
+}
+
+
+#: How RLlib's episodes of :data:`TIME_OUT_SCENARIO` end: ``{"__all__" or robot:
+#: (is_terminated, is_truncated)}`` of the ``MultiAgentEpisode`` and of each robot's episode.
+TIME_OUT_ENDS = {
+    "__all__": (False, True),
+    "nexus_1": (False, True),
+    "nexus_2": (True, False),
+    "nexus_3": (False, True),
+}
+
+
+@pytest.fixture
+def time_out() -> tuple[dict, dict]:
+    """``(scenario, ends)``: fresh copies of :data:`TIME_OUT_SCENARIO` and :data:`TIME_OUT_ENDS`."""
+    import copy
+
+    return copy.deepcopy(TIME_OUT_SCENARIO), dict(TIME_OUT_ENDS)
+
+
+@pytest.fixture
+def rllib_run(tmp_path):
+    """``make(backend, num_worlds=1, n_steps=8) -> (train config, scenario)``: a tiny task
+    ``formation`` config on :data:`TIME_OUT_SCENARIO`, resolved for ``backend`` (an
+    ``RLlibBackend``) by the training pipeline's ``prepare`` (nothing is built or written)."""
+    import yaml
+
+    from baselines.learned.pipeline import prepare
+
+    def make(backend, num_worlds: int = 1, n_steps: int = 8):
+        (tmp_path / "time_out.yaml").write_text(yaml.safe_dump(TIME_OUT_SCENARIO))
+        train = {
+            "name": "tiny_rllib", "task": "formation", "scenario": str(tmp_path / "time_out.yaml"),
+            "num_worlds": num_worlds, "network": {"net_arch": [8]}, "total_timesteps": 100,
+            "hyperparameters": {"n_steps": n_steps, "batch_size": n_steps * num_worlds, "n_epochs": 1},
+            "normalize": {"observations": False, "rewards": False},
+            "evaluation": {"every": 10**9, "churn": TIME_OUT_SCENARIO, "scenarios": [],
+                           "validation_seeds": [1, 2], "test_seeds": [3, 4]},
+        }  # fmt: skip
+        (tmp_path / "train.yaml").write_text(yaml.safe_dump(train))
+        config, scenario, _ = prepare(tmp_path / "train.yaml", tmp_path / "run", backend)
+        return config, scenario
+
+    return make

@@ -47,7 +47,7 @@ def _add_node(cluster: Cluster, **args: Any) -> Any:
     from ray._private.node import Node
 
     for attempt in range(1, START_ATTEMPTS + 1):
-        before = {id(n) for n in gc.get_objects() if isinstance(n, Node)}
+        before = {id(n) for n in gc.get_objects() if type(n) is Node}
         try:
             node = cluster.add_node(wait=False, **args)
             ray._private.services.wait_for_node(node.gcs_address, node.plasma_store_socket_name, PATIENCE)
@@ -55,18 +55,46 @@ def _add_node(cluster: Cluster, **args: Any) -> Any:
         except Exception as exc:  # Ray raises a bare Exception for the time-out
             if "timed out during startup" not in str(exc) or attempt == START_ATTEMPTS:
                 raise
-            for stray in [n for n in gc.get_objects() if isinstance(n, Node) and id(n) not in before]:
+            for stray in [n for n in gc.get_objects() if type(n) is Node and id(n) not in before]:
                 stray.kill_all_processes(check_alive=False, allow_graceful=False, wait=True)
     raise AssertionError("unreachable")
+
+
+def _put_back_address_file(text: str | None) -> None:
+    """Leave Ray's "current cluster" file (which bare ``ray.init()`` calls on this machine
+    join) as it was: ``Cluster`` writes its head's address there and deletes it at shutdown."""
+    from ray._common.utils import get_ray_address_file
+
+    path = Path(get_ray_address_file(None))
+    if text is None:
+        path.unlink(missing_ok=True)
+    else:
+        path.write_text(text)
 
 
 class TwoNodes:
     """The running cluster: ``head`` (driver's node, 1 CPU) and the current ``worker``."""
 
     def __init__(self) -> None:
+        from ray._private.utils import read_ray_address
+
+        self.address_file = read_ray_address()
         self.cluster = Cluster(shutdown_at_exit=True, enable_token_auth=False)
-        self.head = _add_node(self.cluster, num_cpus=1, include_dashboard=False, _system_config=SYSTEM_CONFIG)
-        self.worker = _add_node(self.cluster, **WORKER)
+        try:
+            try:
+                self.head = _add_node(
+                    self.cluster, num_cpus=1, include_dashboard=False, _system_config=SYSTEM_CONFIG
+                )
+            finally:
+                _put_back_address_file(self.address_file)
+            self.worker = _add_node(self.cluster, **WORKER)
+        except BaseException:
+            self.shutdown()
+            raise
+
+    def shutdown(self) -> None:
+        self.cluster.shutdown()
+        _put_back_address_file(self.address_file)
 
     def replace_worker(self) -> tuple[str, str]:
         """Kill the worker node (every process of it) and start a new one; both node ids."""
@@ -86,7 +114,7 @@ def nodes():
         yield two
     finally:
         stop_ray()
-        two.cluster.shutdown()
+        two.shutdown()
 
 
 @pytest.fixture
@@ -134,15 +162,18 @@ def test_cells_run_on_the_worker_node_and_none_is_lost_when_it_dies(nodes, scena
     out = tmp_path / "ray"
     written = lambda: sorted((out / CELLS_FOLDER).rglob("*.json")) if out.exists() else []  # noqa: E731
     runner = ray_runner(nodes.cluster.address, resources=NEEDS, cell_function=recorded_cell)
-    with ThreadPoolExecutor(1) as pool:
+    pool = ThreadPoolExecutor(1)  # the sweep's driver loop; this thread kills and adds nodes
+    try:
         sweep = pool.submit(run_sweep, plan, out, runner=runner, progress=False, figures=False)
         _wait_for(
             lambda: len(written()) >= 2 and any(t["cell"] == list(stuck) for t in tries()), "progress", sweep
         )
         before = {p: p.read_bytes() for p in written()}
         dead, new_worker = nodes.replace_worker()  # mid-sweep: the stuck cell is still running
-        result = sweep.result(timeout=3 * PATIENCE)
-    release.touch()
+        result = sweep.result(timeout=3 * PATIENCE)  # a hang guard only
+    finally:
+        release.touch()  # a stuck cell that was not killed ends (only if the test failed)
+        pool.shutdown(wait=False)
 
     assert (result.total, result.ran, result.reused) == (6, 6, 0)
     assert all(p.read_bytes() == data for p, data in before.items())  # written before the kill, kept
@@ -158,31 +189,21 @@ def test_cells_run_on_the_worker_node_and_none_is_lost_when_it_dies(nodes, scena
     assert (out / "cells.csv").read_bytes() == (local.out / "cells.csv").read_bytes()
 
 
-def test_rllib_env_runners_run_on_the_worker_node(nodes, tmp_path):
-    import yaml
-
-    from baselines.learned.pipeline import prepare
+def test_rllib_env_runners_run_on_the_worker_node(nodes, rllib_run, time_out):
     from baselines.learned.rllib_backend import RLlibBackend
     from baselines.learned.signals import StopFlag
 
-    churn = {
-        "name": "short_churn",
-        "world": {"max_time": 1.0},
-        "agents": {"lattice": {"n": 3, "jitter": 0.1}},
-        "events": [{"type": "despawn", "name": "nexus_2", "time": 0.5}],
-    }
-    (tmp_path / "churn.yaml").write_text(yaml.safe_dump(churn))
-    train = {
-        "name": "cluster_rllib", "task": "formation", "scenario": str(tmp_path / "churn.yaml"),
-        "num_worlds": 2, "network": {"net_arch": [8]}, "total_timesteps": 10,
-        "hyperparameters": {"n_steps": 10, "batch_size": 20, "n_epochs": 1},
-        "normalize": {"observations": False, "rewards": False},
-        "evaluation": {"every": 10**9, "churn": churn, "scenarios": [], "validation_seeds": [1, 2],
-                       "test_seeds": [3, 4]},
-    }  # fmt: skip
-    (tmp_path / "train.yaml").write_text(yaml.safe_dump(train))
+    def ends(runner) -> list[dict]:
+        """How each episode a runner samples ends (``conftest.TIME_OUT_ENDS``), in the runner."""
+        episodes = runner.sample(num_episodes=1, random_actions=True, force_reset=True)
+        return [
+            {"__all__": (e.is_terminated, e.is_truncated)}
+            | {a: (s.is_terminated, s.is_truncated) for a, s in e.agent_episodes.items()}
+            for e in episodes
+        ]
+
     backend = RLlibBackend(nodes.cluster.address, num_env_runners=2, env_runner_resources=NEEDS)
-    config, scenario, _ = prepare(tmp_path / "train.yaml", tmp_path / "run", backend)
+    config, scenario = rllib_run(backend, num_worlds=2, n_steps=10)
     backend.start(config, scenario, None, seed=0)
     try:
         where = backend.algo.env_runner_group.foreach_env_runner(
@@ -190,8 +211,10 @@ def test_rllib_env_runners_run_on_the_worker_node(nodes, tmp_path):
         )
         backend.learn(1, StopFlag())  # one iteration: 20 env steps sampled by the two runners
         counters = backend.counters()
+        sampled = backend.algo.env_runner_group.foreach_env_runner(ends, local_env_runner=False)
     finally:
         backend.close()
     assert where == [nodes.worker.node_id] * 2  # both runners on the worker node, none on the head
     assert counters["iterations"] == 1 and counters["env_steps"] >= 20
+    assert sampled == [[time_out[1]], [time_out[1]]]  # the time-out callback works in the runners
     assert ray.is_initialized()  # the backend leaves the cluster it joined running

@@ -140,3 +140,34 @@ def test_an_address_where_nothing_listens_is_one_line_and_exit_2(tmp_path):
         )
         == 2
     )  # --address without --backend ray
+
+
+def test_resources_are_checked_before_anything_runs(tmp_path, capsys):
+    from formation_env.integrations.ray_session import parse_resources
+
+    assert parse_resources("worker_node=1, big = 2") == {"worker_node": 1.0, "big": 2.0}
+    for text, message in [
+        ("worker_node", "expected NAME=AMOUNT"),
+        ("a=1,a=2", "a given twice"),
+        ("a=0", "must be > 0"),
+        ("a=1.5", "a fraction up to 1 or a whole number"),
+        ("GPU=1", "GPU is Ray's own resource"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            parse_resources(text)
+    with pytest.raises(ValueError, match="--resources: a: the amount must be > 0"):
+        ray_runner(resources={"a": -1})
+    args = [
+        "benchmark",
+        "--policies",
+        "thesis",
+        "--scenarios",
+        "thesis/basic_4",
+        "--out",
+        str(tmp_path / "out"),
+    ]
+    assert cli.main([*args, "--resources", "worker_node=1"]) == 2  # without --backend ray
+    assert cli.main([*args, "--backend", "ray", "--resources", "worker_node"]) == 2
+    err = capsys.readouterr().err
+    assert "--resources: only with --backend ray" in err and "expected NAME=AMOUNT" in err
+    assert not (tmp_path / "out").exists()

@@ -30,7 +30,6 @@ from formation_env.integrations.rllib import (
 from formation_env.wrappers.observation import encode_objects_batch
 
 ROOT = Path(__file__).resolve().parents[1]
-
 #: A 4-second churn episode with several joins and leaves (the shipped ones last 40-90 s).
 SHORT_CHURN = {
     "name": "short_churn",
@@ -166,17 +165,8 @@ def test_everyone_leaving_terminates_the_episode() -> None:
     assert steps == 5 and list(obs) == ["nexus_2"] and terminateds["nexus_2"] and not truncateds["__all__"]
 
 
-#: 1 s (10 steps); nexus_2 leaves at 0.5 s, the other two are still there at the time-out.
-TIME_OUT = {
-    "name": "time_out",
-    "world": {"max_time": 1.0},
-    "agents": {"lattice": {"n": 3, "jitter": 0.1}},
-    "events": [{"type": "despawn", "name": "nexus_2", "time": 0.5}],
-}
-
-
-def test_a_time_out_is_a_truncation_for_every_robot_still_there() -> None:
-    env = FormationMultiAgentEnv(TIME_OUT)
+def test_a_time_out_is_a_truncation_for_every_robot_still_there(time_out) -> None:
+    env = FormationMultiAgentEnv(time_out[0])
     env.reset(seed=0)
     for _ in range(9):  # 1 s at 0.1 s per step: the tenth step is the time-out
         _, _, terminateds, truncateds, _ = env.step({})
@@ -187,27 +177,15 @@ def test_a_time_out_is_a_truncation_for_every_robot_still_there() -> None:
     assert truncateds == {"nexus_1": True, "nexus_3": True, "__all__": True}
 
 
-def test_rllib_episodes_of_the_training_backend_end_truncated_at_the_time_out(tmp_path) -> None:
+def test_rllib_episodes_of_the_training_backend_end_truncated_at_the_time_out(rllib_run, time_out) -> None:
     """RLlib's own episodes, sampled by an env runner built from the rllib backend's PPO
     config: the time-out is a truncation (bootstrapped), the leave a termination."""
-    import yaml
     from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
 
-    from baselines.learned.pipeline import prepare
     from baselines.learned.rllib_backend import RLlibBackend
 
-    (tmp_path / "time_out.yaml").write_text(yaml.safe_dump(TIME_OUT))
-    train = {
-        "name": "time_out_rllib", "task": "formation", "scenario": str(tmp_path / "time_out.yaml"),
-        "num_worlds": 1, "network": {"net_arch": [8]}, "total_timesteps": 100,
-        "hyperparameters": {"n_steps": 8, "batch_size": 8, "n_epochs": 1},
-        "normalize": {"observations": False, "rewards": False},
-        "evaluation": {"every": 10**9, "churn": TIME_OUT, "scenarios": [], "validation_seeds": [1, 2],
-                       "test_seeds": [3, 4]},
-    }  # fmt: skip
-    (tmp_path / "train.yaml").write_text(yaml.safe_dump(train))
     backend = RLlibBackend()
-    config, scenario, _ = prepare(tmp_path / "train.yaml", tmp_path / "run", backend)
+    config, scenario = rllib_run(backend)
     runner = MultiAgentEnvRunner(config=backend._ppo_config(config, scenario, seed=0))
     try:
         episodes = runner.sample(num_episodes=2, random_actions=True)
@@ -215,10 +193,9 @@ def test_rllib_episodes_of_the_training_backend_end_truncated_at_the_time_out(tm
         runner.stop()
     assert len(episodes) == 2
     for episode in episodes:
+        ends = {a: (e.is_terminated, e.is_truncated) for a, e in episode.agent_episodes.items()}
         assert len(episode) == 10
-        assert (episode.is_truncated, episode.is_terminated) == (True, False)
-        flags = {a: (e.is_terminated, e.is_truncated) for a, e in episode.agent_episodes.items()}
-        assert flags == {"nexus_1": (False, True), "nexus_2": (True, False), "nexus_3": (False, True)}
+        assert {"__all__": (episode.is_terminated, episode.is_truncated), **ends} == time_out[1]
 
 
 def test_rllib_env_checker_passes() -> None:
@@ -326,6 +303,24 @@ def test_unreachable_address_exits_2_with_one_line(tmp_path) -> None:
             "hyperparameters.target_kl: no counterpart in the rllib backend",
         ),
         (["--config", "formation", "--backend", "rllib", "--address", "nohost"], "expected HOST:PORT"),
+        (["--config", "formation", "--resources", "worker_node=1"], "--resources needs --backend rllib"),
+        (
+            ["--config", "formation_rllib", "--backend", "rllib", "--resources", "worker_node=1"],
+            "--resources: places env runners; with --num-env-runners 0 the driver samples",
+        ),
+        (
+            [
+                "--config",
+                "formation_rllib",
+                "--backend",
+                "rllib",
+                "--num-env-runners",
+                "1",
+                "--resources",
+                "CPU=1",
+            ],
+            "--resources: CPU is Ray's own resource",
+        ),
     ],
 )
 def test_bad_requests_exit_2(tmp_path, capsys, args, message) -> None:
