@@ -58,6 +58,7 @@ from formation_env.experiments.learner_eval import evaluate_policy
 from formation_env.experiments.reproduce import UnknownExperimentError, reproduce
 from formation_env.experiments.runner import ResultExistsError, run_experiment
 from formation_env.experiments.scan import write_lattice_scan
+from formation_env.integrations.ray_session import parse_resources
 from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = ["build_parser", "main"]
@@ -163,7 +164,6 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
 
     runner = None
     if args.backend == "ray":
-        from formation_env.integrations.ray_session import parse_resources
         from formation_env.integrations.ray_sweep import ray_runner  # ray: the optional 'ray' extra
 
         resources = None if args.resources is None else parse_resources(args.resources)

@@ -43,7 +43,7 @@ from baselines.learned.pipeline import TrainingInterrupted, run_training
 from baselines.learned.rundir import RunDirError
 from formation_env.config import ConfigError
 from formation_env.config.errors import cli_error_lines
-from formation_env.integrations.ray_session import RayUnavailable
+from formation_env.integrations.ray_session import RayUnavailable, parse_resources
 from formation_env.util.atomic import WriteError
 
 __all__ = ["build_parser", "main", "split_sets", "train_command"]
@@ -164,8 +164,6 @@ def _backend(args: argparse.Namespace):
 
     if args.num_cpus is not None and (args.num_cpus < 1 or args.address is not None):
         raise CliError("--num-cpus: an integer >= 1, for a local Ray instance only (not with --address)")
-    from formation_env.integrations.ray_session import parse_resources
-
     try:
         resources = None if args.resources is None else parse_resources(args.resources)
     except ValueError as exc:
