@@ -12,8 +12,10 @@ import json
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import pytest
 
@@ -60,41 +62,34 @@ def _add_node(cluster: Cluster, **args: Any) -> Any:
     raise AssertionError("unreachable")
 
 
-def _put_back_address_file(text: str | None) -> None:
-    """Leave Ray's "current cluster" file (which bare ``ray.init()`` calls on this machine
-    join) as it was: ``Cluster`` writes its head's address there and deletes it at shutdown."""
-    from ray._common.utils import get_ray_address_file
-
-    path = Path(get_ray_address_file(None))
-    if text is None:
-        path.unlink(missing_ok=True)
-    else:
-        path.write_text(text)
+def _address_file_untouched() -> ExitStack:
+    """While active, ``Cluster`` neither writes nor deletes Ray's "current cluster" file on this
+    machine (which a bare ``ray.init()`` anywhere here would join): it belongs to whoever ran
+    ``ray start``, not to this test."""
+    stack = ExitStack()
+    stack.enter_context(mock.patch.object(ray._private.utils, "write_ray_address", lambda *a, **k: None))
+    stack.enter_context(mock.patch.object(ray._common.utils, "reset_ray_address", lambda *a, **k: None))
+    return stack
 
 
 class TwoNodes:
     """The running cluster: ``head`` (driver's node, 1 CPU) and the current ``worker``."""
 
     def __init__(self) -> None:
-        from ray._private.utils import read_ray_address
-
-        self.address_file = read_ray_address()
         self.cluster = Cluster(shutdown_at_exit=True, enable_token_auth=False)
         try:
-            try:
+            with _address_file_untouched():
                 self.head = _add_node(
                     self.cluster, num_cpus=1, include_dashboard=False, _system_config=SYSTEM_CONFIG
                 )
-            finally:
-                _put_back_address_file(self.address_file)
             self.worker = _add_node(self.cluster, **WORKER)
         except BaseException:
             self.shutdown()
             raise
 
     def shutdown(self) -> None:
-        self.cluster.shutdown()
-        _put_back_address_file(self.address_file)
+        with _address_file_untouched():
+            self.cluster.shutdown()
 
     def replace_worker(self) -> tuple[str, str]:
         """Kill the worker node (every process of it) and start a new one; both node ids."""
