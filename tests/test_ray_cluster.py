@@ -26,7 +26,7 @@ from ray.cluster_utils import Cluster  # noqa: E402
 from formation_env.experiments.benchmark import SweepPlan, parse_policies, parse_scenarios, run_sweep  # noqa: E402
 from formation_env.experiments.benchmark.sweep import CELLS_FOLDER, timed_cell  # noqa: E402
 from formation_env.integrations.ray_session import START_ATTEMPTS, start_ray, stop_ray  # noqa: E402
-from formation_env.integrations.ray_sweep import ray_runner  # noqa: E402
+from formation_env.integrations.ray_sweep import RayUnavailable, ray_runner  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The worker node's custom resource: two cells (or env runners) at a time.
@@ -213,3 +213,22 @@ def test_rllib_env_runners_run_on_the_worker_node(nodes, rllib_run, time_out):
     assert counters["iterations"] == 1 and counters["env_steps"] >= 20
     assert sampled == [[time_out[1]], [time_out[1]]]  # the time-out callback works in the runners
     assert ray.is_initialized()  # the backend leaves the cluster it joined running
+
+
+def test_resources_no_node_has_are_refused_before_any_work(nodes, rllib_run):
+    from baselines.learned.rllib_backend import RLlibBackend
+
+    message = f"--resources absent=1: no node of the Ray cluster at {nodes.cluster.address} has them"
+    with pytest.raises(RayUnavailable, match=message):
+        ray_runner(nodes.cluster.address, resources={"absent": 1})([], lambda *args: None)
+    with pytest.raises(RayUnavailable, match="worker_node=3"):  # more than any node has
+        ray_runner(nodes.cluster.address, resources={"worker_node": 3})([], lambda *args: None)
+    backend = RLlibBackend(nodes.cluster.address, num_env_runners=1, env_runner_resources={"absent": 1})
+    config, scenario = rllib_run(backend)
+    try:
+        with pytest.raises(RayUnavailable, match=message):
+            backend.start(config, scenario, None, seed=0)
+        assert backend.algo is None  # refused before the algorithm (and its runners) is built
+    finally:
+        backend.close()
+    assert ray.is_initialized()

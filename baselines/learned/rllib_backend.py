@@ -60,6 +60,7 @@ from formation_env.integrations.ray_session import (
     check_address,
     check_resources,
     import_ray,
+    require_resources,
     start_ray,
     stop_ray,
 )
@@ -261,6 +262,7 @@ class RLlibBackend:
         for name in ("ray", "ray.rllib", "ray.tune"):
             logging.getLogger(name).setLevel(logging.ERROR)
         self._started_ray = start_ray(self.address, num_cpus=self.num_cpus)
+        require_resources(import_ray(), self.env_runner_resources, self.address)
         self.algo = self._ppo_config(config, target, seed).build_algo()
         if checkpoint is not None:
             try:

@@ -44,6 +44,7 @@ __all__ = [
     "check_resources",
     "parse_address",
     "parse_resources",
+    "require_resources",
     "start_ray",
     "stop_ray",
 ]
@@ -142,6 +143,27 @@ def parse_resources(text: str, option: str = "--resources") -> dict[str, float]:
             raise ValueError(f"{option}: {name.strip()} given twice")
         resources[name.strip()] = value
     return check_resources(resources, option)
+
+
+def require_resources(ray: Any, resources: Mapping[str, float], address: str | None) -> None:
+    """Raise :class:`RayUnavailable` unless a live node of the cluster this process is
+    connected to has a CPU and every one of ``resources`` (at least the amount): work that
+    asks for them would wait forever otherwise. A node may leave later (its work then waits
+    for another one); only the start is checked.
+    """
+    if not resources:
+        return
+    for node in ray.nodes():
+        offered = node.get("Resources") or {}
+        if node.get("Alive") and offered.get("CPU", 0) >= 1:
+            if all(offered.get(name, 0) >= amount for name, amount in resources.items()):
+                return
+    wanted = ",".join(f"{name}={amount:g}" for name, amount in resources.items())
+    where = f"the Ray cluster at {address}" if address else "the local Ray instance (give --address)"
+    raise RayUnavailable(
+        f"--resources {wanted}: no node of {where} has them and a CPU; start one with "
+        f"`ray start --address HEAD:PORT --resources '{{\"NAME\": N}}'`"
+    )
 
 
 def import_ray(what: str = "this backend") -> Any:

@@ -16,7 +16,8 @@ loses only the cells in flight.
   cell requires besides its CPU, so cells run only on nodes that have them (a node started
   with ``ray start --resources '{"sim": 2}'`` runs two at a time with ``sim=1``; see
   :mod:`~formation_env.integrations.ray_session`). A cell whose node is lost is retried on
-  another node with the resources; while none is up it waits (Ray queues it).
+  another node with the resources; while none is up it waits (Ray queues it). When no node
+  has them at the start, :class:`RayUnavailable` says so before any cell is submitted.
 * **Dead workers**: a task whose worker process dies (killed, out of memory, a lost node) is
   retried by Ray up to ``max_retries`` times, so the cell is not lost; an exception raised by
   the cell itself is not retried and stops the sweep, as it does locally.
@@ -38,6 +39,7 @@ from formation_env.integrations.ray_session import (
     check_address,
     check_resources,
     import_ray,
+    require_resources,
     start_ray,
 )
 
@@ -81,6 +83,7 @@ def ray_runner(
         started = start_ray(address, num_cpus=num_cpus)
         pending: dict[Any, Cell] = {}
         try:
+            require_resources(ray, needs, address)
             task = ray.remote(
                 num_cpus=1, resources=needs or None, max_retries=max_retries, retry_exceptions=False
             )(cell_function)
