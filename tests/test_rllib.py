@@ -30,7 +30,6 @@ from formation_env.integrations.rllib import (
 from formation_env.wrappers.observation import encode_objects_batch
 
 ROOT = Path(__file__).resolve().parents[1]
-
 #: A 4-second churn episode with several joins and leaves (the shipped ones last 40-90 s).
 SHORT_CHURN = {
     "name": "short_churn",
@@ -166,6 +165,39 @@ def test_everyone_leaving_terminates_the_episode() -> None:
     assert steps == 5 and list(obs) == ["nexus_2"] and terminateds["nexus_2"] and not truncateds["__all__"]
 
 
+def test_a_time_out_is_a_truncation_for_every_robot_still_there(time_out) -> None:
+    env = FormationMultiAgentEnv(time_out[0])
+    env.reset(seed=0)
+    for _ in range(9):  # 1 s at 0.1 s per step: the tenth step is the time-out
+        _, _, terminateds, truncateds, _ = env.step({})
+        assert not terminateds["__all__"] and not truncateds["__all__"]
+    obs, _, terminateds, truncateds, _ = env.step({})
+    assert sorted(obs) == ["nexus_1", "nexus_3"] and env.agents == []
+    assert terminateds == {"nexus_1": False, "nexus_3": False, "__all__": False}
+    assert truncateds == {"nexus_1": True, "nexus_3": True, "__all__": True}
+
+
+def test_rllib_episodes_of_the_training_backend_end_truncated_at_the_time_out(rllib_run, time_out) -> None:
+    """RLlib's own episodes, sampled by an env runner built from the rllib backend's PPO
+    config: the time-out is a truncation (bootstrapped), the leave a termination."""
+    from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
+
+    from baselines.learned.rllib_backend import RLlibBackend
+
+    backend = RLlibBackend()
+    config, scenario = rllib_run(backend)
+    runner = MultiAgentEnvRunner(config=backend._ppo_config(config, scenario, seed=0))
+    try:
+        episodes = runner.sample(num_episodes=2, random_actions=True)
+    finally:
+        runner.stop()
+    assert len(episodes) == 2
+    for episode in episodes:
+        ends = {a: (e.is_terminated, e.is_truncated) for a, e in episode.agent_episodes.items()}
+        assert len(episode) == 10
+        assert {"__all__": (episode.is_terminated, episode.is_truncated), **ends} == time_out[1]
+
+
 def test_rllib_env_checker_passes() -> None:
     from ray.rllib.utils.pre_checks.env import check_multiagent_environments
 
@@ -271,6 +303,24 @@ def test_unreachable_address_exits_2_with_one_line(tmp_path) -> None:
             "hyperparameters.target_kl: no counterpart in the rllib backend",
         ),
         (["--config", "formation", "--backend", "rllib", "--address", "nohost"], "expected HOST:PORT"),
+        (["--config", "formation", "--resources", "worker_node=1"], "--resources needs --backend rllib"),
+        (
+            ["--config", "formation_rllib", "--backend", "rllib", "--resources", "worker_node=1"],
+            "--resources: places env runners; with --num-env-runners 0 the driver samples",
+        ),
+        (
+            [
+                "--config",
+                "formation_rllib",
+                "--backend",
+                "rllib",
+                "--num-env-runners",
+                "1",
+                "--resources",
+                "CPU=1",
+            ],
+            "--resources: CPU is Ray's own resource",
+        ),
     ],
 )
 def test_bad_requests_exit_2(tmp_path, capsys, args, message) -> None:
