@@ -3,14 +3,18 @@
 ::
 
     formation-env train --config configs/train/join_near.yaml [--out runs/join_near]
-                        [--total-timesteps N] [--seed S] [--set KEY=VALUE ...]
+                        [--total-timesteps N] [--seed S] [--eval-episodes N] [--set KEY=VALUE ...]
                         [--resume | --force] [--quiet]
                         [--backend sb3|rllib] [--address ADDR] [--num-env-runners N] [--num-cpus N]
 
 ``--set KEY=VALUE`` overrides a train config field (``--set hyperparameters.n_steps=1024``);
 ``--set task.KEY=VALUE`` a field of a learner task (appended to ``task_overrides``).
 ``--total-timesteps`` and ``--seed`` are shorthands for ``--set total_timesteps=N`` and
-``--set seed=S``. ``--out`` defaults to ``runs/<config name>``. ``--resume`` continues the run
+``--set seed=S``, ``--eval-episodes N`` for ``--set evaluation.test_seeds=[A,A+N]`` (``A`` the
+config's first test seed): the episodes of the final report, where a short run spends most of
+its time; a problem with one of their values names the option, not ``--set``. PPO trains in
+whole rollouts, so ``total_timesteps`` is rounded up to them, and the run says so first.
+``--out`` defaults to ``runs/<config name>``. ``--resume`` continues the run
 in ``--out`` from its newest checkpoint; without ``--config`` it takes the run's own
 ``config.yaml``. ``--force`` replaces the run in ``--out`` (never a folder holding no run).
 What is written: :mod:`baselines.learned.pipeline`.
@@ -40,7 +44,7 @@ from baselines.learned.config import FORMATION, TrainConfig, load_train_config
 from baselines.learned.pipeline import TrainingInterrupted, run_training
 from baselines.learned.rundir import RunDirError
 from formation_env.config import ConfigError
-from formation_env.config.errors import cli_error_lines
+from formation_env.config.errors import Origin, cli_error_lines
 from formation_env.integrations.ray_session import RayUnavailable
 from formation_env.util.atomic import WriteError
 
@@ -60,13 +64,35 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+_EPILOG = """\
+time: a run trains --total-timesteps rounded up to whole rollouts (PPO: n_steps x n_envs
+steps; the run prints the rounding). It judges the policy on the validation seeds every
+evaluation.every steps and, at the end, on --eval-episodes test episodes beside the
+comparison controllers (join_near: 50, the longest part of a short run). A quick trial:
+  --total-timesteps 4096 --eval-episodes 5 --set evaluation.every=100000
+  --set "evaluation.validation_seeds=[10000, 10003]"
+"""
+
+
 def build_parser(prog: str = "train.py") -> argparse.ArgumentParser:
     """The parser of ``formation-env train`` (every option has a help text)."""
-    parser = _Parser(prog=prog, description="Train a policy: a learner task or the shared formation policy.")
+    parser = _Parser(
+        prog=prog,
+        description="Train a policy: a learner task or the shared formation policy.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--config", help="train config: path or name under configs/train/ (e.g. join_near)")
     parser.add_argument("--out", help="run directory (default: runs/<config name>)")
-    parser.add_argument("--total-timesteps", type=int, metavar="N", help="steps to train in total")
+    parser.add_argument(
+        "--total-timesteps", type=int, metavar="N",
+        help="steps to train in total (rounded up to whole rollouts)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, metavar="S", help="seed of the run")
+    parser.add_argument(
+        "--eval-episodes", type=int, metavar="N",
+        help="test episodes of the final evaluation (evaluation.test_seeds [A, A+N)); fewer is faster",
+    )  # fmt: skip
     parser.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a train config field (value as YAML); task.KEY=VALUE overrides the task; repeatable",
@@ -117,12 +143,44 @@ def split_sets(sets: list[str]) -> tuple[list[str], list[str]]:
     return train_sets, task_sets
 
 
-def _load(args: argparse.Namespace) -> TrainConfig:
-    train_sets, task_sets = split_sets(args.set)
+def _shorthands(args: argparse.Namespace, first_test_seed: int | None = None) -> dict[str, Origin]:
+    """``{override: (option, value)}`` of the options that stand for a ``--set``;
+    ``--eval-episodes`` once the config's first test seed is known."""
+    pairs = {}
     if args.total_timesteps is not None:
-        train_sets.append(f"total_timesteps={args.total_timesteps}")
+        pairs[f"total_timesteps={args.total_timesteps}"] = ("--total-timesteps", str(args.total_timesteps))
     if args.seed is not None:
-        train_sets.append(f"seed={args.seed}")
+        pairs[f"seed={args.seed}"] = ("--seed", str(args.seed))
+    if first_test_seed is not None:
+        seeds = f"[{first_test_seed}, {first_test_seed + args.eval_episodes}]"
+        pairs[f"evaluation.test_seeds={seeds}"] = ("--eval-episodes", str(args.eval_episodes))
+    return pairs
+
+
+def _load(args: argparse.Namespace) -> TrainConfig:
+    if args.eval_episodes is not None and args.eval_episodes < 1:
+        raise CliError(f"--eval-episodes: expected an integer >= 1, got {args.eval_episodes}")
+    shorthands = _shorthands(args)
+    try:
+        config = _load_sets(args, shorthands)
+        if args.eval_episodes is not None:
+            shorthands = _shorthands(args, config.evaluation.test_seeds[0])
+            config = _load_sets(args, shorthands)
+    except ConfigError as exc:
+        # a problem of a shorthand's value names the option (--seed -1), not --set seed=-1
+        origins = [
+            tuple(
+                shorthands.get(text, (kind, text)) if kind == "override" else (kind, text) for kind, text in o
+            )
+            for o in exc.origins
+        ]
+        raise ConfigError(exc.problems, source=exc.source, origins=origins, kind=exc.kind) from None
+    return config
+
+
+def _load_sets(args: argparse.Namespace, shorthands: dict[str, Origin]) -> TrainConfig:
+    train_sets, task_sets = split_sets(args.set)
+    train_sets += list(shorthands)
     source = args.config
     if source is None:
         if not (args.resume and args.out):

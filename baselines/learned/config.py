@@ -332,7 +332,7 @@ def load_train_config(config: str | Path | dict | TrainConfig, overrides: Sequen
             task = yaml.safe_load(value)
     model = FormationTrainConfig if task == FORMATION else LearnerTrainConfig
     return load_yaml_model(
-        model, config, overrides=overrides, folder=TRAIN_CONFIG_FOLDER, kind="train config"
+        model, config, overrides=overrides, folder=TRAIN_CONFIG_FOLDER, kind="train config", nested=False
     )
 
 

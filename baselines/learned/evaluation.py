@@ -89,10 +89,19 @@ class LearnerEvaluator:
             out[name] = (results, summarize(results))
         return out
 
-    def evaluate_baselines(self) -> list[str]:
-        """The comparisons on the validation seeds, once; one line each."""
-        results = self._run(comparison_drivers(self.task), self.config.evaluation.validation_seeds)
-        self.baselines = {name: s for name, (_, s) in results.items()}
+    def evaluate_baselines(self, kept: dict[str, dict[str, Any]] | None = None) -> list[str]:
+        """The comparisons on the validation seeds, once per run; one line each.
+
+        Args:
+            kept: their summaries as an earlier session of the run wrote them into its
+                checkpoint (a resumed run does not judge them again); None: judge them now.
+        """
+        drivers = comparison_drivers(self.task)
+        if kept and set(kept) == set(drivers):
+            self.baselines = {name: dict(kept[name]) for name in drivers}
+        else:
+            results = self._run(drivers, self.config.evaluation.validation_seeds)
+            self.baselines = {name: s for name, (_, s) in results.items()}
         return [f"validation baseline: {_describe(n, s)}" for n, s in self.baselines.items()]
 
     def validate(
@@ -196,7 +205,7 @@ class FormationEvaluator:
             env.close()
         return rows
 
-    def evaluate_baselines(self) -> list[str]:
+    def evaluate_baselines(self, kept: dict[str, dict[str, Any]] | None = None) -> list[str]:
         """Nothing to do: the thesis controller is judged on the test episodes only."""
         return []
 

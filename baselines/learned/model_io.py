@@ -24,7 +24,10 @@ untrusted source cannot run code on load; the worst it can do is fail with a
 
 Bad input: every problem of :func:`load_model` is a :class:`ModelLoadError` (a
 ``ValueError``) whose one-line message starts with the file's path: no such file, not a zip
-archive, no manifest ("not written by formation_env's trainer"), a bad manifest field (named),
+archive, a damaged archive (cut short or corrupt: its directory is not at the end of the file,
+a member fails its CRC, a member the manifest promises is missing; "retrain it or download it
+again"), a whole zip archive without a manifest ("not written by formation_env's trainer"),
+a bad manifest field (named),
 weights that the weights-only loader refuses (pickled code or objects, which are not loaded),
 weights that do not fit the network the manifest describes, bad normaliser statistics.
 """
@@ -257,22 +260,60 @@ def _build_network(manifest: dict[str, Any]) -> BasePolicy:
     return policy
 
 
+#: What a damaged model file's message advises.
+_DAMAGED = "retrain it or download it again"
+#: The first bytes of a zip archive (a local file header) and of its end record.
+_LOCAL_HEADER, _END_RECORD, _END_RECORD_SIZE = b"PK\x03\x04", b"PK\x05\x06", 22
+#: Members of stable-baselines3's own ``model.save`` archive.
+_SB3_MEMBERS = ("data", WEIGHTS_MEMBER)
+
+
+def _damaged(path: Path, what: str) -> ModelLoadError:
+    return ModelLoadError(path, f"damaged model file (cut short or corrupt): {what}; {_DAMAGED}")
+
+
+def _starts_as_zip(path: Path) -> bool:
+    with path.open("rb") as file:
+        return file.read(4) == _LOCAL_HEADER
+
+
+def _check_intact(path: Path, archive: zipfile.ZipFile) -> None:
+    """Raise unless ``archive`` is the whole of ``path``: its first member at byte 0 and its
+    end record the file's last bytes. A file cut short can still open as a zip archive: the
+    torch files inside a model are stored zip archives, and zipfile then finds the end record
+    of one of them and reads that inner archive instead."""
+    infos = archive.infolist()
+    size = path.stat().st_size
+    end = _END_RECORD_SIZE + len(archive.comment)
+    with path.open("rb") as file:
+        file.seek(max(size - end, 0))
+        tail = file.read(4)
+    if tail != _END_RECORD or (infos and min(i.header_offset for i in infos) != 0):
+        raise _damaged(path, "the zip archive's directory is not at the end of the file")
+
+
 def _read_member(path: Path, archive: zipfile.ZipFile, name: str, limit: int | None = None) -> bytes:
     try:
         info = archive.getinfo(name)
         if limit is not None and info.file_size > limit:
             raise ModelLoadError(path, f"{name} is {info.file_size} bytes, too large to be what it claims")
         return archive.read(info)
-    except (zipfile.BadZipFile, OSError, NotImplementedError, EOFError, zlib.error) as exc:
+    except (zipfile.BadZipFile, EOFError, zlib.error) as exc:  # a bad CRC-32, a cut member
+        raise _damaged(path, f"archive member {name} cannot be read ({exc})") from None
+    except (OSError, NotImplementedError) as exc:
         raise ModelLoadError(path, f"archive member {name} cannot be read ({exc})") from None
 
 
 def _read_manifest(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
     if MANIFEST_MEMBER not in archive.namelist():
+        if all(name in archive.namelist() for name in _SB3_MEMBERS):
+            raise ModelLoadError(
+                path,
+                f"no {MANIFEST_MEMBER}: a stable-baselines3 archive not written by formation_env's "
+                "trainer; if you trust it, load it with stable_baselines3 yourself",
+            )
         raise ModelLoadError(
-            path,
-            f"no {MANIFEST_MEMBER}: not written by formation_env's trainer; "
-            "if you trust it, load it with stable_baselines3 yourself",
+            path, f"no {MANIFEST_MEMBER}: a zip archive, but not a model written by formation_env's trainer"
         )
     data = _read_member(path, archive, MANIFEST_MEMBER, _MANIFEST_LIMIT)
     try:
@@ -420,9 +461,12 @@ def load_model(path: str | Path) -> LoadedModel:
         raise ModelLoadError(path, "not a file (a model is a .zip file)")
     try:
         with zipfile.ZipFile(path) as archive:
+            _check_intact(path, archive)
             manifest = _read_manifest(path, archive)
             if WEIGHTS_MEMBER not in archive.namelist():
-                raise ModelLoadError(path, f"no {WEIGHTS_MEMBER} (the network's weights) in the archive")
+                raise _damaged(
+                    path, f"no {WEIGHTS_MEMBER} (the network's weights), which {MANIFEST_MEMBER} promises"
+                )
             weights = _read_member(path, archive, WEIGHTS_MEMBER)
             has_stats = NORMALIZER_MEMBER in archive.namelist()
             if has_stats != manifest["normalizer"]:
@@ -433,6 +477,8 @@ def load_model(path: str | Path) -> LoadedModel:
                 )
             stats_data = _read_member(path, archive, NORMALIZER_MEMBER) if has_stats else None
     except zipfile.BadZipFile:
+        if _starts_as_zip(path):
+            raise _damaged(path, "a zip archive whose directory is missing or unreadable") from None
         raise ModelLoadError(path, "not a zip archive (a model is the .zip written by the trainer)") from None
     except OSError as exc:
         raise ModelLoadError(path, f"cannot be read ({exc.strerror or exc})") from None

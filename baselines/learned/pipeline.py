@@ -13,8 +13,10 @@ Order of work:
    file, a non-run folder, ``--resume`` without a checkpoint), the config (every schema
    problem), its task or scenario, the backend's own problems (every one:
    hyperparameters on a probe model built on the env's spaces, a setting the backend cannot
-   map), with ``--resume`` that the config is the run's own but for ``total_timesteps`` and
-   that there is something left to do. Problems raise :class:`~formation_env.config.ConfigError`
+   map), with ``--resume`` that the config is the run's own but for ``total_timesteps`` (and
+   ``evaluation.test_seeds``, which only the final report uses) and
+   that there is something left to do (steps to train, or a run whose budget is reached but
+   whose end was never written). Problems raise :class:`~formation_env.config.ConfigError`
    (one line per problem) or :class:`~baselines.learned.rundir.RunDirError`.
 2. ``backend.start``: envs and model, or the checkpoint's; a checkpoint that does not load
    raises :class:`~baselines.learned.checkpoints.CheckpointLoadError` and the run folder is left as it was.
@@ -22,8 +24,9 @@ Order of work:
    run), ``config.yaml``; the comparison controllers judged once, the untrained policy once
    (curve row 0), then ``learn`` in chunks up to the next evaluation, checkpoint or the
    budget. A chunk ends at the backend's first rollout boundary at or past its target, so a run
-   overshoots ``total_timesteps`` by less than one rollout (SB3: ``n_steps * n_envs``; RLlib:
-   one iteration).
+   trains ``total_timesteps`` rounded up to whole rollouts (SB3: ``n_steps * n_envs``; RLlib:
+   one iteration), and says so before it starts (:mod:`baselines.learned.budget`); a resumed
+   session says ``resuming from step N (of M)``.
 4. The end: a final curve row and checkpoint (unless just taken), ``model.zip`` (the
    inference archive, the same manifest for every backend), the test evaluation,
    ``learning_curve.csv``/``.png``, and ``eval.json`` last, so its presence marks a complete run.
@@ -31,7 +34,10 @@ Order of work:
 SIGINT / SIGTERM (:mod:`baselines.learned.signals`): learning stops at the next step, a
 checkpoint is written and :class:`TrainingInterrupted` raised (``exit_status`` 130 / 143).
 ``resume=True`` continues from the newest checkpoint (step count, optimiser, normaliser,
-curve up to its step); ``config=None`` takes the run's own ``config.yaml``.
+curve up to its step, the comparison controllers' validation figures); ``config=None`` takes
+the run's own ``config.yaml``. A checkpoint at or past ``total_timesteps`` whose run has no
+``eval.json`` of that step (stopped while finishing) is finished without training and
+without evaluating what the curve holds already.
 
 Seeds: the global generators get ``seed`` (a resumed session a number derived from ``seed``
 and its start step), the training envs their own episode seeds
@@ -53,6 +59,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from baselines.learned.algorithms import ALGORITHMS
+from baselines.learned.budget import Rollout, budget_lines
 from baselines.learned.checkpoints import Checkpoint, write_checkpoint
 from baselines.learned.config import (
     FormationTrainConfig,
@@ -84,6 +91,7 @@ class Backend(Protocol):
     def start(self, config: Any, target: Any, checkpoint: Checkpoint | None, seed: int) -> None: ...
     @property
     def step(self) -> int: ...
+    def rollout_size(self) -> Rollout: ...
     def attach(self, out: Path) -> None: ...
     def learn(self, until: int, flag: StopFlag) -> None: ...
     def rollout(self) -> dict[str, float]: ...
@@ -119,16 +127,23 @@ class TrainResult:
     timesteps: int
     time_split: TimeSplit
     report: dict[str, Any]
+    requested: int | None = None  #: ``total_timesteps`` asked for (None: as trained)
 
     def summary_line(self) -> str:
-        """One line: steps, wall time, samples/s, the learned policy's test figures."""
+        """One line: steps (and the budget asked for, if other), wall time, samples/s, the
+        learned policy's test figures."""
         wall = self.time_split.wall
         rate = self.timesteps / wall if wall > 0 else math.nan
         learned = self.report.get("summaries", {}).get(LEARNED, {})
         figure = ", ".join(
             f"{k} {v:.3g}" for k, v in learned.items() if k in _SHOWN and isinstance(v, (int, float))
         )
-        return f"trained {self.timesteps} steps in {wall:.1f} s ({rate:.0f} samples/s); test: {figure}; wrote {self.out}"
+        asked = (
+            f" ({self.requested} asked: whole rollouts)"
+            if self.requested is not None and self.requested != self.timesteps
+            else ""
+        )
+        return f"trained {self.timesteps} steps{asked} in {wall:.1f} s ({rate:.0f} samples/s); test: {figure}; wrote {self.out}"
 
 
 _SHOWN = ("success_rate", "peak_displacement_mean", "steady_rms_mean", "collision_steps_mean")
@@ -148,22 +163,24 @@ def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
 def _check_resume(config: TrainConfig, out: Path, checkpoint: Checkpoint) -> None:
     run = resolve(load_train_config(out / "config.yaml"))[0].model_dump(mode="json")
     mine = config.model_dump(mode="json")
-    mine.pop("total_timesteps"), run.pop("total_timesteps")
+    for free in (mine, run):  # the budget, and the episodes of the final report only
+        free.pop("total_timesteps"), free["evaluation"].pop("test_seeds")
     changed = _differences(mine, run)
     if changed:
         shown = ", ".join(changed[:5]) + (", ..." if len(changed) > 5 else "")
         raise RunDirError(
-            f"--resume: the config differs from the run's ({out / 'config.yaml'}) in {shown}; only total_timesteps may change"
+            f"--resume: the config differs from the run's ({out / 'config.yaml'}) in {shown}; "
+            "only total_timesteps and evaluation.test_seeds may change"
         )
     try:
         finished = int(json.loads((out / "eval.json").read_text(encoding="utf-8"))["total_timesteps"])
     except (OSError, ValueError, KeyError, TypeError):
         finished = None
     total = config.total_timesteps
-    if total < checkpoint.step or (total == checkpoint.step and finished == total):
+    if total <= checkpoint.step and finished == checkpoint.step:
         raise RunDirError(
-            f"--resume: the run is at step {checkpoint.step} already and total_timesteps is {total}; "
-            "raise --total-timesteps to train on"
+            f"--resume: the run is complete at step {checkpoint.step} (eval.json) and total_timesteps "
+            f"is {total}; raise --total-timesteps above {checkpoint.step} to train on"
         )
 
 
@@ -290,7 +307,7 @@ class _Run:
     def checkpoint(self) -> Checkpoint:
         with self.split.measure("checkpoint"):
             state = {"sessions": self.sessions, "time_split": self.total_split().to_dict(), "seed": self.config.seed,
-                     "backend": self.backend.name}  # fmt: skip
+                     "backend": self.backend.name, "validation_baselines": self.evaluator.baselines}  # fmt: skip
             written = write_checkpoint(
                 self.out, self.backend.step, self.backend.save, self.curve,
                 {**state, **self.backend.counters()}, self.config.checkpoint.keep,
@@ -346,6 +363,7 @@ class _Run:
             "backend": self.backend.name,
             "total_timesteps": step,
             "timesteps": step,
+            "requested_timesteps": cfg.total_timesteps,
             "wall_seconds": split.wall,
             "wall_s": round(split.wall, 1),
             "samples_per_second": step / split.wall if split.wall > 0 else None,
@@ -361,7 +379,7 @@ class _Run:
         }
         report = json_ready(report)
         write_text_atomic(self.out / "eval.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
-        return TrainResult(self.out, step, split, report)
+        return TrainResult(self.out, step, split, report, cfg.total_timesteps)
 
 
 def _config_text(out: Path, config: TrainConfig) -> str:
@@ -412,10 +430,14 @@ def run_training(
         write_text_atomic(out / "config.yaml", _config_text(out, config))
         backend.attach(out)
         run.evaluator = evaluator(config, target)
+        for line in budget_lines(backend.step, config.total_timesteps, backend.rollout_size(),
+                                 resumed=checkpoint is not None):  # fmt: skip
+            run.echo(line)
         flag = StopFlag()
         with stop_on_signals(flag):
             with run.split.measure("evaluation"):
-                lines = run.evaluator.evaluate_baselines()
+                kept = checkpoint.state.get("validation_baselines") if checkpoint is not None else None
+                lines = run.evaluator.evaluate_baselines(kept)
             for line in lines:
                 run.echo(line)
             if checkpoint is None:

@@ -245,6 +245,13 @@ class RLlibBackend:
     def step(self) -> int:
         return int(self.counters_["rows"])
 
+    def rollout_size(self) -> tuple[int, str]:
+        """Rows one iteration adds as asked of RLlib (``n_steps * num_worlds`` env steps times
+        the slots); RLlib may sample a few more."""
+        n_steps = int(self.config.hyperparameters.get("n_steps", SB3_PPO_DEFAULTS["n_steps"]))
+        worlds = self.config.num_worlds
+        return n_steps * worlds * self.k, f"n_steps {n_steps} x {worlds} worlds x {self.k} slots"
+
     def attach(self, out: Path) -> None:
         """RLlib writes nothing into the run folder but checkpoints."""
 

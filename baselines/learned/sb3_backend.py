@@ -4,12 +4,19 @@ It builds the training env (:func:`baselines.learned.envs.make_vec_env` or
 :func:`~baselines.learned.envs.make_rows_env`), an optional ``VecNormalize`` and the model
 (:func:`baselines.learned.algorithms.build_model`), learns in chunks the pipeline asks for
 (``learn(until)``: SB3's ``learn`` with ``reset_num_timesteps=False``, so a chunk ends at the
-first rollout boundary at or past ``until``), saves and restores checkpoints (SB3's full
+first rollout boundary at or past ``until``; :meth:`SB3Backend.rollout_size` says how long a
+rollout is), saves and restores checkpoints (SB3's full
 ``model.zip``, ``vecnormalize.pkl``, SAC's ``replay_buffer.pkl``) and exports the inference
 archive (:func:`baselines.learned.model_io.save_model`, plus SB3's ``vecnormalize.pkl``).
 
 Schedules run over the whole run: the progress SB3 feeds a schedule is ``1 - step /
-total_timesteps`` of the run, not of the current chunk.
+planned`` of the run, not of the current chunk, where ``planned`` is ``total_timesteps``
+rounded up to whole rollouts (:func:`baselines.learned.budget.planned_steps`), so the last
+rollout is not trained at a learning rate of 0.
+
+A stop (SIGINT / SIGTERM) ends ``learn`` at the next step, in the middle of a rollout that
+PPO never trains on; the step count goes back to the end of the last trained rollout, so the
+checkpoint says what was learned and a resumed run stays on whole rollouts of its budget.
 """
 
 from __future__ import annotations
@@ -28,10 +35,13 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import TrainFrequencyUnit
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from baselines.learned.algorithms import ALGORITHMS, build_model
+from baselines.learned.budget import Rollout, planned_steps
 from baselines.learned.checkpoints import CheckpointLoadError
 from baselines.learned.envs import make_normalizer, make_rows_env, make_vec_env, probe_spaces
 from baselines.learned.model_io import save_model
@@ -69,6 +79,7 @@ class _Timing(BaseCallback):
 
     def _on_rollout_end(self) -> None:
         self._charge("policy")
+        self.backend.trained = int(self.model.num_timesteps)  # PPO trains on this rollout next
 
     def _on_training_end(self) -> None:
         self._charge("update")
@@ -119,6 +130,7 @@ class SB3Backend:
         self.progress = progress
         self.model: Any = None
         self.normalizer: VecNormalize | None = None
+        self.trained = 0  #: steps at the end of the last rollout PPO trained on
         self.split = {"env": 0.0, "policy": 0.0, "update": 0.0}
 
     # ------------------------------------------------------------------ preflight
@@ -161,7 +173,9 @@ class SB3Backend:
             self.venv.close()
             raise
         self.model.action_space.seed(seed)
-        self._progress = _RunProgress(self.model, config.total_timesteps)
+        size = self.rollout_size()
+        planned = planned_steps(self.step, config.total_timesteps, size[0] if size else None)
+        self._progress = _RunProgress(self.model, max(planned, 1))
         self.model._update_current_progress_remaining = self._progress
 
     def _restore(self, folder: Path) -> None:
@@ -185,14 +199,27 @@ class SB3Backend:
         """Steps trained (rows for task ``formation``)."""
         return int(self.model.num_timesteps)
 
+    def rollout_size(self) -> Rollout:
+        """Steps one rollout adds (PPO: ``n_steps * n_envs``; SAC: ``train_freq * n_envs``),
+        with how they are made up; None for SAC counting its train frequency in episodes."""
+        model, rows = self.model, "rows" if self.config.kind == "formation" else "envs"
+        if isinstance(model, OnPolicyAlgorithm):
+            return model.n_steps * model.n_envs, f"n_steps {model.n_steps} x {model.n_envs} {rows}"
+        freq = getattr(model, "train_freq", None)
+        if freq is not None and freq.unit == TrainFrequencyUnit.STEP:
+            return freq.frequency * model.n_envs, f"train_freq {freq.frequency} x {model.n_envs} {rows}"
+        return None
+
     def attach(self, out: Path) -> None:
         """Log to ``out/tensorboard`` (called once ``out`` may be written)."""
         self.model.set_logger(configure(str(out / "tensorboard"), ["tensorboard"]))
 
     def learn(self, until: int, flag: StopFlag) -> None:
-        """Train to ``until`` steps (the rollout boundary at or past it), or until ``flag``."""
+        """Train to ``until`` steps (the rollout boundary at or past it), or until ``flag``
+        (the step count then goes back to the last trained rollout, module docstring)."""
         if until <= self.step:
             return
+        self.trained = self.step
         self.model.learn(
             total_timesteps=until - self.step,
             callback=CallbackList([_Timing(self), _StopOnFlag(flag)]),
@@ -200,6 +227,8 @@ class SB3Backend:
             progress_bar=self.progress,
         )
         self.split["env"] = self.venv.seconds
+        if flag.is_set() and isinstance(self.model, OnPolicyAlgorithm):
+            self.model.num_timesteps = min(self.step, self.trained)
 
     def rollout(self) -> dict[str, float]:
         """SB3's means over its last training episodes (nan before the first)."""

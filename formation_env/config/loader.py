@@ -23,6 +23,7 @@ are reported the same way.
 from __future__ import annotations
 
 import copy
+import difflib
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -54,13 +55,15 @@ def _relative_name(path: Path) -> str:
     return path.relative_to(CONFIG_DIR).with_suffix("").as_posix()
 
 
-def _shipped_files(folder: str | None = None) -> list[Path]:
+def _shipped_files(folder: str | None = None, nested: bool = True) -> list[Path]:
     """Shipped ``.yaml``/``.yml`` files, sorted by folder, then stem: the scenarios (everything
-    outside :data:`TRAIN_FOLDER`) when ``folder`` is None, else those under ``configs/<folder>/``."""
+    outside :data:`TRAIN_FOLDER`) when ``folder`` is None, else those under ``configs/<folder>/``
+    (with ``nested=False`` only those directly in it, not in its subfolders)."""
     if not CONFIG_DIR.is_dir():
         return []
     root = CONFIG_DIR if folder is None else CONFIG_DIR / folder
-    files = [p for p in root.rglob("*") if p.suffix in (".yaml", ".yml") and p.is_file()]
+    found = root.rglob("*") if nested else root.glob("*")
+    files = [p for p in found if p.suffix in (".yaml", ".yml") and p.is_file()]
     if folder is None:
         files = [p for p in files if (CONFIG_DIR / TRAIN_FOLDER) not in p.parents]
     return sorted(files, key=lambda p: (p.parent.relative_to(CONFIG_DIR).as_posix(), p.stem, p.suffix))
@@ -132,13 +135,25 @@ def _resolve_file(config: str | Path, files: list[Path] | None = None, kind: str
     name = str(config).strip("/")
     shipped = _resolve_name(name, files)
     if shipped is None:
-        names = list_configs() if files is None else {_relative_name(p): p for p in files}
+        names = _listed_names(files)
+        close = difflib.get_close_matches(name, names, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
         available = ", ".join(names) or "none"
         raise ConfigError(
-            f"unknown config {name!r}: not a file and not a shipped config name (available: {available})",
+            f"unknown config {name!r}: not a file and not a shipped config name "
+            f"({hint}available: {available})",
             kind=kind,
         )
     return shipped
+
+
+def _listed_names(files: list[Path] | None) -> list[str]:
+    """The names an unknown-name message offers: the scenarios' relative names (``files``
+    None), else the stems of ``files`` while no two share one (``join_near``, as typed)."""
+    if files is None:
+        return list(list_configs())
+    stems = [p.stem for p in files]
+    return stems if len(set(stems)) == len(stems) else [_relative_name(p) for p in files]
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
@@ -411,6 +426,7 @@ def load_yaml_model(
     overrides: Sequence[str] = (),
     folder: str,
     kind: str,
+    nested: bool = True,
 ) -> ModelT:
     """Load and validate a non-scenario config (a learner task, a train config) the way
     :func:`load_config` loads scenarios: unknown keys are errors, overrides are dotted
@@ -423,6 +439,8 @@ def load_yaml_model(
         overrides: dotted ``key=value`` assignments applied last.
         folder: where shipped names are looked up, relative to :data:`CONFIG_DIR`.
         kind: what the config is, for messages (``"task config"``).
+        nested: shipped names include the files of ``folder``'s subfolders (False: only the
+            files directly in it, as the train configs beside ``train/tasks/``).
 
     Raises:
         ConfigError: unreadable or unknown file, malformed override, failed validation (every
@@ -432,5 +450,5 @@ def load_yaml_model(
         overrides = (overrides,)
     if isinstance(config, model) and not overrides:
         return config
-    data, source = _input_data(model, config, _shipped_files(folder), kind)
+    data, source = _input_data(model, config, _shipped_files(folder, nested), kind)
     return _override_and_validate(model, data, overrides, _Provenance(), source, kind)
