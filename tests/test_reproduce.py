@@ -3,8 +3,10 @@ the thesis's claims that the README quotes."""
 
 from __future__ import annotations
 
+import io
 import json
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,6 +14,7 @@ import pytest
 from formation_env.config import CONFIG_DIR, load_config
 from formation_env.experiments import keys
 from formation_env.experiments import reproduce as reproduce_module
+from formation_env.experiments.progress import Milestones, bars_shown
 from formation_env.experiments.reproduce import ABLATION, UnknownExperimentError, reproduce
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -248,6 +251,41 @@ def test_without_the_models_the_comparison_is_skipped_and_said_so(tmp_path, monk
     assert lines and "skipped" in lines[0]
 
 
+def test_progress_without_a_terminal_is_a_line_per_finished_experiment(tmp_path, capsys, monkeypatch):
+    """``make demo > log``: no bars (stderr is not a terminal), so one line per experiment with
+    the count and the time so far; on a terminal the bars say it and these lines are not written."""
+    configs = tmp_path / "configs"
+    _short_copy(configs, "basic_4", max_time=1.0)
+    _short_copy(configs, "basic_4_second", max_time=1.0)
+    lines: list[str] = []
+    reproduce(tmp_path / "log", config_dir=configs, progress=True, log=lines.append)
+    assert lines[0] == "reproduce: 2 experiments to run, 0 up to date"
+    assert [re.sub(r", \d+ s\)$", ", T s)", line) for line in lines[1:]] == [
+        "basic_4: done (1 of 2, T s)",
+        "basic_4_second: done (2 of 2, T s)",
+    ]
+    assert capsys.readouterr().err == ""  # tqdm drew nothing on the captured stream
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setattr(sys, "stderr", Terminal())
+    lines.clear()
+    reproduce(tmp_path / "tty", config_dir=configs, progress=True, log=lines.append)
+    assert lines == [] and "basic_4_second: files" in sys.stderr.getvalue()  # the bars instead
+
+
+def test_milestones_count_items_or_tenths_with_the_time_so_far():
+    ticks = iter([0.0, *range(1, 100)])
+    lines: list[str] = []
+    tenths = Milestones(40, lines.append, unit="cells", what="benchmark", clock=lambda: float(next(ticks)))
+    for _ in range(40):
+        tenths.done()
+    assert lines == [f"benchmark: {k} of 40 cells ({k} s)" for k in range(4, 41, 4)]
+    assert not bars_shown(io.StringIO()) and bars_shown(type("T", (), {"isatty": lambda self: True})())
+
+
 def test_experiments_in_worker_processes_give_the_same_results(tmp_path):
     """``workers=2`` runs each experiment whole in a spawned process: every metrics file, key
     and the index equal a run here, and each finished experiment is one line on the log."""
@@ -259,7 +297,7 @@ def test_experiments_in_worker_processes_give_the_same_results(tmp_path):
     lines: list[str] = []
     reproduce(there, config_dir=configs, progress=False, log=lines.append, workers=2)
     assert sorted(line.split(": ")[0] for line in lines) == ["basic_4", "basic_4_second"]
-    assert sorted(line.split(": ")[1] for line in lines) == ["done (1 of 2)", "done (2 of 2)"]
+    assert sorted(line.split(": ")[1].split(",")[0] for line in lines) == ["done (1 of 2", "done (2 of 2"]
     for name in ("basic_4", "basic_4_second"):
         for file in ("metrics.json", "key.json", "config.yaml"):
             assert (here / name / file).read_bytes() == (there / name / file).read_bytes()

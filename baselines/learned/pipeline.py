@@ -139,7 +139,7 @@ class TrainResult:
             f"{k} {v:.3g}" for k, v in learned.items() if k in _SHOWN and isinstance(v, (int, float))
         )
         asked = (
-            f" ({self.requested} asked: whole rollouts)"
+            f" ({self.requested} asked, rounded up to whole rollouts)"
             if self.requested is not None and self.requested != self.timesteps
             else ""
         )

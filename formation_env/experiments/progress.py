@@ -1,4 +1,4 @@
-"""Progress of one run on stderr: the simulation in simulated seconds, then every output file.
+"""Progress on stderr: bars for one run on a terminal, plain lines for logs.
 
 :class:`RunProgress` draws two `tqdm <https://tqdm.github.io>`_ bars, one after the other:
 
@@ -9,16 +9,71 @@
 Both stay on screen when they end (``leave=True``), so a finished ``reproduce`` shows one pair
 of lines per experiment. Nothing is drawn when progress is disabled, when tqdm is not installed
 or when stderr is not a terminal (logs, CI): tqdm's ``disable=None``.
+
+Where no bar is drawn (:func:`bars_shown` is False: ``make demo > log``, CI), :class:`Milestones`
+writes plain lines instead, one per finished item with the count and the wall time so far::
+
+    basic_4: done (1 of 8, 14 s)
+    benchmark: 12 of 40 cells (31 s)
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, TextIO
 
-__all__ = ["RunProgress"]
+__all__ = ["Milestones", "RunProgress", "bars_shown"]
+
+
+def bars_shown(stream: TextIO | None = None) -> bool:
+    """Whether progress bars are drawn on ``stream`` (default: stderr): it is a terminal."""
+    stream = sys.stderr if stream is None else stream
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
+
+
+class Milestones:
+    """Plain progress lines for a log: ``LABEL: done (k of n, T s)`` per finished item, or,
+    with ``unit``, ``WHAT: k of n UNIT (T s)`` at each tenth of the way and at the end.
+
+    Args:
+        total: items to finish.
+        log: where the lines go.
+        unit: count in tenths of ``total`` (``"cells"``) under the name ``what``; None: a
+            line per item, named by :meth:`done`'s label.
+        what: the name of the lines with a ``unit``.
+        clock: seconds (wall time, for the elapsed figure only).
+    """
+
+    def __init__(
+        self,
+        total: int,
+        log: Callable[[str], None],
+        *,
+        unit: str | None = None,
+        what: str = "",
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.total, self.log, self.unit, self.what, self.clock = int(total), log, unit, what, clock
+        self.count, self.started = 0, clock()
+
+    def elapsed(self) -> float:
+        """Wall seconds since the milestones began."""
+        return self.clock() - self.started
+
+    def done(self, label: str = "") -> None:
+        """One more item is finished (``label`` names it when there is no ``unit``)."""
+        self.count += 1
+        k, n, seconds = self.count, self.total, self.elapsed()
+        if self.unit is None:
+            self.log(f"{label}: done ({k} of {n}, {seconds:.0f} s)")
+        elif k == n or (10 * k) // max(n, 1) > (10 * (k - 1)) // max(n, 1):
+            self.log(f"{self.what}: {k} of {n} {self.unit} ({seconds:.0f} s)")
 
 
 class _NoBar:

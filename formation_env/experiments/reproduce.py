@@ -46,6 +46,7 @@ from formation_env.experiments.benchmark import (
     run_sweep,
 )
 from formation_env.experiments.benchmark.report import comparison_section
+from formation_env.experiments.progress import Milestones, bars_shown
 from formation_env.experiments.report import render_index
 from formation_env.experiments.runner import existing_result, experiment_key, run_experiment
 from formation_env.util.atomic import make_directories, write_text_atomic
@@ -171,9 +172,17 @@ def _run_job(job: _Job, progress: bool) -> dict[str, Any]:
 def _run_jobs(jobs: list[_Job], workers: int, progress: bool, log: Callable[[str], None]) -> dict[str, Any]:
     """Metrics of each job by label: here one after the other (``workers <= 1``), else in
     ``workers`` spawned processes, each experiment whole in one of them (so results do not
-    depend on ``workers``). With workers, each finished experiment is one line on ``log``."""
+    depend on ``workers``). Each finished experiment is one line on ``log``
+    (``basic_4: done (1 of 8, 14 s)``) with workers, and here too when progress is on but no
+    bar is drawn (stderr is not a terminal)."""
+    lines = Milestones(len(jobs), log)
     if workers <= 1 or len(jobs) <= 1:
-        return {job.label: _run_job(job, progress) for job in jobs}
+        results = {}
+        for job in jobs:
+            results[job.label] = _run_job(job, progress)
+            if progress and not bars_shown():
+                lines.done(job.label)
+        return results
     results: dict[str, Any] = {}
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
@@ -184,7 +193,7 @@ def _run_jobs(jobs: list[_Job], workers: int, progress: bool, log: Callable[[str
                 for future in done:
                     job = pending.pop(future)
                     results[job.label] = future.result()
-                    log(f"{job.label}: done ({len(results)} of {len(jobs)})")
+                    lines.done(job.label)
         except BaseException:
             for future in pending:
                 future.cancel()
@@ -211,7 +220,8 @@ def reproduce(
             complete results under ``out`` whether they ran now or before (out-of-date ones
             marked so).
         force: re-run the selected experiments even where an up-to-date result exists.
-        progress: show progress bars on stderr.
+        progress: show progress bars on stderr, or, when it is not a terminal, one line per
+            finished experiment and a line per tenth of the comparison's cells on ``log``.
         config_dir: folder of the experiment YAML files; default ``configs/thesis/``. The
             ablation runs when it holds ``estimator_mismatch``.
         log: where the one-line notes on out-of-date results go (default: stderr).
@@ -255,6 +265,8 @@ def reproduce(
             to_run.append(job)
         elif metrics is not None:
             metrics_of[job.label] = metrics
+    if to_run and progress and not bars_shown():
+        log(f"reproduce: {len(to_run)} experiments to run, {len(metrics_of)} up to date")
     metrics_of.update(_run_jobs(to_run, workers, progress, log))
     experiments = [(cfg, metrics_of[cfg.name]) for cfg in configs if cfg.name in metrics_of]
     ablation = [
@@ -296,8 +308,21 @@ def _comparison(out: Path, *, force: bool, progress: bool, log: Callable[[str], 
     )
     command += f" --out {_shown(out)}"  # runnable from where reproduce was run
     try:
-        result = run_sweep(plan, out, jobs=jobs, force=force, progress=progress, command=command)
+        result = run_sweep(
+            plan,
+            out,
+            jobs=jobs,
+            force=force,
+            progress=progress,
+            command=command,
+            log=log if progress else None,
+        )
     except ValueError as exc:  # the shipped models need the 'train' extra (torch)
         log(f"{COMPARISON_NAME}: skipped: {exc}")
         return f"## Learned policies vs the thesis controller\n\nSkipped: {exc}\n"
+    if progress and not bars_shown():
+        log(
+            f"{COMPARISON_NAME}: done ({result.total} cells, {result.ran} run, {result.reused} reused, "
+            f"{result.wall_time:.0f} s)"
+        )
     return comparison_section(result.out / "summary.csv", command)

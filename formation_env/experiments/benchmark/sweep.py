@@ -39,6 +39,7 @@ from formation_env.experiments.benchmark.cells import ROW_FIELDS, Cell, build_po
 from formation_env.experiments.benchmark.plan import SweepPlan
 from formation_env.experiments.benchmark.report import write_outputs
 from formation_env.experiments.keys import ResultKey, result_key
+from formation_env.experiments.progress import Milestones, bars_shown
 from formation_env.util.atomic import make_directories, write_text_atomic
 
 __all__ = [
@@ -237,7 +238,8 @@ def run_sweep(
         out: output folder (created after the check).
         jobs: worker processes; None = the machine's core count.
         force: run every cell, even those with an up-to-date file.
-        progress: a progress bar on stderr (only when it is a terminal).
+        progress: a progress bar on stderr when it is a terminal, else (with ``log``) a line
+            per tenth of the cells run (:class:`~formation_env.experiments.progress.Milestones`).
         command: the command line to print in ``summary.md``.
         figures: also write ``figures/`` (needs matplotlib).
         runner: runs the missing cells instead of :func:`run_local`
@@ -275,6 +277,12 @@ def run_sweep(
     if _read_text(out / "sweep.json") != plan_text:  # an unchanged plan is not rewritten
         write_text_atomic(out / "sweep.json", plan_text)
     bar = _progress(len(missing), progress)
+    # no bar on a log or in CI: a line per tenth of the cells instead
+    lines = (
+        Milestones(len(missing), log, unit="cells", what="benchmark")
+        if log and progress and not bars_shown()
+        else None
+    )
 
     def on_done(cell: Cell, row: dict[str, Any], wall_time: float) -> None:
         _write_cell(out, cell, row, wall_time)
@@ -282,6 +290,8 @@ def run_sweep(
         result.ran += 1
         if bar is not None:
             bar.update(1)
+        if lines is not None:
+            lines.done()
 
     try:
         if missing:
