@@ -41,11 +41,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shlex
 import sys
 from pathlib import Path
 
-from formation_env.config import ConfigError, load_config
+from formation_env.config import ConfigError, ScenarioConfig, load_config
 from formation_env.config.errors import cli_error_lines
 from formation_env.experiments.benchmark import (
     SweepPlan,
@@ -115,6 +116,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     collided = {a: n for a, n in metrics.get("collisions", {}).get("per_agent", {}).items() if n}
     if collided:
         summary["collisions_per_robot"] = collided
+        summary["collided"] = _collision_lines(metrics.get("collision_partners") or [], config)
     executed = [e for e in metrics.get("events", []) if e.get("executed", True) is not False]
     summary["events"] = [
         f"{e['type']} {e.get('agent') or ''} at {e['time']:.1f} s".replace("  ", " ") for e in executed
@@ -124,6 +126,36 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if event.get("executed", True) is False:
             print(_not_executed_line(event))
     return 0
+
+
+#: Collisions named in the one-line result of ``run`` (the rest are counted).
+_SHOWN_COLLISIONS = 5
+
+
+def _collision_lines(partners: list[dict], config: ScenarioConfig) -> list[str]:
+    """``["nexus_1 hit nexus_2 at 1.4 s", "nexus_3 hit world.obstacles[0] (a circle) at
+    3.9 s", ...]``: who hit what (a robot pair once, not from both sides), the first few."""
+    lines, seen = [], set()
+    for entry in partners:
+        agent, time = entry["agent"], round(entry["time"], 6)
+        others = [o for o in entry["with"] if (time, o, agent) not in seen]
+        seen.update((time, agent, o) for o in entry["with"])
+        if entry["with"] and not others:
+            continue  # the same contact, already listed from the other robot
+        named = [_describe_partner(o, config) for o in others] or ["something"]
+        lines.append(f"{agent} hit {' and '.join(named)} at {entry['time']:.1f} s")
+    if len(lines) > _SHOWN_COLLISIONS:
+        lines = [*lines[:_SHOWN_COLLISIONS], f"... and {len(lines) - _SHOWN_COLLISIONS} more (metrics.json)"]
+    return lines
+
+
+def _describe_partner(name: str, config: ScenarioConfig) -> str:
+    """A robot id or ``world.arena`` as it is; ``world.obstacles[k]`` with its type."""
+    found = re.fullmatch(r"world\.obstacles\[(\d+)\]", name)
+    obstacles = config.world.obstacles
+    if found and int(found.group(1)) < len(obstacles):
+        return f"{name} (a {obstacles[int(found.group(1))].type})"
+    return name
 
 
 def _not_executed_line(event: dict) -> str:

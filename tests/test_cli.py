@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from formation_env.analysis.recording import Recording
 from formation_env.cli import main
@@ -184,6 +186,45 @@ def test_the_one_line_result_names_the_events_that_happened(tmp_path, capsys):
     result = json.loads(line.split(": ", 1)[1])
     assert result["events"] == ["spawn nexus_2 at 30.0 s"]
     assert "collisions_per_robot" not in result  # nobody collided
+
+
+def test_the_one_line_result_names_who_hit_what(tmp_path, capsys):
+    """Desired distance 0.1 m: the thesis controller pulls nexus_1 and nexus_2 into each other,
+    and drives nexus_3 into the post its LIDAR takes for a neighbour's mast."""
+    config = tmp_path / "crash.yaml"
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "name": "crash",
+                "world": {
+                    "max_time": 4.0,
+                    "obstacles": [{"type": "circle", "center": [5.9, 0.0], "radius": 0.1}],
+                },
+                "formation": {"distance": 0.1, "neighbor_range": 1.2},
+                "agents": [
+                    {"name": "nexus_1", "position": [-0.45, 0.0]},
+                    {"name": "nexus_2", "position": [0.45, 0.0]},
+                    {"name": "nexus_3", "position": [5.0, 0.0]},
+                ],
+                "policy": {"name": "thesis"},
+            }
+        )
+    )
+    out = tmp_path / "crash"
+    assert main(["run", str(config), "--out", str(out), "--quiet", "--no-animation"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    result = json.loads(line.split(": ", 1)[1])
+    assert result["collisions"] == 3 and result["events"] == []
+    pair, post = result["collided"]  # the pair once, not from both sides
+    assert re.fullmatch(r"nexus_1 hit nexus_2 at \d+\.\d s", pair), pair
+    assert re.fullmatch(r"nexus_3 hit world\.obstacles\[0\] \(a circle\) at \d+\.\d s", post), post
+    partners = json.loads((out / "metrics.json").read_text())["collision_partners"]
+    assert [(p["agent"], p["with"]) for p in partners] == [
+        ("nexus_1", ["nexus_2"]), ("nexus_2", ["nexus_1"]), ("nexus_3", ["world.obstacles[0]"]),
+    ]  # fmt: skip
+    assert pair.endswith(f"at {partners[0]['time']:.1f} s") and post.endswith(
+        f"at {partners[2]['time']:.1f} s"
+    )
 
 
 def test_an_obstacle_within_sensing_range_is_a_warning(tmp_path, capsys):

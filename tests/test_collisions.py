@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import formation_env
-from formation_env.analysis.metrics import collision_count, compute_metrics
+from formation_env.analysis.metrics import collision_count, collision_partners, compute_metrics
 from formation_env.experiments.rollout import run_episode
 
 BODY = 0.2  # robot.body_radius, m (default)
@@ -165,3 +165,63 @@ def test_crash_into_a_static_shape_flags_only_that_robot(static):
         flags.append(infos["nexus_2"]["collision"])
     assert flags[:5] == [False] * 5 and all(flags[7:])  # 0.3 m to go at up to 0.6 m/s
     np.testing.assert_allclose(env.world.robot("nexus_2").position, [0.5 - BODY, 0.0], atol=1e-3)
+
+
+# --------------------------------------------------------------------------- who hit what
+
+
+def pymunk_partners(env, name: str) -> set[str]:
+    """pymunk's own answer: what the body circle of ``name`` overlaps (robot ids, ``static``)."""
+    world = env.world
+    owners = {world.robot(n).body_shape: n for n in world.names}
+    hits = world.space.shape_query(world.robot(name).body_shape)
+    touching = [h.shape for h in hits if any(p.distance < 0 for p in h.contact_point_set.points)]
+    return {
+        owners.get(shape, "static")
+        for shape in touching
+        if shape in owners or shape.body.body_type == shape.body.STATIC
+    }
+
+
+def test_collision_partners_name_the_other_robot_once_per_spell():
+    env = formation_env.parallel_env(CRASH)
+    rec = run_episode(env, _CrashScript(env), seed=0)
+    partners = collision_partners(rec)
+    assert [(p["agent"], p["with"]) for p in partners] == [
+        ("nexus_2", ["nexus_3"]), ("nexus_3", ["nexus_2"]), ("nexus_2", ["nexus_3"]), ("nexus_3", ["nexus_2"]),
+    ]  # fmt: skip
+    onsets = [k for k in range(1, rec.n_steps) if rec.collisions[k, 1] and not rec.collisions[k - 1, 1]]
+    assert [p["time"] for p in partners[::2]] == [float(rec.times[k]) for k in onsets]
+    assert compute_metrics(rec)["collision_partners"] == partners
+
+
+@pytest.mark.parametrize(("static", "expected"), [(STATICS["arena wall"], "world.arena"),
+                         (STATICS["circle"], "world.obstacles[0]"), (STATICS["polygon"], "world.obstacles[0]")],
+                         ids=["arena", "circle", "polygon"])  # fmt: skip
+def test_collision_partners_name_the_obstacle_or_the_arena(static, expected):
+    config = {
+        "name": "wall",
+        "world": {"max_time": 1.4, **static},
+        "agents": [{"name": "nexus_1", "position": [-3.0, 0.0]}, {"name": "nexus_2", "position": [0.0, 0.0]}],
+        "task": WEIGHTS,
+    }
+    env = formation_env.parallel_env(config)
+
+    class Drive:
+        def __init__(self) -> None:
+            self.partners: list[set[str]] = []
+
+        def reset(self, seed=None) -> None:
+            self.steps = 0
+
+        def act(self, observations):
+            self.partners.append(pymunk_partners(env, "nexus_2"))
+            self.steps += 1
+            return {"nexus_2": (0.6, 0.0) if self.steps <= 10 else (0.0, 0.0)}
+
+    script = Drive()
+    rec = run_episode(env, script, seed=0)
+    (hit,) = collision_partners(rec)
+    first = next(k for k, seen in enumerate(script.partners) if seen)
+    assert script.partners[first] == {"static"}  # pymunk: nexus_2 touches a static shape only
+    assert hit == {"time": float(rec.times[first]), "agent": "nexus_2", "with": [expected]}

@@ -18,6 +18,7 @@ function                    returns
 :func:`centroid_drift`      centroid displacement (m), drift velocity (m/s), rotation (rad/s)
 :func:`min_separation`      closest approach, m
 :func:`collision_count`     rising edges of the collision flags
+:func:`collision_partners`  who hit what at each of them (robot ids, obstacles, the arena)
 :func:`control_effort`      ``integral |u|^2 dt``, m^2/s
 :func:`compute_metrics`     all of the above as one JSON-serializable dict (``metrics.json``)
 ==========================  =================================================================
@@ -40,12 +41,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from formation_env.analysis.edges import EdgeSeries, edge_series, meta_float, rigidity
 from formation_env.analysis.recording import Recording
+from formation_env.sim.geometry import obstacle_clearance
 
 __all__ = [
     "NOT_EXECUTED",
     "centroid",
     "centroid_drift",
     "collision_count",
+    "collision_partners",
     "compute_metrics",
     "control_effort",
     "event_counts",
@@ -461,6 +464,47 @@ def collision_count(rec: Recording) -> dict[str, Any]:
     }
 
 
+#: How far apart (m) two surfaces may be and still be the pair a contact flag is about: the
+#: world flags a contact under 1 mm of separation; the margin covers the recorded positions.
+CONTACT_MARGIN = 5e-3
+
+
+def collision_partners(rec: Recording, *, body_radius: float | None = None) -> list[dict[str, Any]]:
+    """Who hit what: one entry per rising edge of a collision flag (as :func:`collision_count`
+    counts them), ``{"time": s, "agent": id, "with": [...]}``, in time order.
+
+    ``with`` names what the robot's body touches at that row: other robots (their ids, centre
+    distance within ``2 * body_radius + CONTACT_MARGIN``), ``world.obstacles[k]`` (surface
+    within ``body_radius + CONTACT_MARGIN``) and ``world.arena`` (a wall as close); if nothing
+    is that close, the nearest of them. Positions and the static geometry come from the
+    recording; ``body_radius`` (m) from the argument or ``meta["body_radius"]``; without it,
+    ``with`` is empty.
+    """
+    body = meta_float(rec, "body_radius", body_radius, required=False)
+    flags = rec.collisions & rec.present
+    prev = np.vstack([np.zeros((1, rec.n_agents), dtype=bool), flags[:-1]])
+    out = []
+    for k, i in np.argwhere(flags & ~prev):
+        partners = [] if body is None else _touching(rec, int(k), int(i), body)
+        out.append({"time": float(rec.times[k]), "agent": rec.agents[i], "with": partners})
+    return out
+
+
+def _touching(rec: Recording, k: int, i: int, body: float) -> list[str]:
+    p = rec.positions[k, i]
+    gaps: list[tuple[float, str]] = []
+    for j in np.flatnonzero(rec.present[k]):
+        if j != i:
+            gaps.append((float(np.hypot(*(rec.positions[k, j] - p))) - 2 * body, rec.agents[j]))
+    for n, obstacle in enumerate(rec.obstacles):
+        gaps.append((obstacle_clearance(p, obstacle) - body, f"world.obstacles[{n}]"))
+    if rec.arena is not None:
+        half = np.array([rec.arena.width, rec.arena.height]) / 2
+        gaps.append((float(np.min(half - np.abs(p - np.asarray(rec.arena.center)))) - body, "world.arena"))
+    close = [name for gap, name in gaps if gap <= CONTACT_MARGIN]
+    return close or ([min(gaps)[1]] if gaps else [])
+
+
 def control_effort(rec: Recording, *, control_dt: float | None = None) -> dict[str, Any]:
     """``integral |u|^2 dt`` (m^2/s) over controlled rows: ``{"total", "per_agent": {id: v}}``.
 
@@ -502,7 +546,7 @@ def compute_metrics(
     ``steady_state`` (:func:`steady_state`), ``events`` (:func:`event_metrics`),
     ``event_counts`` (:func:`event_counts`), ``centroid``
     (:func:`centroid_drift`), ``separation`` (:func:`min_separation`), ``collisions``
-    (:func:`collision_count`), ``effort`` (:func:`control_effort`), ``rigidity``
+    (:func:`collision_count`), ``collision_partners`` (:func:`collision_partners`), ``effort`` (:func:`control_effort`), ``rigidity``
     (:func:`rigidity` at the last row, ``None`` for an empty recording).
     """
     mast = meta_float(rec, "mast_radius", mast_radius)
@@ -540,6 +584,7 @@ def compute_metrics(
         "centroid": centroid_drift(rec, window, include_scripted=include_scripted),
         "separation": min_separation(rec, body_radius=body_radius),
         "collisions": collision_count(rec),
+        "collision_partners": collision_partners(rec, body_radius=body_radius),
         "effort": control_effort(rec, control_dt=control_dt),
         "rigidity": (
             rigidity(rec.positions[-1], mast, sensing_range, nodes[-1], rank_rtol) if rec.n_steps else None
