@@ -28,9 +28,11 @@ set in the ``lidar`` section; its defaults are ideal.
 
 Action. Commanded planar velocity ``(vx, vy)`` in m/s in the robot frame. ``step`` takes a
 dict ``{agent: (vx, vy)}`` (any mapping); anything else, ``None`` or a list included, raises
-``ValueError``. Out-of-box actions are clipped; a non-finite action, an action of the wrong
-shape, or an action for an id outside ``possible_agents`` raises ``ValueError`` naming the
-agent. An agent missing from the dict commands zero (an empty dict: every agent does). Actions for ids that are possible but not currently agents (an agent that
+``ValueError``. An action is a pair of real numbers, float or integer (``(1, 0)`` is 1 m/s
+along x, then clipped); out-of-box actions are clipped; a non-finite action, an action of the
+wrong shape or of a dtype that is not real (``bool``, complex, text:
+:mod:`formation_env.util.actions`), or an action for an id outside ``possible_agents`` raises
+``ValueError`` naming the agent. An agent missing from the dict commands zero (an empty dict: every agent does). Actions for ids that are possible but not currently agents (an agent that
 has just left, as the usual ``{a: policy(obs[a]) for a in obs}`` loop sends, or a robot that
 has not joined yet) are ignored.
 
@@ -124,6 +126,7 @@ from formation_env.sim.graph import sensing_graph
 from formation_env.sim.specs import LidarSpec
 from formation_env.sim.truth import AgentInfo, StepTruth
 from formation_env.sim.world import World, WorldGeometry
+from formation_env.util.actions import all_real, is_real, non_real_dtype
 
 __all__ = ["FormationParallelEnv"]
 
@@ -398,7 +401,11 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
         """Apply body-frame velocity commands and advance one control period.
 
         Args:
-            actions: ``{agent: (vx, vy)}`` in m/s, robot frame; missing agents command zero.
+            actions: ``{agent: (vx, vy)}`` in m/s, robot frame (real numbers, float or
+                integer; clipped to ``robot.max_speed``). An agent missing from the dict
+                commands zero velocity this step, silently (an empty dict: every agent
+                does; the module docstring's action contract); ids that are possible but not
+                current agents (just left, not joined yet) are ignored.
 
         Returns ``(observations, rewards, terminations, truncations, infos)``.
 
@@ -560,11 +567,11 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
                 continue  # just left, or not joined yet: ignored
             rows.append(k)
             values.append(action)
-        try:  # every action a pair of numbers: one conversion for all
-            block = np.array(values, dtype=np.float64) if values else np.zeros((0, 2))
+        try:  # every action a pair of real numbers: one conversion for all
+            block = np.array(values) if values else np.zeros((0, 2))
         except (TypeError, ValueError):
             block = None
-        if block is not None and block.shape == (len(values), 2):
+        if block is not None and block.shape == (len(values), 2) and is_real(block) and all_real(values):
             commands[rows] = block
         else:  # something is malformed: the per-agent pass below names it
             self._fill_commands(actions, commands)
@@ -590,9 +597,14 @@ class FormationParallelEnv(ParallelEnv, EzPickle):
                     )
                 continue  # just left, or not joined yet: ignored
             try:
-                arr = action if isinstance(action, np.ndarray) else np.asarray(action, dtype=np.float64)
+                arr = action if isinstance(action, np.ndarray) else np.asarray(action)
             except (TypeError, ValueError):
                 raise ValueError(f"action for {agent!r} is not a pair of numbers: {action!r}") from None
+            dtype = non_real_dtype(action, arr)  # util.actions: bool, complex, text, objects refused
+            if dtype is not None:
+                raise ValueError(
+                    f"action for {agent!r} is not a pair of numbers: {action!r} (dtype {dtype}, not a real dtype)"
+                )
             if arr.shape != (2,):
                 raise ValueError(
                     f"action for {agent!r}: expected shape (2,) (vx, vy) in m/s, got {arr.shape}"

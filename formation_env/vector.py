@@ -51,11 +51,12 @@ policy control at once, bounded from its initial robots and its event bounds (ev
 spawn and every random join alive together, i.e. ``len(possible_agents)``); an explicit
 ``slots`` below that bound is a :class:`~formation_env.ConfigError`, and more leaves slots idle.
 
-Actions. ``step(actions)`` takes an ``(M, K, 2)`` array of body-frame velocities in m/s (any
-real float or integer dtype); they are clipped to ``max_speed`` like the ParallelEnv's. Rows of
-idle slots are ignored (they may hold anything). A wrong shape or dtype, or a non-finite
-action in an active slot (the message names world, slot and robot), raises ``ValueError``
-before any world is stepped.
+Actions. ``step(actions)`` takes an ``(M, K, 2)`` array of body-frame velocities in m/s of any
+real dtype, float or integer (``int64`` ones are the whole m/s they hold); they are clipped to
+``max_speed`` like the ParallelEnv's. Rows of idle slots are ignored (they may hold anything).
+A wrong shape, a ``bool``, complex, string or object dtype (the message names it;
+:mod:`formation_env.util.actions`), or a non-finite action in an active slot (the message
+names world, slot and robot) raises ``ValueError`` before any world is stepped.
 
 Episodes and autoreset. World m's episode ends when its time runs out (every active slot
 truncated) or when no robot is left under policy control. With ``autoreset_mode="next-step"``
@@ -119,6 +120,7 @@ from formation_env.sim.batch import AVAILABLE as _BATCH_AVAILABLE
 from formation_env.sim.batch import WorldBatch
 from formation_env.sim.graph import neighbor_sums_flat
 from formation_env.sim.ids import agent_index
+from formation_env.util.actions import real_array
 
 __all__ = ["AUTORESET_MODES", "FormationVectorEnv"]
 
@@ -626,14 +628,7 @@ class FormationVectorEnv:
     def _check_actions(self, actions: Any) -> np.ndarray:
         """Validate and clip: (M, K, 2) float64 body-frame commands, m/s."""
         shape = (self.num_worlds, self.num_slots, 2)
-        try:
-            arr = np.asarray(actions)
-        except (TypeError, ValueError):
-            raise ValueError(f"actions: expected an array of shape {shape} (vx, vy) in m/s") from None
-        if arr.dtype == bool or not (
-            np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-        ):
-            raise ValueError(f"actions: expected a real float array of shape {shape}, got dtype {arr.dtype}")
+        arr = real_array(actions, f"actions (an array of shape {shape}, (vx, vy) in m/s)")
         if arr.shape != shape:
             raise ValueError(
                 f"actions: expected shape {shape} (worlds, slots, (vx, vy)) in m/s, got {arr.shape}"

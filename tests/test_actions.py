@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 import formation_env
 
@@ -32,6 +33,34 @@ def test_actions_are_clipped_on_both_sides_of_the_box():
     env.step({"nexus_1": np.array([-5.0, 0.7]), "nexus_2": np.array([0.61, -0.75])})
     assert env.world.robot("nexus_1").command.tolist() == [-0.6, 0.6]
     assert env.world.robot("nexus_2").command.tolist() == [0.6, -0.6]
+
+
+def test_integer_actions_count_and_bool_text_or_complex_ones_are_refused():
+    """util.actions: real numbers of any float or integer dtype; others raise naming the agent
+    and the dtype, before the world moves."""
+    env = formation_env.parallel_env("basic_4")
+    env.reset(seed=0)
+    env.step({"nexus_1": (1, 0), "nexus_2": np.array([0, -1], np.int64)})
+    assert env.world.robot("nexus_1").command.tolist() == [0.6, 0.0]
+    assert env.world.robot("nexus_2").command.tolist() == [0.0, -0.6]
+    before = env.world.positions().copy()
+    for action, dtype in [((True, False), "bool"), (("0.1", "0"), "<U3"), ((0.1j, 0.0), "complex128")]:
+        with pytest.raises(
+            ValueError, match=rf"^action for 'nexus_3' is not a pair of numbers: .*dtype {dtype}"
+        ):
+            env.step({"nexus_1": (0.1, 0.0), "nexus_3": action})
+    np.testing.assert_array_equal(env.world.positions(), before)
+
+
+def test_a_missing_agent_commands_zero():
+    """DESIGN: an agent missing from the dict commands zero (the step() docstring says so)."""
+    env = formation_env.parallel_env("basic_4")
+    env.reset(seed=0)
+    env.step({"nexus_1": (0.3, 0.0), "nexus_2": (0.0, 0.2)})
+    env.step({"nexus_1": (0.3, 0.0)})
+    assert env.world.robot("nexus_2").command.tolist() == [0.0, 0.0]
+    assert env.last_commands["nexus_2"].tolist() == [0.0, 0.0]
+    assert "missing from the dict" in formation_env.FormationParallelEnv.step.__doc__
 
 
 def test_an_ignored_id_does_not_stop_the_actions_after_it():

@@ -209,8 +209,12 @@ def test_load_errors_name_the_file_and_the_problem(learned_models, tmp_path):
     assert problem(tmp_path / "text.zip").startswith("not a zip archive")
     model.save(tmp_path / "plain.zip")  # SB3's archive without a manifest
     assert problem(tmp_path / "plain.zip") == (
-        "no formation_env.json: not written by formation_env's trainer; "
+        "no formation_env.json: a stable-baselines3 archive not written by formation_env's trainer; "
         "if you trust it, load it with stable_baselines3 yourself"
+    )
+    write_archive(tmp_path / "other.zip", {"notes.txt": b"hello"})
+    assert problem(tmp_path / "other.zip") == (
+        "no formation_env.json: a zip archive, but not a model written by formation_env's trainer"
     )
 
     def with_manifest(name: str, change) -> pathlib.Path:
@@ -251,6 +255,51 @@ def test_load_errors_name_the_file_and_the_problem(learned_models, tmp_path):
     assert problem(write_archive(tmp_path / "garbage.zip", members)).startswith(
         "policy.pth is not a readable torch file"
     )
+
+
+@pytest.mark.parametrize("fraction", [0.02, 0.1, 0.5, 0.9, 0.999, 1.0])
+def test_a_truncated_model_is_called_damaged_not_foreign(learned_models, tmp_path, fraction):
+    """A download or copy cut short. The torch files inside a model are stored zip archives,
+    so a cut file can still open as a zip (zipfile finds an inner archive's end record): it
+    must be called damaged, with the file named and the advice to retrain or download again,
+    never "not written by the trainer"."""
+    data = learned_models["ppo_norm"][1].read_bytes()
+    cut = tmp_path / "cut.zip"
+    cut.write_bytes(data[: min(int(len(data) * fraction), len(data) - 1)])
+    with pytest.raises(ModelLoadError) as info:
+        load_model(cut)
+    message = str(info.value)
+    assert message.startswith(f"{cut}: damaged model file (cut short or corrupt): "), message
+    assert message.endswith("retrain it or download it again") and "not written" not in message
+
+
+def test_a_cut_at_an_inner_archive_s_end_is_damaged_too(learned_models, tmp_path):
+    path = learned_models["ppo"][1]
+    with zipfile.ZipFile(path) as archive:  # cut right after a stored torch file (its own zip)
+        end = archive.getinfo(WEIGHTS_MEMBER).header_offset  # the member after pytorch_variables.pth
+    cut = tmp_path / "cut.zip"
+    cut.write_bytes(path.read_bytes()[:end])
+    with zipfile.ZipFile(cut) as archive:
+        assert "formation_env.json" not in archive.namelist()  # zipfile reads the inner archive
+    with pytest.raises(ModelLoadError, match=r"damaged model file .*directory is not at the end"):
+        load_model(cut)
+
+
+def test_a_corrupt_member_is_called_damaged(learned_models, tmp_path):
+    data = bytearray(learned_models["ppo"][1].read_bytes())
+    with zipfile.ZipFile(learned_models["ppo"][1]) as archive:
+        info = archive.getinfo(WEIGHTS_MEMBER)
+    data[info.header_offset + 30 + len(info.filename) + len(info.extra) + 100] ^= 0xFF  # inside policy.pth
+    flipped = tmp_path / "flipped.zip"
+    flipped.write_bytes(bytes(data))
+    with pytest.raises(ModelLoadError, match=r"damaged model file .*policy\.pth cannot be read \(Bad CRC-32"):
+        load_model(flipped)
+    members = members_of(learned_models["ppo"][1])
+    del members[WEIGHTS_MEMBER]
+    with pytest.raises(
+        ModelLoadError, match=r"damaged model file .*no policy\.pth .*which formation_env\.json promises"
+    ):
+        load_model(write_archive(tmp_path / "no_weights.zip", members))
 
 
 def test_bad_normalizer_statistics_are_named(learned_models, tmp_path):

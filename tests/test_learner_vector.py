@@ -152,7 +152,8 @@ def test_batched_policy_is_called_once_per_step_for_all_worlds() -> None:
     [
         (np.zeros((3, 3)), "shape"),
         (np.zeros(2), "shape"),
-        (np.zeros((2, 2), dtype=bool), "dtype"),
+        (np.zeros((2, 2), dtype=bool), "dtype bool"),
+        (np.zeros((2, 2), dtype=complex), "dtype complex128"),
         (np.array([["a", "b"], ["c", "d"]]), "dtype"),
         (np.array([[0.0, 0.0], [np.nan, 0.0]]), "world 1"),
         (np.array([[np.inf, 0.0], [0.0, 0.0]]), "world 0"),
@@ -300,3 +301,25 @@ def test_train_config_num_worlds_builds_the_vector_env() -> None:
     venv.reset()
     assert venv.venv.vector.world_seeds == [training_seed(config.seed, rank) for rank in range(2)]
     venv.close()
+
+
+def test_sb3_adapters_take_integer_actions_and_refuse_bool_ones_naming_the_dtype() -> None:
+    """util.actions through both SB3 adapters: an int64 batch steps as its float twin; a bool
+    batch is refused at step_async, before anything steps, with the adapter's own shape."""
+    pytest.importorskip("stable_baselines3")
+    from formation_env.integrations.sb3 import SB3VecEnv
+    from formation_env.integrations.sb3_learner import LearnerSB3VecEnv
+
+    learner = [LearnerSB3VecEnv("leave", num_worlds=2, seed=0, overrides=SHORT) for _ in range(2)]
+    rows = [SB3VecEnv("basic_4", num_worlds=1, seed=0, world={"max_time": 1.0}) for _ in range(2)]
+    for a, b in (learner, rows):
+        a.reset(), b.reset()
+        ints = np.zeros((a.num_envs, 2), np.int64)
+        ints[0] = (1, -1)
+        out_int = a.step(ints)
+        out_float = b.step(ints.astype(np.float32))
+        for x, y in zip(out_int[:3], out_float[:3], strict=True):
+            np.testing.assert_array_equal(x, y)
+        with pytest.raises(ValueError, match=rf"actions \(shape \({a.num_envs}, 2\).*got dtype bool"):
+            a.step_async(np.zeros((a.num_envs, 2), bool))
+        a.close(), b.close()

@@ -129,7 +129,13 @@ def test_others_factory_is_called_per_episode() -> None:
 
 @pytest.mark.parametrize(
     ("action", "match"),
-    [(np.zeros(3), "shape"), ([np.nan, 0.0], "finite"), ("fast", "pair of numbers"), (None, "shape")],
+    [
+        (np.zeros(3), "shape"),
+        ([np.nan, 0.0], "finite"),
+        ("fast", "pair of numbers"),
+        (None, "pair of numbers"),
+        ((True, False), "dtype bool"),
+    ],
 )
 def test_bad_actions_raise(action, match: str) -> None:
     env = SingleAgentEnv("join_near")

@@ -249,6 +249,7 @@ def _positions(env):
         (np.zeros((1, 4, 2)), r"expected shape \(2, 4, 2\)"),
         (np.zeros((2, 4, 2), dtype=object), r"dtype object"),
         (np.zeros((2, 4, 2), dtype=bool), r"dtype bool"),
+        (np.zeros((2, 4, 2), dtype=complex), r"dtype complex128"),
         ("fast", r"dtype <U4|expected"),
     ],
 )
@@ -257,6 +258,22 @@ def test_bad_actions_are_refused_before_any_world_steps(vec, actions, match):
     with pytest.raises(ValueError, match=match):
         vec.step(actions)
     assert all(np.array_equal(a, b) for a, b in zip(before, _positions(vec), strict=True))
+
+
+def test_integer_actions_are_the_speeds_they_hold(vec):
+    """An int64 array is real numbers (util.actions): the same step as the float array of its
+    values, clipped to max_speed (1 m/s -> 0.6), world for world."""
+    twin = FormationVectorEnv("basic_4", num_worlds=2)
+    twin.reset(seed=0)
+    ints = np.zeros((2, 4, 2), np.int64)
+    ints[0, 1] = (1, -1)
+    ints[1, 3] = (0, 2)
+    out_int, out_float = vec.step(ints), twin.step(ints.astype(np.float64))
+    for a, b in zip(out_int[:4], out_float[:4], strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert all(np.array_equal(a, b) for a, b in zip(_positions(vec), _positions(twin), strict=True))
+    robot = vec.worlds[0].world.robot(vec.worlds[0].agents[1])
+    assert robot.command.tolist() == [0.6, -0.6]
 
 
 def test_non_finite_action_names_world_slot_and_robot(vec):

@@ -47,6 +47,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
+from formation_env.util.actions import real_array
 from formation_env.vector import FormationVectorEnv
 
 __all__ = ["SB3VecEnv"]
@@ -112,7 +113,8 @@ class SB3VecEnv(RowsOfOneVectorEnv):
         return obs.reshape(self.num_envs, -1)
 
     def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions)
+        """Take ``(num_envs, 2)`` actions of a real dtype (float or integer, as the vector env)."""
+        actions = real_array(actions, f"actions (shape ({self.num_envs}, 2), one (vx, vy) per row)")
         if actions.shape != (self.num_envs, 2):
             raise ValueError(
                 f"actions: expected shape ({self.num_envs}, 2) (one (vx, vy) per row: "

@@ -38,6 +38,7 @@ from stable_baselines3.common.monitor import Monitor
 
 from formation_env.config.learner import LearnerTaskConfig
 from formation_env.integrations.sb3 import RowsOfOneVectorEnv
+from formation_env.util.actions import real_array
 from formation_env.wrappers.learner_vector import LearnerVectorEnv
 
 __all__ = ["LearnerSB3VecEnv", "make_learner_vec_env"]
@@ -84,7 +85,11 @@ class LearnerSB3VecEnv(RowsOfOneVectorEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
+        """Take ``(num_envs, 2)`` actions of a real dtype (float or integer, as the learner
+        vector env, which checks their shape and values when they are stepped)."""
+        self._actions = real_array(
+            actions, f"actions (shape ({self.num_envs}, 2), one learner action per world)"
+        )
 
     def step_wait(self):
         obs, rewards, terminated, truncated, infos = self.vector.step(self._actions)

@@ -48,8 +48,9 @@ episode, as ``SingleAgentEnv`` resets its own). ``others`` may also be a policy 
 per world when it has no ``act_batch``) or a factory ``(parallel_env) -> policy`` called per
 episode.
 
-Bad input: actions of another shape, a non-real dtype, or a non-finite value (the message
-names the world) raise ``ValueError`` before any world is stepped.
+Bad input: actions of another shape, a dtype that is not real (``bool``, complex, string,
+object: :mod:`formation_env.util.actions`; float and integer ones are taken), or a non-finite
+value (the message names the world) raise ``ValueError`` before any world is stepped.
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ from formation_env.scenario.tasks import EpisodePlan, draw_episode, learner_rewa
 from formation_env.scenario.tasks.learner_batch import BatchMeasures
 from formation_env.sensors.lidar import cast_many, to_readings
 from formation_env.sim.ids import agent_index
+from formation_env.util.actions import real_array
 from formation_env.wrappers.observation import ObservationHistory, encode_objects_batch
 from formation_env.wrappers.single_agent import SingleAgentEnv, end_flags, step_info
 
@@ -461,16 +463,7 @@ class LearnerVectorEnv:
     def _checked(self, actions: Any) -> np.ndarray:
         """Validate, cast to float32 and clip to ``[-1, 1]``: (M, 2)."""
         shape = (self.num_worlds, 2)
-        try:
-            arr = np.asarray(actions)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"actions: expected an array of shape {shape} (one learner action per world)"
-            ) from None
-        if arr.dtype == bool or not (
-            np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-        ):
-            raise ValueError(f"actions: expected a real float array of shape {shape}, got dtype {arr.dtype}")
+        arr = real_array(actions, f"actions (an array of shape {shape}, one learner action per world)")
         if arr.shape != shape:
             raise ValueError(
                 f"actions: expected shape {shape} (worlds, (vx, vy) in [-1, 1]), got {arr.shape}"

@@ -61,6 +61,7 @@ from formation_env.scenario.tasks import (
     draw_episode,
     learner_reward,
 )
+from formation_env.util.actions import non_real_dtype
 from formation_env.wrappers.observation import ObservationHistory, observation_space
 
 __all__ = ["TASK_FOLDER", "SingleAgentEnv", "end_flags", "load_task", "step_info"]
@@ -242,9 +243,15 @@ class SingleAgentEnv(gymnasium.Env):
 
     def _checked(self, action: Any) -> np.ndarray:
         try:
-            arr = np.asarray(action, dtype=np.float32)
+            arr = action if isinstance(action, np.ndarray) else np.asarray(action)
         except (TypeError, ValueError):
-            raise ValueError(f"action for {self.learner!r} is not a pair of numbers: {action!r}") from None
+            arr = np.asarray(None)
+        dtype = non_real_dtype(action, arr)  # util.actions: bool, complex, text, objects refused
+        if dtype is not None:
+            raise ValueError(
+                f"action for {self.learner!r} is not a pair of numbers: {action!r} (dtype {dtype})"
+            )
+        arr = arr.astype(np.float32)
         if arr.shape != (2,):
             raise ValueError(f"action for {self.learner!r}: expected shape (2,), got {arr.shape}")
         if not np.isfinite(arr).all():

@@ -41,6 +41,7 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
+from formation_env.util.actions import real_array
 from formation_env.vector import FormationVectorEnv
 
 __all__ = ["SlotParallelEnv"]
@@ -108,7 +109,7 @@ class SlotParallelEnv(ParallelEnv, EzPickle):
                 raise ValueError(
                     f"action for unknown agent {agent!r} (agents: slot_0 .. slot_{len(self.possible_agents) - 1})"
                 )
-            arr = np.asarray(action, dtype=np.float32)
+            arr = real_array(action, f"action for {agent!r}")
             if arr.shape != (2,):
                 raise ValueError(
                     f"action for {agent!r}: expected shape (2,) (vx, vy) in m/s, got {arr.shape}"
