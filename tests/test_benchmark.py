@@ -249,26 +249,15 @@ def _bench(*args: str) -> int:
 
 def test_two_policies_two_scenarios_two_seeds_end_to_end(scenarios, tmp_path, capsys):
     out = tmp_path / "bench"
-    assert (
-        _bench(
-            "--policies",
-            "thesis,zero",
-            "--scenarios",
-            scenarios,
-            "--seeds",
-            "0-1",
-            "--out",
-            str(out),
-            "--jobs",
-            "1",
-        )
-        == 0
-    )
+    argv = ["benchmark", "--policies", "thesis,zero", "--scenarios", scenarios, "--seeds", "0-1"]
+    assert cli.main([*argv, "--out", str(out), "--jobs", "1"]) == 0  # not --quiet: progress lines
     captured = capsys.readouterr()
     assert "8 cells (8 run, 0 reused)" in captured.out
     # stderr is no terminal here (a log, CI): no bar, a line per tenth of the cells instead
-    progress = [line for line in captured.err.splitlines() if line.startswith("benchmark: ")]
-    assert [line.split(" (")[0] for line in progress] == [f"benchmark: {k} of 8 cells" for k in range(1, 9)]
+    progress = [line for line in captured.err.splitlines() if line.startswith("formation-env: benchmark: ")]
+    assert [line.split(" (")[0] for line in progress] == [
+        f"formation-env: benchmark: {k} of 8 cells" for k in range(1, 9)
+    ]
     rows = _csv(out / "cells.csv")
     assert [(r["policy"], r["scenario"], r["seed"]) for r in rows] == [
         (p, s, str(k)) for p in ("thesis", "zero") for s in ("join", "square") for k in (0, 1)
