@@ -427,7 +427,7 @@ def test_an_untrained_residual_joiner_is_the_thesis_controller(tmp_path):
 def test_a_residual_learner_needs_one_world_per_env():
     from baselines.learned.config import LearnerTrainConfig
 
-    with pytest.raises(ValueError, match="action.residual"):
+    with pytest.raises(ValueError, match=r"action\.residual"):
         LearnerTrainConfig.model_validate(
             {"task": "join_near", "num_worlds": 4, "action": {"residual": "thesis"}}
         )
