@@ -9,7 +9,7 @@ export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 export PYTHONHASHSEED ?= 0
 
-.PHONY: setup demo test bench lint mutate train-results clean
+.PHONY: setup demo test docs bench lint mutate train-results clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,18 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q
+
+# The documentation site (docs/, Sphinx + MyST + furo): warnings are errors, broken links and
+# cross-references included; offline (no intersphinx). Output: docs/_build/html/index.html.
+DOCS_STAMP := $(VENV)/.installed-docs
+SPHINXOPTS ?= -W --keep-going -q -n
+
+$(DOCS_STAMP): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet -e ".[docs]" "$(TORCH)"
+	@touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	$(BIN)/python -m sphinx -b html $(SPHINXOPTS) docs docs/_build/html
 
 # The "bench" extra (VMAS, the optional reference) is installed here only, not by setup/test;
 # naming $(TORCH) beside it keeps pip from replacing the installed torch.
@@ -71,4 +83,4 @@ mutate: $(STAMP)
 	$(BIN)/mutmut results --all true | $(MUTMUT_SCORE)
 
 clean:
-	rm -rf $(VENV) runs mutants mutants.log .pytest_cache .hypothesis
+	rm -rf $(VENV) runs mutants mutants.log .pytest_cache .hypothesis docs/_build docs/api/generated

@@ -1,5 +1,7 @@
-"""Every example in the docs runs: the ```python blocks of the Markdown pages and the ``>>>``
-doctests of every module of ``formation_env`` and ``baselines``.
+"""Every example in the docs runs: the ```python blocks of the Markdown pages (the README and
+every page of the site in ``docs/``) and the ``>>>`` doctests of every module of
+``formation_env`` and ``baselines``; the generated pages are up to date; the README's headline
+numbers are the committed results'.
 
 Each block runs in a fresh namespace with the working directory set to a temporary directory
 in which ``configs/`` points at the repository's scenarios, so examples may name configs
@@ -69,6 +71,81 @@ def test_every_page_has_its_examples() -> None:
     }
     assert counts["README.md"] >= 1 and counts["configs/README.md"] >= 1
     assert counts["docs/conventions.md"] >= 2 and counts["docs/thesis.md"] >= 3
+    # The examples that moved from the README to the site's pages.
+    assert counts["docs/environment.md"] >= 2 and counts["docs/vector.md"] >= 1
+    assert counts["docs/learner-tasks.md"] >= 1 and counts["docs/ray.md"] >= 1
+
+
+def test_schema_page_is_generated() -> None:
+    """``configs/README.md`` (the site's schema, included by docs/scenarios.md) is what
+    ``python -m formation_env.config`` prints today."""
+    import contextlib
+    import io
+
+    from formation_env.config.reference import main
+
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        assert main([]) == 0
+    assert (ROOT / "configs" / "README.md").read_text(encoding="utf-8") == text.getvalue(), (
+        "configs/README.md is stale: python -m formation_env.config > configs/README.md"
+    )
+
+
+def test_every_page_is_in_the_site() -> None:
+    """Each Markdown page of docs/ is in a toctree of docs/index.md (Sphinx warns otherwise)."""
+    index = (ROOT / "docs" / "index.md").read_text(encoding="utf-8")
+    listed = set(re.findall(r"^([\w-]+(?:/[\w-]+)?)$", index, re.MULTILINE))
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        if page.stem != "index":
+            assert page.stem in listed, f"docs/{page.name} is in no toctree of docs/index.md"
+
+
+# ------------------------------------------------------------------ README rows = committed results
+
+
+def _table_rows(text: str) -> list[list[str]]:
+    """The cells of every Markdown table row of ``text`` (separator rows left out)."""
+    rows = []
+    for line in text.splitlines():
+        if line.startswith("|") and not re.fullmatch(r"[|\-: ]+", line):
+            rows.append([cell.strip() for cell in line.strip().strip("|").split(" | ")])
+    return rows
+
+
+def _summary_section(text: str, task: str) -> str:
+    """The ``### task: ...`` section of results/train/summary.md."""
+    return text.split(f"\n### {task}:", 1)[1].split("\n### ", 1)[0]
+
+
+def test_readme_learner_rows_are_the_committed_results() -> None:
+    """Each row of the README's learner-task table repeats its driver's row of
+    ``results/train/summary.md`` (success, time to success, peak displacement)."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    summary = (ROOT / "results" / "train" / "summary.md").read_text(encoding="utf-8")
+    rows = [row for row in _table_rows(readme) if row[0] in ("join_near", "join_far", "leave")]
+    assert len(rows) == 7
+    for task, driver, *cells in rows:
+        committed = {row[0]: row for row in _table_rows(_summary_section(summary, task))}
+        assert cells == committed[driver][1:4], (task, driver)
+
+
+def test_readme_shared_policy_rows_are_the_committed_results() -> None:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    summary = (ROOT / "results" / "train" / "formation" / "summary.md").read_text(encoding="utf-8")
+    header = "churn episodes (60 s)"
+    columns = ("steady RMS edge error, m", "episodes with collisions", "events re-settled")
+
+    def table(text: str) -> dict[str, dict[str, str]]:
+        rows = _table_rows(text)
+        start = next(i for i, row in enumerate(rows) if row[0] == header)
+        names = rows[start]
+        return {row[0]: dict(zip(names, row, strict=True)) for row in rows[start + 1 : start + 3]}
+
+    ours, committed = table(readme), table(summary)
+    assert set(ours) == {"learned", "thesis"}
+    for driver, row in ours.items():
+        assert {c: row[c] for c in columns} == {c: committed[driver][c] for c in columns}, driver
 
 
 _LINK = re.compile(r"\]\(([^)\s]+)\)")

@@ -1,5 +1,5 @@
 """``formation-env reproduce``: resumable, atomic, reruns what is out of date, an index beside
-the thesis's claims that the README quotes."""
+the thesis's claims that docs/reproduction.md quotes."""
 
 from __future__ import annotations
 
@@ -153,9 +153,11 @@ _NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e-?\d+)? (?:m/s|m|s|edges)(?!
 
 
 @pytest.mark.parametrize("name", ["addition", "extraction"])
-def test_readme_thesis_rows_quote_what_reproduce_prints(thesis_events, name):
-    readme = (ROOT / "README.md").read_text()
-    row = next(line for line in readme.splitlines() if line.startswith(f"| {name} ("))
+def test_docs_thesis_rows_quote_what_reproduce_prints(thesis_events, name):
+    """The rows of the reproduction table (docs/reproduction.md, once the README's) quote
+    numbers that a fresh ``reproduce`` prints."""
+    page = (ROOT / "docs" / "reproduction.md").read_text()
+    row = next(line for line in page.splitlines() if line.startswith(f"| {name} ("))
     measured = row.split(" | ")[-1]
     quoted = _NUMBER.findall(measured)
     assert len(quoted) >= 7, quoted

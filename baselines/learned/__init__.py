@@ -2,27 +2,27 @@
 
 Needs the ``train`` extra (``pip install formation-env[train]``: stable-baselines3, torch).
 
-==============================  ==========================================================
-module                          contents
-==============================  ==========================================================
-``baselines.learned.manifest``  the manifest ``formation_env.json`` and its validation
-``baselines.learned.normalizer``  :class:`ObservationNormalizer`, ``VecNormalize`` stats
-                                as plain arrays (``normalizer.npz``)
-``baselines.learned.model_io``  :func:`save_model`, :func:`load_model` (no unpickling),
-                                :class:`LoadedModel`, :class:`ModelLoadError`
-``baselines.learned.policy``    :class:`SB3Policy`, registered as ``learned``: any model
-                                path given as a policy (``--policy runs/x/model.zip``)
-``baselines.learned.pipeline``  :func:`~baselines.learned.pipeline.run_training`: one
-                                pipeline (run folder, preflight, signals, evaluation,
-                                checkpoints, curve, ``eval.json``) for every backend
-``baselines.learned.sb3_backend``  SB3: learner tasks (PPO, SAC) and task ``formation``
-                                (:class:`~baselines.learned.masked.MaskedPPO`)
+===================================  ==========================================================
+module                               contents
+===================================  ==========================================================
+``baselines.learned.manifest``       the manifest ``formation_env.json`` and its validation
+``baselines.learned.normalizer``     :class:`ObservationNormalizer`, ``VecNormalize`` stats
+                                     as plain arrays (``normalizer.npz``)
+``baselines.learned.model_io``       :func:`save_model`, :func:`load_model` (no unpickling),
+                                     :class:`LoadedModel`, :class:`ModelLoadError`
+``baselines.learned.policy``         :class:`SB3Policy`, registered as ``learned``: any model
+                                     path given as a policy (``--policy runs/x/model.zip``)
+``baselines.learned.pipeline``       :func:`~baselines.learned.pipeline.run_training`: one
+                                     pipeline (run folder, preflight, signals, evaluation,
+                                     checkpoints, curve, ``eval.json``) for every backend
+``baselines.learned.sb3_backend``    SB3: learner tasks (PPO, SAC) and task ``formation``
+                                     (:class:`~baselines.learned.masked.MaskedPPO`)
 ``baselines.learned.rllib_backend``  RLlib's PPO on Ray (task ``formation``), exported to
-                                the same ``model.zip``
-``baselines.learned.config``    train configs (one base, one model per task kind)
-``baselines.learned.algorithms``  the algorithm registry
-``baselines.learned.cli``       ``formation-env train`` / ``train.py``
-==============================  ==========================================================
+                                     the same ``model.zip``
+``baselines.learned.config``         train configs (one base, one model per task kind)
+``baselines.learned.algorithms``     the algorithm registry
+``baselines.learned.cli``            ``formation-env train`` / ``train.py``
+===================================  ==========================================================
 """
 
 from __future__ import annotations

@@ -1,18 +1,18 @@
 """The thesis's distributed controller: perception, gradient law, mismatch estimator.
 
-==============================  ==============================================================
-module                          contents
-==============================  ==============================================================
-``baselines.thesis.perception`` scan -> :class:`Neighbors` (Algorithms 1-6, thesis and robust)
-``baselines.thesis.gradient``   gradient law, saturation, dead zone (Algorithm 7)
-``baselines.thesis.estimator``  mismatch estimator (Section 4.5, Algorithm 8), two variants
-``baselines.thesis.controller`` :class:`ThesisController` composing the three (batched and
-                                compiled; :class:`ReferenceThesisController` agent by agent),
-                                the factories registered as ``thesis`` and ``thesis-estimator``
-``baselines.thesis.batched``    ``act_batch`` on (M worlds, K slots) arrays: arguments, memory
-                                rules, backends (the reference page of the fast path)
-``baselines.thesis.kernels``    the numba kernels behind it
-==============================  ==============================================================
+===============================  ==============================================================
+module                           contents
+===============================  ==============================================================
+``baselines.thesis.perception``  scan -> :class:`Neighbors` (Algorithms 1-6, thesis and robust)
+``baselines.thesis.gradient``    gradient law, saturation, dead zone (Algorithm 7)
+``baselines.thesis.estimator``   mismatch estimator (Section 4.5, Algorithm 8), two variants
+``baselines.thesis.controller``  :class:`ThesisController` composing the three (batched and
+                                 compiled; :class:`ReferenceThesisController` agent by agent),
+                                 the factories registered as ``thesis`` and ``thesis-estimator``
+``baselines.thesis.batched``     ``act_batch`` on (M worlds, K slots) arrays: arguments, memory
+                                 rules, backends (the reference page of the fast path)
+``baselines.thesis.kernels``     the numba kernels behind it
+===============================  ==============================================================
 """
 
 from baselines.thesis.controller import (

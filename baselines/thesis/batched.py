@@ -7,6 +7,7 @@ per agent id), so run, reproduce, benchmark, the learner tasks and the training 
 take the compiled path without changes of their own.
 
 ``act_batch(scans, active, agent_id=None, desired=None, episode_start=None) -> commands``
+
 ======================  ====================  =====================================================
 argument                shape, dtype          meaning
 ======================  ====================  =====================================================
@@ -53,6 +54,7 @@ non-finite readings the world and slot (``scans[m, k]``).
 
 Backends
 --------
+
 =========  ============================================================================
 backend    what runs
 =========  ============================================================================

@@ -137,7 +137,7 @@ class EdgeSeries:
         return np.ones_like(self.controlled) if include_scripted else self.controlled
 
     def row_max_abs(self, mask: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
-        """(T,) max |e| per row over the edges selected by ``mask`` (NaN where none)."""
+        """(T,) ``max |e|`` per row over the edges selected by ``mask`` (NaN where none)."""
         out = np.full(self.n_rows, np.nan)
         sel = slice(None) if mask is None else mask
         np.fmax.at(out, self.row[sel], np.abs(self.error[sel]))
@@ -172,7 +172,7 @@ def max_abs_error(
     neighbor_range: float | None = None,
     edges: EdgeSeries | None = None,
 ) -> NDArray[np.float64]:
-    """(T,) max |e_ij| (m) per row over counted edges (both ends controlled); NaN if none."""
+    """(T,) ``max |e_ij|`` (m) per row over counted edges (both ends controlled); NaN if none."""
     es = (
         edges
         if edges is not None
@@ -220,8 +220,8 @@ def rigidity(
             the row-normalized rigidity matrix.
 
     Returns:
-        ``{"rank": r, "required": max(2n - 3, 0), "rigid": r >= required, "n": n,
-        "edges": m}`` with m the number of undirected edges.
+        dict: ``{"rank": r, "required": max(2n - 3, 0), "rigid": r >= required, "n": n, "edges": m}``
+        with m the number of undirected edges.
     """
     p = np.asarray(positions, dtype=np.float64)
     mask = np.isfinite(p).all(axis=1)

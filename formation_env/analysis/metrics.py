@@ -257,7 +257,7 @@ def event_metrics(
     * ``window_end`` (s) and ``window_closed_by`` (``"next event"`` or ``"end of run"``);
     * ``neighbors``: ids of the event robot's true neighbors at its event row;
     * ``peak_abs_error_agent_edges``, ``peak_abs_error_neighbor_edges``,
-      ``peak_abs_error_remote_edges``, ``peak_abs_error_all_edges`` (m): max |e| over the
+      ``peak_abs_error_remote_edges``, ``peak_abs_error_all_edges`` (m): ``max |e|`` over the
       window on the event robot's own edges, on its neighbors' other edges, on the remaining
       edges, and on all of them; ``edge_counts`` ``{"agent", "neighbor", "remote"}``: how many
       counted robot pairs each group had in the window (0: that peak is NaN);

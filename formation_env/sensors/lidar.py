@@ -1,7 +1,7 @@
 """Vectorised 2-D LIDAR: every ray of every robot cast at once, plus the sensor model.
 
 Scan convention (binding, see ``docs/conventions.md``)
------------------------------------------------------
+------------------------------------------------------
 A scan has ``G = LidarSpec.rays`` samples. Ray ``i`` points at bearing
 ``theta_i = -pi + i * 2 pi / G`` in the robot frame, counter-clockwise: index 0 straight back
 (-x), ``G/4`` to the right (-y), ``G/2`` ahead (+x), ``3G/4`` to the left (+y). A reading is the

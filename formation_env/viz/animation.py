@@ -49,7 +49,7 @@ robots          body circle to scale (``meta["body_radius"]``): blue if an agent
                 does not know the heading); dark mast dot (``mast_radius``, at least 2 px);
                 the id number ``k`` of ``nexus_k`` (other names verbatim)
 text            top left: ``config`` (and ``policy``) from ``rec.meta`` and ``t = 12.3 s``;
-                top right: the |e| colour scale; bottom left: events of the last ``event_hold``
+                top right: the ``|e|`` colour scale; bottom left: events of the last ``event_hold``
                 seconds (default 4 s), newest last, e.g. ``15.0 s  nexus_4 approach``; bottom
                 right: the robot colour legend, "agent" and "scripted"
 =============== ================================================================================

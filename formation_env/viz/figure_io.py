@@ -1,15 +1,15 @@
 """Writing matplotlib figures as small PNG files.
 
-======================= ==========================================================================
-name                    what it does
-======================= ==========================================================================
+======================== ==========================================================================
+name                     what it does
+======================== ==========================================================================
 :func:`figure_png_bytes` one Agg draw at :data:`DPI`, reduced to a :data:`PNG_COLORS`-colour
-                        adaptive palette (octree, no dithering: saturated line colours survive
-                        and anti-aliased edges collapse to few shades, so files are ~4x smaller
-                        than RGB), PNG bytes with PIL ``optimize=True``
-:func:`save_figure`     those bytes written atomically (a temporary file in the target
-                        directory, fsync, then ``os.replace``), parent directories created
-======================= ==========================================================================
+                         adaptive palette (octree, no dithering: saturated line colours survive
+                         and anti-aliased edges collapse to few shades, so files are ~4x smaller
+                         than RGB), PNG bytes with PIL ``optimize=True``
+:func:`save_figure`      those bytes written atomically (a temporary file in the target
+                         directory, fsync, then ``os.replace``), parent directories created
+======================== ==========================================================================
 """
 
 from __future__ import annotations

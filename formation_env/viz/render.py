@@ -22,7 +22,7 @@ Modes
 ============== ==================================================== ==========================
 mode           what :meth:`Renderer.draw` does                       returns
 ============== ==================================================== ==========================
-``rgb_array``  draws on an off-screen ``pygame.Surface``; never      ``(H, W, 3)`` ``uint8``
+``rgb_array``  draws on an off-screen ``pygame.Surface``; never     ``(H, W, 3)`` ``uint8``
                initialises the display or opens a window            RGB array (row 0 = top)
 ``human``      draws, blits to a window (``display.set_mode`` on    ``None``
                the first frame), pumps window events and waits so
@@ -75,17 +75,17 @@ current mapping.
 
 Arguments
 ---------
-=============== ============= ==================================================================
-argument        default       meaning
-=============== ============= ==================================================================
-``mode``        (required)    ``"rgb_array"`` or ``"human"``
+=============== ============== ==================================================================
+argument        default        meaning
+=============== ============== ==================================================================
+``mode``        (required)     ``"rgb_array"`` or ``"human"``
 ``size``        ``(640, 640)`` frame width and height, px
-``fps``         ``10``        ``human`` mode frame-rate cap, frames/s (0 = no cap)
-``view``        ``None``      fixed world box ``(xmin, xmax, ymin, ymax)``, m; ``None`` = auto
-``error_scale`` ``0.2``       ``|error|`` at which edges turn fully red, m
-``grid``        ``True``      draw the metric grid and the scale bar
-``max_events``  ``6``         how many of the most recent ``events`` lines to show
-=============== ============= ==================================================================
+``fps``         ``10``         ``human`` mode frame-rate cap, frames/s (0 = no cap)
+``view``        ``None``       fixed world box ``(xmin, xmax, ymin, ymax)``, m; ``None`` = auto
+``error_scale`` ``0.2``        ``|error|`` at which edges turn fully red, m
+``grid``        ``True``       draw the metric grid and the scale bar
+``max_events``  ``6``          how many of the most recent ``events`` lines to show
+=============== ============== ==================================================================
 
 Performance
 -----------

@@ -4,22 +4,22 @@ The world frame is x right, y up, metres; pixels are x right, y down, so y is fl
 scale (px/m) serves both axes; the view box is centred in the frame and the longer pixel axis
 shows more world.
 
-======================== =======================================================================
-member                   meaning
-======================== =======================================================================
-:attr:`ViewBox.box`      the world box ``(xmin, xmax, ymin, ymax)``, m, kept in the frame
-                         (``None`` before the first :meth:`~ViewBox.fit`)
-:attr:`ViewBox.scale`    px/m
-:attr:`ViewBox.center`   world point at the frame centre, m
-:attr:`ViewBox.grid_step` grid spacing, m (:func:`~formation_env.viz.style.nice_step`, at least
-                         :data:`~formation_env.viz.style.GRID_MIN_PX` px)
-:meth:`ViewBox.fit`      fixed box: nothing. Otherwise the first call fits the arena (if any), the
-                         obstacles and every robot body with a margin; later calls only grow the
-                         box, with a generous step, when a robot body would leave it
-:meth:`ViewBox.reset`    forget the fitted box (the next :meth:`~ViewBox.fit` fits afresh)
+============================== =======================================================================
+member                         meaning
+============================== =======================================================================
+:attr:`ViewBox.box`            the world box ``(xmin, xmax, ymin, ymax)``, m, kept in the frame
+                               (``None`` before the first :meth:`~ViewBox.fit`)
+:attr:`ViewBox.scale`          px/m
+:attr:`ViewBox.center`         world point at the frame centre, m
+:attr:`ViewBox.grid_step`      grid spacing, m (:func:`~formation_env.viz.style.nice_step`, at least
+                               :data:`~formation_env.viz.style.GRID_MIN_PX` px)
+:meth:`ViewBox.fit`            fixed box: nothing. Otherwise the first call fits the arena (if any), the
+                               obstacles and every robot body with a margin; later calls only grow the
+                               box, with a generous step, when a robot body would leave it
+:meth:`ViewBox.reset`          forget the fitted box (the next :meth:`~ViewBox.fit` fits afresh)
 :meth:`ViewBox.world_to_pixel` world points (m) to integer pixel ``(column, row)``
-:func:`static_points`    points bounding an arena and obstacles (m), for any picture's view
-======================== =======================================================================
+:func:`static_points`          points bounding an arena and obstacles (m), for any picture's view
+============================== =======================================================================
 """
 
 from __future__ import annotations

@@ -17,24 +17,24 @@ ground truth goes into rewards and infos, never into observations):
 Reward (:func:`learner_reward`), the sum of these terms each step, weights from
 :class:`~formation_env.config.learner.RewardWeights` (``info["reward_terms"]`` has each one):
 
-=============== ====================================================================== ===========
-term            value                                                                  unit of w
-=============== ====================================================================== ===========
-``progress``    ``+w * delta``; join: decrease of the distance to the target slot,     1/m
-                leave: increase of the clearance ``min_j |p_l - p_j| - mast_radius``
-                (capped at ``neighbor_range + 0.1`` m)
-``error``       join only: ``-w * sum_j |e_lj|`` over the learner's true neighbours and  1/m
-                the two incumbents that define the target slot (each once, in range or
-                not: leaving sensing range does not escape it)
-``displacement`` ``-w * growth of peak_displacement`` this step (so the episode's       1/m
-                total is ``-w * peak_displacement``)
-``edge_peak``   ``-w * growth of peak_edge_error`` this step                           1/m
-``collision``   ``-w`` in each step the learner touches anything                       1
-``effort``      ``-w * |a|^2``, ``a`` the normalised action in ``[-1, 1]^2``            1
-``time``        ``-w`` per step                                                        1
-``hold``        ``+w`` in each step the success condition holds                         1
-``success``     ``+w`` once, in the step the episode becomes a success                 1
-=============== ====================================================================== ===========
+================ ======================================================================= ===========
+term             value                                                                   unit of w
+================ ======================================================================= ===========
+``progress``     ``+w * delta``; join: decrease of the distance to the target slot,      1/m
+                 leave: increase of the clearance ``min_j |p_l - p_j| - mast_radius``
+                 (capped at ``neighbor_range + 0.1`` m)
+``error``        join only: ``-w * sum_j |e_lj|`` over the learner's true neighbours and 1/m
+                 the two incumbents that define the target slot (each once, in range or
+                 not: leaving sensing range does not escape it)
+``displacement`` ``-w * growth of peak_displacement`` this step (so the episode's        1/m
+                 total is ``-w * peak_displacement``)
+``edge_peak``    ``-w * growth of peak_edge_error`` this step                            1/m
+``collision``    ``-w`` in each step the learner touches anything                        1
+``effort``       ``-w * |a|^2``, ``a`` the normalised action in ``[-1, 1]^2``            1
+``time``         ``-w`` per step                                                         1
+``hold``         ``+w`` in each step the success condition holds                         1
+``success``      ``+w`` once, in the step the episode becomes a success                  1
+================ ======================================================================= ===========
 """
 
 from __future__ import annotations
