@@ -60,7 +60,7 @@ train-results: $(STAMP)
 	for t in $(TRAIN_TASKS); do $(BIN)/python train.py --config configs/train/$$t.yaml --out runs/$$t --force --quiet || exit 1; done
 	$(BIN)/python -m benchmarks.training_results $(addprefix runs/,$(TRAIN_TASKS)) --out results/train
 
-LINTED := formation_env baselines tests benchmarks $(wildcard train.py)
+LINTED := formation_env baselines tests benchmarks examples docs/conf.py docs/_ext $(wildcard train.py)
 
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINTED)

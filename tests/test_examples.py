@@ -11,6 +11,7 @@ import csv
 import importlib.util
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -116,7 +117,11 @@ def test_benchmark_my_policy(joiner, tmp_path: Path) -> None:
 def test_register_policy(tmp_path: Path) -> None:
     """pip installs examples/my_policy (offline, into a folder on the path); the script then
     finds the policy ``spring`` by name through the entry point."""
-    target = tmp_path / "site"
+    target, source = tmp_path / "site", tmp_path / "my_policy"
+    # pip builds in the source folder: a copy keeps build/ and *.egg-info out of the repository
+    shutil.copytree(
+        EXAMPLES / "my_policy", source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__")
+    )
     pip = subprocess.run(
         [
             sys.executable,
@@ -129,7 +134,7 @@ def test_register_policy(tmp_path: Path) -> None:
             "--no-index",
             "--target",
             str(target),
-            str(EXAMPLES / "my_policy"),
+            str(source),
         ],
         capture_output=True,
         text=True,

@@ -3,8 +3,9 @@
 The docstrings were written for ``help()`` as much as for the site, and often name a class of
 another module by its bare name (``:class:`LearnerVectorEnv```). A reference that Sphinx's own
 rules cannot resolve is resolved here when exactly one documented object of ``formation_env``
-or ``baselines`` has that name (or dotted tail); one that still matches nothing fails the build
-under ``nitpicky``. References to other libraries (the standard library, numpy, Gymnasium,
+or ``baselines`` has that name (or dotted tail), or, for a name a package re-exports
+(``baselines.ThesisController``), when exactly one object inside that package has its last
+part; one that still matches nothing fails the build under ``nitpicky``. References to other libraries (the standard library, numpy, Gymnasium,
 pydantic, ...) are not checked: the build is offline and has no inventories of theirs.
 """
 
@@ -124,12 +125,18 @@ def resolve_short(app: Sphinx, env: BuildEnvironment, node: pending_xref, contno
         return None
     target = node["reftarget"].lstrip("~.")
     domain = env.get_domain("py")
-    tail = "." + target
-    matches = [
+    ours = [
         (name, obj)
         for name, obj in domain.objects.items()
-        if name.endswith(tail) and name.split(".", 1)[0] in OWN and not obj.aliased
+        if name.split(".", 1)[0] in OWN and not obj.aliased
     ]
+    tail = "." + target
+    matches = [(name, obj) for name, obj in ours if name.endswith(tail)]
+    if not matches and "." in target:
+        # A name re-exported by a package (``baselines.ThesisController``): the one object of
+        # that last name defined inside the package.
+        package, _, last = target.rpartition(".")
+        matches = [(n, o) for n, o in ours if n.startswith(package + ".") and n.endswith("." + last)]
     if len(matches) != 1:
         return None
     name, obj = matches[0]
