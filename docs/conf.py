@@ -46,6 +46,7 @@ autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-mo
 autodoc_member_order = "bysource"
 autodoc_typehints = "signature"
 autodoc_typehints_format = "short"
+autodoc_preserve_defaults = True  # defaults as written (``make_env``, not ``<function make_env>``)
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False  # the docstrings are Google style; "Arguments\n---" is a table
 napoleon_use_ivar = True  # an Attributes section documents fields, not second copies of them

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import re
 from pathlib import Path
 
 import pydantic
@@ -55,11 +56,16 @@ def write_pages(app: Sphinx) -> None:
             path.unlink()
 
 
-def plain_model_signature(app, what, name, obj, options, signature, return_annotation):
+def readable_signature(app, what, name, obj, options, signature, return_annotation):
     """A pydantic model's signature is every schema field with its validators: show none (the
-    fields are in the scenarios page's schema reference and in the class's own docstring)."""
+    fields are in the scenarios page's schema reference and in the class's own docstring).
+    Defaults shown as ``<...>`` reprs become ``...``."""
     if what == "class" and isinstance(obj, type) and issubclass(obj, pydantic.BaseModel):
         return "(**fields)", None
+    if signature and "<" in signature:
+        # A default Python cannot read back (a dataclass's ``<factory>``) makes Sphinx print the
+        # whole signature raw; ``...`` reads, so its annotations become links.
+        return re.sub(r"<[^<>]*>", "...", signature), return_annotation
     return None
 
 
@@ -88,6 +94,6 @@ def skip_aliases(app, what, name, obj, skip, options):
 def setup(app: Sphinx) -> dict:
     app.connect("autodoc-skip-member", skip_aliases)
     app.connect("builder-inited", write_pages)
-    app.connect("autodoc-process-signature", plain_model_signature)
+    app.connect("autodoc-process-signature", readable_signature)
     app.connect("autodoc-process-docstring", config_docstring)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
