@@ -6,12 +6,16 @@ run folder it writes (``model.zip``, ``eval.json``, the learning curve), and the
 driving the newcomer of ``thesis/addition`` while the thesis controller drives every other
 robot (the policy spec ``MODEL@learner+thesis``).
 
-    python examples/train_joiner.py                       # 60k steps: about 3-5 min on one core
-    python examples/train_joiner.py --timesteps 300000    # longer, better
+    python examples/train_joiner.py                       # 60k steps: 3.5 CPU-minutes
+    python examples/train_joiner.py --timesteps 300000    # longer
     python examples/train_joiner.py --quick               # a few hundred steps (the tests)
 
 A model this short is not the shipped one (``learned:join_near``, 1.2M steps, 98 % success on
-held-out episodes; ``docs/learning-results.md``): expect a joiner that often stops short.
+held-out episodes; ``docs/learning-results.md``). Measured once: 61,440 steps in 7.3 min on a
+shared, loaded 2-core machine (3.5 CPU-minutes), 10 % success on 10 held-out episodes and 30 %
+on the last validation; on ``thesis/addition`` the formation did not re-settle with it (steady
+RMS edge error 0.15 m; the thesis controller's own newcomer: 0.013 m). Expect a joiner that
+often stops short or pushes.
 """
 
 from __future__ import annotations
@@ -47,6 +51,10 @@ def train(out: Path, timesteps: int, quick: bool) -> Path:
     return out / "model.zip"
 
 
+def _metres(value: float | None) -> str:
+    return "n/a (no edges)" if value is None else f"{value:.3f} m"
+
+
 def join_the_addition(model: Path) -> None:
     """Run ``thesis/addition`` with the model as its newcomer (``nexus_2``) and report the join."""
     env = formation_env.parallel_env("thesis/addition")
@@ -54,10 +62,11 @@ def join_the_addition(model: Path) -> None:
     metrics = compute_metrics(run_episode(env, policy, seed=0))
     for event in metrics["events"]:
         if event["type"] in ("spawn", "join"):
+            settled = event["resettling_time"]
             print(
                 f"{event['type']} {event['agent']} at {event['time']} s: neighbours {event['neighbors']}, "
-                f"peak |e| on its edges {event['peak_abs_error_agent_edges']} m, "
-                f"re-settled after {event['resettling_time']} s"
+                f"peak |e| on its edges {_metres(event['peak_abs_error_agent_edges'])}, "
+                + (f"re-settled after {settled} s" if settled is not None else "did not re-settle")
             )
     steady = metrics["steady_state"]
     print(
