@@ -240,3 +240,12 @@ def test_doctests_cover_the_teaching_examples() -> None:
         "formation_env.config.errors",
         "formation_env.analysis.recording",
     } <= with_examples
+
+
+def test_the_benchmark_pages_tables_are_the_committed_sweeps():
+    """docs/benchmark.md's tables are what benchmarks/bench_tables.py makes of results/bench/summary.csv."""
+    from benchmarks.bench_tables import BEGIN, END, tables
+
+    page = (ROOT / "docs" / "benchmark.md").read_text(encoding="utf-8")
+    shown = page[page.index(BEGIN) + len(BEGIN) : page.index(END)].strip()
+    assert shown == tables(ROOT / "results" / "bench" / "summary.csv").strip()
