@@ -431,3 +431,22 @@ def test_a_residual_learner_needs_one_world_per_env():
         LearnerTrainConfig.model_validate(
             {"task": "join_near", "num_worlds": 4, "action": {"residual": "thesis"}}
         )
+
+
+def test_the_committed_residual_run_acts_as_controller_plus_its_correction():
+    """results/train/experiments/formation_residual/model.zip: every command is the thesis
+    controller's plus the network's correction times the manifest's 0.05 m/s scale."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "results/train/experiments/formation_residual/model.zip"
+    env = parallel_env("thesis/basic_4")
+    policy, thesis = SB3Policy(path, env), make_policy("thesis", env)
+    assert policy.residual == "thesis" and policy.max_speed == 0.05
+    observations, _ = env.reset(seed=0)
+    policy.reset(0), thesis.reset(0)
+    frames = encode_frames(np.stack(list(observations.values())), "objects_range", 6)
+    correction = policy.model.predict(frames).astype(np.float64) * 0.05
+    mine, base = policy.act(observations), thesis.act(observations)
+    for k, agent in enumerate(observations):
+        np.testing.assert_allclose(mine[agent], base[agent] + correction[k], rtol=0, atol=1e-6)
+    assert np.abs(correction).max() > 0  # trained: not the controller alone
