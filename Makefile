@@ -54,14 +54,18 @@ lint: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/ruff format --check $(LINTED)
 
-# Mutation testing of sim/, scenario/, config/, sensors/ and env.py ([tool.mutmut] in
-# pyproject.toml): not part of `make test`. Starts afresh; writes the mutants that were not
+# Mutation testing of formation_env/{sim,scenario,config,sensors,wrappers,integrations,
+# experiments}, env.py, vector.py and baselines/ ([tool.mutmut] in pyproject.toml): not part of
+# `make test`. Starts afresh; writes the mutants that were not
 # killed to mutants/survivors.txt (`mutmut show NAME` shows one) and prints the score per
 # package. Killed counts timeouts and crashes; "no tests" mutants count as not killed.
-MUTMUT_SCORE := awk -F'[.:]' '{p = ($$2 == "env") ? "env.py" : $$2; s = $$NF; sub(/^ +/, "", s); \
+MUTMUT_SCORE := awk '{name = $$1; sub(/:$$/, "", name); s = $$NF; split(name, q, "."); p = q[2]; \
+	if (q[1] == "baselines") p = (p == "learned" || p == "thesis") ? "baselines/" p : "baselines"; \
+	else if (p == "env" || p == "vector") p = p ".py"; \
+	else if (p == "experiments" && q[3] == "benchmark") p = "experiments/benchmark"; \
 	n[p]++; N++; if (s ~ /^(killed|timeout|segfault)$$/) {k[p]++; K++}} \
-	END {for (p in n) printf "%-9s %5d / %5d killed (%.0f%%)\n", p, k[p], n[p], 100 * k[p] / n[p]; \
-	printf "%-9s %5d / %5d killed (%.0f%%)\n", "total", K, N, 100 * K / N}'
+	END {for (p in n) printf "%-22s %5d / %5d killed (%.0f%%)\n", p, k[p], n[p], 100 * k[p] / n[p] | "sort"; \
+	close("sort"); printf "%-22s %5d / %5d killed (%.0f%%)\n", "total", K, N, 100 * K / N}'
 
 mutate: $(STAMP)
 	rm -rf mutants
