@@ -1,0 +1,79 @@
+"""Who acts for the incumbents of a LearnerVectorEnv, and the objects encoding of a scan whose
+first object runs across ray 0. Truth: hand-worked geometry, and a policy object that records
+what it was asked (formation_env/wrappers/learner_vector.py, wrappers/observation.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from formation_env.config import ConfigError
+from formation_env.wrappers.learner_vector import LearnerVectorEnv
+from formation_env.wrappers.observation import encode_objects, encode_objects_batch, segment_objects
+
+SHORT = ["max_time=1.5"]
+
+
+class Drift:
+    """A dict policy (no ``act_batch``): every incumbent commanded (0.1, 0) m/s; counts calls."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+        self.seeds: list[int | None] = []
+
+    def reset(self, seed=None) -> None:
+        self.seeds.append(seed)
+
+    def act(self, observations):
+        self.calls += 1
+        return {name: np.array([0.1, 0.0]) for name in observations}
+
+
+@pytest.mark.parametrize("worlds", [1, 2])
+def test_a_policy_object_given_as_others_drives_the_incumbents(worlds) -> None:
+    given = Drift()
+    vector = LearnerVectorEnv(
+        "join_near", num_worlds=worlds, seed=list(range(worlds)), others=given, overrides=SHORT
+    )
+    vector.reset()
+    vector.step(np.zeros((worlds, 2)))
+    assert not vector.batched_incumbents
+    for env in vector.parallel_envs:
+        incumbents = [n for n in env.agents if n != vector.learner]
+        assert incumbents
+        for name in incumbents:  # body-frame (0.1, 0) turned into the world frame: speed 0.1
+            assert np.hypot(*env.last_commands[name]) == pytest.approx(0.1)
+    # one world: the given object itself acts; several: a copy per world, the original idle
+    assert (given.calls > 0) == (worlds == 1)
+    assert (len(given.seeds) > 0) == (worlds == 1)
+
+
+def test_bad_options_of_the_task_s_others_policy_name_the_task_config() -> None:
+    with pytest.raises(ConfigError, match=r"invalid task config.*others"):
+        LearnerVectorEnv(
+            "join_near", num_worlds=2, overrides=[*SHORT, "others.options={no_such_option: 1}"]
+        ).reset()
+
+
+def _bearing(i: int, rays: int) -> float:
+    return -math.pi + i * 2 * math.pi / rays
+
+
+def test_an_object_across_ray_0_with_other_objects_by_hand() -> None:
+    rays = 8
+    scan = np.zeros(rays, np.float32)
+    scan[[6, 7, 0]] = 1.0  # one object across index 0: bearings pi/2, 3 pi/4, -pi
+    scan[3] = 2.0  # another at -pi/4
+    scan[4] = 3.0  # a third one ray on, 1 m further (a range jump: a separate object)
+    wrap = np.mean([[math.cos(_bearing(i, rays)), math.sin(_bearing(i, rays))] for i in (6, 7, 0)], axis=0)
+    second = 2.0 * np.array([math.cos(_bearing(3, rays)), math.sin(_bearing(3, rays))])
+    third = 3.0 * np.array([math.cos(_bearing(4, rays)), math.sin(_bearing(4, rays))])
+    np.testing.assert_allclose(segment_objects(scan), [wrap, second, third], atol=1e-12)
+    expected = np.array([1.0, *wrap, 1.0, *second, 1.0, *third, 0.0, 0.0, 0.0], np.float32)
+    np.testing.assert_allclose(encode_objects(scan, 4), expected, atol=1e-6)
+    batch = encode_objects_batch(np.stack([scan, np.roll(scan, 1), np.zeros(rays, np.float32)]), 4)
+    np.testing.assert_array_equal(batch[0], encode_objects(scan, 4))
+    np.testing.assert_array_equal(batch[1], encode_objects(np.roll(scan, 1), 4))
+    assert not batch[2].any()
