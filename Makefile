@@ -56,10 +56,11 @@ lint: $(STAMP)
 
 # Mutation testing of formation_env/{sim,scenario,config,sensors,wrappers,integrations,
 # experiments}, env.py, vector.py and baselines/ ([tool.mutmut] in pyproject.toml): not part of
-# `make test`. Starts afresh; writes the mutants that were not
+# `make test`. Starts afresh (unless MUTANTS is given); writes the mutants that were not
 # killed to mutants/survivors.txt (`mutmut show NAME` shows one) and prints the score per
-# package. Killed counts timeouts and crashes; "no tests" mutants count as not killed.
-MUTMUT_SCORE := awk '{name = $$1; sub(/:$$/, "", name); s = $$NF; split(name, q, "."); p = q[2]; \
+# package. Killed counts timeouts and crashes; "no tests" mutants count as not killed, mutants
+# not run ("not checked", after MUTANTS=...) are not counted.
+MUTMUT_SCORE := awk '$$NF == "checked" {next} {name = $$1; sub(/:$$/, "", name); s = $$NF; split(name, q, "."); p = q[2]; \
 	if (q[1] == "baselines") p = (p == "learned" || p == "thesis") ? "baselines/" p : "baselines"; \
 	else if (p == "env" || p == "vector") p = p ".py"; \
 	else if (p == "experiments" && q[3] == "benchmark") p = "experiments/benchmark"; \
@@ -67,11 +68,15 @@ MUTMUT_SCORE := awk '{name = $$1; sub(/:$$/, "", name); s = $$NF; split(name, q,
 	END {for (p in n) printf "%-22s %5d / %5d killed (%.0f%%)\n", p, k[p], n[p], 100 * k[p] / n[p] | "sort"; \
 	close("sort"); printf "%-22s %5d / %5d killed (%.0f%%)\n", "total", K, N, 100 * K / N}'
 
+# MUTANTS="baselines.thesis.*" (mutant-name globs, quoted) reruns only those mutants and keeps the
+# mutants/ folder (its mutants and test map) of an earlier run; a whole run takes hours.
+MUTANTS ?=
+
 mutate: $(STAMP)
-	rm -rf mutants
+	$(if $(MUTANTS),,rm -rf mutants)
 	NUMBA_DISABLE_JIT=1 FORMATION_ENV_LIDAR=numpy HYPOTHESIS_PROFILE=mutate \
-		$(BIN)/mutmut run --max-children 2 > mutants.log 2>&1 || (tail -50 mutants.log; exit 1)
-	$(BIN)/mutmut results > mutants/survivors.txt
+		$(BIN)/mutmut run --max-children 2 $(MUTANTS) > mutants.log 2>&1 || (tail -50 mutants.log; exit 1)
+	$(BIN)/mutmut results | grep -v ': not checked$$' > mutants/survivors.txt || true
 	$(BIN)/mutmut results --all true | $(MUTMUT_SCORE)
 
 clean:
