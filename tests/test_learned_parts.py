@@ -5,6 +5,8 @@ stable-baselines3's own ``VecNormalize``, and directories built on disk."""
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
 import signal
 import threading
@@ -12,6 +14,8 @@ import threading
 import numpy as np
 import pytest
 
+from baselines.learned.curve import COLUMNS, curve_row, read_curve, write_curve
+from baselines.learned.evaluation import json_ready
 from baselines.learned.normalizer import ObservationNormalizer
 from baselines.learned.rundir import RUN_ENTRIES, RunDirError, check_out, holds_run, remove_run
 from baselines.learned.signals import StopFlag, stop_on_signals
@@ -267,3 +271,60 @@ def test_remove_run_deletes_runs_only(tmp_path) -> None:
     (run / "eval.json").write_text("{}")
     remove_run(run)
     assert not run.exists()
+
+
+# --- learning curve and strict JSON -------------------------------------------------------
+
+
+def test_curve_row_takes_the_summary_and_rollout_figures() -> None:
+    summary = {
+        "success_rate": 0.5,
+        "time_to_success_median": 12.25,
+        "peak_displacement_mean": 0.125,
+        "peak_edge_error_mean": 0.0625,
+        "collision_rate": 0.25,
+        "return_mean": -3.5,
+    }
+    row = curve_row(1000, 61.5, summary, {"return_mean": 2.0})
+    assert row == {
+        "timesteps": 1000,
+        "wall_seconds": 61.5,
+        "success_rate": 0.5,
+        "time_to_success": 12.25,
+        "peak_displacement": 0.125,
+        "peak_edge_error": 0.0625,
+        "collision_rate": 0.25,
+        "return_mean": -3.5,
+        "rollout_return_mean": 2.0,
+        "rollout_success_rate": row["rollout_success_rate"],
+    }
+    assert math.isnan(row["rollout_success_rate"]) and type(row["timesteps"]) is int
+    assert list(row) == list(COLUMNS)
+
+
+def test_curve_csv_by_hand_and_back(tmp_path) -> None:
+    row = dict.fromkeys(COLUMNS, 0.5)
+    row.update(timesteps=200, wall_seconds=1 / 3, time_to_success=math.nan)
+    path = write_curve(tmp_path / "curve.csv", [row])
+    lines = path.read_text().splitlines()
+    assert lines[0] == ",".join(COLUMNS)
+    assert lines[1] == "200,0.333333,0.5,nan,0.5,0.5,0.5,0.5,0.5,0.5"
+    (back,) = read_curve(path)
+    assert back["timesteps"] == 200 and type(back["timesteps"]) is int
+    assert back["wall_seconds"] == 0.333333 and math.isnan(back["time_to_success"])
+    assert read_curve(tmp_path / "missing.csv") == []
+
+
+def test_a_curve_of_other_figures_keeps_its_own_columns(tmp_path) -> None:
+    rows = [{"timesteps": 5, "rms_error": 0.25}, {"timesteps": 10, "rms_error": 1e-7}]
+    path = write_curve(tmp_path / "formation.csv", rows)
+    assert path.read_text() == "timesteps,rms_error\n5,0.25\n10,1e-07\n"
+    assert write_curve(tmp_path / "empty.csv", []).read_text() == ",".join(COLUMNS) + "\n"
+
+
+def test_json_ready_is_strict_json() -> None:
+    value = {"a": math.nan, "b": (1, math.inf), "c": [np.float64(-math.inf), np.int64(3)], "d": "x", "e": 2.5}
+    out = json_ready(value)
+    assert out == {"a": None, "b": [1, None], "c": [None, 3], "d": "x", "e": 2.5}
+    assert type(out["c"][1]) is int
+    json.dumps(out, allow_nan=False)
