@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from formation_env.config import ConfigError
+from formation_env.wrappers import SingleAgentEnv
 from formation_env.wrappers.learner_vector import LearnerVectorEnv
 from formation_env.wrappers.observation import encode_objects, encode_objects_batch, segment_objects
 
@@ -77,3 +78,11 @@ def test_an_object_across_ray_0_with_other_objects_by_hand() -> None:
     np.testing.assert_array_equal(batch[0], encode_objects(scan, 4))
     np.testing.assert_array_equal(batch[1], encode_objects(np.roll(scan, 1), 4))
     assert not batch[2].any()
+
+
+def test_others_that_is_neither_policy_nor_factory_is_named() -> None:
+    message = r"^others: expected a policy, a factory or None, got int$"
+    with pytest.raises(TypeError, match=message):
+        SingleAgentEnv("join_near", others=42, overrides=SHORT).reset(seed=0)
+    with pytest.raises(TypeError, match=message):
+        LearnerVectorEnv("join_near", num_worlds=2, seed=[0, 1], others=42, overrides=SHORT).reset()
