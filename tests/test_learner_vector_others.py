@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from gymnasium import spaces
 
 from formation_env.config import ConfigError
-from formation_env.wrappers import SingleAgentEnv
+from formation_env.wrappers import SingleAgentEnv, SlotParallelEnv
 from formation_env.wrappers.learner_vector import LearnerVectorEnv
 from formation_env.wrappers.observation import encode_objects, encode_objects_batch, segment_objects
 
@@ -86,3 +87,15 @@ def test_others_that_is_neither_policy_nor_factory_is_named() -> None:
         SingleAgentEnv("join_near", others=42, overrides=SHORT).reset(seed=0)
     with pytest.raises(TypeError, match=message):
         LearnerVectorEnv("join_near", num_worlds=2, seed=[0, 1], others=42, overrides=SHORT).reset()
+
+
+def test_slot_env_seeds_each_slot_s_action_space_and_renders_nothing() -> None:
+    env = SlotParallelEnv("random_churn")
+    assert env.render_mode is None and env.metadata["render_modes"] == []
+    env.reset(seed=7)
+    first = {a: env.action_space(a).sample() for a in env.possible_agents[:3]}
+    for k, a in enumerate(env.possible_agents[:3]):  # slot k's space is seeded with seed + k
+        box = spaces.Box(-env.vector.max_speed, env.vector.max_speed, (2,), np.float32)
+        box.seed(7 + k)
+        np.testing.assert_array_equal(first[a], box.sample())
+    assert not np.array_equal(first["slot_0"], first["slot_1"])
