@@ -99,3 +99,10 @@ def test_slot_env_seeds_each_slot_s_action_space_and_renders_nothing() -> None:
         box.seed(7 + k)
         np.testing.assert_array_equal(first[a], box.sample())
     assert not np.array_equal(first["slot_0"], first["slot_1"])
+
+
+def test_single_agent_actions_are_normalised_and_drawing_needs_an_episode() -> None:
+    env = SingleAgentEnv("join_near", overrides=SHORT)
+    assert env.action_space == spaces.Box(-1.0, 1.0, (2,), np.float32)
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before render\(\)$"):
+        env.render()
