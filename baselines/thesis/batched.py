@@ -253,7 +253,7 @@ class BatchedThesis:
         corrected = self.estimator_kind == kernels.EST_CORRECTED or self.estimator_kind < 0
         #: Tracks per slot of the corrected estimator: at most one neighbor per gap + 1 rays.
         self.tracks = -(-self.rays // (gap + 1)) if corrected else 0
-        if self.compiled:
+        if self.compiled:  # pragma: no mutate block (numba path only)
             self._fp, self._ip = self._pack()
             self._tables = kernels.tables(self.rays)
             self._lim = {
@@ -263,7 +263,7 @@ class BatchedThesis:
                 for dtype in (np.float32, np.float64)
             }
 
-    def _pack(self) -> tuple[np.ndarray, np.ndarray]:
+    def _pack(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no mutate block (numba path only)
         """The kernels' ``fp`` and ``ip`` parameter vectors."""
         k, p, est = kernels, self.perception, self.estimator
         fp = np.zeros(k.N_FP)
@@ -302,7 +302,7 @@ class BatchedThesis:
         ``memory.d`` must be set. Returns the commands (n, 2) float32 (m/s, robot frame) and -1,
         or (zeros, i) with nothing changed when active row ``i`` holds a NaN or inf."""
         out = np.zeros((scans.shape[0], 2), dtype=np.float32)
-        if self.compiled and scans.dtype in self._lim:
+        if self.compiled and scans.dtype in self._lim:  # pragma: no mutate block (numba path only)
             args = (scans, slot, fresh, memory.d, self._lim[scans.dtype], self._fp, self._ip, self._tables)
             args += (memory.sf, memory.si, memory.tbear, memory.tmu, out)
             if self.threads > 1 and scans.shape[0] >= PARALLEL_MIN_ROWS and parallel_usable():
@@ -331,7 +331,7 @@ class BatchedThesis:
         """``act_batch``'s slot rules over flat rows (module docstring): fills ``slot`` (row
         index, -1 inactive) and ``fresh``; ``ids`` (rows,) int64 or empty, ``episode`` (M,)
         bool or empty. Returns how many rows are fresh. Changes nothing in ``memory``."""
-        if self.backend == "numba":
+        if self.backend == "numba":  # pragma: no mutate block (numba path only)
             return int(
                 kernels.batch_rows(active, memory.active, ids, memory.owner, episode, slots, slot, fresh)
             )
@@ -346,7 +346,7 @@ class BatchedThesis:
 
     def commit(self, active: np.ndarray, memory: SlotMemory, ids: np.ndarray) -> None:
         """Remember the rows' activity and (``ids`` non-empty) owners after a call."""
-        if self.backend == "numba":
+        if self.backend == "numba":  # pragma: no mutate block (numba path only)
             kernels.batch_commit(active, ids, memory.active, memory.owner)
             return
         memory.active[:] = active
