@@ -220,6 +220,22 @@ def test_compiled_equals_reference_on_random_scan_sequences(seed, variant, rays)
         _assert_same(fast.act(obs), ref.act(obs), f"step {step}")
 
 
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_numpy_path_equals_reference_on_scan_sequences(variant):
+    # The batched controller's own numpy path (the one NUMBA_DISABLE_JIT leaves) keeps each
+    # slot's perception, dead-zone and estimator memory as the reference keeps its per-agent
+    # state: equal commands and records step after step, robots coming and going.
+    rng = np.random.default_rng(sorted(VARIANTS).index(variant))
+    d = {f"nexus_{i}": float(rng.uniform(0.6, 1.0)) for i in range(1, 5)}
+    fast = ThesisController(d, control_dt=0.1, max_speed=0.6, backend="numpy", **VARIANTS[variant])
+    ref = ReferenceThesisController(d, control_dt=0.1, max_speed=0.6, **VARIANTS[variant])
+    for step in range(6):
+        names = [n for n in d if rng.random() < 0.8]
+        obs = {n: _mast_scan(rng, G) for n in names}
+        _assert_same(fast.act(obs), ref.act(obs), f"{variant} step {step}")
+        _assert_same_records(fast, ref)
+
+
 # --------------------------------------------------------------------------- the array API
 
 
