@@ -13,6 +13,7 @@ import io
 import json
 import pathlib
 import pickle
+import re
 import zipfile
 
 import numpy as np
@@ -165,6 +166,8 @@ def test_pickled_code_in_the_weights_is_refused_not_run(learned_models, tmp_path
         load_model(path)
     message = str(info.value)
     assert message.startswith(f"{path}: policy.pth was refused by torch's weights-only loader")
+    # what torch refused is named: the global the payload needs, or the opcode it stopped at
+    assert re.search(r"loader: Unsupported (global: GLOBAL [\w.]+|operand \d+): it holds", message), message
     assert "pickled code or objects other than weights" in message and "not loaded" in message
     assert "\n" not in message
     assert not marker.exists()

@@ -74,3 +74,20 @@ def test_split_sets_keeps_task_keys_without_a_value_for_the_train_config() -> No
         ["task.flag", "seed=1"],
         ["max_time = 30"],
     )
+
+
+def test_the_help_documents_every_option_with_its_placeholder() -> None:
+    parser = build_parser()
+    text = parser.format_help()
+    assert "Train a policy: a learner task or the shared formation policy." in text
+    for usage in (
+        "--total-timesteps N",
+        "--seed S",
+        "--set KEY=VALUE",
+        "--num-env-runners N",
+        "--num-cpus N",
+    ):
+        assert usage in text, usage
+    assert "--address ADDR" in text
+    for action in parser._actions:
+        assert action.help, action.option_strings
