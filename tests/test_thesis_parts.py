@@ -45,3 +45,16 @@ def test_every_robot_off_the_common_heading_is_listed() -> None:
     ):
         check_common_heading({"nexus_1": 0.0, "nexus_2": 0.5})
     check_common_heading({})
+
+
+def test_the_controller_acts_on_nobody_after_everyone_left() -> None:
+    from baselines import ThesisController
+
+    scan = np.zeros(360, np.float32)
+    scan[269:272] = 1.0  # one neighbor at +pi/2, 1 m
+    policy = ThesisController(0.8, backend="numpy")
+    first = policy.act({"nexus_1": scan})
+    assert first["nexus_1"][1] > 0  # too far: towards it
+    assert policy.act({}) == {}
+    again = policy.act({"nexus_1": scan})  # back: a fresh memory, the first command again
+    np.testing.assert_array_equal(again["nexus_1"], first["nexus_1"])
