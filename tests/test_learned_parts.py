@@ -50,11 +50,12 @@ def test_a_signal_inside_the_block_sets_the_flag_and_handlers_come_back(signum, 
 
 
 def test_a_second_sigint_raises_keyboard_interrupt() -> None:
+    before = signal.getsignal(signal.SIGINT)
     with pytest.raises(KeyboardInterrupt), stop_on_signals(StopFlag()) as flag:
         os.kill(os.getpid(), signal.SIGTERM)
         assert flag.is_set()
         os.kill(os.getpid(), signal.SIGINT)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before  # restored on the way out
 
 
 def test_a_second_sigterm_exits_with_143() -> None:
