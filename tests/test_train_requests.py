@@ -3,6 +3,8 @@ naming the option (``baselines.learned.cli``'s docstring), nothing written."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from baselines.learned.cli import build_parser, main, split_sets
@@ -80,14 +82,8 @@ def test_the_help_documents_every_option_with_its_placeholder() -> None:
     parser = build_parser()
     text = parser.format_help()
     assert "Train a policy: a learner task or the shared formation policy." in text
-    for usage in (
-        "--total-timesteps N",
-        "--seed S",
-        "--set KEY=VALUE",
-        "--num-env-runners N",
-        "--num-cpus N",
-    ):
-        assert usage in text, usage
-    assert "--address ADDR" in text
+    usages = ("--total-timesteps N", "--seed S", "--set KEY=VALUE", "--num-env-runners N", "--num-cpus N")
+    for usage in (*usages, "--address ADDR"):  # the placeholder itself, not a longer name
+        assert re.search(rf"{re.escape(usage)}(?![\w=])", text), usage
     for action in parser._actions:
         assert action.help, action.option_strings
