@@ -24,8 +24,14 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/formation-env reproduce --out runs/thesis
 
+# The suite runs in a random order (pytest-randomly) so that no test leans on another's state
+# or on a warm cache; the order is fixed by TEST_SEED and printed, so a failure replays with
+# `make test TEST_SEED=<seed>`. Targeted runs may keep the file order with `-p no:randomly`.
+TEST_SEED ?= 22
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 -q
+	@echo "test order: pytest-randomly seed $(TEST_SEED) (replay: make test TEST_SEED=$(TEST_SEED))"
+	$(BIN)/python -m pytest -n 2 -q -p randomly -p no:cacheprovider --randomly-seed=$(TEST_SEED)
 
 # The "bench" extra (VMAS, the optional reference) is installed here only, not by setup/test;
 # naming $(TORCH) beside it keeps pip from replacing the installed torch.
