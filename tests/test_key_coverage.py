@@ -43,7 +43,13 @@ RICH = {
         ],
     },
     "robot": {"max_force": 12.0, "body_visible": True},
-    "lidar": {"noise_std": 0.01, "noise_rel": 0.01, "dropout": 0.02, "resolution": 0.001, "bearing_std": 0.001},
+    "lidar": {
+        "noise_std": 0.01,
+        "noise_rel": 0.01,
+        "dropout": 0.02,
+        "resolution": 0.001,
+        "bearing_std": 0.001,
+    },
     "formation": {"distance": 0.8, "neighbor_range": 1.2},
     "agents": [
         {"name": "nexus_1", "position": [-0.46, -0.17], "heading": 0.1, "distance": 0.8},
@@ -83,7 +89,9 @@ RICH = {
 LATTICE = {
     "name": "lattice",
     "agents": {"lattice": {"n": 7, "rotation_deg": 15.0, "jitter": 0.03}},
-    "events": [{"type": "random", "join_rate": 0.1, "max_joins": 1, "join_mode": "lattice", "leave_mode": "exit"}],
+    "events": [
+        {"type": "random", "join_rate": 0.1, "max_joins": 1, "join_mode": "lattice", "leave_mode": "exit"}
+    ],
 }
 #: Sections of the config that are not inputs of a result (module docstring of keys.py).
 NOT_IN_KEY = ("policy",)
@@ -151,7 +159,17 @@ def _candidates(value: Any) -> list[Any]:
     if isinstance(value, str):
         return [v for v in ENUMS if v != value] + [value + "x", "nexus_12", "nexus_13", "nexus_2", "nexus_3"]
     if value is None:
-        return [0.5, 1.0, 0.05, 2, [0.5, 0.5], "nexus_2", 5.0, {"speed": 0.3}, {"width": 30.0, "height": 30.0}]
+        return [
+            0.5,
+            1.0,
+            0.05,
+            2,
+            [0.5, 0.5],
+            "nexus_2",
+            5.0,
+            {"speed": 0.3},
+            {"width": 30.0, "height": 30.0},
+        ]
     return []
 
 
@@ -302,10 +320,16 @@ def test_every_benchmark_cell_key_is_the_key_of_its_own_inputs(tmp_path):
     import yaml
 
     for name, world in (("short_a", {"max_time": 2.0}), ("short_b", {"max_time": 3.0})):
-        (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump({**load_config("basic_4").model_dump(mode="json"), "name": name, "world": {**load_config("basic_4").world.model_dump(mode="json"), **world}}))
-    plan = SweepPlan(
-        parse_policies("thesis,thesis:v_min=0,zero"), parse_scenarios(str(tmp_path)), (0, 1, 7)
-    )
+        (tmp_path / f"{name}.yaml").write_text(
+            yaml.safe_dump(
+                {
+                    **load_config("basic_4").model_dump(mode="json"),
+                    "name": name,
+                    "world": {**load_config("basic_4").world.model_dump(mode="json"), **world},
+                }
+            )
+        )
+    plan = SweepPlan(parse_policies("thesis,thesis:v_min=0,zero"), parse_scenarios(str(tmp_path)), (0, 1, 7))
     cells = plan_cells(plan)
     assert len(cells) == 3 * 2 * 3
     for cell in cells:

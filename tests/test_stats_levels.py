@@ -147,5 +147,19 @@ def test_the_summary_reports_95_percent_intervals():
     assert other["effort_low"] > t999[0] and other["effort_high"] < t999[1]
     diffs = [a - b for a, b in zip(values, [r["effort"] for r in rows if r["policy"] == "ref"], strict=True)]
     paired = mean_interval(diffs, stable_seed("other", "s", "effort", "paired"), confidence=0.95)
-    assert (other["effort_diff"], other["effort_diff_low"], other["effort_diff_high"]) == pytest.approx(paired)
+    assert (other["effort_diff"], other["effort_diff_low"], other["effort_diff_high"]) == pytest.approx(
+        paired
+    )
     assert "effort_diff" not in ref
+
+
+@pytest.mark.parametrize("confidence", LEVELS)
+def test_two_values_give_students_t_at_the_level_on_either_branch(confidence):
+    """Two values: half the resamples have no spread, so whether ``mean_interval`` falls back
+    to Student's t (fewer than half usable) depends on the seed; the bootstrap-t of the rest
+    is a point (every usable t* is 0), so either way the interval is Student's t with one
+    degree of freedom, at the level asked for."""
+    values = [0.0, 1.0]
+    expected = sps.t.interval(confidence, 1, loc=0.5, scale=sps.sem(values))
+    for seed in range(16):
+        assert mean_interval(values, seed, confidence=confidence)[1:] == pytest.approx(expected, rel=1e-12)
