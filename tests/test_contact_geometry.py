@@ -202,3 +202,63 @@ def test_the_batched_measures_ignore_a_contact_at_reset_too():
     steps = batch.update(np.concatenate([q, q]), np.array([False, False]), np.array([0.2, 0.2]))
     assert [s.collision_steps for s in steps] == [1, 0]
     assert not steps[0].success and steps[1].success
+
+
+class _FakeArbiters:
+    """Stands in for the pymunk buffer the contact pass reads: one arbiter per row of
+    ``(body id a, body id b, contact count)`` with its first contact's separation, m."""
+
+    def __init__(self, rows: list[tuple[int, int, int]], depths: list[float]) -> None:
+        self._ints = np.array(rows, dtype=np.int64).reshape(-1, 3).tobytes()
+        self._floats = np.array(depths, dtype=np.float64).tobytes()
+        self._float_arr = self._int_arr = None
+
+    def clear(self) -> None:
+        pass
+
+    def int_buf(self) -> bytes:
+        return self._ints
+
+    def float_buf(self) -> bytes:
+        return self._floats
+
+
+#: Separations of the one contact point, m, and whether it counts (below 1 mm: sim/world.py).
+BOUNDARY = [(-2e-4, True), (0.0, True), (9e-4, True), (1.1e-3, False), (5e-3, False), (2e-2, False)]
+
+
+@pytest.mark.parametrize(("depth", "counts"), BOUNDARY)
+def test_a_contact_point_counts_below_one_millimetre_of_separation(monkeypatch, depth, counts):
+    """pymunk reports touching shapes only (separation <= 0 in every case tried: circles,
+    segments, polygons, walls), so the 1 mm rule is checked on arbiters given by hand, at,
+    just inside and just outside it, for the world and for the batched pass of WorldBatch."""
+    import pymunk
+
+    from formation_env.sim import batch as batch_module
+    from formation_env.sim.batch import AVAILABLE, WorldBatch
+
+    worlds = []
+    for _ in range(2):
+        world = World()
+        world.add_robot("nexus_1", (0.0, 0.0))
+        world.add_robot("nexus_2", (3.0, 0.0))
+        world.add_robot("nexus_3", (0.0, 3.0))
+        worlds.append(world)
+    ids = [w._rows().body_ids for w in worlds]
+    pair = (int(ids[0][0]), int(ids[0][1]), 1)
+    stale = (int(ids[0][2]), int(ids[1][0]), 0)  # a cached arbiter with no contact point
+    fake = _FakeArbiters([pair, stale], [depth, -1e-3])
+    monkeypatch.setattr(pymunk.batch, "get_space_arbiters", lambda *args: None)
+    worlds[0]._batch = fake
+    expected = [counts, counts, False]
+    assert worlds[0].contact_flags().tolist() == expected
+    if AVAILABLE:
+        both = WorldBatch(worlds, [w.names for w in worlds])
+        both._buffer = fake
+        both._data = type("Data", (), {})()
+        monkeypatch.setattr(
+            batch_module,
+            "_chipmunk",
+            type("Lib", (), {"cpSpaceEachCachedArbiter": staticmethod(lambda *a: None)}),
+        )
+        assert both.contact_flags().tolist() == expected + [False, False, False]

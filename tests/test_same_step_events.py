@@ -125,11 +125,17 @@ def _make(config: dict):
         return None
 
 
+def _under_policy(env) -> set[str]:
+    """The robots in the world that no script drives: exactly the agents."""
+    return set(env.world.names) - set(env.events.scripted)
+
+
 def _run_checked(env, seed: int) -> list[dict]:
     """One episode with zero commands, checking PettingZoo's join/leave semantics each step;
     returns the event log."""
     obs, infos = env.reset(seed=seed)
     assert set(obs) == set(infos) == set(env.agents)
+    assert set(env.agents) == _under_policy(env)
     seen, gone = set(env.agents), set()
     rays = env.config.lidar.rays
     while env.agents:
@@ -153,6 +159,8 @@ def _run_checked(env, seed: int) -> list[dict]:
             if a in joined and term[a] and a not in env.world.names:
                 assert not obs[a].any()  # joined and removed in one step: one report, no scan
         assert not gone & set(env.agents)
+        if env.agents:
+            assert set(env.agents) == _under_policy(env)
     return env.event_log
 
 
