@@ -261,4 +261,4 @@ def test_a_contact_point_counts_below_one_millimetre_of_separation(monkeypatch, 
             "_chipmunk",
             type("Lib", (), {"cpSpaceEachCachedArbiter": staticmethod(lambda *a: None)}),
         )
-        assert both.contact_flags().tolist() == expected + [False, False, False]
+        assert both.contact_flags().tolist() == [*expected, False, False, False]

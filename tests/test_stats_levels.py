@@ -10,6 +10,7 @@ the paired comparison use (0.95) read back through their outputs.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -77,8 +78,8 @@ def test_intervals_widen_with_the_level():
     ):
         bounds = [interval(c)[1:] for c in LEVELS]
         lows, highs = [b[0] for b in bounds], [b[1] for b in bounds]
-        assert all(a > b for a, b in zip(lows, lows[1:], strict=False)), lows
-        assert all(a < b for a, b in zip(highs, highs[1:], strict=False)), highs
+        assert all(a > b for a, b in itertools.pairwise(lows)), lows
+        assert all(a < b for a, b in itertools.pairwise(highs)), highs
 
 
 def _wilson(k: int, n: int, confidence: float) -> tuple[float, float]:
