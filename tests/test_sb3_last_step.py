@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from formation_env.integrations.sb3 import SB3VecEnv  # noqa: E402
+from formation_env.integrations.sb3 import SB3VecEnv
 
 CONFIG = {
     "name": "last_step",
@@ -28,7 +28,7 @@ def test_a_robot_that_leaves_on_the_last_step_is_terminal_not_timed_out():
     env.reset()
     k = env.num_slots
     for step in range(10):
-        obs, rewards, dones, infos = env.step(np.zeros((env.num_envs, 2), np.float32))
+        _, _, dones, infos = env.step(np.zeros((env.num_envs, 2), np.float32))
         if step < 9:
             assert not dones.any()
     assert dones.all()
