@@ -28,7 +28,9 @@ def _log(config: dict, seed: int = 0) -> list[dict]:
 
 @pytest.mark.parametrize(("start", "timeout"), [(1.0, 0.5), (2.0, 1.2)])
 def test_an_exit_that_runs_out_of_time_is_removed_timeout_seconds_after_it_started(start, timeout):
-    log = _log({**LATTICE, "events": [{"type": "exit", "time": start, "name": "nexus_1", "timeout": timeout}]})
+    log = _log(
+        {**LATTICE, "events": [{"type": "exit", "time": start, "name": "nexus_1", "timeout": timeout}]}
+    )
     (began,) = [r for r in log if r["type"] == "exit"]
     (done,) = [r for r in log if r["type"] == "exit_done"]
     assert began["time"] == pytest.approx(start)
@@ -40,7 +42,13 @@ def test_a_despawn_removes_an_approaching_robot_at_once():
     config = {
         **LATTICE,
         "events": [
-            {"type": "spawn", "time": 1.0, "name": "nexus_9", "position": [4.0, 0.0], "approach": {"speed": 0.05}},
+            {
+                "type": "spawn",
+                "time": 1.0,
+                "name": "nexus_9",
+                "position": [4.0, 0.0],
+                "approach": {"speed": 0.05},
+            },
             {"type": "despawn", "time": 1.5, "name": "nexus_9"},
         ],
     }
@@ -64,7 +72,13 @@ def test_an_exit_of_an_approaching_robot_is_skipped():
         {
             **LATTICE,
             "events": [
-                {"type": "spawn", "time": 0.5, "name": "nexus_9", "position": [4.0, 0.0], "approach": {"speed": 0.05}},
+                {
+                    "type": "spawn",
+                    "time": 0.5,
+                    "name": "nexus_9",
+                    "position": [4.0, 0.0],
+                    "approach": {"speed": 0.05},
+                },
                 {"type": "exit", "time": 1.0, "name": "nexus_9"},
             ],
         }
