@@ -26,7 +26,7 @@ def _join_trajectory(p: np.ndarray, hold: float) -> list[tuple[np.ndarray, bool]
     half = p.copy()
     half[0, 1] -= 0.15
     steps = [(half, False), (on, False), (on, False), (half, True)]  # a hold broken
-    steps += [(on, False)] * (int(round(hold / 0.1)) + 3)  # ... then held to success
+    steps += [(on, False)] * (round(hold / 0.1) + 3)  # ... then held to success
     return steps
 
 
