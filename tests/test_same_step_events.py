@@ -299,3 +299,23 @@ def test_pettingzoos_parallel_api_test_on_same_step_pairs(first, second, same):
     env = _make(_pair(first, second, same))
     assert env is not None
     parallel_api_test(env, num_cycles=30)
+
+
+@pytest.mark.parametrize("mode", ["next-step", "same-step"])
+def test_a_robot_that_joins_and_leaves_in_a_slot_vacated_the_step_before_reports_zeros(mode):
+    """nexus_2 despawns at 0.9 s (its slot shows its last scan in that step); at 1.0 s
+    nexus_9 spawns into that slot and despawns: the vector env reports zeros for it, as the
+    ParallelEnv does, not the scan the slot held a step before."""
+    from test_vector import _lockstep
+
+    config = {
+        **copy.deepcopy(BASE),
+        "events": [
+            {"type": "despawn", "time": 0.9, "name": "nexus_2"},
+            _scripted("spawn", 1.0, "nexus_9"),
+            {"type": "despawn", "time": 1.0, "name": "nexus_9"},
+        ],
+    }
+    env = formation_env.parallel_env(config)
+    _run_checked(env, seed=0)
+    _lockstep(config, {}, 20, mode=mode, num_worlds=2, seed=3)
