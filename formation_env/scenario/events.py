@@ -32,9 +32,10 @@ Outcomes. Every scheduled item ends in exactly one record of the event log (:cla
 
 * ``spawn_failed``: a spawn or random join that gave up after ``max_wait``, or that was still
   waiting (or not yet due) when the episode ended (:meth:`EventEngine.finish`);
-* ``skipped``: a despawn or exit whose robot is not in the world (e.g. its spawn failed) or
-  is already scripted, a random leave with no robot under policy control, or a leave not yet
-  due when the episode ended.
+* ``skipped``: a despawn or exit whose robot is not in the world (e.g. its spawn failed), an
+  exit of a robot that is already scripted (a despawn removes a scripted robot at once, an
+  approaching one included), a random leave with no robot under policy control, or a leave not
+  yet due when the episode ended.
 
 Scripted robots are in the world and in everyone's scans, but not in the env's ``agents``.
 They read their scans with :mod:`formation_env.sensors.scan` (objects = hit clusters).
