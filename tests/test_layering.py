@@ -69,6 +69,10 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
     ("formation_env.experiments.benchmark.report", "formation_env.viz.figure_io"): "matplotlib is optional",
     ("baselines.learned.rllib_backend", "formation_env.integrations.rllib"): "ray is optional",
     ("baselines.learned.cli", "baselines.learned.sb3_backend"): "stable-baselines3 is optional (rllib)",
+    (
+        "baselines.learned.algorithms",
+        "baselines.learned.extractors",
+    ): "stable-baselines3 is optional (config checks, rllib)",
     ("baselines.learned.cli", "baselines.learned.rllib_backend"): "ray is optional",
     ("formation_env.cli", "formation_env.integrations.ray_sweep"): "ray is optional",
 }

@@ -93,7 +93,12 @@ BAD = [
     ("observation.rays", 8.0, "observation.rays", "expected an integer >= 1, got 8.0"),
     ("observation.history", KeyError, "observation.history", "missing"),
     ("observation.last_action", 1, "observation.last_action", "expected true or false, got 1"),
-    ("observation.encoding", "image", "observation.encoding", "expected one of scan, objects, got 'image'"),
+    (
+        "observation.encoding",
+        "image",
+        "observation.encoding",
+        "expected one of scan, objects, objects_range, got 'image'",
+    ),
     ("observation.objects", 0, "observation.objects", "expected an integer >= 1, got 0"),
     ("observation.no_return", float("nan"), "observation.no_return", "expected a finite number, got nan"),
     ("observation.no_return", False, "observation.no_return", "expected a finite number, got False"),

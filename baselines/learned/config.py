@@ -67,7 +67,7 @@ from formation_env.config.errors import ConfigProblems
 from formation_env.config.learner import LearnerTaskConfig
 from formation_env.config.loader import CONFIG_DIR, load_yaml_model
 from formation_env.sim.specs import Bool, Float, Int, StrictModel
-from formation_env.wrappers import load_task
+from formation_env.wrappers import SingleAgentEnv, load_task
 
 __all__ = [
     "FORMATION",
@@ -338,8 +338,6 @@ class LearnerTrainConfig(TrainBase):
         """m/s of a normalised action of 1 (``action.scale``, or the learner's ``max_speed``)."""
         if self.action.scale is not None:
             return float(self.action.scale)
-        from formation_env.wrappers import SingleAgentEnv
-
         return float(SingleAgentEnv(task).max_speed)
 
     @property

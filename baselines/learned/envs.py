@@ -39,6 +39,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, TrainConfig, training_seed
 from baselines.learned.evaluation import row_encoder
+from baselines.learned.residual import ResidualLearner
+from baselines.thesis import ThesisController
+from formation_env.env import FormationParallelEnv
 from formation_env.integrations.sb3 import SB3VecEnv
 from formation_env.integrations.sb3_learner import make_learner_vec_env
 from formation_env.sim.compiled import set_thread_limit
@@ -77,8 +80,6 @@ class EnvFactory:
             torch.set_num_threads(1)
         env: gymnasium.Env = SingleAgentEnv(self.task)
         if self.residual_scale is not None:
-            from baselines.learned.residual import ResidualLearner
-
             env = ResidualLearner(env, self.residual_scale)
         return Monitor(FirstResetSeed(env, self.seed), info_keywords=("is_success",))
 
@@ -205,9 +206,6 @@ def make_rows_env(config: FormationTrainConfig, scenario: Any, start_step: int =
 
 def thesis_controller(scenario: Any) -> Any:
     """The thesis controller (the ``thesis`` policy's defaults) for the robots of ``scenario``."""
-    from baselines.thesis import ThesisController
-    from formation_env.env import FormationParallelEnv
-
     return ThesisController.from_env(FormationParallelEnv(scenario))
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from baselines.learned.config import scenario_source
 from baselines.learned.curve import curve_row, plot_learning_curve
+from baselines.learned.residual import ResidualDriver
 from formation_env import parallel_env
 from formation_env.analysis.metrics import compute_metrics
 from formation_env.experiments.learner_eval import comparison_drivers, evaluate, summarize
@@ -108,8 +109,6 @@ class LearnerEvaluator:
         """The learned policy's driver: ``predict`` alone, or the residual on the controller."""
         if self.config.action.residual == "none":
             return _PredictDriver(predict)
-        from baselines.learned.residual import ResidualDriver
-
         return ResidualDriver(predict, self.config.action_scale(self.task))
 
     def validate(

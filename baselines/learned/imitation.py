@@ -45,6 +45,7 @@ import numpy as np
 import torch
 
 from baselines.learned.manifest import NORMALIZER_MEMBER, WEIGHTS_MEMBER
+from baselines.learned.model_io import ModelLoadError, _read_weights, load_model
 from baselines.learned.normalizer import ObservationNormalizer
 
 __all__ = ["Dagger", "actor_parameters", "freeze_actor", "mean_actions", "warm_start"]
@@ -83,8 +84,6 @@ def warm_start(model: Any, normalizer: Any, path: str | Path) -> None:
     Raises:
         ModelLoadError: the file is not a usable model, or its observation size differs.
     """
-    from baselines.learned.model_io import ModelLoadError, _read_weights, load_model
-
     loaded = load_model(path)  # every check of a model file, and the manifest
     size = int(model.observation_space.shape[0])
     if loaded.observation_size != size:

@@ -39,6 +39,7 @@ import numpy as np
 
 from baselines.base import PerAgentPolicy
 from baselines.learned.model_io import LoadedModel, ModelLoadError, load_model
+from baselines.thesis import ThesisController
 from formation_env.wrappers.observation import ObservationHistory, encode_frames
 
 __all__ = ["SB3Policy", "sb3_factory"]
@@ -94,8 +95,6 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         if self.residual is not None:
             if env is None:
                 raise ModelLoadError(self.model.path, "a residual model acts on a controller: give the env")
-            from baselines.thesis import ThesisController
-
             self.controller = ThesisController.from_env(env)
         if env is not None:
             rays = _env_rays(env)
