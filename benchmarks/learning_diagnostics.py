@@ -43,14 +43,10 @@ def mean_reward(drive: str, sigma: float, steps: int, worlds: int, seed: int) ->
     rows, expert = venv.venv, thesis_controller(scenario)
     rng = np.random.default_rng(seed)
     rows.reset()
-    m, k = rows.venv.num_worlds, rows.venv.num_slots
     total, count, command_sq = 0.0, 0, 0.0
     for _ in range(steps):
         acted = rows.venv.active.copy()
-        commands = expert.act_batch(
-            rows.scans.reshape(m, k, -1), acted.reshape(m, k), rows.venv.agent_id.reshape(m, k),
-            episode_start=rows.venv.world_reset,
-        ).reshape(-1, 2)  # fmt: skip
+        commands = rows.commands_of(expert)
         if drive == "zero":
             commands = np.zeros_like(commands)
         commands = commands + rng.normal(0.0, sigma, commands.shape).astype(np.float32)

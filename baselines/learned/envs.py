@@ -155,19 +155,23 @@ class EncodedRows(VecEnvWrapper):
         """(n, rays) scans -> (n, frame) rows; an all-zero (idle) row encodes to zeros."""
         return encode_frames(obs, self.encoder.encoding, self.encoder.objects, self.encoder.no_return)
 
-    def base_commands(self) -> np.ndarray:
-        """The controller's commands on the current scans, (M * K, 2) m/s (zeros without one)."""
-        n = self.venv.num_envs
-        if self.controller is None:
-            return np.zeros((n, 2), np.float32)
+    def commands_of(self, controller: Any) -> np.ndarray:
+        """``controller.act_batch`` on every row's current scan, owner and world restart:
+        (M * K, 2) float32 m/s (the residual's base, the DAgger labeller's labels)."""
         m, k = self.venv.num_worlds, self.venv.num_slots
-        commands = self.controller.act_batch(
+        commands = controller.act_batch(
             self.scans.reshape(m, k, -1),
             self.venv.active.reshape(m, k),
             self.venv.agent_id.reshape(m, k),
             episode_start=self.venv.world_reset,
         )
-        return commands.reshape(n, 2)
+        return commands.reshape(m * k, 2)
+
+    def base_commands(self) -> np.ndarray:
+        """The controller's commands on the current scans, (M * K, 2) m/s (zeros without one)."""
+        if self.controller is None:
+            return np.zeros((self.venv.num_envs, 2), np.float32)
+        return self.commands_of(self.controller)
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()

@@ -165,15 +165,8 @@ class Dagger:
         return returned if original is None else original()
 
     def _labels(self) -> np.ndarray:
-        rows = self.rows
-        m, k = rows.venv.num_worlds, rows.venv.num_slots
-        commands = self.expert.act_batch(
-            rows.scans.reshape(m, k, -1),
-            rows.venv.active.reshape(m, k),
-            rows.venv.agent_id.reshape(m, k),
-            episode_start=rows.venv.world_reset,
-        )
-        return np.clip(commands.reshape(m * k, 2) / np.float32(self.scale), -1.0, 1.0).astype(np.float32)
+        commands = self.rows.commands_of(self.expert)
+        return np.clip(commands / np.float32(self.scale), -1.0, 1.0).astype(np.float32)
 
     def collect(self) -> int:
         """One round's rows (module docstring, step 1-2); returns the rows collected."""
