@@ -11,7 +11,10 @@ name                      what the model does (observation: the 6 nearest object
                           robot's own scan)
 ========================  ===================================================================
 ``join_near``             drives one robot into a formation it already senses (PPO)
+``join_near_dagger``      the same, cloned (DAgger) from the privileged slot teacher: half the
+                          controller's disturbance of the incumbents
 ``join_far``              finds a formation from 2-5 m away, out of range, and joins it
+``join_far_dagger``       the same, cloned (DAgger) from the privileged slot teacher
 ``leave``                 drives one robot out of sensing range of a formation's boundary
 ``formation``             the shared policy: every robot runs it (MaskedPPO over slots)
 ========================  ===================================================================
@@ -34,5 +37,6 @@ MODEL_DIR = Path(__file__).resolve().parent / "_models"
 
 #: ``{name: model.zip}`` of every shipped model.
 MODELS: dict[str, Path] = {
-    name: MODEL_DIR / name / "model.zip" for name in ("join_near", "join_far", "leave", "formation")
+    name: MODEL_DIR / name / "model.zip"
+    for name in ("join_near", "join_near_dagger", "join_far", "join_far_dagger", "leave", "formation")
 }

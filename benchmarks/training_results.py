@@ -7,7 +7,11 @@ copies, per run, ``eval.json``, ``config.yaml``, ``learning_curve.csv``,
 ``--policy results/train/<run>/model.zip``) into ``OUT/<run>/`` (``<run>`` the run
 directory's name) and writes
 ``OUT/summary.md``: for every run, the test-seed table (learned vs the thesis controller vs,
-for leave tasks, the scripted exit) and where the training time went. Checkpoints and
+for leave tasks, the scripted exit, and for a run cloned from it the privileged slot or gap teacher),
+the learned policy paired with the thesis controller on the same episodes (the mean
+per-episode difference of the peak incumbent displacement with its 95 % Student-t interval
+and Wilcoxon's signed-rank p; success won / lost with McNemar's exact p), and where the
+training time went. Checkpoints and
 tensorboard logs stay in the run directory. Files are written atomically.
 """
 
@@ -20,14 +24,49 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks import formation_results
+from formation_env.experiments.benchmark.stats import mcnemar_exact, paired_difference
 from formation_env.util.atomic import write_bytes_atomic, write_text_atomic
 
-__all__ = ["collect", "summary_table"]
+__all__ = ["collect", "method_of", "paired_lines", "summary_table"]
 
 #: Files of a run directory that are copied.
 FILES = ("eval.json", "config.yaml", "learning_curve.csv", "learning_curve.png", "model.zip")
 #: Display names of the evaluated drivers.
-LABELS = {"learned": "learned (PPO)", "thesis": "thesis controller", "scripted-exit": "scripted exit"}
+LABELS = {
+    "thesis": "thesis controller",
+    "scripted-exit": "scripted exit",
+    "slot-teacher": "slot teacher (privileged, not a scan policy)",
+    "gap-teacher": "gap teacher (privileged, not a scan policy)",
+}
+
+
+def method_of(report: dict[str, Any]) -> str:
+    """How the learned policy was made: the algorithm, ``DAgger`` (imitation only) or
+    ``DAgger + PPO``."""
+    algorithm = str(report.get("algorithm", "")).upper().replace("MASKED_", "Masked")
+    imitation = int(report.get("imitation_steps", 0) or 0)
+    if not imitation:
+        return algorithm
+    return "DAgger" if report.get("total_timesteps", 0) <= imitation else f"DAgger + {algorithm}"
+
+
+def paired_lines(report: dict[str, Any]) -> list[str]:
+    """The learned policy against the thesis controller, episode by episode (module docstring);
+    none without both drivers' episodes."""
+    episodes = report.get("episodes", {})
+    mine, theirs = episodes.get("learned"), episodes.get("thesis")
+    if not mine or not theirs or [e["seed"] for e in mine] != [e["seed"] for e in theirs]:
+        return []
+    d = paired_difference(
+        [e["peak_displacement"] for e in mine], [e["peak_displacement"] for e in theirs], seed=0
+    )
+    wins, losses, p = mcnemar_exact([e["success"] for e in mine], [e["success"] for e in theirs])
+    return [
+        f"Paired with the thesis controller on the same {d.n} episodes: peak incumbent displacement "
+        f"{d.mean:+.4f} m per episode (95 % CI {d.low:+.4f} to {d.high:+.4f} m; Wilcoxon p = {d.p_value:.2g}); "
+        f"success won {wins}, lost {losses} (McNemar p = {p:.2g}).",
+        "",
+    ]
 
 
 def _copy_atomic(source: Path, target: Path) -> None:
@@ -57,11 +96,14 @@ def summary_table(report: dict[str, Any], run: str | None = None) -> str:
     for name, s in report["summaries"].items():
         low, high = s["success_ci95"]
         lines.append(
-            f"| {LABELS.get(name, name)} | {100 * s['success_rate']:.0f} % ({100 * low:.0f}–{100 * high:.0f} %) "
+            f"| {LABELS.get(name, f'learned ({method_of(report)})' if name == 'learned' else name)} | {100 * s['success_rate']:.0f} % ({100 * low:.0f}–{100 * high:.0f} %) "
             f"| {_fmt(s['time_to_success_median'], 1, ' s')} "
             f"| {_fmt(s['peak_displacement_mean'])} / {_fmt(s['peak_displacement_median'])} m "
             f"| {_fmt(s['peak_edge_error_mean'])} m | {100 * s['collision_rate']:.0f} % |"
         )
+    lines += ["", *paired_lines(report)]
+    if lines[-1] == "":
+        lines.pop()
     split = report["time_split"]
     wall = split["wall"] or 1.0
     parts = ", ".join(

@@ -113,21 +113,28 @@ def _table_rows(text: str) -> list[list[str]]:
     return rows
 
 
-def _summary_section(text: str, task: str) -> str:
-    """The ``### task: ...`` section of results/train/summary.md."""
-    return text.split(f"\n### {task}:", 1)[1].split("\n### ", 1)[0]
+def _summary_sections(text: str, task: str) -> list[str]:
+    """The ``### task: ...`` and ``### run (task task): ...`` sections of results/train/summary.md."""
+    sections = text.split("\n### ")[1:]
+    return [s for s in sections if s.startswith(f"{task}:") or s.split(":", 1)[0].endswith(f"(task {task})")]
 
 
 def test_readme_learner_rows_are_the_committed_results() -> None:
     """Each row of the README's learner-task table repeats its driver's row of
-    ``results/train/summary.md`` (success, time to success, peak displacement)."""
+    ``results/train/summary.md`` (success, time to success, peak displacement) in a section of
+    that task."""
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     summary = (ROOT / "results" / "train" / "summary.md").read_text(encoding="utf-8")
     rows = [row for row in _table_rows(readme) if row[0] in ("join_near", "join_far", "leave")]
-    assert len(rows) == 7
+    assert len(rows) >= 7
     for task, driver, *cells in rows:
-        committed = {row[0]: row for row in _table_rows(_summary_section(summary, task))}
-        assert cells == committed[driver][1:4], (task, driver)
+        committed = [
+            row
+            for section in _summary_sections(summary, task)
+            for row in _table_rows(section)
+            if row[0] == driver
+        ]
+        assert [row[1:4] for row in committed].count(cells) >= 1, (task, driver, committed)
 
 
 def test_readme_shared_policy_rows_are_the_committed_results() -> None:

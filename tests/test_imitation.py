@@ -15,7 +15,14 @@ import torch
 from baselines.learned.algorithms import build_model
 from baselines.learned.config import FormationTrainConfig, resolve
 from baselines.learned.envs import EncodedRows, make_normalizer, make_rows_env, thesis_controller
-from baselines.learned.imitation import Dagger, actor_parameters, freeze_actor, mean_actions, warm_start
+from baselines.learned.imitation import (
+    Dagger,
+    RowsLabeller,
+    actor_parameters,
+    freeze_actor,
+    mean_actions,
+    warm_start,
+)
 from baselines.learned.manifest import ManifestError, check_manifest
 from baselines.learned.model_io import ModelLoadError, load_model, save_model
 from baselines.learned.pipeline import manifest_of
@@ -202,7 +209,9 @@ def test_dagger_round_zero_executes_and_labels_the_controller():
         config(imitation={"rounds": 2, "samples_per_round": 200, "epochs": 1, "batch_size": 64})
     )
     rows: EncodedRows = venv.venv
-    dagger = Dagger(model, normalizer, rows, thesis_controller(scenario), resolved.imitation, 0.2, seed=0)
+    dagger = Dagger(
+        model, normalizer, RowsLabeller(rows, thesis_controller(scenario), 0.2), resolved.imitation, seed=0
+    )
     twin = thesis_controller(scenario)
     sent = []
     original = rows.venv.step_async
@@ -244,7 +253,9 @@ def test_dagger_fitting_moves_only_the_actor_towards_the_labels():
         )
     )
     rows: EncodedRows = venv.venv
-    dagger = Dagger(model, normalizer, rows, thesis_controller(scenario), resolved.imitation, 0.2, seed=0)
+    dagger = Dagger(
+        model, normalizer, RowsLabeller(rows, thesis_controller(scenario), 0.2), resolved.imitation, seed=0
+    )
     dagger.collect()
     critic = {k: v.clone() for k, v in model.policy.state_dict().items() if "value" in k}
     log_std = model.policy.log_std.detach().clone()
@@ -289,9 +300,8 @@ def test_a_warm_started_model_acts_exactly_as_the_cloned_one_at_step_zero(tmp_pa
     resolved, scenario, venv, normalizer, model = built(
         config(imitation={"rounds": 1, "samples_per_round": 500, "epochs": 2, "batch_size": 128})
     )
-    dagger = Dagger(
-        model, normalizer, venv.venv, thesis_controller(scenario), resolved.imitation, 0.2, seed=0
-    )
+    labeller = RowsLabeller(venv.venv, thesis_controller(scenario), 0.2)
+    dagger = Dagger(model, normalizer, labeller, resolved.imitation, seed=0)
     dagger.run_round()
     path = save_model(
         model, tmp_path / "bc.zip", manifest_of(resolved, scenario, model.num_timesteps), normalizer

@@ -14,7 +14,8 @@ a learner task            :class:`LearnerTrainConfig`: ``task`` names a learner 
 ========================  ====================================================================
 
 Both extend :class:`TrainBase` (``name``, ``algorithm``, ``hyperparameters``, ``network``,
-``normalize``, ``total_timesteps``, ``seed``, ``torch_threads``, ``checkpoint``), and both
+``normalize``, ``total_timesteps``, ``seed``, ``torch_threads``, ``action``, ``checkpoint``, and
+the start phases ``imitation``, ``init_from``, ``critic_warmup``), and both
 ``evaluation`` sections extend :class:`EvaluationBase`, whose seed ranges get the same checks
 for every kind: ``[start, stop)`` with ``0 <= start < stop``, validation and test disjoint.
 Unknown keys are errors naming the field, scalar types are strict, dotted ``key=value``
@@ -191,16 +192,29 @@ class ObservationConfig(StrictModel):
 
 
 class ImitationConfig(StrictModel):
-    """Behaviour cloning from the thesis controller with DAgger (``imitation``,
-    :mod:`baselines.learned.imitation`), before any PPO step.
+    """Behaviour cloning with DAgger (``imitation``, :mod:`baselines.learned.imitation`),
+    before any PPO step.
 
-    Round ``r`` (0-based) runs the training worlds for ``samples_per_round`` active rows,
-    acting with the controller with probability ``beta ** r`` per row and step and with the
+    Round ``r`` (0-based) runs the training envs for ``samples_per_round`` active rows,
+    acting with the teacher with probability ``beta ** r`` per row and step and with the
     current policy otherwise (round 0 is plain behaviour cloning), labels every visited row
-    with the controller's command, adds the rows to the data set and fits the policy's mean
+    with the teacher's action, adds the rows to the data set and fits the policy's mean
     action to the labels (mean squared error in normalised units) for ``epochs`` passes.
     The rows count as training steps: PPO follows for ``total_timesteps`` minus them.
+
+    ``teacher``: ``thesis``, the gradient controller on the robot's own scan (every task);
+    ``slot``, the privileged slot teacher of the join tasks; ``gap``, the privileged gap
+    teacher of the leave tasks (:mod:`formation_env.scenario.tasks.teacher`: they read true
+    positions; the student still sees only its scan).
     """
+
+    teacher: Literal["thesis", "slot", "gap"] = Field(
+        "thesis", description="thesis (the controller on the scan) | slot (joins) | gap (leaves); privileged"
+    )
+    gain: Float | None = Field(
+        None, gt=0, description="the slot / gap teacher's gain, 1/s (null: the teacher's default, 5 / 8)"
+    )
+    speed: Float | None = Field(None, gt=0, description="the gap teacher's exit speed, m/s (null: 0.55)")
 
     rounds: Int = Field(4, ge=1, description="DAgger rounds (1: behaviour cloning only)")
     samples_per_round: Int = Field(200_000, ge=1, description="active rows collected per round")
@@ -249,6 +263,13 @@ class TrainBase(StrictModel):
     torch_threads: Int = Field(1, ge=1, description="torch intra-op threads")
     action: ActionConfig = Field(default_factory=ActionConfig)
     checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
+    imitation: ImitationConfig | None = Field(None, description="DAgger from a teacher first")
+    init_from: str | None = Field(
+        None, description="a trained model.zip whose actor (and normaliser) the new model starts from"
+    )
+    critic_warmup: Int = Field(
+        0, ge=0, description="PPO steps (rows) after the start in which only the critic learns"
+    )
 
     # Field validators, not a model validator: they run (and report) even when other fields fail.
     @field_validator("algorithm")
@@ -276,6 +297,26 @@ class TrainBase(StrictModel):
         if problems:
             raise ConfigProblems(problems)
         return value
+
+    def phase_problems(self) -> list[tuple[str, str]]:
+        """``(field, message)`` of start phases that cannot go together (imitation, warm start,
+        residual, budget)."""
+        problems = []
+        if self.imitation is not None and self.action.residual != "none":
+            problems.append(
+                ("imitation", "a residual policy starts as the controller; it has nothing to clone")
+            )
+        if self.imitation is not None and self.imitation.timesteps > self.total_timesteps:
+            problems.append(
+                (
+                    "imitation",
+                    f"{self.imitation.timesteps} rows of DAgger (rounds x samples_per_round) exceed "
+                    f"total_timesteps {self.total_timesteps}",
+                )
+            )
+        if self.init_from is not None and self.action.residual != "none":
+            problems.append(("init_from", "a residual policy starts from zero corrections"))
+        return problems
 
     #: The task kind of this model (``learner``, ``formation``).
     KIND: ClassVar[str] = ""
@@ -318,6 +359,13 @@ class LearnerTrainConfig(TrainBase):
 
     @model_validator(mode="after")
     def _check_worlds(self) -> LearnerTrainConfig:
+        problems = self.phase_problems()
+        if self.imitation is not None and self.num_worlds > 1:
+            problems.append(
+                ("imitation", "DAgger asks each env its teacher; set num_worlds: 1 (n_envs may grow)")
+            )
+        if problems:
+            raise ConfigProblems(problems)
         if self.num_worlds > 1 and self.action.residual != "none":
             raise ConfigProblems(
                 [("action.residual", "a residual learner runs in n_envs envs; set num_worlds: 1")]
@@ -358,13 +406,6 @@ class FormationTrainConfig(TrainBase):
     scenario_overrides: list[str] = Field(default_factory=list)
     num_worlds: Int = Field(8, ge=1)
     observation: ObservationConfig = Field(default_factory=ObservationConfig)
-    imitation: ImitationConfig | None = Field(None, description="DAgger from the thesis controller first")
-    init_from: str | None = Field(
-        None, description="a trained model.zip whose actor (and normaliser) the new model starts from"
-    )
-    critic_warmup: Int = Field(
-        0, ge=0, description="PPO steps (rows) after the start in which only the critic learns"
-    )
     total_timesteps: Int = Field(20_000_000, ge=1)
     evaluation: FormationEvaluation = Field(default_factory=FormationEvaluation)
     checkpoint: CheckpointConfig = Field(default_factory=lambda: CheckpointConfig(every=2_000_000, keep=2))
@@ -373,21 +414,14 @@ class FormationTrainConfig(TrainBase):
 
     @model_validator(mode="after")
     def _check_phases(self) -> FormationTrainConfig:
-        problems = []
-        if self.imitation is not None and self.action.residual != "none":
-            problems.append(
-                ("imitation", "a residual policy starts as the controller; it has nothing to clone")
-            )
-        if self.imitation is not None and self.imitation.timesteps > self.total_timesteps:
+        problems = self.phase_problems()
+        if self.imitation is not None and self.imitation.teacher != "thesis":
             problems.append(
                 (
-                    "imitation",
-                    f"{self.imitation.timesteps} rows of DAgger (rounds x samples_per_round) exceed "
-                    f"total_timesteps {self.total_timesteps}",
+                    "imitation.teacher",
+                    f"{self.imitation.teacher} teaches a learner task; task formation has none",
                 )
             )
-        if self.init_from is not None and self.action.residual != "none":
-            problems.append(("init_from", "a residual policy starts from zero corrections"))
         if self.network.extractor == "object_set":
             if self.observation.encoding == "scan":
                 problems.append(

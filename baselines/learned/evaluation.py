@@ -7,8 +7,9 @@ An evaluator turns it into the drivers of its task kind:
 - :class:`LearnerEvaluator` (learner tasks): ``learned`` drives the learner of a
   :class:`~formation_env.wrappers.SingleAgentEnv` through
   :func:`formation_env.experiments.learner_eval.evaluate`; the comparisons are
-  :func:`~formation_env.experiments.learner_eval.comparison_drivers` (``thesis``, and
-  ``scripted-exit`` for leave tasks) on the same seeds. Curve rows: :mod:`baselines.learned.curve`.
+  :func:`~formation_env.experiments.learner_eval.comparison_drivers` (``thesis``,
+  ``scripted-exit`` for leave tasks, and the privileged ``slot-teacher`` / ``gap-teacher`` of
+  a run cloned from it) on the same seeds. Curve rows: :mod:`baselines.learned.curve`.
 - :class:`FormationEvaluator` (task ``formation``): ``learned`` drives every robot of the
   churn episodes (each scan encoded as in training), against the thesis controller; the test
   adds one episode of each of ``evaluation.scenarios``. Curve rows: steady RMS edge error,
@@ -28,7 +29,7 @@ from baselines.learned.curve import curve_row, plot_learning_curve
 from baselines.learned.residual import ResidualDriver
 from formation_env import parallel_env
 from formation_env.analysis.metrics import compute_metrics
-from formation_env.experiments.learner_eval import comparison_drivers, evaluate, summarize
+from formation_env.experiments.learner_eval import TeacherDriver, comparison_drivers, evaluate, summarize
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy
 from formation_env.wrappers import SingleAgentEnv
@@ -97,13 +98,19 @@ class LearnerEvaluator:
             kept: their summaries as an earlier session of the run wrote them into its
                 checkpoint (a resumed run does not judge them again); None: judge them now.
         """
-        drivers = comparison_drivers(self.task)
+        drivers = self._comparisons()
         if kept and set(kept) == set(drivers):
             self.baselines = {name: dict(kept[name]) for name in drivers}
         else:
             results = self._run(drivers, self.config.evaluation.validation_seeds)
             self.baselines = {name: s for name, (_, s) in results.items()}
         return [f"validation baseline: {_describe(n, s)}" for n, s in self.baselines.items()]
+
+    def _comparisons(self) -> dict[str, Any]:
+        """The scripted comparisons, with the slot teacher when the run is cloned from it."""
+        spec = getattr(self.config, "imitation", None)
+        teacher = None if spec is None else TeacherDriver(spec.teacher, spec.gain, spec.speed)
+        return comparison_drivers(self.task, teacher)
 
     def _learned(self, predict: Predict) -> Any:
         """The learned policy's driver: ``predict`` alone, or the residual on the controller."""
@@ -121,7 +128,7 @@ class LearnerEvaluator:
 
     def test(self, predict: Predict) -> dict[str, Any]:
         """``eval.json``'s results on the test seeds: summaries and episodes per driver."""
-        drivers = {LEARNED: self._learned(predict), **comparison_drivers(self.task)}
+        drivers = {LEARNED: self._learned(predict), **self._comparisons()}
         test = self._run(drivers, self.config.evaluation.test_seeds)
         return {
             "summaries": {name: summary for name, (_, summary) in test.items()},

@@ -1,23 +1,26 @@
-"""Imitation of the thesis controller for the shared policy: behaviour cloning with DAgger, and
-warm starts from a trained model.
+"""Imitation for the learned policies: behaviour cloning with DAgger, and warm starts from a
+trained model.
 
 Why a module of our own: the ``imitation`` package (1.0.1) pins gymnasium ~0.29 and
-stable-baselines3 ~2.2, older than this project's; what the shared policy needs is small
-enough to own: the labeller is the thesis controller, which already acts on every (world,
-slot) of the training worlds in one compiled call.
+stable-baselines3 ~2.2, older than this project's; what is needed here is small enough to
+own, and the labellers are this project's: the thesis controller, which already acts on every
+(world, slot) of the training worlds in one compiled call, and the privileged slot teacher of
+the join tasks (:mod:`formation_env.scenario.tasks.teacher`).
 
-:class:`Dagger` runs the ``imitation`` section of a formation train config
-(:class:`~baselines.learned.config.ImitationConfig`) on the training env itself
-(:class:`~baselines.learned.envs.EncodedRows` under ``VecNormalize``):
+:class:`Dagger` runs the ``imitation`` section of a train config
+(:class:`~baselines.learned.config.ImitationConfig`) on the training env itself (task
+``formation``: :class:`~baselines.learned.envs.EncodedRows` under ``VecNormalize``, labelled by
+:class:`RowsLabeller`; a learner task: its vector env of
+:class:`~formation_env.wrappers.SingleAgentEnv`, labelled by :class:`EnvLabeller`):
 
-1. round ``r`` steps the worlds until ``samples_per_round`` rows that held a robot were seen;
-   every row acts with the controller's command with probability ``beta ** r`` (drawn per row
+1. round ``r`` steps the envs until ``samples_per_round`` rows that held a robot were seen;
+   every row acts with the expert's action with probability ``beta ** r`` (drawn per row
    and step from the run's generator) and with the current policy's deterministic action
    otherwise, so round 0 is plain behaviour cloning and later rounds visit the states the
    policy itself reaches;
-2. every visited active row is labelled with the controller's command on that row's scan, in
-   normalised units (``command / action.scale``, clipped to ``[-1, 1]``), and stored with its
-   raw (unnormalised) observation; the data set keeps the newest ``max_samples`` rows;
+2. every visited active row is labelled with the expert's action in normalised units
+   (``command / scale``, clipped to ``[-1, 1]``), and stored with its raw (unnormalised)
+   observation; the data set keeps the newest ``max_samples`` rows;
 3. the policy's mean action (SB3's actor: ``mlp_extractor.policy_net`` then ``action_net``,
    on observations normalised by the run's current statistics) is fitted to the labels by
    mean squared error, Adam, ``epochs`` passes of shuffled minibatches. The critic and
@@ -48,7 +51,15 @@ from baselines.learned.manifest import NORMALIZER_MEMBER, WEIGHTS_MEMBER
 from baselines.learned.model_io import ModelLoadError, _read_weights, load_model
 from baselines.learned.normalizer import ObservationNormalizer
 
-__all__ = ["Dagger", "actor_parameters", "freeze_actor", "mean_actions", "warm_start"]
+__all__ = [
+    "Dagger",
+    "EnvLabeller",
+    "RowsLabeller",
+    "actor_parameters",
+    "freeze_actor",
+    "mean_actions",
+    "warm_start",
+]
 
 
 def actor_parameters(policy: Any) -> list[torch.nn.Parameter]:
@@ -115,16 +126,60 @@ def warm_start(model: Any, normalizer: Any, path: str | Path) -> None:
         raise ModelLoadError(loaded.path, "init_from: the model normalises observations, this run does not")
 
 
+class RowsLabeller:
+    """Labels of task ``formation``: the thesis controller's command on every row's scan (one
+    compiled call over the rows), in normalised units (``command / scale``, clipped to
+    ``[-1, 1]``); the active mask is the rows that hold a robot.
+
+    Args:
+        rows: the :class:`~baselines.learned.envs.EncodedRows` of the training env.
+        expert: a thesis controller with ``act_batch`` (its own instance).
+        scale: m/s of a normalised action of 1.
+    """
+
+    def __init__(self, rows: Any, expert: Any, scale: float) -> None:
+        self.rows, self.expert, self.scale = rows, expert, float(scale)
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(labels (B, 2) float32, active (B,) bool)`` of the rows as they stand."""
+        commands = self.rows.commands_of(self.expert)
+        labels = np.clip(commands / np.float32(self.scale), -1.0, 1.0).astype(np.float32)
+        return labels, self.rows.venv.active.copy()
+
+
+class EnvLabeller:
+    """Labels of a learner task: each env's
+    :meth:`~formation_env.wrappers.SingleAgentEnv.teacher_action` (the thesis controller on the
+    learner's scan, or a privileged slot / gap teacher), asked through SB3's ``env_method`` so
+    that subprocess envs answer too; every env is active.
+
+    Args:
+        venv: the SB3 ``VecEnv`` of :class:`~formation_env.wrappers.SingleAgentEnv` envs.
+        teacher: ``thesis``, ``slot`` or ``gap``.
+        gain: the teacher's gain, 1/s (None: its default).
+        speed: the gap teacher's speed, m/s (None: its default).
+    """
+
+    def __init__(
+        self, venv: Any, teacher: str, gain: float | None = None, speed: float | None = None
+    ) -> None:
+        self.venv, self.teacher, self.gain, self.speed = venv, teacher, gain, speed
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(labels (B, 2) float32, active (B,) bool)`` of the envs as they stand."""
+        labels = np.stack(self.venv.env_method("teacher_action", self.teacher, self.gain, self.speed))
+        return labels.astype(np.float32), np.ones(len(labels), dtype=bool)
+
+
 class Dagger:
     """The imitation phase of one run (module docstring).
 
     Args:
         model: the SB3 PPO/MaskedPPO model (its ``policy`` is fitted).
         venv: the training env as the model sees it (``VecNormalize`` or the timed env).
-        rows: the :class:`~baselines.learned.envs.EncodedRows` inside it.
-        expert: a thesis controller with ``act_batch`` (its own instance: the labeller).
+        labeller: ``() -> (labels, active)`` of the rows as they stand (:class:`RowsLabeller`,
+            :class:`EnvLabeller`): normalised expert actions ``(B, 2)`` and which rows count.
         spec: the config's ``imitation`` section.
-        scale: m/s of a normalised action of 1.
         seed: seeds the mixing draws and the minibatch order.
         round_index: rounds already done (a resumed run).
     """
@@ -133,15 +188,12 @@ class Dagger:
         self,
         model: Any,
         venv: Any,
-        rows: Any,
-        expert: Any,
+        labeller: Any,
         spec: Any,
-        scale: float,
         seed: int,
         round_index: int = 0,
     ) -> None:
-        self.model, self.venv, self.rows, self.expert, self.spec = model, venv, rows, expert, spec
-        self.scale = float(scale)
+        self.model, self.venv, self.labeller, self.spec = model, venv, labeller, spec
         self.rng = np.random.default_rng(np.random.SeedSequence([seed, 0x64616767, round_index]))
         self.round = int(round_index)
         self.observations: list[np.ndarray] = []
@@ -164,10 +216,6 @@ class Dagger:
         original = getattr(self.venv, "get_original_obs", None)
         return returned if original is None else original()
 
-    def _labels(self) -> np.ndarray:
-        commands = self.rows.commands_of(self.expert)
-        return np.clip(commands / np.float32(self.scale), -1.0, 1.0).astype(np.float32)
-
     def collect(self) -> int:
         """One round's rows (module docstring, step 1-2); returns the rows collected."""
         beta = float(self.spec.beta) ** self.round
@@ -176,8 +224,7 @@ class Dagger:
         wanted, seen = int(self.spec.samples_per_round), 0
         while seen < wanted:
             raw = self._obs
-            active = self.rows.venv.active.copy()
-            labels = self._labels()
+            labels, active = self.labeller()
             actions = labels
             if beta < 1.0:
                 own, _ = self.model.predict(self._normalise(raw), deterministic=True)

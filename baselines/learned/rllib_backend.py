@@ -31,6 +31,8 @@ time-outs                               ``callbacks(on_episode_step=keep_time_ou
                                         (:mod:`formation_env.integrations.rllib`)
 ``normalize``                           refused unless both are off (RLlib sees raw encoded
                                         observations and rewards)
+``imitation``, ``init_from``,          refused: the backend starts from a fresh network and
+``critic_warmup``, ``action.residual``  trains the policy's action as it is (``--backend sb3``)
 ======================================  ==============================================================
 
 Other hyperparameters, a learning-rate schedule and other algorithms are refused before
@@ -179,6 +181,15 @@ class RLlibBackend:
         if config.algorithm not in ("masked_ppo", "ppo"):
             problems.append(("algorithm", f"the rllib backend trains PPO, got {config.algorithm}"))
         problems += ppo_settings(config)[1]
+        for name in ("imitation", "init_from"):
+            if getattr(config, name, None) is not None:
+                problems.append((name, "the rllib backend starts from a fresh network; use --backend sb3"))
+        if getattr(config, "critic_warmup", 0):
+            problems.append(("critic_warmup", "the rllib backend has no critic warm-up; use --backend sb3"))
+        if config.action.residual != "none":
+            problems.append(
+                ("action.residual", "the rllib backend trains no residual policy; use --backend sb3")
+            )
         if _hidden_layers(config) is None:
             problems.append(
                 ("network.net_arch", "the rllib backend takes one list of layer sizes for actor and critic")

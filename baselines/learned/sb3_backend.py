@@ -18,10 +18,11 @@ A stop (SIGINT / SIGTERM) ends ``learn`` at the next step, in the middle of a ro
 PPO never trains on; the step count goes back to the end of the last trained rollout, so the
 checkpoint says what was learned and a resumed run stays on whole rollouts of its budget.
 
-Task ``formation`` may start otherwise than from a fresh network
-(:mod:`baselines.learned.imitation`): ``init_from`` loads a trained actor and its normaliser;
-``imitation`` runs DAgger rounds from the thesis controller before PPO (``learn`` runs whole
-rounds while the step count is inside the imitation budget); ``critic_warmup`` trains only the
+A run may start otherwise than from a fresh network (:mod:`baselines.learned.imitation`):
+``init_from`` loads a trained actor and its normaliser; ``imitation`` runs DAgger rounds before
+PPO (``learn`` runs whole rounds while the step count is inside the imitation budget), labelled
+by the thesis controller on every row (task ``formation``) or by each env's teacher (a learner
+task: the controller on the learner's scan, or the privileged slot teacher of a join); ``critic_warmup`` trains only the
 critic for that many PPO steps after the imitation phase; ``action.residual`` zeroes the
 output layer, so the untrained policy adds nothing to the controller.
 """
@@ -57,7 +58,7 @@ from baselines.learned.envs import (
     probe_spaces,
     thesis_controller,
 )
-from baselines.learned.imitation import Dagger, freeze_actor, warm_start
+from baselines.learned.imitation import Dagger, EnvLabeller, RowsLabeller, freeze_actor, warm_start
 from baselines.learned.model_io import save_model
 from baselines.learned.signals import StopFlag
 from formation_env.util.atomic import atomic_path
@@ -149,7 +150,17 @@ class SB3Backend:
 
     # ------------------------------------------------------------------ preflight
     def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
-        """What SB3 would refuse, found on a throwaway model on the env's spaces (no world built)."""
+        """What SB3 would refuse, found on a throwaway model on the env's spaces (no world built),
+        and a privileged teacher asked for a task of the other kind."""
+        spec = getattr(config, "imitation", None)
+        wanted = {"slot": "join", "gap": "leave"}.get(spec.teacher) if spec is not None else None
+        if wanted is not None and config.kind == "learner" and target.kind != wanted:
+            return [
+                (
+                    "imitation.teacher",
+                    f"{spec.teacher} teaches a {wanted}; task {target.name!r} is kind {target.kind!r}",
+                )
+            ]
         hyperparameters = dict(config.hyperparameters)
         size = hyperparameters.get("buffer_size")
         if isinstance(size, int) and not isinstance(size, bool) and size > _PROBE_BUFFER:
@@ -224,16 +235,13 @@ class SB3Backend:
         if spec is None:
             return
         done = int(checkpoint.state.get("imitation_rounds", 0)) if checkpoint is not None else 0
-        self.dagger = Dagger(
-            self.model,
-            self.normalizer or self.venv,
-            self.venv.venv,
-            thesis_controller(target),
-            spec,
-            config.action_scale(target),
-            seed,
-            done,
-        )
+        if config.kind == "formation":
+            labeller: Any = RowsLabeller(
+                self.venv.venv, thesis_controller(target), config.action_scale(target)
+            )
+        else:
+            labeller = EnvLabeller(self.venv.venv, spec.teacher, spec.gain, spec.speed)
+        self.dagger = Dagger(self.model, self.normalizer or self.venv, labeller, spec, seed, done)
 
     def _restore(self, folder: Path) -> None:
         pkl = folder / "vecnormalize.pkl"
@@ -335,11 +343,17 @@ class SB3Backend:
             self.model.save_replay_buffer(folder / "replay_buffer.pkl")
 
     def counters(self) -> dict[str, Any]:
-        """DAgger rounds done (task ``formation`` with ``imitation``), else nothing beyond
+        """DAgger rounds done, their last loss and budget (a run with ``imitation``), else nothing beyond
         SB3's own step count."""
         dagger = getattr(self, "dagger", None)
         return (
-            {} if dagger is None else {"imitation_rounds": dagger.round, "imitation_mse": dagger.losses[-1:]}
+            {}
+            if dagger is None
+            else {
+                "imitation_rounds": dagger.round,
+                "imitation_mse": dagger.losses[-1:],
+                "imitation_steps": self.imitation_steps,
+            }
         )
 
     def export(self, path: Path, manifest: dict[str, Any]) -> None:

@@ -32,9 +32,11 @@ from formation_env.policies import make_policy
 from formation_env.wrappers.single_agent import SingleAgentEnv
 
 __all__ = [
+    "TEACHER_DRIVERS",
     "Driver",
     "EpisodeResult",
     "ScanPolicyDriver",
+    "TeacherDriver",
     "comparison_drivers",
     "evaluate",
     "evaluate_policy",
@@ -73,12 +75,37 @@ class ScanPolicyDriver:
         return np.clip(np.asarray(command, dtype=np.float32) / env.max_speed, -1.0, 1.0)
 
 
-def comparison_drivers(task: Any) -> dict[str, ScanPolicyDriver]:
-    """The scripted comparisons of a learner task: ``thesis``, plus ``scripted-exit`` for
-    ``kind: leave`` tasks."""
-    drivers = {"thesis": ScanPolicyDriver("thesis")}
+class TeacherDriver:
+    """A privileged teacher driving the learner
+    (:meth:`~formation_env.wrappers.SingleAgentEnv.teacher_action`, ``slot`` or ``gap``): what
+    a scan-only student cloned from it could reach at best; a reference, not a policy a robot
+    can run."""
+
+    def __init__(self, teacher: str = "slot", gain: float | None = None, speed: float | None = None) -> None:
+        self.teacher, self.gain, self.speed = teacher, gain, speed
+
+    def begin(self, env: SingleAgentEnv, seed: int) -> None:
+        """The env keeps the teacher's per-episode choice (the gap) itself."""
+
+    def action(self, env: SingleAgentEnv, observation: np.ndarray) -> np.ndarray:
+        return env.teacher_action(self.teacher, self.gain, self.speed)
+
+
+#: The comparison name of each privileged teacher, and the task kind it teaches.
+TEACHER_DRIVERS = {"slot": ("slot-teacher", "join"), "gap": ("gap-teacher", "leave")}
+
+
+def comparison_drivers(task: Any, teacher: TeacherDriver | None = None) -> dict[str, Any]:
+    """The comparisons of a learner task: ``thesis``, plus ``scripted-exit`` for ``kind: leave``
+    tasks, plus ``slot-teacher`` / ``gap-teacher`` (``teacher``, a run cloned from it) when it
+    teaches the task's kind."""
+    drivers: dict[str, Any] = {"thesis": ScanPolicyDriver("thesis")}
     if task.kind == "leave":
         drivers["scripted-exit"] = ScanPolicyDriver("scripted-exit")
+    if teacher is not None and teacher.teacher in TEACHER_DRIVERS:
+        name, kind = TEACHER_DRIVERS[teacher.teacher]
+        if task.kind == kind:
+            drivers[name] = teacher
     return drivers
 
 

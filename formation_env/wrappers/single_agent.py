@@ -61,10 +61,22 @@ from formation_env.scenario.tasks import (
     draw_episode,
     learner_reward,
 )
+from formation_env.scenario.tasks.teacher import (
+    DEFAULT_GAIN,
+    DEFAULT_GAP_GAIN,
+    DEFAULT_GAP_SPEED,
+    choose_exit_gap,
+    gap_teacher_command,
+    slot_teacher_command,
+)
 from formation_env.util.actions import non_real_dtype
 from formation_env.wrappers.observation import ObservationHistory, observation_space
 
-__all__ = ["TASK_FOLDER", "SingleAgentEnv", "end_flags", "load_task", "step_info"]
+__all__ = ["TASK_FOLDER", "TEACHERS", "SingleAgentEnv", "end_flags", "load_task", "step_info"]
+
+#: Experts :meth:`SingleAgentEnv.teacher_action` can ask: the thesis controller on the
+#: learner's own scan, or the privileged slot teacher (joins) and gap teacher (leaves).
+TEACHERS = ("thesis", "slot", "gap")
 
 #: Where shipped learner tasks live, under ``configs/``.
 TASK_FOLDER = "train/tasks"
@@ -138,6 +150,8 @@ class SingleAgentEnv(gymnasium.Env):
         self.plan: EpisodePlan | None = None
         self.measures: LearnerMeasures | None = None
         self._others: Any = None
+        self._teacher_policy: Any = None
+        self._teacher_gap: tuple[str, str] | None = None
         self._scans: dict[str, np.ndarray] = {}
         self._success_time: float | None = None
 
@@ -170,6 +184,54 @@ class SingleAgentEnv(gymnasium.Env):
         controller as a comparison) would act on."""
         return self._scans[self.learner]
 
+    def teacher_action(
+        self, teacher: str = "slot", gain: float | None = None, speed: float | None = None
+    ) -> np.ndarray:
+        """What an expert would send now, as a normalised action ``(2,)`` float32 in ``[-1, 1]``
+        (units of ``max_speed``, robot frame), for imitation (DAgger labels).
+
+        Args:
+            teacher: ``thesis`` (the gradient controller on the learner's latest scan),
+                ``slot`` (:func:`~formation_env.scenario.tasks.teacher.slot_teacher_command`,
+                join tasks) or ``gap`` (:func:`~formation_env.scenario.tasks.teacher.gap_teacher_command`
+                through the gap chosen at the episode's first call, leave tasks). ``slot`` and
+                ``gap`` are privileged: they read the true positions of the world's robots.
+            gain: the teacher's gain, 1/s (None: the module's default for that teacher).
+            speed: the gap teacher's speed along the gap's normal, m/s (None: its default).
+
+        Raises:
+            ValueError: an unknown ``teacher``; ``slot`` on a leave task, ``gap`` on a join.
+            RuntimeError: before ``reset()``.
+        """
+        if teacher not in TEACHERS:
+            raise ValueError(f"teacher must be one of {', '.join(TEACHERS)}, got {teacher!r}")
+        if self.parallel_env is None:
+            raise RuntimeError("call reset() before teacher_action()")
+        world = self.parallel_env.world
+        if teacher == "thesis":
+            if self._teacher_policy is None:
+                self._teacher_policy = make_policy("thesis", self.parallel_env)
+                self._teacher_policy.reset(0)
+            command = np.asarray(self._teacher_policy.act({self.learner: self.learner_scan})[self.learner])
+        elif teacher == "slot":
+            command = slot_teacher_command(
+                self.plan, world.names, world.positions(), world.headings(), self.max_speed,
+                DEFAULT_GAIN if gain is None else gain,
+            )  # fmt: skip
+        else:
+            if self.task.kind != "leave":
+                raise ValueError(
+                    f"the gap teacher needs a leave task; task {self.task.name!r} is a {self.task.kind}"
+                )
+            if self._teacher_gap is None:
+                self._teacher_gap = choose_exit_gap(self.learner, world.names, world.positions())
+            command = gap_teacher_command(
+                self._teacher_gap, self.plan.start, self.learner, world.names, world.positions(),
+                world.headings(), self.max_speed,
+                DEFAULT_GAP_SPEED if speed is None else speed, DEFAULT_GAP_GAIN if gain is None else gain,
+            )  # fmt: skip
+        return np.clip(command / self.max_speed, -1.0, 1.0).astype(np.float32)
+
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Draw and start an episode; returns ``(observation, info)``."""
@@ -187,6 +249,8 @@ class SingleAgentEnv(gymnasium.Env):
         self._others.reset(seed=episode_seed)
         self._scans = observations
         self._success_time = None
+        self._teacher_policy = None
+        self._teacher_gap = None
         self.measures = LearnerMeasures(self.plan, self.task)
         world = env.world
         snapshot = self.measures.reset(world.names, world.positions(), env.collisions, env.time)

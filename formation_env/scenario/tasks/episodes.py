@@ -62,7 +62,8 @@ class SlotRef:
 
 def slot_position(slot: SlotRef, first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """World position (m, ``(2,)``) of ``slot`` for its two robots' centres ``first``/``second``."""
-    edge = np.asarray(second, float) - np.asarray(first, float)
+    first, second = np.asarray(first, float), np.asarray(second, float)
+    edge = second - first
     length = max(float(np.hypot(edge[0], edge[1])), 1e-12)
     normal = np.array([-edge[1], edge[0]]) / length
     return (first + second) / 2 + slot.side * (math.sqrt(3) / 2) * slot.spacing * normal
