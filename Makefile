@@ -60,7 +60,7 @@ bench: $(BENCH_STAMP)
 # The README's training results (not part of `make test`; ~45 min per task on one core, two
 # tasks at a time on two cores): trains each task afresh into runs/<task>/, then copies the
 # files the README cites into results/train/ and writes results/train/summary.md.
-TRAIN_TASKS := join_near leave join_far
+TRAIN_TASKS := join_near leave join_far join_near_dagger join_far_dagger leave_interior_dagger
 
 train-results: $(STAMP)
 	for t in $(TRAIN_TASKS); do $(BIN)/python train.py --config configs/train/$$t.yaml --out runs/$$t --force --quiet || exit 1; done

@@ -6,18 +6,21 @@ resolved ``config.yaml`` and the ``eval.json`` of its held-out evaluation (the R
 was trained and what it reached). ``baselines/_models`` links to ``results/train`` so that
 wheels carry the files as package data.
 
-========================  ===================================================================
-name                      what the model does (observation: the 6 nearest objects of the
-                          robot's own scan)
-========================  ===================================================================
-``join_near``             drives one robot into a formation it already senses (PPO)
-``join_near_dagger``      the same, cloned (DAgger) from the privileged slot teacher: half the
-                          controller's disturbance of the incumbents
-``join_far``              finds a formation from 2-5 m away, out of range, and joins it
-``join_far_dagger``       the same, cloned (DAgger) from the privileged slot teacher
-``leave``                 drives one robot out of sensing range of a formation's boundary
-``formation``             the shared policy: every robot runs it (MaskedPPO over slots)
-========================  ===================================================================
+==========================  =================================================================
+name                        what the model does (observation: the nearest objects of the
+                            robot's own scan)
+==========================  =================================================================
+``join_near``               drives one robot into a formation it already senses (PPO)
+``join_near_dagger``        the same, cloned (DAgger) from the privileged slot teacher: half
+                            the controller's disturbance of the incumbents
+``join_far``                finds a formation from 2-5 m away, out of range, and joins it
+``join_far_dagger``         the same, cloned (DAgger) from the privileged slot teacher
+``leave``                   drives one robot out of sensing range of a formation's boundary
+``leave_interior_dagger``   slips out of a formation's interior between two neighbours,
+                            cloned (DAgger) from the privileged gap teacher (12 objects)
+``formation``               the shared policy: every robot runs it (MaskedPPO over slots)
+``formation_residual``      every robot: the thesis controller plus a learned correction
+==========================  =================================================================
 
 :data:`MODELS` maps each name to its ``model.zip``; :mod:`formation_env.policies` finds it
 through the ``formation_env.pretrained`` entry point of this package, so a spec
@@ -38,5 +41,14 @@ MODEL_DIR = Path(__file__).resolve().parent / "_models"
 #: ``{name: model.zip}`` of every shipped model.
 MODELS: dict[str, Path] = {
     name: MODEL_DIR / name / "model.zip"
-    for name in ("join_near", "join_near_dagger", "join_far", "join_far_dagger", "leave", "formation")
+    for name in (
+        "join_near",
+        "join_near_dagger",
+        "join_far",
+        "join_far_dagger",
+        "leave",
+        "leave_interior_dagger",
+        "formation",
+        "formation_residual",
+    )
 }

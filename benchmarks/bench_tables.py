@@ -1,7 +1,7 @@
-"""The three tables of ``docs/benchmark.md`` ("The current table"), from a sweep's ``summary.csv``.
+"""The four tables of ``docs/benchmark.md`` ("The current table"), from a sweep's ``summary.csv``.
 
 ``python -m benchmarks.bench_tables results/bench/summary.csv`` prints them (success %, steady
-RMS, peak displacement during events); ``--write docs/benchmark.md`` replaces the section
+RMS, peak displacement during events, re-settling time after events); ``--write docs/benchmark.md`` replaces the section
 between the ``<!-- tables: begin -->`` and ``<!-- tables: end -->`` markers of that page, so the
 page's numbers are the committed sweep's (``tests/test_docs.py`` checks they agree).
 """
@@ -22,8 +22,11 @@ COLUMNS = {
     "thesis-estimator": "thesis + est.",
     "thesis-estimator:perception=robust": "robust + est.",
     "learned:formation": "learned:formation",
+    "learned:formation_residual": "formation_residual",
     "learned:join_near@learner+thesis": "join_near + thesis",
+    "learned:join_near_dagger@learner+thesis": "join_near_dagger + thesis",
     "learned:join_far@learner+thesis": "join_far + thesis",
+    "learned:join_far_dagger@learner+thesis": "join_far_dagger + thesis",
     "zero": "zero",
     "random": "random",
 }
@@ -44,7 +47,7 @@ def _cell(row: dict[str, str] | None, column: str, percent: bool) -> str:
 
 
 def tables(summary: Path) -> str:
-    """The Markdown of the three tables."""
+    """The Markdown of the four tables."""
     with open(summary, encoding="utf-8", newline="") as handle:
         rows = list(csv.DictReader(handle))
     by = {(r["policy"], r["scenario"]): r for r in rows}
@@ -66,6 +69,12 @@ def tables(summary: Path) -> str:
             "peak_displacement_mean",
             False,
             [s for s in scenarios if _cell(by.get(("thesis", s)), "peak_displacement_mean", False) != "–"],
+        ),
+        (
+            "**re-settling time after an event (s)**, event scenarios only",
+            "resettling_time_mean",
+            False,
+            [s for s in scenarios if _cell(by.get(("thesis", s)), "resettling_time_mean", False) != "–"],
         ),
     ]
     for title, column, percent, names in specs:

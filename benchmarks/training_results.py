@@ -51,22 +51,26 @@ def method_of(report: dict[str, Any]) -> str:
 
 
 def paired_lines(report: dict[str, Any]) -> list[str]:
-    """The learned policy against the thesis controller, episode by episode (module docstring);
-    none without both drivers' episodes."""
+    """The learned policy against each scripted comparison (the thesis controller, the scripted
+    exit), episode by episode (module docstring); none without both drivers' episodes."""
     episodes = report.get("episodes", {})
-    mine, theirs = episodes.get("learned"), episodes.get("thesis")
-    if not mine or not theirs or [e["seed"] for e in mine] != [e["seed"] for e in theirs]:
-        return []
-    d = paired_difference(
-        [e["peak_displacement"] for e in mine], [e["peak_displacement"] for e in theirs], seed=0
-    )
-    wins, losses, p = mcnemar_exact([e["success"] for e in mine], [e["success"] for e in theirs])
-    return [
-        f"Paired with the thesis controller on the same {d.n} episodes: peak incumbent displacement "
-        f"{d.mean:+.4f} m per episode (95 % CI {d.low:+.4f} to {d.high:+.4f} m; Wilcoxon p = {d.p_value:.2g}); "
-        f"success won {wins}, lost {losses} (McNemar p = {p:.2g}).",
-        "",
-    ]
+    mine = episodes.get("learned")
+    lines = []
+    for name in ("thesis", "scripted-exit"):
+        theirs = episodes.get(name)
+        if not mine or not theirs or [e["seed"] for e in mine] != [e["seed"] for e in theirs]:
+            continue
+        d = paired_difference(
+            [e["peak_displacement"] for e in mine], [e["peak_displacement"] for e in theirs], seed=0
+        )
+        wins, losses, p = mcnemar_exact([e["success"] for e in mine], [e["success"] for e in theirs])
+        lines += [
+            f"Paired with the {LABELS[name]} on the same {d.n} episodes: peak incumbent displacement "
+            f"{d.mean:+.4f} m per episode (95 % CI {d.low:+.4f} to {d.high:+.4f} m; Wilcoxon p = {d.p_value:.2g}); "
+            f"success won {wins}, lost {losses} (McNemar p = {p:.2g}).",
+            "",
+        ]
+    return lines
 
 
 def _copy_atomic(source: Path, target: Path) -> None:
@@ -85,7 +89,7 @@ def summary_table(report: dict[str, Any], run: str | None = None) -> str:
     seeds = report["test_seeds"]
     title = report["task"] if run in (None, report["task"]) else f"{run} (task {report['task']})"
     lines = [
-        f"### {title}: {report['algorithm'].upper()}, {report['total_timesteps']:,} steps; "
+        f"### {title}: {method_of(report)}, {report['total_timesteps']:,} steps; "
         f"test seeds {seeds[0]}–{seeds[1] - 1}",
         "",
         f"`{report.get('command', '')}`",

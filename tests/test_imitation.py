@@ -444,11 +444,11 @@ def test_a_residual_learner_needs_one_world_per_env():
 
 
 def test_the_committed_residual_run_acts_as_controller_plus_its_correction():
-    """results/train/experiments/formation_residual/model.zip: every command is the thesis
+    """results/train/formation_residual/model.zip: every command is the thesis
     controller's plus the network's correction times the manifest's 0.05 m/s scale."""
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "results/train/experiments/formation_residual/model.zip"
+    path = Path(__file__).resolve().parents[1] / "results/train/formation_residual/model.zip"
     env = parallel_env("thesis/basic_4")
     policy, thesis = SB3Policy(path, env), make_policy("thesis", env)
     assert policy.residual == "thesis" and policy.max_speed == 0.05

@@ -286,10 +286,11 @@ class SB3Backend:
         if until <= self.step:
             return
         if self.dagger is not None and not self.dagger.done:
-            start = time.perf_counter()
+            start, env_before = time.perf_counter(), self.venv.seconds
             while not self.dagger.done and self.step < until and not flag.is_set():
                 self.dagger.run_round()
-            self.split["update"] += time.perf_counter() - start
+            # the rounds' own env steps are the env's share, the rest (labels, policy, fit) update's
+            self.split["update"] += time.perf_counter() - start - (self.venv.seconds - env_before)
             self.split["env"] = self.venv.seconds
             return
         warmup_end = self.imitation_steps + int(getattr(self.config, "critic_warmup", 0))
