@@ -125,7 +125,9 @@ def test_readme_learner_rows_are_the_committed_results() -> None:
     that task."""
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     summary = (ROOT / "results" / "train" / "summary.md").read_text(encoding="utf-8")
-    rows = [row for row in _table_rows(readme) if row[0] in ("join_near", "join_far", "leave", "leave_interior")]
+    rows = [
+        row for row in _table_rows(readme) if row[0] in ("join_near", "join_far", "leave", "leave_interior")
+    ]
     assert len(rows) >= 11
     for task, driver, *cells in rows:
         committed = [

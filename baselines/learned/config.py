@@ -203,16 +203,23 @@ class ImitationConfig(StrictModel):
     The rows count as training steps: PPO follows for ``total_timesteps`` minus them.
 
     ``teacher``: ``thesis``, the gradient controller on the robot's own scan (every task);
-    ``slot``, the privileged slot teacher of the join tasks; ``gap``, the privileged gap
-    teacher of the leave tasks (:mod:`formation_env.scenario.tasks.teacher`: they read true
-    positions; the student still sees only its scan).
+    ``gradient`` (task ``formation``), the thesis's gradient law on the robot's own nearest
+    objects without the controller's dead-zone memory
+    (:class:`~baselines.learned.imitation.GradientLawLabeller`: a function of what the robot
+    observes, which the thesis controller's commands are not); ``slot``, the privileged slot
+    teacher of the join tasks; ``gap``, the privileged gap teacher of the leave tasks
+    (:mod:`formation_env.scenario.tasks.teacher`: they read true positions; the student
+    still sees only its scan).
     """
 
-    teacher: Literal["thesis", "slot", "gap"] = Field(
-        "thesis", description="thesis (the controller on the scan) | slot (joins) | gap (leaves); privileged"
+    teacher: Literal["thesis", "gradient", "slot", "gap"] = Field(
+        "thesis",
+        description="thesis (the controller on the scan) | gradient (its law, memoryless) | slot (joins) | gap (leaves)",
     )
     gain: Float | None = Field(
-        None, gt=0, description="the slot / gap teacher's gain, 1/s (null: the teacher's default, 5 / 8)"
+        None,
+        gt=0,
+        description="the gradient / slot / gap teacher's gain, 1/s (null: the teacher's default, 0.5 / 5 / 8)",
     )
     speed: Float | None = Field(None, gt=0, description="the gap teacher's exit speed, m/s (null: 0.55)")
 
@@ -238,7 +245,9 @@ class ActionConfig(StrictModel):
     formation, so a policy that must be precise to the centimetre does better with a scale of
     the controller's command range than with the robot's top speed. ``residual: thesis`` adds
     the thesis controller's command to the scaled action (a learned correction; its output
-    layer starts at zero, so the untrained policy is the controller exactly).
+    layer starts at zero, so the untrained policy is the controller exactly). ``dead_zone``
+    (m/s, task ``formation``) then sends every command component below it as 0
+    (:mod:`baselines.learned.dead_zone`; the manifest records it).
     """
 
     scale: Float | None = Field(
@@ -246,6 +255,11 @@ class ActionConfig(StrictModel):
     )
     residual: Literal["none", "thesis"] = Field(
         "none", description="thesis: the policy's action is added to the thesis controller's command"
+    )
+    dead_zone: Float = Field(
+        0.0,
+        ge=0,
+        description="task formation: command components below this speed (m/s) are sent as 0 (0: off)",
     )
 
 
@@ -360,6 +374,10 @@ class LearnerTrainConfig(TrainBase):
     @model_validator(mode="after")
     def _check_worlds(self) -> LearnerTrainConfig:
         problems = self.phase_problems()
+        if self.imitation is not None and self.imitation.teacher == "gradient":
+            problems.append(("imitation.teacher", "gradient teaches the shared policy (task formation)"))
+        if self.action.dead_zone:
+            problems.append(("action.dead_zone", "a dead zone is for task formation's shared policy"))
         if self.imitation is not None and self.num_worlds > 1:
             problems.append(
                 ("imitation", "DAgger asks each env its teacher; set num_worlds: 1 (n_envs may grow)")
@@ -415,7 +433,7 @@ class FormationTrainConfig(TrainBase):
     @model_validator(mode="after")
     def _check_phases(self) -> FormationTrainConfig:
         problems = self.phase_problems()
-        if self.imitation is not None and self.imitation.teacher != "thesis":
+        if self.imitation is not None and self.imitation.teacher in ("slot", "gap"):
             problems.append(
                 (
                     "imitation.teacher",

@@ -38,6 +38,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
 from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, TrainConfig, training_seed
+from baselines.learned.dead_zone import apply_dead_zone
 from baselines.learned.evaluation import row_encoder
 from baselines.learned.residual import ResidualLearner
 from baselines.thesis import ThesisController
@@ -134,15 +135,22 @@ class EncodedRows(VecEnvWrapper):
 
     With a ``controller`` (a thesis controller with ``act_batch``) every row's command is the
     controller's on the row's current scan plus the scaled action (a residual policy); the
-    controller's slots follow the rows' owners and the worlds' restarts. :attr:`scans` holds
+    controller's slots follow the rows' owners and the worlds' restarts; with a ``dead_zone``
+    (m/s) the commands then pass :func:`~baselines.learned.dead_zone.apply_dead_zone`. :attr:`scans` holds
     the raw scans of the last returned observation, ``(M * K, rays)`` m, for a labeller.
     """
 
     def __init__(
-        self, venv: SB3VecEnv, encoder: ObservationHistory, scale: float | None = None, controller: Any = None
+        self,
+        venv: SB3VecEnv,
+        encoder: ObservationHistory,
+        scale: float | None = None,
+        controller: Any = None,
+        dead_zone: float = 0.0,
     ) -> None:
         cfg = venv.vector.config
         self.encoder = encoder
+        self.dead_zone = float(dead_zone)
         self.max_speed = float(cfg.robot.max_speed if scale is None else scale)
         self.controller = controller
         obs_space = _row_space(cfg, encoder)
@@ -182,7 +190,7 @@ class EncodedRows(VecEnvWrapper):
         commands = np.clip(np.asarray(actions, np.float32), -1.0, 1.0) * np.float32(self.max_speed)
         if self.controller is not None:
             commands = commands + self.base_commands()
-        self.venv.step_async(commands.astype(np.float32))
+        self.venv.step_async(apply_dead_zone(commands.astype(np.float32), self.dead_zone))
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
@@ -204,7 +212,13 @@ def make_rows_env(config: FormationTrainConfig, scenario: Any, start_step: int =
     seed = training_seed(config.seed, 0, start_step) % 2**32
     venv = SB3VecEnv(scenario, num_worlds=config.num_worlds, seed=seed, num_threads=1)
     controller = thesis_controller(scenario) if config.action.residual == "thesis" else None
-    encoded = EncodedRows(venv, row_encoder(scenario, config), config.action_scale(scenario), controller)
+    encoded = EncodedRows(
+        venv,
+        row_encoder(scenario, config),
+        config.action_scale(scenario),
+        controller,
+        config.action.dead_zone,
+    )
     return TimedVecEnv(encoded)
 
 

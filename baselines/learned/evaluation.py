@@ -26,6 +26,8 @@ import numpy as np
 
 from baselines.learned.config import scenario_source
 from baselines.learned.curve import curve_row, plot_learning_curve
+from baselines.learned.dead_zone import apply_dead_zone
+from baselines.learned.imitation import gradient_law_parameters, objects_gradient_law
 from baselines.learned.residual import ResidualDriver
 from formation_env import parallel_env
 from formation_env.analysis.metrics import compute_metrics
@@ -33,7 +35,7 @@ from formation_env.experiments.learner_eval import TeacherDriver, comparison_dri
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy
 from formation_env.wrappers import SingleAgentEnv
-from formation_env.wrappers.observation import ObservationHistory
+from formation_env.wrappers.observation import ObservationHistory, encode_frames
 
 __all__ = ["LEARNED", "FormationEvaluator", "LearnerEvaluator", "Predict", "json_ready"]
 
@@ -154,13 +156,14 @@ def row_encoder(scenario: Any, config: Any) -> ObservationHistory:
 class RowsPolicy:
     """A ``predict`` function as a multi-agent policy: every robot's scan encoded as in
     training (one frame), actions times the config's action scale (m/s), plus the thesis
-    controller's command for a residual config."""
+    controller's command for a residual config, through the config's ``action.dead_zone``."""
 
     def __init__(self, predict: Predict, env: Any, config: Any) -> None:
         self.predict = predict
         self.max_speed = float(config.action_scale(env.config))
         self.encoder = row_encoder(env.config, config)
         self.controller = make_policy("thesis", env) if config.action.residual == "thesis" else None
+        self.dead_zone = float(config.action.dead_zone)
 
     def reset(self, seed: int | None = None) -> None:
         """Feed-forward, but a residual's controller starts afresh."""
@@ -176,7 +179,33 @@ class RowsPolicy:
         if self.controller is not None:
             base = self.controller.act(observations)
             actions = actions + np.stack([base[a] for a in names])
-        return dict(zip(names, actions.astype(np.float32), strict=True))
+        actions = apply_dead_zone(actions.astype(np.float32), self.dead_zone)
+        return dict(zip(names, actions, strict=True))
+
+
+class GradientLawPolicy:
+    """The gradient teacher of a formation config as a policy: every robot's scan encoded as
+    ``objects_range``, :func:`~baselines.learned.imitation.objects_gradient_law`, then the
+    config's ``action.dead_zone`` (m/s). Memoryless; a comparison, not a trained model."""
+
+    def __init__(self, env: Any, config: Any) -> None:
+        self.law = gradient_law_parameters(config, env.config)
+        self.objects = int(config.observation.objects)
+        self.no_return = float(env.config.lidar.no_return)
+        self.dead_zone = float(config.action.dead_zone)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Stateless."""
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if not observations:
+            return {}
+        names = list(observations)
+        frames = encode_frames(
+            np.stack([observations[a] for a in names]), "objects_range", self.objects, self.no_return
+        )
+        commands = objects_gradient_law(frames.reshape(len(names), self.objects, 4), **self.law)
+        return dict(zip(names, apply_dead_zone(commands, self.dead_zone), strict=True))
 
 
 def _episode_summary(metrics: dict[str, Any]) -> dict[str, Any]:
@@ -254,12 +283,16 @@ class FormationEvaluator:
         return row, line
 
     def test(self, predict: Predict) -> dict[str, Any]:
-        """``{"results": {learned|thesis: {"churn": ..., scenario: ...}}}`` on the test seeds."""
+        """``{"results": {learned|thesis|gradient-teacher: {"churn": ..., scenario: ...}}}`` on the
+        test seeds (``gradient-teacher``: a run cloned from it)."""
         ev = self.config.evaluation
         factories = {
             LEARNED: lambda env: RowsPolicy(predict, env, self.config),
             "thesis": lambda env: make_policy("thesis", env),
         }
+        spec = self.config.imitation
+        if spec is not None and spec.teacher == "gradient":
+            factories["gradient-teacher"] = lambda env: GradientLawPolicy(env, self.config)
         results: dict[str, Any] = {}
         for name, factory in factories.items():
             churn = self._episodes(factory, ev.churn, range(*ev.test_seeds))

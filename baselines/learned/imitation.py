@@ -4,13 +4,14 @@ trained model.
 Why a module of our own: the ``imitation`` package (1.0.1) pins gymnasium ~0.29 and
 stable-baselines3 ~2.2, older than this project's; what is needed here is small enough to
 own, and the labellers are this project's: the thesis controller, which already acts on every
-(world, slot) of the training worlds in one compiled call, and the privileged slot teacher of
-the join tasks (:mod:`formation_env.scenario.tasks.teacher`).
+(world, slot) of the training worlds in one compiled call, its gradient law without the
+dead-zone memory (:class:`GradientLawLabeller`), and the privileged slot and gap teachers of
+the learner tasks (:mod:`formation_env.scenario.tasks.teacher`).
 
 :class:`Dagger` runs the ``imitation`` section of a train config
 (:class:`~baselines.learned.config.ImitationConfig`) on the training env itself (task
 ``formation``: :class:`~baselines.learned.envs.EncodedRows` under ``VecNormalize``, labelled by
-:class:`RowsLabeller`; a learner task: its vector env of
+:class:`RowsLabeller` or :class:`GradientLawLabeller`; a learner task: its vector env of
 :class:`~formation_env.wrappers.SingleAgentEnv`, labelled by :class:`EnvLabeller`):
 
 1. round ``r`` steps the envs until ``samples_per_round`` rows that held a robot were seen;
@@ -50,14 +51,19 @@ import torch
 from baselines.learned.manifest import NORMALIZER_MEMBER, WEIGHTS_MEMBER
 from baselines.learned.model_io import ModelLoadError, _read_weights, load_model
 from baselines.learned.normalizer import ObservationNormalizer
+from formation_env.wrappers.observation import encode_frames
 
 __all__ = [
     "Dagger",
     "EnvLabeller",
+    "GradientLawLabeller",
     "RowsLabeller",
     "actor_parameters",
     "freeze_actor",
+    "gradient_labeller",
+    "gradient_law_parameters",
     "mean_actions",
+    "objects_gradient_law",
     "warm_start",
 ]
 
@@ -145,6 +151,102 @@ class RowsLabeller:
         commands = self.rows.commands_of(self.expert)
         labels = np.clip(commands / np.float32(self.scale), -1.0, 1.0).astype(np.float32)
         return labels, self.rows.venv.active.copy()
+
+
+def objects_gradient_law(
+    objects: np.ndarray, distance: float, gain: float, cutoff: float, v_max: float
+) -> np.ndarray:
+    """The thesis's gradient law on encoded objects, memoryless (no dead zone).
+
+    ``u = gain * sum_k (r_k - distance) * (x_k, y_k) / r_k`` over the present objects with
+    ``r_k < cutoff``, then saturated to a norm of at most ``v_max``.
+
+    Args:
+        objects: ``(B, K, 4)`` rows of the ``objects_range`` encoding: ``present`` (0/1),
+            ``x``, ``y`` (robot frame, m) and ``r`` (range, m) of each object.
+        distance: the desired reading ``d``, m.
+        gain: ``c``, 1/s.
+        cutoff: objects at or beyond this range are not neighbours, m.
+        v_max: saturation, m/s.
+
+    Returns:
+        ``(B, 2)`` float32 commands, m/s, robot frame.
+    """
+    present, x, y, r = (objects[..., i].astype(np.float64) for i in range(4))
+    weight = present * (r < cutoff)
+    unit = 1.0 / np.maximum(r, 1e-9)
+    error = weight * (r - distance) * unit
+    u = gain * np.stack([(error * x).sum(-1), (error * y).sum(-1)], -1)
+    norm = np.hypot(u[:, 0], u[:, 1])[:, None]
+    u = np.where(norm > v_max, u * (v_max / np.maximum(norm, 1e-12)), u)
+    return u.astype(np.float32)
+
+
+class GradientLawLabeller:
+    """Labels of task ``formation`` from :func:`objects_gradient_law` on every row's scan,
+    encoded as ``objects_range`` (``objects`` nearest), in normalised units (``u / scale``,
+    clipped to ``[-1, 1]``); the active mask is the rows that hold a robot.
+
+    Unlike the thesis controller's commands, these are a function of what the robot observes:
+    the controller's anti-shake rule also reads the robot's last two commands, which the shared
+    policy does not observe (``docs/starting-right.md``). Pair it with ``action.dead_zone``
+    for the dead zone itself.
+
+    Args:
+        rows: the :class:`~baselines.learned.envs.EncodedRows` of the training env.
+        scale: m/s of a normalised action of 1.
+        distance, gain, cutoff, v_max: the law's ``d`` (m), ``c`` (1/s), range cutoff (m) and
+            saturation (m/s).
+        objects: nearest objects the law sees.
+    """
+
+    def __init__(
+        self, rows: Any, scale: float, distance: float, gain: float, cutoff: float, v_max: float, objects: int
+    ) -> None:
+        self.rows, self.scale = rows, float(scale)
+        self.law = {
+            "distance": float(distance),
+            "gain": float(gain),
+            "cutoff": float(cutoff),
+            "v_max": float(v_max),
+        }
+        self.objects = int(objects)
+
+    def commands(self, scans: np.ndarray) -> np.ndarray:
+        """``(n, rays)`` scans (m) -> ``(n, 2)`` float32 commands, m/s (zeros for idle rows)."""
+        frames = encode_frames(scans, "objects_range", self.objects, self.rows.encoder.no_return)
+        return objects_gradient_law(frames.reshape(len(scans), self.objects, 4), **self.law)
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(labels (B, 2) float32, active (B,) bool)`` of the rows as they stand."""
+        labels = np.clip(self.commands(self.rows.scans) / np.float32(self.scale), -1.0, 1.0)
+        return labels.astype(np.float32), self.rows.venv.active.copy()
+
+
+#: The thesis controller's gain (1/s) and saturation (m/s), the gradient teacher's defaults.
+GRADIENT_GAIN, GRADIENT_V_MAX = 0.5, 0.2
+
+
+def gradient_law_parameters(config: Any, scenario: Any) -> dict[str, float]:
+    """The law of ``config``'s gradient teacher on ``scenario``: ``distance`` (the formation's
+    ``d``, m), ``gain`` (``imitation.gain`` or 0.5 1/s), ``cutoff`` (``neighbor_range``, m),
+    ``v_max`` (0.2 m/s)."""
+    gain = config.imitation.gain if config.imitation is not None and config.imitation.gain else GRADIENT_GAIN
+    return {
+        "distance": float(scenario.formation.distance),
+        "gain": float(gain),
+        "cutoff": float(scenario.formation.neighbor_range),
+        "v_max": GRADIENT_V_MAX,
+    }
+
+
+def gradient_labeller(rows: Any, config: Any, scenario: Any) -> GradientLawLabeller:
+    """The :class:`GradientLawLabeller` of a formation config (:func:`gradient_law_parameters`,
+    ``observation.objects`` nearest objects)."""
+    return GradientLawLabeller(
+        rows, config.action_scale(scenario), **gradient_law_parameters(config, scenario),
+        objects=config.observation.objects,
+    )  # fmt: skip
 
 
 class EnvLabeller:

@@ -8,7 +8,7 @@ anything from the archive (:mod:`baselines.learned.model_io`)::
      "observation": {"rays": int, "history": int, "last_action": bool,
                      "encoding": "scan" | "objects" | "objects_range", "objects": int, "no_return": float,
                      "size": int, "low": float, "high": float},
-     "action": {"size": 2, "max_speed": float, "scale": float, "residual": "thesis"},
+     "action": {"size": 2, "max_speed": float, "scale": float, "residual": "thesis", "dead_zone": float},
      "network": {"net_arch": [int, ...] | {"pi": [...], "vf" | "qf": [...]},
                  "activation": "tanh" | "relu"},
      "task": str, "learner": str, "normalizer": bool}
@@ -32,7 +32,8 @@ field              meaning
                    (m/s) gives the command; with ``scale`` (optional, m/s) times
                    ``scale`` instead, whatever the robot's top speed; with ``residual``
                    (optional, ``thesis``) that command is added to the thesis
-                   controller's (a learned correction)
+                   controller's (a learned correction); with ``dead_zone`` (optional,
+                   m/s) components below it are then sent as 0
 ``network``        SB3's ``net_arch`` and the activation function of the hidden layers
 ``task``           name of the learner task the model was trained on
 ``learner``        agent id of the learner in that task
@@ -270,6 +271,11 @@ def check_manifest(manifest: Any) -> dict[str, Any]:
         if not scale > 0:
             raise ManifestError("action.scale", f"expected a speed > 0 m/s, got {scale}")
         out["action"]["scale"] = scale
+    if "dead_zone" in action:
+        dead_zone = _float(action, "dead_zone", "action.")
+        if not dead_zone >= 0:
+            raise ManifestError("action.dead_zone", f"expected a speed >= 0 m/s, got {dead_zone}")
+        out["action"]["dead_zone"] = dead_zone
     if "residual" in action and action["residual"] not in RESIDUALS:
         raise ManifestError(
             "action.residual", f"expected one of {', '.join(RESIDUALS)}, got {action['residual']!r}"

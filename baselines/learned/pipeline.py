@@ -260,6 +260,8 @@ def manifest_of(config: TrainConfig, target: Any, timesteps: int) -> dict[str, A
             action["scale"] = float(config.action.scale)
         if config.action.residual != "none":
             action["residual"] = config.action.residual
+        if config.action.dead_zone:
+            action["dead_zone"] = float(config.action.dead_zone)
         return {**common, "observation": layout, "action": action,
                 "task": "formation", "learner": "all", "slots": len(target.possible_agents())}  # fmt: skip
     env = SingleAgentEnv(target)  # spaces and layout only: no world is built

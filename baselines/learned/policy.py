@@ -19,7 +19,9 @@ limit; the env clips to its bound anyway), else the manifest's ``action.max_spee
 whose manifest has ``action.scale`` was trained with that fixed scale (m/s per unit) and acts
 with it on any robot. A **residual** model (``action.residual: thesis``) is a correction: its
 scaled action is added to the command of a thesis controller built for the same env (and
-reset with the policy), so an untrained residual model acts as the controller exactly.
+reset with the policy), so an untrained residual model acts as the controller exactly. A model
+whose manifest has ``action.dead_zone`` (m/s) sends command components below it as 0
+(:mod:`baselines.learned.dead_zone`).
 
 The registry entry ``learned`` (``sb3_factory``) is what
 :func:`formation_env.policies.make_policy` calls for a model path: ``make_policy("runs/x/model.zip",
@@ -38,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from baselines.base import PerAgentPolicy
+from baselines.learned.dead_zone import apply_dead_zone
 from baselines.learned.model_io import LoadedModel, ModelLoadError, load_model
 from baselines.thesis import ThesisController
 from formation_env.wrappers.observation import ObservationHistory, encode_frames
@@ -91,6 +94,7 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         self.max_speed = self.model.max_speed
         self.fixed_scale = action.get("scale")
         self.residual = action.get("residual")
+        self.dead_zone = float(action.get("dead_zone", 0.0))
         self.controller: Any = None
         if self.residual is not None:
             if env is None:
@@ -179,7 +183,7 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
             command = action.astype(np.float64) * self.max_speed
             if base is not None:
                 command = command + base[agent_id]
-            actions[agent_id] = command.astype(np.float32)
+            actions[agent_id] = apply_dead_zone(command.astype(np.float32), self.dead_zone)
         return actions
 
     def act_agent(self, agent_id: str, observation: np.ndarray, state: LearnedAgentState) -> np.ndarray:
@@ -191,7 +195,9 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         vector = self._observe(state, observation)
         action = self.model.predict(vector[None])[0]
         state.last_action = action.copy()
-        return (action.astype(np.float64) * self.max_speed).astype(np.float32)
+        return apply_dead_zone(
+            (action.astype(np.float64) * self.max_speed).astype(np.float32), self.dead_zone
+        )
 
 
 def sb3_factory(env: Any, path: str | Path, **options: Any) -> SB3Policy:

@@ -58,7 +58,14 @@ from baselines.learned.envs import (
     probe_spaces,
     thesis_controller,
 )
-from baselines.learned.imitation import Dagger, EnvLabeller, RowsLabeller, freeze_actor, warm_start
+from baselines.learned.imitation import (
+    Dagger,
+    EnvLabeller,
+    RowsLabeller,
+    freeze_actor,
+    gradient_labeller,
+    warm_start,
+)
 from baselines.learned.model_io import save_model
 from baselines.learned.signals import StopFlag
 from formation_env.util.atomic import atomic_path
@@ -235,10 +242,10 @@ class SB3Backend:
         if spec is None:
             return
         done = int(checkpoint.state.get("imitation_rounds", 0)) if checkpoint is not None else 0
-        if config.kind == "formation":
-            labeller: Any = RowsLabeller(
-                self.venv.venv, thesis_controller(target), config.action_scale(target)
-            )
+        if config.kind == "formation" and spec.teacher == "gradient":
+            labeller: Any = gradient_labeller(self.venv.venv, config, target)
+        elif config.kind == "formation":
+            labeller = RowsLabeller(self.venv.venv, thesis_controller(target), config.action_scale(target))
         else:
             labeller = EnvLabeller(self.venv.venv, spec.teacher, spec.gain, spec.speed)
         self.dagger = Dagger(self.model, self.normalizer or self.venv, labeller, spec, seed, done)
