@@ -17,9 +17,10 @@ import math
 from pathlib import Path
 from typing import Any
 
+from formation_env.experiments.benchmark.stats import paired_difference
 from formation_env.util.atomic import write_bytes_atomic, write_text_atomic
 
-__all__ = ["collect", "summary"]
+__all__ = ["collect", "paired_lines", "summary"]
 
 FILES = ("eval.json", "config.yaml", "learning_curve.csv", "model.zip")
 
@@ -30,12 +31,47 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
+def _method(report: dict[str, Any]) -> str:
+    imitation = int(report.get("imitation_steps", 0) or 0)
+    if not imitation:
+        return "MaskedPPO"
+    return "DAgger" if report["timesteps"] <= imitation else "DAgger + MaskedPPO"
+
+
+def paired_lines(results: dict[str, Any]) -> list[str]:
+    """Each driver against the thesis controller on the same churn episodes: the mean per-episode
+    difference of the steady RMS (95 % Student-t interval, Wilcoxon signed-rank p) and of the
+    events re-settled."""
+    reference = results.get("thesis", {}).get("churn", {}).get("episodes")
+    lines = []
+    for name, per in results.items():
+        mine = per["churn"].get("episodes")
+        if (
+            name == "thesis"
+            or not mine
+            or not reference
+            or [e["seed"] for e in mine] != [e["seed"] for e in reference]
+        ):
+            continue
+        rms = paired_difference([e["steady_rms"] for e in mine], [e["steady_rms"] for e in reference], seed=0)
+        settled = paired_difference(
+            [e["resettled"] for e in mine], [e["resettled"] for e in reference], seed=0
+        )
+        lines.append(
+            f"Paired with the thesis controller on the same {rms.n} churn episodes, {name}: steady RMS "
+            f"{rms.mean:+.4f} m per episode (95 % CI {rms.low:+.4f} to {rms.high:+.4f} m; Wilcoxon p = {rms.p_value:.2g}); "
+            f"events re-settled {settled.mean:+.2f} per episode ({settled.low:+.2f} to {settled.high:+.2f}; p = {settled.p_value:.2g})."
+        )
+        lines.append("")
+    return lines
+
+
 def summary(report: dict[str, Any], run: str) -> str:
     """The Markdown tables of one formation run's ``eval.json``."""
     results = report["results"]
     lo, hi = report["test_seeds"]
     lines = [
-        f"### {run}: MaskedPPO, {report['timesteps']:,} rows; held-out churn seeds {lo}–{hi - 1}",
+        f"### {run}: {_method(report)}, {report['timesteps']:,} rows; held-out churn seeds {lo}–{hi - 1}",
         "",
         f"`{report['command']}`",
         "",
@@ -51,6 +87,9 @@ def summary(report: dict[str, Any], run: str) -> str:
             f"{s['resettled']}/{s['events']} | {_fmt(s['resettling_time_median'], 1)} |"
         )
     scenarios = [k for k in next(iter(results.values())) if k != "churn"]
+    lines += ["", *paired_lines(results)]
+    if lines[-1] == "":
+        lines.pop()
     lines += [
         "",
         "| thesis scenario | policy | settling time, s | steady RMS, m | final max abs error, m | collision steps "

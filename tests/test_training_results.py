@@ -72,3 +72,57 @@ def test_unfinished_run_is_refused(tmp_path: Path, capsys) -> None:
     assert info.value.code == 2
     assert "no eval.json" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def _episodes(steady: list[float], resettled: list[int]) -> list[dict]:
+    return [
+        {"seed": 20000 + k, "steady_rms": s, "resettled": r}
+        for k, (s, r) in enumerate(zip(steady, resettled, strict=True))
+    ]
+
+
+def test_formation_runs_are_paired_with_the_controller_episode_by_episode() -> None:
+    from benchmarks.formation_results import paired_lines
+
+    results = {
+        "learned": {"churn": {"episodes": _episodes([0.02, 0.03, 0.04], [5, 6, 7])}},
+        "thesis": {"churn": {"episodes": _episodes([0.01, 0.01, 0.01], [6, 6, 6])}},
+    }
+    (line, blank) = paired_lines(results)
+    assert blank == ""
+    assert "same 3 churn episodes, learned: steady RMS +0.0200 m per episode" in line
+    assert "events re-settled +0.00 per episode" in line
+    # other seeds are not the same episodes: no pairing
+    results["thesis"]["churn"]["episodes"][0]["seed"] = 1
+    assert paired_lines(results) == []
+
+
+def test_the_learned_label_says_how_the_policy_was_made() -> None:
+    from benchmarks.training_results import method_of
+
+    assert method_of({"algorithm": "ppo", "total_timesteps": 10}) == "PPO"
+    assert method_of({"algorithm": "ppo", "total_timesteps": 10, "imitation_steps": 10}) == "DAgger"
+    assert method_of({"algorithm": "ppo", "total_timesteps": 20, "imitation_steps": 10}) == "DAgger + PPO"
+
+
+def test_learner_runs_are_paired_with_each_scripted_comparison() -> None:
+    from benchmarks.training_results import paired_lines
+
+    def episodes(displacement, success):
+        return [
+            {"seed": k, "peak_displacement": d, "success": s}
+            for k, (d, s) in enumerate(zip(displacement, success, strict=True))
+        ]
+
+    report = {
+        "episodes": {
+            "learned": episodes([0.01, 0.02, 0.03, 0.04], [True, True, True, True]),
+            "thesis": episodes([0.03, 0.04, 0.05, 0.06], [False, True, False, True]),
+            "scripted-exit": episodes([0.01, 0.02, 0.03, 0.04], [True, True, True, False]),
+        }
+    }
+    thesis, _, scripted, _ = paired_lines(report)
+    assert "thesis controller on the same 4 episodes: peak incumbent displacement -0.0200 m" in thesis
+    assert "success won 2, lost 0 (McNemar p = 0.5)" in thesis
+    assert "scripted exit on the same 4 episodes: peak incumbent displacement +0.0000 m" in scripted
+    assert "success won 1, lost 0 (McNemar p = 1)" in scripted

@@ -1,5 +1,5 @@
-# Resolved train config of the run in /work/exp/formation_residual (task inline, overrides applied).
-# Train it again: formation-env train --config /work/exp/formation_residual/config.yaml --out DIR
+# Resolved train config of the run in runs/formation_residual (task inline, overrides applied).
+# Train it again: formation-env train --config runs/formation_residual/config.yaml --out DIR
 name: formation_residual
 description: Thesis controller plus a MaskedPPO correction (scale 0.05 m/s, zero-initialised
   output), objects with ranges, critic warm-up 400k rows.
