@@ -20,6 +20,7 @@ name                        what the model does (observation: the nearest object
                             cloned (DAgger) from the privileged gap teacher (12 objects)
 ``formation``               the shared policy: every robot runs it (MaskedPPO over slots)
 ``formation_residual``      every robot: the thesis controller plus a learned correction
+``formation_dagger``        every robot, cloned (DAgger) from the memoryless gradient law
 ==========================  =================================================================
 
 :data:`MODELS` maps each name to its ``model.zip``; :mod:`formation_env.policies` finds it
@@ -50,5 +51,6 @@ MODELS: dict[str, Path] = {
         "leave_interior_dagger",
         "formation",
         "formation_residual",
+        "formation_dagger",
     )
 }

@@ -35,7 +35,8 @@ def _method(report: dict[str, Any]) -> str:
     imitation = int(report.get("imitation_steps", 0) or 0)
     if not imitation:
         return "MaskedPPO"
-    return "DAgger" if report["timesteps"] <= imitation else "DAgger + MaskedPPO"
+    asked = report.get("requested_timesteps") or report["timesteps"]
+    return "DAgger" if asked <= imitation else "DAgger + MaskedPPO"
 
 
 def paired_lines(results: dict[str, Any]) -> list[str]:

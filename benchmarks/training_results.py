@@ -41,13 +41,14 @@ LABELS = {
 
 
 def method_of(report: dict[str, Any]) -> str:
-    """How the learned policy was made: the algorithm, ``DAgger`` (imitation only) or
-    ``DAgger + PPO``."""
+    """How the learned policy was made: the algorithm, ``DAgger`` (a budget of imitation only:
+    its last round may overshoot it by a few rows) or ``DAgger + PPO``."""
     algorithm = str(report.get("algorithm", "")).upper().replace("MASKED_", "Masked")
     imitation = int(report.get("imitation_steps", 0) or 0)
     if not imitation:
         return algorithm
-    return "DAgger" if report.get("total_timesteps", 0) <= imitation else f"DAgger + {algorithm}"
+    asked = report.get("requested_timesteps") or report.get("total_timesteps", 0)
+    return "DAgger" if asked <= imitation else f"DAgger + {algorithm}"
 
 
 def paired_lines(report: dict[str, Any]) -> list[str]:

@@ -140,21 +140,33 @@ def test_readme_learner_rows_are_the_committed_results() -> None:
 
 
 def test_readme_shared_policy_rows_are_the_committed_results() -> None:
+    """The README's shared-policy rows repeat the churn rows of the runs' summary.md files."""
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    summary = (ROOT / "results" / "train" / "formation" / "summary.md").read_text(encoding="utf-8")
     header = "churn episodes (60 s)"
     columns = ("steady RMS edge error, m", "episodes with collisions", "events re-settled")
+    #: README row -> (run folder under results/train, driver row of its summary.md)
+    sources = {
+        "learned": ("formation", "learned"),
+        "learned (DAgger)": ("formation_dagger", "learned"),
+        "thesis": ("formation", "thesis"),
+    }
 
     def table(text: str) -> dict[str, dict[str, str]]:
         rows = _table_rows(text)
         start = next(i for i, row in enumerate(rows) if row[0] == header)
-        names = rows[start]
-        return {row[0]: dict(zip(names, row, strict=True)) for row in rows[start + 1 : start + 3]}
+        names, out = rows[start], {}
+        for row in rows[start + 1 :]:
+            if len(row) != len(names) or row[0] in out:
+                break
+            out[row[0]] = dict(zip(names, row, strict=True))
+        return out
 
-    ours, committed = table(readme), table(summary)
-    assert set(ours) == {"learned", "thesis"}
+    ours = table(readme)
+    assert set(ours) == set(sources)
     for driver, row in ours.items():
-        assert {c: row[c] for c in columns} == {c: committed[driver][c] for c in columns}, driver
+        run, name = sources[driver]
+        committed = table((ROOT / "results" / "train" / run / "summary.md").read_text(encoding="utf-8"))
+        assert {c: row[c] for c in columns} == {c: committed[name][c] for c in columns}, driver
 
 
 _LINK = re.compile(r"\]\(([^)\s]+)\)")

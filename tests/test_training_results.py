@@ -103,6 +103,9 @@ def test_the_learned_label_says_how_the_policy_was_made() -> None:
     assert method_of({"algorithm": "ppo", "total_timesteps": 10}) == "PPO"
     assert method_of({"algorithm": "ppo", "total_timesteps": 10, "imitation_steps": 10}) == "DAgger"
     assert method_of({"algorithm": "ppo", "total_timesteps": 20, "imitation_steps": 10}) == "DAgger + PPO"
+    # the last round overshoots the budget by a few rows: still imitation only
+    overshoot = {"algorithm": "ppo", "total_timesteps": 12, "requested_timesteps": 10, "imitation_steps": 10}
+    assert method_of(overshoot) == "DAgger"
 
 
 def test_learner_runs_are_paired_with_each_scripted_comparison() -> None:
