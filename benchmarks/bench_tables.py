@@ -22,6 +22,7 @@ COLUMNS = {
     "thesis-estimator": "thesis + est.",
     "thesis-estimator:perception=robust": "robust + est.",
     "learned:formation": "learned:formation",
+    "learned:formation_dagger": "formation_dagger",
     "learned:formation_residual": "formation_residual",
     "learned:join_near@learner+thesis": "join_near + thesis",
     "learned:join_near_dagger@learner+thesis": "join_near_dagger + thesis",

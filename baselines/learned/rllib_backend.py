@@ -31,7 +31,7 @@ time-outs                               ``callbacks(on_episode_step=keep_time_ou
                                         (:mod:`formation_env.integrations.rllib`)
 ``normalize``                           refused unless both are off (RLlib sees raw encoded
                                         observations and rewards)
-``imitation``, ``init_from``,          refused: the backend starts from a fresh network and
+``imitation``, ``init_from``,           refused: the backend starts from a fresh network and
 ``critic_warmup``, ``action.residual``  trains the policy's action as it is (``--backend sb3``)
 ======================================  ==============================================================
 
