@@ -23,6 +23,7 @@ COLUMNS = {
     "thesis-estimator:perception=robust": "robust + est.",
     "learned:formation": "learned:formation",
     "learned:formation_dagger": "formation_dagger",
+    "results/train/experiments/formation_dagger_ppo/model.zip": "formation_dagger_ppo",
     "learned:formation_residual": "formation_residual",
     "learned:join_near@learner+thesis": "join_near + thesis",
     "learned:join_near_dagger@learner+thesis": "join_near_dagger + thesis",

@@ -148,6 +148,7 @@ def test_readme_shared_policy_rows_are_the_committed_results() -> None:
     sources = {
         "learned": ("formation", "learned"),
         "learned (DAgger)": ("formation_dagger", "learned"),
+        "learned (DAgger, then PPO)": ("experiments/formation_dagger_ppo", "learned"),
         "thesis": ("formation", "thesis"),
     }
 
