@@ -20,7 +20,7 @@ from typing import Any
 from formation_env.experiments.benchmark.stats import paired_difference
 from formation_env.util.atomic import write_bytes_atomic, write_text_atomic
 
-__all__ = ["collect", "paired_lines", "summary"]
+__all__ = ["collect", "method_of", "paired_lines", "summary"]
 
 FILES = ("eval.json", "config.yaml", "learning_curve.csv", "model.zip")
 
@@ -31,12 +31,16 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
-def _method(report: dict[str, Any]) -> str:
+def method_of(report: dict[str, Any], algorithm: str = "ppo") -> str:
+    """How a run's learned policy was made: its algorithm (``report["algorithm"]``, else
+    ``algorithm``), ``DAgger`` (a budget of imitation only: its last round may overshoot it by a
+    few rows) or ``DAgger + <algorithm>``."""
+    label = str(report.get("algorithm") or algorithm).upper().replace("MASKED_", "Masked")
     imitation = int(report.get("imitation_steps", 0) or 0)
     if not imitation:
-        return "MaskedPPO"
-    asked = report.get("requested_timesteps") or report["timesteps"]
-    return "DAgger" if asked <= imitation else "DAgger + MaskedPPO"
+        return label
+    asked = report.get("requested_timesteps") or report.get("total_timesteps") or report.get("timesteps", 0)
+    return "DAgger" if asked <= imitation else f"DAgger + {label}"
 
 
 def paired_lines(results: dict[str, Any]) -> list[str]:
@@ -72,7 +76,7 @@ def summary(report: dict[str, Any], run: str) -> str:
     results = report["results"]
     lo, hi = report["test_seeds"]
     lines = [
-        f"### {run}: {_method(report)}, {report['timesteps']:,} rows; held-out churn seeds {lo}–{hi - 1}",
+        f"### {run}: {method_of(report, 'masked_ppo')}, {report['timesteps']:,} rows; held-out churn seeds {lo}–{hi - 1}",
         "",
         f"`{report['command']}`",
         "",

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks import formation_results
+from benchmarks.formation_results import method_of
 from formation_env.experiments.benchmark.stats import mcnemar_exact, paired_difference
 from formation_env.util.atomic import write_bytes_atomic, write_text_atomic
 
@@ -38,17 +39,6 @@ LABELS = {
     "slot-teacher": "slot teacher (privileged, not a scan policy)",
     "gap-teacher": "gap teacher (privileged, not a scan policy)",
 }
-
-
-def method_of(report: dict[str, Any]) -> str:
-    """How the learned policy was made: the algorithm, ``DAgger`` (a budget of imitation only:
-    its last round may overshoot it by a few rows) or ``DAgger + PPO``."""
-    algorithm = str(report.get("algorithm", "")).upper().replace("MASKED_", "Masked")
-    imitation = int(report.get("imitation_steps", 0) or 0)
-    if not imitation:
-        return algorithm
-    asked = report.get("requested_timesteps") or report.get("total_timesteps", 0)
-    return "DAgger" if asked <= imitation else f"DAgger + {algorithm}"
 
 
 def paired_lines(report: dict[str, Any]) -> list[str]:

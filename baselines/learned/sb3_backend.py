@@ -68,6 +68,7 @@ from baselines.learned.imitation import (
 )
 from baselines.learned.model_io import save_model
 from baselines.learned.signals import StopFlag
+from formation_env.experiments.learner_eval import TEACHER_DRIVERS
 from formation_env.util.atomic import atomic_path
 
 __all__ = ["SB3Backend"]
@@ -160,7 +161,7 @@ class SB3Backend:
         """What SB3 would refuse, found on a throwaway model on the env's spaces (no world built),
         and a privileged teacher asked for a task of the other kind."""
         spec = getattr(config, "imitation", None)
-        wanted = {"slot": "join", "gap": "leave"}.get(spec.teacher) if spec is not None else None
+        wanted = TEACHER_DRIVERS.get(spec.teacher, (None, None))[1] if spec is not None else None
         if wanted is not None and config.kind == "learner" and target.kind != wanted:
             return [
                 (
