@@ -246,8 +246,11 @@ class ActionConfig(StrictModel):
     the controller's command range than with the robot's top speed. ``residual: thesis`` adds
     the thesis controller's command to the scaled action (a learned correction; its output
     layer starts at zero, so the untrained policy is the controller exactly). ``dead_zone``
-    (m/s, task ``formation``) then sends every command component below it as 0
-    (:mod:`baselines.learned.dead_zone`; the manifest records it).
+    (m/s, task ``formation``) then sends every command component below it as 0;
+    ``dead_zone_memory`` past output commands are summed with the current one before that
+    comparison (0: memoryless; 2: the thesis controller's anti-shake rule), so a robot that
+    moves keeps moving until it is nearly in place (:mod:`baselines.learned.dead_zone`; the
+    manifest records both).
     """
 
     scale: Float | None = Field(
@@ -261,6 +264,18 @@ class ActionConfig(StrictModel):
         ge=0,
         description="task formation: command components below this speed (m/s) are sent as 0 (0: off)",
     )
+    dead_zone_memory: Int = Field(
+        0,
+        ge=0,
+        le=10,
+        description="past output commands summed with the current one before the dead zone (2: the thesis's rule)",
+    )
+
+    @model_validator(mode="after")
+    def _check_memory(self) -> ActionConfig:
+        if self.dead_zone_memory and not self.dead_zone:
+            raise ValueError("dead_zone_memory needs a dead zone: set action.dead_zone (m/s) too")
+        return self
 
 
 class TrainBase(StrictModel):

@@ -38,7 +38,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
 from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, TrainConfig, training_seed
-from baselines.learned.dead_zone import apply_dead_zone
+from baselines.learned.dead_zone import OutputDeadZone
 from baselines.learned.evaluation import row_encoder
 from baselines.learned.residual import ResidualLearner
 from baselines.thesis import ThesisController
@@ -136,7 +136,9 @@ class EncodedRows(VecEnvWrapper):
     With a ``controller`` (a thesis controller with ``act_batch``) every row's command is the
     controller's on the row's current scan plus the scaled action (a residual policy); the
     controller's slots follow the rows' owners and the worlds' restarts; with a ``dead_zone``
-    (m/s) the commands then pass :func:`~baselines.learned.dead_zone.apply_dead_zone`. :attr:`scans` holds
+    (m/s) the commands then pass :class:`~baselines.learned.dead_zone.OutputDeadZone`, whose
+    ``dead_zone_memory`` follows each row's robot (a row's past is forgotten when its owner
+    changes or its world restarts). :attr:`scans` holds
     the raw scans of the last returned observation, ``(M * K, rays)`` m, for a labeller.
     """
 
@@ -147,10 +149,13 @@ class EncodedRows(VecEnvWrapper):
         scale: float | None = None,
         controller: Any = None,
         dead_zone: float = 0.0,
+        dead_zone_memory: int = 0,
     ) -> None:
         cfg = venv.vector.config
         self.encoder = encoder
-        self.dead_zone = float(dead_zone)
+        self.dead_zone = OutputDeadZone(dead_zone, dead_zone_memory)
+        #: Episodes each world has started, (M,): a row's robot is (row, episode, agent id).
+        self.world_episodes = np.zeros(venv.num_worlds, np.int64)
         self.max_speed = float(cfg.robot.max_speed if scale is None else scale)
         self.controller = controller
         obs_space = _row_space(cfg, encoder)
@@ -181,8 +186,18 @@ class EncodedRows(VecEnvWrapper):
             return np.zeros((self.venv.num_envs, 2), np.float32)
         return self.commands_of(self.controller)
 
+    def row_owners(self) -> list[tuple[int, int, int]]:
+        """Each row's robot in the last returned observation: ``(row, world episode, n of
+        nexus_n)``, the keys of the dead zone's memory."""
+        episodes = np.repeat(self.world_episodes, self.venv.num_slots)
+        return list(
+            zip(range(self.venv.num_envs), episodes.tolist(), self.venv.agent_id.tolist(), strict=True)
+        )
+
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
+        self.world_episodes += 1
+        self.dead_zone.reset()
         self.scans = np.asarray(obs, np.float32).copy()
         return self.encode(obs)
 
@@ -190,10 +205,16 @@ class EncodedRows(VecEnvWrapper):
         commands = np.clip(np.asarray(actions, np.float32), -1.0, 1.0) * np.float32(self.max_speed)
         if self.controller is not None:
             commands = commands + self.base_commands()
-        self.venv.step_async(apply_dead_zone(commands.astype(np.float32), self.dead_zone))
+        commands = commands.astype(np.float32)
+        if self.dead_zone.memory:
+            commands = self.dead_zone(self.row_owners(), commands)
+        else:
+            commands = self.dead_zone([], commands)  # memoryless: no owner needed
+        self.venv.step_async(commands)
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
+        self.world_episodes += self.venv.world_reset
         self.scans = np.asarray(obs, np.float32).copy()
         for info in infos:
             if "terminal_observation" in info:
@@ -218,6 +239,7 @@ def make_rows_env(config: FormationTrainConfig, scenario: Any, start_step: int =
         config.action_scale(scenario),
         controller,
         config.action.dead_zone,
+        config.action.dead_zone_memory,
     )
     return TimedVecEnv(encoded)
 

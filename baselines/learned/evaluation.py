@@ -26,7 +26,7 @@ import numpy as np
 
 from baselines.learned.config import scenario_source
 from baselines.learned.curve import curve_row, plot_learning_curve
-from baselines.learned.dead_zone import apply_dead_zone
+from baselines.learned.dead_zone import OutputDeadZone
 from baselines.learned.imitation import gradient_law_parameters, objects_gradient_law
 from baselines.learned.residual import ResidualDriver
 from formation_env import parallel_env
@@ -156,17 +156,19 @@ def row_encoder(scenario: Any, config: Any) -> ObservationHistory:
 class RowsPolicy:
     """A ``predict`` function as a multi-agent policy: every robot's scan encoded as in
     training (one frame), actions times the config's action scale (m/s), plus the thesis
-    controller's command for a residual config, through the config's ``action.dead_zone``."""
+    controller's command for a residual config, through the config's ``action.dead_zone``
+    (with its ``dead_zone_memory``)."""
 
     def __init__(self, predict: Predict, env: Any, config: Any) -> None:
         self.predict = predict
         self.max_speed = float(config.action_scale(env.config))
         self.encoder = row_encoder(env.config, config)
         self.controller = make_policy("thesis", env) if config.action.residual == "thesis" else None
-        self.dead_zone = float(config.action.dead_zone)
+        self.dead_zone = OutputDeadZone(config.action.dead_zone, config.action.dead_zone_memory)
 
     def reset(self, seed: int | None = None) -> None:
-        """Feed-forward, but a residual's controller starts afresh."""
+        """Feed-forward, but the dead zone's memory and a residual's controller start afresh."""
+        self.dead_zone.reset()
         if self.controller is not None:
             self.controller.reset(seed)
 
@@ -179,23 +181,24 @@ class RowsPolicy:
         if self.controller is not None:
             base = self.controller.act(observations)
             actions = actions + np.stack([base[a] for a in names])
-        actions = apply_dead_zone(actions.astype(np.float32), self.dead_zone)
-        return dict(zip(names, actions, strict=True))
+        return dict(zip(names, self.dead_zone(names, actions.astype(np.float32)), strict=True))
 
 
 class GradientLawPolicy:
     """The gradient teacher of a formation config as a policy: every robot's scan encoded as
     ``objects_range``, :func:`~baselines.learned.imitation.objects_gradient_law`, then the
-    config's ``action.dead_zone`` (m/s). Memoryless; a comparison, not a trained model."""
+    config's ``action.dead_zone`` (m/s, with its ``dead_zone_memory``). The law itself is
+    memoryless; a comparison, not a trained model."""
 
     def __init__(self, env: Any, config: Any) -> None:
         self.law = gradient_law_parameters(config, env.config)
         self.objects = int(config.observation.objects)
         self.no_return = float(env.config.lidar.no_return)
-        self.dead_zone = float(config.action.dead_zone)
+        self.dead_zone = OutputDeadZone(config.action.dead_zone, config.action.dead_zone_memory)
 
     def reset(self, seed: int | None = None) -> None:
-        """Stateless."""
+        """The dead zone's memory starts afresh."""
+        self.dead_zone.reset()
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         if not observations:
@@ -205,7 +208,7 @@ class GradientLawPolicy:
             np.stack([observations[a] for a in names]), "objects_range", self.objects, self.no_return
         )
         commands = objects_gradient_law(frames.reshape(len(names), self.objects, 4), **self.law)
-        return dict(zip(names, apply_dead_zone(commands, self.dead_zone), strict=True))
+        return dict(zip(names, self.dead_zone(names, commands), strict=True))
 
 
 def _episode_summary(metrics: dict[str, Any]) -> dict[str, Any]:

@@ -8,7 +8,8 @@ anything from the archive (:mod:`baselines.learned.model_io`)::
      "observation": {"rays": int, "history": int, "last_action": bool,
                      "encoding": "scan" | "objects" | "objects_range", "objects": int, "no_return": float,
                      "size": int, "low": float, "high": float},
-     "action": {"size": 2, "max_speed": float, "scale": float, "residual": "thesis", "dead_zone": float},
+     "action": {"size": 2, "max_speed": float, "scale": float, "residual": "thesis", "dead_zone": float,
+                "dead_zone_memory": int},
      "network": {"net_arch": [int, ...] | {"pi": [...], "vf" | "qf": [...]},
                  "activation": "tanh" | "relu"},
      "task": str, "learner": str, "normalizer": bool}
@@ -33,7 +34,8 @@ field              meaning
                    ``scale`` instead, whatever the robot's top speed; with ``residual``
                    (optional, ``thesis``) that command is added to the thesis
                    controller's (a learned correction); with ``dead_zone`` (optional,
-                   m/s) components below it are then sent as 0
+                   m/s) components below it are then sent as 0, after summing each with
+                   the robot's last ``dead_zone_memory`` (optional, default 0) outputs
 ``network``        SB3's ``net_arch`` and the activation function of the hidden layers
 ``task``           name of the learner task the model was trained on
 ``learner``        agent id of the learner in that task
@@ -276,6 +278,12 @@ def check_manifest(manifest: Any) -> dict[str, Any]:
         if not dead_zone >= 0:
             raise ManifestError("action.dead_zone", f"expected a speed >= 0 m/s, got {dead_zone}")
         out["action"]["dead_zone"] = dead_zone
+    if "dead_zone_memory" in action:
+        memory = action["dead_zone_memory"]
+        if isinstance(memory, bool) or not isinstance(memory, int) or memory < 0:
+            raise ManifestError(
+                "action.dead_zone_memory", f"expected a whole number of steps >= 0, got {memory!r}"
+            )
     if "residual" in action and action["residual"] not in RESIDUALS:
         raise ManifestError(
             "action.residual", f"expected one of {', '.join(RESIDUALS)}, got {action['residual']!r}"

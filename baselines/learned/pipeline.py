@@ -262,6 +262,8 @@ def manifest_of(config: TrainConfig, target: Any, timesteps: int) -> dict[str, A
             action["residual"] = config.action.residual
         if config.action.dead_zone:
             action["dead_zone"] = float(config.action.dead_zone)
+        if config.action.dead_zone_memory:
+            action["dead_zone_memory"] = int(config.action.dead_zone_memory)
         return {**common, "observation": layout, "action": action,
                 "task": "formation", "learner": "all", "slots": len(target.possible_agents())}  # fmt: skip
     env = SingleAgentEnv(target)  # spaces and layout only: no world is built

@@ -20,8 +20,9 @@ whose manifest has ``action.scale`` was trained with that fixed scale (m/s per u
 with it on any robot. A **residual** model (``action.residual: thesis``) is a correction: its
 scaled action is added to the command of a thesis controller built for the same env (and
 reset with the policy), so an untrained residual model acts as the controller exactly. A model
-whose manifest has ``action.dead_zone`` (m/s) sends command components below it as 0
-(:mod:`baselines.learned.dead_zone`).
+whose manifest has ``action.dead_zone`` (m/s) sends command components below it as 0, each
+summed first with the agent's last ``action.dead_zone_memory`` outputs
+(:mod:`baselines.learned.dead_zone`; the memory restarts with :meth:`~SB3Policy.reset`).
 
 The registry entry ``learned`` (``sb3_factory``) is what
 :func:`formation_env.policies.make_policy` calls for a model path: ``make_policy("runs/x/model.zip",
@@ -40,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from baselines.base import PerAgentPolicy
-from baselines.learned.dead_zone import apply_dead_zone
+from baselines.learned.dead_zone import OutputDeadZone
 from baselines.learned.model_io import LoadedModel, ModelLoadError, load_model
 from baselines.thesis import ThesisController
 from formation_env.wrappers.observation import ObservationHistory, encode_frames
@@ -94,7 +95,9 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         self.max_speed = self.model.max_speed
         self.fixed_scale = action.get("scale")
         self.residual = action.get("residual")
-        self.dead_zone = float(action.get("dead_zone", 0.0))
+        self.dead_zone = OutputDeadZone(
+            float(action.get("dead_zone", 0.0)), int(action.get("dead_zone_memory", 0))
+        )
         self.controller: Any = None
         if self.residual is not None:
             if env is None:
@@ -116,6 +119,7 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
+        self.dead_zone.reset()
         if self.controller is not None:
             self.controller.reset(seed)
 
@@ -177,14 +181,15 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         batch = np.stack([self._observe_frame(s, f) for s, f in zip(states, frames, strict=True)])
         normalised = self.model.predict(batch)
         base = self.controller.act(observations) if self.controller is not None else None
-        actions = {}
+        commands = []
         for agent_id, state, action in zip(observations, states, normalised, strict=True):
             state.last_action = action.copy()
             command = action.astype(np.float64) * self.max_speed
             if base is not None:
                 command = command + base[agent_id]
-            actions[agent_id] = apply_dead_zone(command.astype(np.float32), self.dead_zone)
-        return actions
+            commands.append(command.astype(np.float32))
+        names = list(observations)
+        return dict(zip(names, self.dead_zone(names, np.stack(commands)), strict=True))
 
     def act_agent(self, agent_id: str, observation: np.ndarray, state: LearnedAgentState) -> np.ndarray:
         """One agent's action (m/s); :meth:`act` batches instead of calling this."""
@@ -195,9 +200,8 @@ class SB3Policy(PerAgentPolicy[LearnedAgentState]):
         vector = self._observe(state, observation)
         action = self.model.predict(vector[None])[0]
         state.last_action = action.copy()
-        return apply_dead_zone(
-            (action.astype(np.float64) * self.max_speed).astype(np.float32), self.dead_zone
-        )
+        command = (action.astype(np.float64) * self.max_speed).astype(np.float32)
+        return self.dead_zone([agent_id], command[None], forget_others=False)[0]
 
 
 def sb3_factory(env: Any, path: str | Path, **options: Any) -> SB3Policy:
