@@ -6,22 +6,34 @@ resolved ``config.yaml`` and the ``eval.json`` of its held-out evaluation (the R
 was trained and what it reached). ``baselines/_models`` links to ``results/train`` so that
 wheels carry the files as package data.
 
-==========================  =================================================================
-name                        what the model does (observation: the nearest objects of the
-                            robot's own scan)
-==========================  =================================================================
-``join_near``               drives one robot into a formation it already senses (PPO)
-``join_near_dagger``        the same, cloned (DAgger) from the privileged slot teacher: half
-                            the controller's disturbance of the incumbents
-``join_far``                finds a formation from 2-5 m away, out of range, and joins it
-``join_far_dagger``         the same, cloned (DAgger) from the privileged slot teacher
-``leave``                   drives one robot out of sensing range of a formation's boundary
-``leave_interior_dagger``   slips out of a formation's interior between two neighbours,
-                            cloned (DAgger) from the privileged gap teacher (12 objects)
-``formation``               the shared policy: every robot runs it (MaskedPPO over slots)
-``formation_residual``      every robot: the thesis controller plus a learned correction
-``formation_dagger``        every robot, cloned (DAgger) from the memoryless gradient law
-==========================  =================================================================
+====================================  =======================================================
+name                                  what the model does (observation: the nearest objects
+                                      of the robot's own scan)
+====================================  =======================================================
+``join_near``                         drives one robot into a formation it already senses
+                                      (PPO)
+``join_near_dagger``                  the same, cloned (DAgger) from the privileged slot
+                                      teacher: half the controller's disturbance of the
+                                      incumbents
+``join_far``                          finds a formation from 2-5 m away, out of range, and
+                                      joins it
+``join_far_dagger``                   the same, cloned (DAgger) from the privileged slot
+                                      teacher
+``leave``                             drives one robot out of sensing range of a formation's
+                                      boundary
+``leave_interior_dagger``             slips out of a formation's interior between two
+                                      neighbours, cloned (DAgger) from the privileged gap
+                                      teacher (12 objects)
+``formation``                         the shared policy: every robot runs it (MaskedPPO over
+                                      slots)
+``formation_residual``                every robot: the thesis controller plus a learned
+                                      correction
+``formation_dagger``                  every robot, cloned (DAgger) from the memoryless
+                                      gradient law
+``formation_dagger_ppo_hysteresis``   every robot: PPO from ``formation_dagger``, acting
+                                      through the thesis's anti-shake rule (a dead zone with
+                                      a memory of two outputs)
+====================================  =======================================================
 
 :data:`MODELS` maps each name to its ``model.zip``; :mod:`formation_env.policies` finds it
 through the ``formation_env.pretrained`` entry point of this package, so a spec
@@ -52,5 +64,6 @@ MODELS: dict[str, Path] = {
         "formation",
         "formation_residual",
         "formation_dagger",
+        "formation_dagger_ppo_hysteresis",
     )
 }

@@ -252,3 +252,32 @@ def test_the_result_key_follows_the_model_bytes(model_path, tmp_path):
     assert "models" not in thesis.parts["policy"] and "torch" not in thesis.parts["code"]
     with pytest.raises(ValueError, match=r"missing\.zip cannot be read"):
         result_key(config, str(tmp_path / "missing.zip"), {}, None)
+
+
+# --------------------------------------------------------------------------- shipped models
+
+
+def test_every_shipped_model_loads_by_name_and_ships_with_its_record():
+    """``learned:NAME`` of every entry of ``baselines.pretrained.MODELS`` acts (every robot,
+    or the joiner of ``addition_lab`` beside the thesis controller), and its folder holds what the README promises: the resolved config, the
+    held-out ``eval.json`` and the learning curve, the model within 2 MB."""
+    from baselines.pretrained import MODELS
+
+    assert len(MODELS) >= 10
+    for name, path in MODELS.items():
+        folder = path.parent
+        for part in ("config.yaml", "eval.json", "learning_curve.csv", "model.zip"):
+            assert (folder / part).is_file(), f"{name}: {part} missing"
+        assert path.stat().st_size <= 2 * 1024 * 1024, f"{name}: model.zip over 2 MB"
+        report = json.loads((folder / "eval.json").read_text())
+        assert report["command"] and report["test_seeds"], name
+        # a shared policy drives every robot; a learner model the scenario's joiner
+        spec = f"learned:{name}" if report["task"] == "formation" else f"learned:{name}@learner+thesis"
+        env = formation_env.parallel_env("thesis/addition_lab")
+        observations, _ = env.reset(seed=0)
+        policy = make_policy(spec, env)
+        policy.reset(0)
+        actions = policy.act(observations)
+        assert set(actions) == set(observations), name
+        assert all(np.shape(u) == (2,) and np.all(np.isfinite(u)) for u in actions.values()), name
+        env.close()

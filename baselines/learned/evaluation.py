@@ -27,7 +27,7 @@ import numpy as np
 from baselines.learned.config import scenario_source
 from baselines.learned.curve import curve_row, plot_learning_curve
 from baselines.learned.dead_zone import OutputDeadZone
-from baselines.learned.imitation import gradient_law_parameters, objects_gradient_law
+from baselines.learned.imitation import gradient_law_parameters, scan_gradient_law
 from baselines.learned.residual import ResidualDriver
 from formation_env import parallel_env
 from formation_env.analysis.metrics import compute_metrics
@@ -35,7 +35,7 @@ from formation_env.experiments.learner_eval import TeacherDriver, comparison_dri
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy
 from formation_env.wrappers import SingleAgentEnv
-from formation_env.wrappers.observation import ObservationHistory, encode_frames
+from formation_env.wrappers.observation import ObservationHistory
 
 __all__ = ["LEARNED", "FormationEvaluator", "LearnerEvaluator", "Predict", "json_ready"]
 
@@ -204,10 +204,8 @@ class GradientLawPolicy:
         if not observations:
             return {}
         names = list(observations)
-        frames = encode_frames(
-            np.stack([observations[a] for a in names]), "objects_range", self.objects, self.no_return
-        )
-        commands = objects_gradient_law(frames.reshape(len(names), self.objects, 4), **self.law)
+        scans = np.stack([observations[a] for a in names])
+        commands = scan_gradient_law(scans, self.objects, self.no_return, **self.law)
         return dict(zip(names, self.dead_zone(names, commands), strict=True))
 
 

@@ -64,6 +64,7 @@ __all__ = [
     "gradient_law_parameters",
     "mean_actions",
     "objects_gradient_law",
+    "scan_gradient_law",
     "warm_start",
 ]
 
@@ -182,6 +183,24 @@ def objects_gradient_law(
     return u.astype(np.float32)
 
 
+def scan_gradient_law(
+    scans: np.ndarray,
+    objects: int,
+    no_return: float,
+    distance: float,
+    gain: float,
+    cutoff: float,
+    v_max: float,
+) -> np.ndarray:
+    """:func:`objects_gradient_law` on ``(n, rays)`` scans (m), each encoded as
+    ``objects_range`` with its ``objects`` nearest objects: ``(n, 2)`` float32 commands, m/s,
+    robot frame (zeros for an all-no-return scan)."""
+    frames = encode_frames(scans, "objects_range", objects, no_return)
+    return objects_gradient_law(
+        frames.reshape(len(scans), objects, 4), distance=distance, gain=gain, cutoff=cutoff, v_max=v_max
+    )
+
+
 class GradientLawLabeller:
     """Labels of task ``formation`` from :func:`objects_gradient_law` on every row's scan,
     encoded as ``objects_range`` (``objects`` nearest), in normalised units (``u / scale``,
@@ -214,8 +233,7 @@ class GradientLawLabeller:
 
     def commands(self, scans: np.ndarray) -> np.ndarray:
         """``(n, rays)`` scans (m) -> ``(n, 2)`` float32 commands, m/s (zeros for idle rows)."""
-        frames = encode_frames(scans, "objects_range", self.objects, self.rows.encoder.no_return)
-        return objects_gradient_law(frames.reshape(len(scans), self.objects, 4), **self.law)
+        return scan_gradient_law(scans, self.objects, self.rows.encoder.no_return, **self.law)
 
     def __call__(self) -> tuple[np.ndarray, np.ndarray]:
         """``(labels (B, 2) float32, active (B,) bool)`` of the rows as they stand."""
