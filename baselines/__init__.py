@@ -42,6 +42,7 @@ from baselines.trivial import RandomPolicy, ZeroPolicy
 NOT_RESULT_CODE = tuple(
     f"learned/{name}.py"
     for name in (
+        "central_critic",
         "checkpoints",
         "cli",
         "config",

@@ -1,9 +1,13 @@
 """Starting the shared policy right: ranges in the observation, the action scale, behaviour
-cloning with DAgger, warm starts, the critic warm-up and residual policies."""
+cloning with DAgger, warm starts, the critic warm-up, residual policies and the centralised
+critic on the world's state (``network.critic: state``, MAPPO-style: its state rows against
+the env's own ``state()`` and by hand, an actor that never reads them, the actor alone
+exported)."""
 
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import pytest
@@ -13,7 +17,8 @@ pytest.importorskip("stable_baselines3")
 import torch
 
 from baselines.learned.algorithms import build_model
-from baselines.learned.config import FormationTrainConfig, resolve
+from baselines.learned.central_critic import CRITIC_WIDTH, CentralCriticPolicy, critic_state
+from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, resolve
 from baselines.learned.envs import EncodedRows, make_normalizer, make_rows_env, thesis_controller
 from baselines.learned.imitation import (
     Dagger,
@@ -27,6 +32,7 @@ from baselines.learned.manifest import ManifestError, check_manifest
 from baselines.learned.model_io import ModelLoadError, load_model, save_model
 from baselines.learned.pipeline import manifest_of
 from baselines.learned.policy import SB3Policy
+from baselines.learned.sb3_backend import SB3Backend
 from formation_env import parallel_env
 from formation_env.config import ConfigError
 from formation_env.policies import make_policy
@@ -460,3 +466,126 @@ def test_the_committed_residual_run_acts_as_controller_plus_its_correction():
     for k, agent in enumerate(observations):
         np.testing.assert_allclose(mine[agent], base[agent] + correction[k], rtol=0, atol=1e-6)
     assert np.abs(correction).max() > 0  # trained: not the controller alone
+
+
+# --------------------------------------------------------------------------- a state critic (MAPPO-style)
+
+#: A network with the centralised critic (``network.critic: state``).
+STATE_NET = {"net_arch": [16, 16], "log_std_init": -3.0, "critic": "state"}
+
+
+def test_the_state_of_each_slot_is_seen_from_the_rows_robot_in_its_body_frame():
+    # slot 0 at the origin facing +x; slot 1 at (1, 0) facing +y, moving at (0.1, 0) m/s;
+    # slot 2 idle. From slot 1 (facing +y), slot 0 lies 1 m to its left: body (0, +1); its own
+    # velocity (0.1, 0) world is (0, -0.1) in its body frame (to its right).
+    positions = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 5.0]])
+    velocities = np.array([[0.0, 0.0], [0.1, 0.0], [9.0, 9.0]])
+    headings = np.array([0.0, math.pi / 2, 0.0])
+    rows = critic_state(positions, velocities, headings, np.array([True, True, False])).reshape(3, 3, 5)
+    np.testing.assert_allclose(rows[0, 1], [1, 1.0, 0.0, 0.1, 0.0], atol=1e-7)  # slot 1 seen from 0
+    np.testing.assert_allclose(rows[1, 0], [1, 0.0, 1.0, 0.0, 0.0], atol=1e-7)  # slot 0 seen from 1
+    np.testing.assert_allclose(rows[1, 1], [1, 0.0, 0.0, 0.0, -0.1], atol=1e-7)  # itself
+    np.testing.assert_array_equal(rows[2], 0.0)  # an idle slot's row
+    np.testing.assert_array_equal(rows[:, 2], 0.0)  # and its column
+
+
+def test_the_training_rows_carry_the_envs_own_state_of_their_world():
+    resolved, scenario = resolve(config(network=STATE_NET))
+    backend = SB3Backend()
+    backend.start(resolved, scenario, None, seed=0)
+    rows_env = backend.venv.venv
+    vector = rows_env.venv.vector
+    k = rows_env.venv.num_slots
+    local = rows_env.observation_space.shape[0] - CRITIC_WIDTH * k
+    obs = rows_env.reset()
+    checked = 0
+    for _ in range(30):
+        for w, env in enumerate(vector.worlds):
+            state = env.state().reshape(-1, 5)  # [present, x, y, vx, vy] per possible agent, world frame
+            index = {a: i for i, a in enumerate(env.possible_agents)}
+            slots = vector.slot_agents(w)
+            for s, name in enumerate(slots):
+                row = obs[w * k + s, local:].reshape(k, 5)
+                if name is None:
+                    np.testing.assert_array_equal(row, 0.0)
+                    continue
+                me = state[index[name]]
+                for j, other in enumerate(slots):
+                    if other is None:
+                        np.testing.assert_array_equal(row[j], 0.0)
+                        continue
+                    them = state[index[other]]
+                    # the tiny churn's robots face +x: body frame = world frame
+                    want = [1.0, them[1] - me[1], them[2] - me[2], them[3], them[4]]
+                    np.testing.assert_allclose(row[j], want, atol=1e-5)
+                    checked += 1
+        obs = rows_env.step(np.zeros((rows_env.num_envs, 2), np.float32))[0]
+    backend.close()
+    assert checked > 100
+
+
+def test_the_actor_never_reads_the_state_and_the_critic_does():
+    resolved, scenario = resolve(config(network=STATE_NET))
+    backend = SB3Backend()
+    backend.start(resolved, scenario, None, seed=0)
+    policy = backend.model.policy
+    assert isinstance(policy, CentralCriticPolicy)
+    size = policy.observation_space.shape[0]
+    rng = np.random.default_rng(1)
+    obs = torch.as_tensor(rng.normal(0, 1, (32, size)).astype(np.float32))
+    other = obs.clone()
+    other[:, policy.actor_size :] = torch.as_tensor(
+        rng.normal(0, 1, (32, size - policy.actor_size)).astype(np.float32)
+    )
+    with torch.no_grad():
+        torch.testing.assert_close(
+            policy.get_distribution(obs).distribution.mean, policy.get_distribution(other).distribution.mean
+        )
+        assert not torch.allclose(policy.predict_values(obs), policy.predict_values(other))
+    backend.close()
+
+
+def test_a_warm_started_state_critic_acts_as_its_start_and_exports_the_actor_alone(tmp_path):
+    from baselines.pretrained import MODELS
+
+    start = MODELS["formation_dagger"]
+    resolved, scenario = resolve(
+        config(
+            init_from=str(start),
+            observation={"encoding": "objects_range", "objects": 6},
+            network={"net_arch": [256, 256], "critic": "state"},
+            normalize={"observations": True, "rewards": False},
+        )
+    )
+    backend = SB3Backend()
+    backend.start(resolved, scenario, None, seed=3)
+    cloned = load_model(start)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(0.0, 1.0, (64, cloned.observation_size)).astype(np.float32)
+    np.testing.assert_array_equal(backend.predict(obs), cloned.predict(obs))
+    path = tmp_path / "model.zip"
+    backend.export(path, manifest_of(resolved, scenario, 0))
+    exported = load_model(path)
+    assert exported.observation_size == cloned.observation_size  # the actor's observation only
+    np.testing.assert_array_equal(exported.predict(obs), cloned.predict(obs))
+    backend.close()
+
+
+@pytest.mark.parametrize(
+    ("model", "fields"),
+    [
+        (LearnerTrainConfig, {"task": "join_near", "network": {"critic": "state"}}),
+        (
+            FormationTrainConfig,
+            {
+                "task": "formation",
+                "observation": {"encoding": "objects_range"},
+                "normalize": {"observations": False},
+                "network": {"critic": "state", "extractor": "object_set"},
+            },
+        ),
+    ],
+)
+def test_a_state_critic_where_it_cannot_go_names_the_field(model, fields):
+    with pytest.raises((ConfigError, ValueError), match=r"network\.critic"):
+        model.model_validate(fields)

@@ -73,6 +73,10 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
         "baselines.learned.algorithms",
         "baselines.learned.extractors",
     ): "stable-baselines3 is optional (config checks, rllib)",
+    (
+        "baselines.learned.algorithms",
+        "baselines.learned.central_critic",
+    ): "stable-baselines3 is optional (config checks, rllib)",
     ("baselines.learned.cli", "baselines.learned.rllib_backend"): "ray is optional",
     ("formation_env.cli", "formation_env.integrations.ray_sweep"): "ray is optional",
 }

@@ -221,14 +221,27 @@ def policy_kwargs(network: Any, observation: Any = None) -> dict[str, Any]:
 
 
 def build_model(
-    algorithm: str, env: Any, hyperparameters: dict[str, Any], network: Any, observation: Any = None
+    algorithm: str,
+    env: Any,
+    hyperparameters: dict[str, Any],
+    network: Any,
+    observation: Any = None,
+    actor_size: int | None = None,
 ) -> Any:
     """A new ``algorithm`` model on ``env`` (``MlpPolicy``, verbose 0; seed the global
-    generators before).
+    generators before). With ``actor_size`` (``network.critic: state``) the policy is a
+    :class:`~baselines.learned.central_critic.CentralCriticPolicy` whose actor reads the first
+    ``actor_size`` numbers of each observation and whose critic reads them all.
 
     Raises:
         TypeError, ValueError, AssertionError: what SB3's constructor raises for bad values.
     """
     kwargs = {name: constructor_value(name, value) for name, value in hyperparameters.items()}
     cls = ALGORITHMS[algorithm].load()
-    return cls("MlpPolicy", env, policy_kwargs=policy_kwargs(network, observation), verbose=0, **kwargs)
+    options = policy_kwargs(network, observation)
+    policy: Any = "MlpPolicy"
+    if actor_size is not None:
+        from baselines.learned.central_critic import CentralCriticPolicy
+
+        policy, options["actor_size"] = CentralCriticPolicy, int(actor_size)
+    return cls(policy, env, policy_kwargs=options, verbose=0, **kwargs)

@@ -113,6 +113,13 @@ class NetworkConfig(StrictModel):
         default_factory=lambda: [64, 64],
         description="hidden layers of the per-object MLP (extractor object_set)",
     )
+    critic: Literal["local", "state"] = Field(
+        "local",
+        description=(
+            "local: the critic reads what the actor reads; state: also the world's state from the "
+            "robot's point of view (task formation, MAPPO-style; baselines/learned/central_critic.py)"
+        ),
+    )
 
     @field_validator("net_arch")
     @classmethod
@@ -393,6 +400,8 @@ class LearnerTrainConfig(TrainBase):
             problems.append(("imitation.teacher", "gradient teaches the shared policy (task formation)"))
         if self.action.dead_zone:
             problems.append(("action.dead_zone", "a dead zone is for task formation's shared policy"))
+        if self.network.critic != "local":
+            problems.append(("network.critic", "a state critic is for task formation's shared policy"))
         if self.imitation is not None and self.num_worlds > 1:
             problems.append(
                 ("imitation", "DAgger asks each env its teacher; set num_worlds: 1 (n_envs may grow)")
@@ -454,6 +463,10 @@ class FormationTrainConfig(TrainBase):
                     "imitation.teacher",
                     f"{self.imitation.teacher} teaches a learner task; task formation has none",
                 )
+            )
+        if self.network.critic == "state" and self.network.extractor != "flatten":
+            problems.append(
+                ("network.critic", "a state critic reads flat rows; set network.extractor: flatten")
             )
         if self.network.extractor == "object_set":
             if self.observation.encoding == "scan":

@@ -37,6 +37,7 @@ from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
+from baselines.learned.central_critic import CRITIC_WIDTH, critic_state
 from baselines.learned.config import FormationTrainConfig, LearnerTrainConfig, TrainConfig, training_seed
 from baselines.learned.dead_zone import OutputDeadZone
 from baselines.learned.evaluation import row_encoder
@@ -150,23 +151,58 @@ class EncodedRows(VecEnvWrapper):
         controller: Any = None,
         dead_zone: float = 0.0,
         dead_zone_memory: int = 0,
+        critic_state: bool = False,
     ) -> None:
         cfg = venv.vector.config
         self.encoder = encoder
+        self.critic_state = bool(critic_state)
         self.dead_zone = OutputDeadZone(dead_zone, dead_zone_memory)
         #: Episodes each world has started, (M,): a row's robot is (row, episode, agent id).
         self.world_episodes = np.zeros(venv.num_worlds, np.int64)
         self.max_speed = float(cfg.robot.max_speed if scale is None else scale)
         self.controller = controller
-        obs_space = _row_space(cfg, encoder)
+        obs_space = _row_space(cfg, encoder, self.critic_state)
         super().__init__(
             venv, observation_space=obs_space, action_space=spaces.Box(-1.0, 1.0, (2,), np.float32)
         )
         self.scans = np.zeros((venv.num_envs, cfg.lidar.rays), np.float32)
+        #: The critic's part of every row in the last returned observation, ``(M * K, 5 * K)``
+        #: (``critic_state`` only; :mod:`baselines.learned.central_critic`).
+        self.critic = np.zeros(
+            (venv.num_envs, CRITIC_WIDTH * venv.num_slots if self.critic_state else 0), np.float32
+        )
 
     def encode(self, obs: np.ndarray) -> np.ndarray:
         """(n, rays) scans -> (n, frame) rows; an all-zero (idle) row encodes to zeros."""
         return encode_frames(obs, self.encoder.encoding, self.encoder.objects, self.encoder.no_return)
+
+    def world_critic_state(self) -> np.ndarray:
+        """:func:`~baselines.learned.central_critic.critic_state` of every world as it stands,
+        ``(M * K, 5 * K)`` float32, rows in the vector env's slot order."""
+        vector, k = self.venv.vector, self.venv.num_slots
+        out = []
+        for w, env in enumerate(vector.worlds):
+            slots = vector.slot_agents(w)
+            present = np.array([name is not None for name in slots])
+            positions, velocities, headings = np.zeros((k, 2)), np.zeros((k, 2)), np.zeros(k)
+            world = env.world
+            if world is not None and len(world):
+                index = {name: i for i, name in enumerate(world.names)}
+                rows = [index.get(name) if name is not None else None for name in slots]
+                present &= np.array([r is not None for r in rows])
+                taken = [i for i, r in enumerate(rows) if r is not None]
+                at = [r for r in rows if r is not None]
+                positions[taken] = np.asarray(world.positions())[at]
+                velocities[taken] = np.asarray(world.velocities())[at]
+                headings[taken] = np.asarray(world.headings())[at]
+            out.append(critic_state(positions, velocities, headings, present))
+        return np.concatenate(out).astype(np.float32)
+
+    def rows(self, obs: np.ndarray) -> np.ndarray:
+        """The training rows of ``(n, rays)`` scans: encoded, and with ``critic_state`` the
+        critic's part (:attr:`critic`) appended."""
+        encoded = self.encode(obs)
+        return np.concatenate([encoded, self.critic], 1) if self.critic_state else encoded
 
     def commands_of(self, controller: Any) -> np.ndarray:
         """``controller.act_batch`` on every row's current scan, owner and world restart:
@@ -199,7 +235,9 @@ class EncodedRows(VecEnvWrapper):
         self.world_episodes += 1
         self.dead_zone.reset()
         self.scans = np.asarray(obs, np.float32).copy()
-        return self.encode(obs)
+        if self.critic_state:
+            self.critic = self.world_critic_state()
+        return self.rows(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         commands = np.clip(np.asarray(actions, np.float32), -1.0, 1.0) * np.float32(self.max_speed)
@@ -213,19 +251,39 @@ class EncodedRows(VecEnvWrapper):
         self.venv.step_async(commands)
 
     def step_wait(self):
+        before = self.critic
         obs, rewards, dones, infos = self.venv.step_wait()
         self.world_episodes += self.venv.world_reset
         self.scans = np.asarray(obs, np.float32).copy()
-        for info in infos:
+        if self.critic_state:
+            self.critic = self.world_critic_state()
+        for row, info in enumerate(infos):
             if "terminal_observation" in info:
-                info["terminal_observation"] = self.encode(info["terminal_observation"][None])[0]
-        return self.encode(obs), rewards, dones, infos
+                terminal = self.encode(info["terminal_observation"][None])[0]
+                if self.critic_state:  # the world has moved on (or restarted): the state one step earlier
+                    terminal = np.concatenate([terminal, before[row]])
+                info["terminal_observation"] = terminal
+        return self.rows(obs), rewards, dones, infos
 
 
-def _row_space(scenario: Any, encoder: ObservationHistory) -> spaces.Box:
+def _row_space(scenario: Any, encoder: ObservationHistory, critic_state: bool = False) -> spaces.Box:
     lidar = scenario.lidar
     low, high = min(0.0, lidar.no_return), max(lidar.range_max, lidar.no_return)
-    return observation_space(lidar.rays, 1, False, low, high, encoder.encoding, encoder.objects)
+    local = observation_space(lidar.rays, 1, False, low, high, encoder.encoding, encoder.objects)
+    if not critic_state:
+        return local
+    extra = CRITIC_WIDTH * len(scenario.possible_agents())
+    lo = np.concatenate([local.low, np.full(extra, -np.inf, np.float32)])
+    hi = np.concatenate([local.high, np.full(extra, np.inf, np.float32)])
+    return spaces.Box(lo, hi, (len(lo),), np.float32)
+
+
+def actor_size(config: FormationTrainConfig, scenario: Any) -> int | None:
+    """The actor's share of each training row with ``network.critic: state`` (the encoded
+    frame's size), else None."""
+    if config.network.critic != "state":
+        return None
+    return int(_row_space(scenario, row_encoder(scenario, config)).shape[0])
 
 
 def make_rows_env(config: FormationTrainConfig, scenario: Any, start_step: int = 0) -> TimedVecEnv:
@@ -240,6 +298,7 @@ def make_rows_env(config: FormationTrainConfig, scenario: Any, start_step: int =
         controller,
         config.action.dead_zone,
         config.action.dead_zone_memory,
+        config.network.critic == "state",
     )
     return TimedVecEnv(encoded)
 
@@ -253,7 +312,7 @@ def probe_spaces(config: TrainConfig, target: Any) -> tuple[spaces.Box, spaces.B
     """``(observation space, action space)`` of the training env, no world built."""
     actions = spaces.Box(-1.0, 1.0, (2,), np.float32)
     if isinstance(config, FormationTrainConfig):
-        return _row_space(target, row_encoder(target, config)), actions
+        return _row_space(target, row_encoder(target, config), config.network.critic == "state"), actions
     return SingleAgentEnv(target).observation_space, actions
 
 

@@ -98,12 +98,16 @@ def freeze_actor(policy: Any) -> Iterator[None]:
 def warm_start(model: Any, normalizer: Any, path: str | Path) -> None:
     """Load the actor (and the observation statistics) of the model file at ``path`` into
     ``model`` (and ``normalizer``), read without unpickling (as :func:`~baselines.learned.model_io.load_model`).
+    With a state critic (``network.critic: state``) the model file's observation is the
+    actor's share of each row, and the statistics of the critic's share stay as they start.
 
     Raises:
         ModelLoadError: the file is not a usable model, or its observation size differs.
     """
     loaded = load_model(path)  # every check of a model file, and the manifest
-    size = int(model.observation_space.shape[0])
+    size = int(
+        getattr(model.policy, "actor_size", model.observation_space.shape[0])
+    )  # a state critic's actor
     if loaded.observation_size != size:
         raise ModelLoadError(
             loaded.path, f"init_from: the model observes {loaded.observation_size} numbers, this run {size}"
@@ -126,8 +130,15 @@ def warm_start(model: Any, normalizer: Any, path: str | Path) -> None:
                 loaded.path, "init_from: the model has no observation statistics, this run normalises"
             )
         restored = ObservationNormalizer.from_bytes(stats, size)
-        normalizer.obs_rms.mean = restored.mean.copy()
-        normalizer.obs_rms.var = restored.var.copy()
+        mean, var = (
+            np.array(normalizer.obs_rms.mean, np.float64),
+            np.array(normalizer.obs_rms.var, np.float64),
+        )
+        mean[:size], var[:size] = (
+            restored.mean,
+            restored.var,
+        )  # a state critic's part keeps its fresh statistics
+        normalizer.obs_rms.mean, normalizer.obs_rms.var = mean, var
         normalizer.obs_rms.count = restored.count
     elif stats is not None:
         raise ModelLoadError(loaded.path, "init_from: the model normalises observations, this run does not")

@@ -190,6 +190,8 @@ class RLlibBackend:
             problems.append(
                 ("action.residual", "the rllib backend trains no residual policy; use --backend sb3")
             )
+        if config.network.critic != "local":
+            problems.append(("network.critic", "the rllib backend has no state critic; use --backend sb3"))
         if _hidden_layers(config) is None:
             problems.append(
                 ("network.net_arch", "the rllib backend takes one list of layer sizes for actor and critic")

@@ -50,8 +50,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from baselines.learned.algorithms import ALGORITHMS, build_model
 from baselines.learned.budget import Rollout, planned_steps
+from baselines.learned.central_critic import CentralCriticPolicy, actor_only_model
 from baselines.learned.checkpoints import CheckpointLoadError
 from baselines.learned.envs import (
+    actor_size,
     make_normalizer,
     make_rows_env,
     make_vec_env,
@@ -183,6 +185,7 @@ class SB3Backend:
                     hyperparameters,
                     config.network,
                     getattr(config, "observation", None),
+                    self._actor_size(config, target),
                 )
         except (TypeError, ValueError, AssertionError) as exc:
             return [("hyperparameters", " ".join(str(exc).split()) or type(exc).__name__)]
@@ -209,6 +212,7 @@ class SB3Backend:
                     config.hyperparameters,
                     config.network,
                     getattr(config, "observation", None),
+                    self._actor_size(config, target),
                 )
                 self._initialise(config)
             else:
@@ -222,6 +226,11 @@ class SB3Backend:
         planned = planned_steps(self.step, config.total_timesteps, size[0] if size else None)
         self._progress = _RunProgress(self.model, max(planned, 1))
         self.model._update_current_progress_remaining = self._progress
+
+    @staticmethod
+    def _actor_size(config: Any, target: Any) -> int | None:
+        """The actor's share of each row with a state critic (``network.critic: state``)."""
+        return actor_size(config, target) if config.kind == "formation" else None
 
     def _initialise(self, config: Any) -> None:
         """A new model's start: a warm start, or a residual's zero output layer."""
@@ -337,7 +346,14 @@ class SB3Backend:
         self.model.logger.dump(self.step)
 
     def predict(self, observations: np.ndarray) -> np.ndarray:
-        """Deterministic normalised actions of ``(B, size)`` observations."""
+        """Deterministic normalised actions of ``(B, size)`` observations (the actor's numbers
+        only, with a state critic: the critic's part is padded with zeros, which the actor
+        never reads)."""
+        observations = np.asarray(observations, np.float32)
+        width = int(self.model.observation_space.shape[0])
+        if observations.ndim == 2 and observations.shape[1] < width:
+            pad = np.zeros((len(observations), width - observations.shape[1]), np.float32)
+            observations = np.concatenate([observations, pad], 1)
         obs = observations if self.normalizer is None else self.normalizer.normalize_obs(observations)
         actions, _ = self.model.predict(obs, deterministic=True)
         return np.clip(np.asarray(actions, np.float32).reshape(-1, 2), -1.0, 1.0)
@@ -367,11 +383,32 @@ class SB3Backend:
 
     def export(self, path: Path, manifest: dict[str, Any]) -> None:
         """``model.zip`` (the inference archive) and SB3's ``vecnormalize.pkl`` beside it."""
-        with _saveable(self.model):
-            save_model(self.model, path, manifest, self.normalizer)
+        model, normalizer = self.model, self.normalizer
+        if isinstance(model.policy, CentralCriticPolicy):  # the actor alone, on its own observation
+            config = self.config
+            with warnings.catch_warnings():  # the throwaway model's rollout size is never used
+                warnings.simplefilter("ignore")
+                model, normalizer = self._actor_only(model, normalizer, config)
+        with _saveable(model):
+            save_model(model, path, manifest, normalizer)
         if self.normalizer is not None:
             with atomic_path(path.parent / "vecnormalize.pkl", suffix=".pkl") as tmp:
                 self.normalizer.save(str(tmp))
+
+    @staticmethod
+    def _actor_only(model: Any, normalizer: Any, config: Any) -> tuple[Any, Any]:
+        """:func:`~baselines.learned.central_critic.actor_only_model` of a state-critic model."""
+        return actor_only_model(
+            model,
+            normalizer,
+            lambda space: build_model(
+                config.algorithm,
+                DummyVecEnv([lambda: _SpacesEnv(space, model.action_space)]),
+                config.hyperparameters,
+                config.network.model_copy(update={"critic": "local"}),
+                config.observation,
+            ),
+        )
 
     def close(self) -> None:
         if getattr(self, "venv", None) is not None:

@@ -1,0 +1,203 @@
+"""One change at a time: the shared policy's recipe, each ingredient taken out alone.
+
+The base recipe is ``configs/train/formation_dagger_ppo_hysteresis.yaml`` (PPO started from the
+DAgger model, exploration at the command scale, the root error term, a critic warm-up, the
+thesis's anti-shake rule). Every variant is that config with one override (``VARIANTS``),
+trained for the same 1.5 M rows with the same seed, then every model, and the thesis
+controller, is run on the same **validation** churn episodes (seeds ``VALIDATION``, disjoint
+from the training seeds and from the test seeds 20000+) and on ``thesis/basic_4`` (ideal
+scans). Test seeds are never used here: this table chooses, the test table reports.
+
+Resumable: a variant whose run folder (``--runs``, default ``runs/ablation/<variant>``, not
+committed) holds ``model.zip`` is not trained again, and the
+per-episode results of each (variant, seed) are kept in ``OUT/episodes.jsonl`` and reused;
+``OUT/summary.md`` and ``OUT/ablation.json`` are rewritten atomically at the end.
+
+Run (two variants at a time on two cores; ~10 min per variant on a quiet core)::
+
+    python -m benchmarks.shared_policy_ablation --out results/train/ablation --jobs 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formation_env.util.atomic import write_text_atomic
+
+__all__ = ["BASE", "VALIDATION", "VARIANTS", "main"]
+
+#: The recipe every variant changes in one place.
+BASE = "configs/train/formation_dagger_ppo_hysteresis.yaml"
+#: Validation churn seeds of the table, ``[start, stop)`` (the runs' own curve uses 10000-10009).
+VALIDATION = (10010, 10040)
+#: ``{variant: (what it changes, train.py --set overrides)}``; ``base`` changes nothing.
+VARIANTS: dict[str, tuple[str, list[str]]] = {
+    "base": ("the recipe as shipped", []),
+    "exploration_wide": (
+        "exploration 7x wider: log std -1 (0.074 m/s per component) instead of -3 (0.010 m/s)",
+        ["network.log_std_init=-1.0"],
+    ),
+    "no_root_error": (
+        "no root error term (only the square of each edge error)",
+        ["scenario_overrides=[task.error_root_weight=0.0]"],
+    ),
+    "no_critic_warmup": (
+        "no critic warm-up (actor and critic learn from the first row)",
+        ["critic_warmup=0"],
+    ),
+    "state_critic": ("a centralised critic on the world's state (MAPPO-style)", ["network.critic=state"]),
+    "memoryless_dead_zone": (
+        "the memoryless dead zone instead of the thesis's rule",
+        ["action.dead_zone_memory=0"],
+    ),
+    "from_scratch": (
+        "no start: PPO from a fresh network (no init_from, no warm-up)",
+        ["init_from=null", "critic_warmup=0"],
+    ),
+}
+#: Test seeds of each run's own final report: two, as that report is not what this table reads.
+EVAL_EPISODES = 2
+
+
+def _train(name: str, runs: Path) -> Path:
+    run = runs / name
+    if (run / "model.zip").is_file():
+        return run
+    command = [sys.executable, "train.py", "--config", BASE, "--out", str(run), "--force", "--quiet"]
+    command += ["--eval-episodes", str(EVAL_EPISODES), "--set", "evaluation.every=1500000"]
+    command += ["--set", "evaluation.validation_seeds=[10000,10003]"]  # the run's own curve: short
+    for override in VARIANTS[name][1]:
+        command += ["--set", override]
+    subprocess.run(command, check=True)
+    return run
+
+
+def _episode(spec: str, scenario: str, seed: int) -> dict[str, Any]:
+    from baselines.learned.config import scenario_source
+    from formation_env import parallel_env
+    from formation_env.analysis.metrics import compute_metrics
+    from formation_env.experiments.benchmark.cells import cell_row
+    from formation_env.experiments.rollout import run_episode
+    from formation_env.policies import make_policy
+
+    env = parallel_env(scenario_source(scenario))  # train/scenarios/... lives under configs/
+    try:
+        row = cell_row(compute_metrics(run_episode(env, make_policy(spec, env), seed)))
+    finally:
+        env.close()
+    return {k: row[k] for k in ("success", "steady_rms_error", "collisions", "events", "events_resettled")}
+
+
+def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
+    """Train ``name`` if needed, then every episode not yet in ``episodes.jsonl``."""
+    name, out_text, runs = args
+    out = Path(out_text)
+    spec = "thesis" if name == "thesis" else str(_train(name, Path(runs)) / "model.zip")
+    done = {(r["variant"], r["scenario"], r["seed"]) for r in _read(out)}
+    rows = []
+    jobs = [("train/scenarios/churn_eval.yaml", s) for s in range(*VALIDATION)] + [("thesis/basic_4", 0)]
+    for scenario, seed in jobs:
+        if (name, scenario, seed) in done:
+            continue
+        row = {"variant": name, "scenario": scenario, "seed": seed, **_episode(spec, scenario, seed)}
+        with (out / "episodes.jsonl").open("a") as file:  # one line per episode: a stop loses one at most
+            file.write(json.dumps(row) + "\n")
+        rows.append(row)
+    return rows
+
+
+def _read(out: Path) -> list[dict[str, Any]]:
+    path = out / "episodes.jsonl"
+    if not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:  # a line cut short by a stop
+            continue
+    return rows
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per variant: churn steady RMS mean (m), episodes with a collision, events re-settled,
+    and basic_4 success with its steady RMS."""
+    table: dict[str, dict[str, Any]] = {}
+    for name in ["thesis", *VARIANTS]:
+        churn = [r for r in rows if r["variant"] == name and r["scenario"].startswith("train/")]
+        basic = [r for r in rows if r["variant"] == name and r["scenario"] == "thesis/basic_4"]
+        if not churn:
+            continue
+        steady = [r["steady_rms_error"] for r in churn if r["steady_rms_error"] is not None]
+        table[name] = {
+            "episodes": len(churn),
+            "steady_rms_mean": float(np.mean(steady)) if steady else None,
+            "episodes_with_collisions": sum(r["collisions"] > 0 for r in churn),
+            "resettled": sum(r["events_resettled"] for r in churn),
+            "events": sum(r["events"] for r in churn),
+            "basic_4_success": bool(basic[0]["success"]) if basic else None,
+            "basic_4_steady_rms": basic[0]["steady_rms_error"] if basic else None,
+        }
+    return table
+
+
+def markdown(table: dict[str, dict[str, Any]]) -> str:
+    """The ablation table (steady RMS also as a multiple of the controller's)."""
+    ref = table.get("thesis", {}).get("steady_rms_mean")
+    lines = [
+        f"Validation churn seeds {VALIDATION[0]}-{VALIDATION[1] - 1} (60 s each) and `thesis/basic_4`; "
+        f"`python -m benchmarks.shared_policy_ablation --out results/train/ablation --jobs 2`; "
+        f"each variant is `train.py --config {BASE}` with the overrides shown, 1.5 M rows, seed 0.",
+        "",
+        "| variant | change | steady RMS, m (x controller) | episodes with collisions | events re-settled | basic_4 |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, row in table.items():
+        change = "the thesis controller" if name == "thesis" else VARIANTS[name][0]
+        overrides = " ".join(f"`{o}`" for o in VARIANTS.get(name, ("", []))[1])
+        steady = row["steady_rms_mean"]
+        ratio = f" ({steady / ref:.2f}x)" if steady is not None and ref else ""
+        basic = "–" if row["basic_4_success"] is None else ("success" if row["basic_4_success"] else "fails")
+        if row["basic_4_steady_rms"] is not None:
+            basic += f", {row['basic_4_steady_rms']:.4f} m"
+        lines.append(
+            f"| {name} | {change}{' ' + overrides if overrides else ''} | "
+            f"{'–' if steady is None else f'{steady:.4f}'}{ratio} | "
+            f"{row['episodes_with_collisions']}/{row['episodes']} | {row['resettled']}/{row['events']} | {basic} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=Path("results/train/ablation"))
+    parser.add_argument(
+        "--runs", type=Path, default=Path("runs/ablation"), help="run folders (not committed)"
+    )
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--variants", default=",".join(["thesis", *VARIANTS]), help="comma-separated subset")
+    args = parser.parse_args(argv)
+    names = [n for n in args.variants.split(",") if n]
+    unknown = [n for n in names if n != "thesis" and n not in VARIANTS]
+    if unknown:
+        parser.error(f"--variants: unknown {', '.join(unknown)} (known: thesis, {', '.join(VARIANTS)})")
+    args.out.mkdir(parents=True, exist_ok=True)
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        list(pool.map(_variant, [(n, str(args.out), str(args.runs)) for n in names]))
+    table = summarise(_read(args.out))
+    write_text_atomic(args.out / "ablation.json", json.dumps(table, indent=2) + "\n")
+    write_text_atomic(args.out / "summary.md", markdown(table))
+    print(markdown(table))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
