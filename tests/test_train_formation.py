@@ -101,3 +101,21 @@ def test_bad_formation_configs_name_the_field(capsys):
     assert "hyperparameters.n_stepz" in capsys.readouterr().err
     with pytest.raises(Exception, match="unknown key"):
         load_train_config("formation", ["observaton.encoding=scan"])
+
+
+def test_a_dagger_only_run_says_no_rollout_was_rounded(tmp_path, capsys):
+    """A budget that is all DAgger trains no PPO rollout: no rounding line before it, and the
+    summary says the overshoot is the last round's whole env step."""
+    out = tmp_path / "run"
+    dagger = [
+        "--set", "imitation={teacher: gradient, rounds: 1, samples_per_round: 95, epochs: 1, batch_size: 32}",
+        "--set", "observation={encoding: objects_range, objects: 6}",
+        "--set", "action={scale: 0.2, dead_zone: 0.02}",
+    ]  # fmt: skip
+    args = ["--config", "formation", "--out", str(out), "--total-timesteps", "95", *TINY, *dagger]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "rounded up to whole rollouts" not in text
+    report = json.loads((out / "eval.json").read_text())
+    assert report["imitation_steps"] == 95 and report["total_timesteps"] > 95
+    assert "(95 asked, DAgger's last round ends on a whole env step)" in text

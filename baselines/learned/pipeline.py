@@ -139,11 +139,15 @@ class TrainResult:
         figure = ", ".join(
             f"{k} {v:.3g}" for k, v in learned.items() if k in _SHOWN and isinstance(v, (int, float))
         )
-        asked = (
-            f" ({self.requested} asked, rounded up to whole rollouts)"
-            if self.requested is not None and self.requested != self.timesteps
-            else ""
-        )
+        asked = ""
+        if self.requested is not None and self.requested != self.timesteps:
+            dagger_only = int(self.report.get("imitation_steps", 0) or 0) >= self.requested
+            why = (
+                "DAgger's last round ends on a whole env step"
+                if dagger_only
+                else "rounded up to whole rollouts"
+            )
+            asked = f" ({self.requested} asked, {why})"
         return f"trained {self.timesteps} steps{asked} in {wall:.1f} s ({rate:.0f} samples/s); test: {figure}; wrote {self.out}"
 
 

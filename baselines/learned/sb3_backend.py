@@ -283,7 +283,10 @@ class SB3Backend:
 
     def rollout_size(self) -> Rollout:
         """Steps one rollout adds (PPO: ``n_steps * n_envs``; SAC: ``train_freq * n_envs``),
-        with how they are made up; None for SAC counting its train frequency in episodes."""
+        with how they are made up; None for SAC counting its train frequency in episodes, and
+        for a run whose whole budget is DAgger (no rollout is trained: its rounds count rows)."""
+        if getattr(self, "imitation_steps", 0) >= self.config.total_timesteps:
+            return None
         model, rows = self.model, "rows" if self.config.kind == "formation" else "envs"
         if isinstance(model, OnPolicyAlgorithm):
             return model.n_steps * model.n_envs, f"n_steps {model.n_steps} x {model.n_envs} {rows}"
