@@ -49,6 +49,7 @@ NOT_RESULT_CODE = tuple(
         "curve",
         "envs",
         "evaluation",
+        "imitation",
         "masked",
         "pipeline",
         "rllib_backend",
