@@ -15,7 +15,8 @@ from pathlib import Path
 
 from formation_env.util.atomic import write_text_atomic
 
-#: Policy spec -> column heading, in column order.
+#: Policy spec -> column heading, in column order; a policy of the summary not named here gets
+#: a column of its own after these, headed by its spec.
 COLUMNS = {
     "thesis": "thesis",
     "thesis:perception=robust": "thesis robust",
@@ -24,6 +25,7 @@ COLUMNS = {
     "learned:formation": "learned:formation",
     "learned:formation_dagger": "formation_dagger",
     "results/train/experiments/formation_dagger_ppo/model.zip": "formation_dagger_ppo",
+    "learned:formation_dagger_ppo_hysteresis": "formation_dagger_ppo_hysteresis",
     "learned:formation_residual": "formation_residual",
     "learned:join_near@learner+thesis": "join_near + thesis",
     "learned:join_near_dagger@learner+thesis": "join_near_dagger + thesis",
@@ -53,11 +55,12 @@ def tables(summary: Path) -> str:
     with open(summary, encoding="utf-8", newline="") as handle:
         rows = list(csv.DictReader(handle))
     by = {(r["policy"], r["scenario"]): r for r in rows}
-    policies = [p for p in COLUMNS if any(r["policy"] == p for r in rows)]
+    present = list(dict.fromkeys(r["policy"] for r in rows))
+    policies = [p for p in COLUMNS if p in present] + [p for p in present if p not in COLUMNS]
     scenarios = sorted({r["scenario"] for r in rows})
     head = (
         "| scenario | "
-        + " | ".join(COLUMNS[p] for p in policies)
+        + " | ".join(COLUMNS.get(p, p) for p in policies)
         + " |\n|---|"
         + "---|" * len(policies)
         + "\n"

@@ -146,9 +146,11 @@ def test_readme_shared_policy_rows_are_the_committed_results() -> None:
     columns = ("steady RMS edge error, m", "episodes with collisions", "events re-settled")
     #: README row -> (run folder under results/train, driver row of its summary.md)
     sources = {
-        "learned": ("formation", "learned"),
-        "learned (DAgger)": ("formation_dagger", "learned"),
-        "learned (DAgger, then PPO)": ("experiments/formation_dagger_ppo", "learned"),
+        "learned (PPO from scratch, `learned:formation`)": ("formation", "learned"),
+        "learned (DAgger, `learned:formation_dagger`)": ("formation_dagger", "learned"),
+        "learned (DAgger, then PPO; memoryless dead zone)": ("experiments/formation_dagger_ppo", "learned"),
+        "learned (DAgger, then PPO through the thesis's anti-shake rule, "
+        "`learned:formation_dagger_ppo_hysteresis`)": ("formation_dagger_ppo_hysteresis", "learned"),
         "thesis": ("formation", "thesis"),
     }
 
@@ -271,3 +273,24 @@ def test_the_benchmark_pages_tables_are_the_committed_sweeps():
     page = (ROOT / "docs" / "benchmark.md").read_text(encoding="utf-8")
     shown = page[page.index(BEGIN) + len(BEGIN) : page.index(END)].strip()
     assert shown == tables(ROOT / "results" / "bench" / "summary.csv").strip()
+
+
+def test_a_policy_the_tables_do_not_name_gets_a_column_of_its_own(tmp_path):
+    """A benchmarked policy missing from bench_tables.COLUMNS is shown under its spec, after the
+    named ones, not dropped."""
+    import csv
+
+    from benchmarks.bench_tables import tables
+
+    with (ROOT / "results" / "bench" / "summary.csv").open(newline="") as file:
+        rows = list(csv.DictReader(file))
+    for row in rows:
+        if row["policy"] == "zero":
+            row["policy"] = "runs/mine/model.zip"
+    path = tmp_path / "summary.csv"
+    with path.open("w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    head = next(line for line in tables(path).splitlines() if line.startswith("| scenario"))
+    assert head.endswith("| random | runs/mine/model.zip |") and "| zero |" not in head
