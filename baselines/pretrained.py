@@ -33,6 +33,9 @@ name                                  what the model does (observation: the near
 ``formation_dagger_ppo_hysteresis``   every robot: PPO from ``formation_dagger``, acting
                                       through the thesis's anti-shake rule (a dead zone with
                                       a memory of two outputs)
+``formation_dagger_ppo_explore``      the same start and rule, PPO exploring at 0.074 m/s
+                                      (chosen by the ablation on validation seeds): the
+                                      recommended shared policy
 ====================================  =======================================================
 
 :data:`MODELS` maps each name to its ``model.zip``; :mod:`formation_env.policies` finds it
@@ -65,5 +68,6 @@ MODELS: dict[str, Path] = {
         "formation_residual",
         "formation_dagger",
         "formation_dagger_ppo_hysteresis",
+        "formation_dagger_ppo_explore",
     )
 }

@@ -62,6 +62,16 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
         "no start: PPO from a fresh network (no init_from, no warm-up)",
         ["init_from=null", "critic_warmup=0"],
     ),
+    # not single changes: the spread over training seeds, and the two helpful changes together
+    "base_seed_1": ("the recipe as shipped, training seed 1", ["seed=1"]),
+    "exploration_wide_seed_1": (
+        "exploration 7x wider, training seed 1",
+        ["network.log_std_init=-1.0", "seed=1"],
+    ),
+    "exploration_wide_state_critic": (
+        "exploration 7x wider and the centralised critic",
+        ["network.log_std_init=-1.0", "network.critic=state"],
+    ),
 }
 #: Test seeds of each run's own final report: two, as that report is not what this table reads.
 EVAL_EPISODES = 2
