@@ -15,7 +15,9 @@ per-episode results of each (variant, seed) are kept in ``OUT/episodes.jsonl`` a
 
 Run (two variants at a time on two cores; ~10 min per variant on a quiet core)::
 
-    python -m benchmarks.shared_policy_ablation --out results/train/ablation --jobs 2
+    python -m benchmarks.shared_policy_ablation --out results/train/ablation --jobs 2 --write docs/starting-right.md
+
+(``--write`` puts the table into the page's marked section.)
 """
 
 from __future__ import annotations
@@ -32,7 +34,21 @@ import numpy as np
 
 from formation_env.util.atomic import write_text_atomic
 
-__all__ = ["BASE", "VALIDATION", "VARIANTS", "main"]
+__all__ = [
+    "BASE",
+    "BEGIN",
+    "END",
+    "VALIDATION",
+    "VARIANTS",
+    "main",
+    "markdown",
+    "read_episodes",
+    "summarise",
+    "write_into",
+]
+
+#: The marked section of a page that ``--write`` replaces with the table.
+BEGIN, END = "<!-- ablation: begin -->", "<!-- ablation: end -->"
 
 #: The recipe every variant changes in one place.
 BASE = "configs/train/formation_dagger_ppo_hysteresis.yaml"
@@ -111,7 +127,7 @@ def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
     name, out_text, runs = args
     out = Path(out_text)
     spec = "thesis" if name == "thesis" else str(_train(name, Path(runs)) / "model.zip")
-    done = {(r["variant"], r["scenario"], r["seed"]) for r in _read(out)}
+    done = {(r["variant"], r["scenario"], r["seed"]) for r in read_episodes(out)}
     rows = []
     jobs = [("train/scenarios/churn_eval.yaml", s) for s in range(*VALIDATION)] + [("thesis/basic_4", 0)]
     for scenario, seed in jobs:
@@ -124,7 +140,7 @@ def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
     return rows
 
 
-def _read(out: Path) -> list[dict[str, Any]]:
+def read_episodes(out: Path) -> list[dict[str, Any]]:
     path = out / "episodes.jsonl"
     if not path.is_file():
         return []
@@ -186,6 +202,13 @@ def markdown(table: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_into(page: Path, table: str) -> None:
+    """Replace the marked section of ``page`` (:data:`BEGIN` ... :data:`END`) with ``table``."""
+    text = page.read_text(encoding="utf-8")
+    start, stop = text.index(BEGIN) + len(BEGIN), text.index(END)
+    write_text_atomic(page, text[:start] + "\n" + table + text[stop:])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("results/train/ablation"))
@@ -194,6 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--variants", default=",".join(["thesis", *VARIANTS]), help="comma-separated subset")
+    parser.add_argument("--write", type=Path, help="a page whose marked section gets the table")
     args = parser.parse_args(argv)
     names = [n for n in args.variants.split(",") if n]
     unknown = [n for n in names if n != "thesis" and n not in VARIANTS]
@@ -202,9 +226,11 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         list(pool.map(_variant, [(n, str(args.out), str(args.runs)) for n in names]))
-    table = summarise(_read(args.out))
+    table = summarise(read_episodes(args.out))
     write_text_atomic(args.out / "ablation.json", json.dumps(table, indent=2) + "\n")
     write_text_atomic(args.out / "summary.md", markdown(table))
+    if args.write is not None:
+        write_into(args.write, markdown(table))
     print(markdown(table))
     return 0
 

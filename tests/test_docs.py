@@ -151,6 +151,10 @@ def test_readme_shared_policy_rows_are_the_committed_results() -> None:
         "learned (DAgger, then PPO; memoryless dead zone)": ("experiments/formation_dagger_ppo", "learned"),
         "learned (DAgger, then PPO through the thesis's anti-shake rule, "
         "`learned:formation_dagger_ppo_hysteresis`)": ("formation_dagger_ppo_hysteresis", "learned"),
+        "learned (the same, PPO exploring at 0.074 m/s, `learned:formation_dagger_ppo_explore`)": (
+            "formation_dagger_ppo_explore",
+            "learned",
+        ),
         "thesis": ("formation", "thesis"),
     }
 
@@ -294,3 +298,13 @@ def test_a_policy_the_tables_do_not_name_gets_a_column_of_its_own(tmp_path):
         writer.writerows(rows)
     head = next(line for line in tables(path).splitlines() if line.startswith("| scenario"))
     assert head.endswith("| random | runs/mine/model.zip |") and "| zero |" not in head
+
+
+def test_the_ablation_table_is_the_committed_episodes():
+    """docs/starting-right.md's ablation table is what benchmarks/shared_policy_ablation.py
+    makes of results/train/ablation/episodes.jsonl."""
+    from benchmarks.shared_policy_ablation import BEGIN, END, markdown, read_episodes, summarise
+
+    page = (ROOT / "docs" / "starting-right.md").read_text(encoding="utf-8")
+    shown = page[page.index(BEGIN) + len(BEGIN) : page.index(END)].strip()
+    assert shown == markdown(summarise(read_episodes(ROOT / "results" / "train" / "ablation"))).strip()
