@@ -34,8 +34,8 @@ name                                  what the model does (observation: the near
                                       through the thesis's anti-shake rule (a dead zone with
                                       a memory of two outputs)
 ``formation_dagger_ppo_explore``      the same start and rule, PPO exploring at 0.074 m/s
-                                      (chosen by the ablation on validation seeds): the
-                                      recommended shared policy
+                                      (chosen by the ablation on validation churn): tighter
+                                      small formations, weaker on large lattices and joins
 ====================================  =======================================================
 
 :data:`MODELS` maps each name to its ``model.zip``; :mod:`formation_env.policies` finds it
