@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.shared_policy_ablation import episode_row
 from formation_env.util.atomic import write_text_atomic
 
 __all__ = ["DRIVERS", "SCENARIOS", "main"]
@@ -69,18 +70,7 @@ def _policy(name: str, env: Any) -> Any:
 
 
 def _episode(name: str, scenario: str, seed: int) -> dict[str, Any]:
-    from baselines.learned.config import scenario_source
-    from formation_env import parallel_env
-    from formation_env.analysis.metrics import compute_metrics
-    from formation_env.experiments.benchmark.cells import cell_row
-    from formation_env.experiments.rollout import run_episode
-
-    env = parallel_env(scenario_source(scenario))
-    try:
-        row = cell_row(compute_metrics(run_episode(env, _policy(name, env), seed)))
-    finally:
-        env.close()
-    return {k: row[k] for k in ("success", "steady_rms_error", "collisions", "events", "events_resettled")}
+    return episode_row(lambda env: _policy(name, env), scenario, seed)
 
 
 def run(names: list[str]) -> dict[str, Any]:

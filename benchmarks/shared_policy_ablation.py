@@ -26,6 +26,7 @@ import argparse
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -106,20 +107,28 @@ def _train(name: str, runs: Path) -> Path:
     return run
 
 
-def _episode(spec: str, scenario: str, seed: int) -> dict[str, Any]:
+def episode_row(policy_for: Callable[[Any], Any], scenario: str, seed: int) -> dict[str, Any]:
+    """One episode of ``scenario`` (a shipped name, or a path under ``configs/``) driven by
+    ``policy_for(env)``: the benchmark's success, steady RMS (m), collision steps, events and
+    events re-settled (``formation_env.experiments.benchmark.cells.cell_row``)."""
     from baselines.learned.config import scenario_source
     from formation_env import parallel_env
     from formation_env.analysis.metrics import compute_metrics
     from formation_env.experiments.benchmark.cells import cell_row
     from formation_env.experiments.rollout import run_episode
-    from formation_env.policies import make_policy
 
     env = parallel_env(scenario_source(scenario))  # train/scenarios/... lives under configs/
     try:
-        row = cell_row(compute_metrics(run_episode(env, make_policy(spec, env), seed)))
+        row = cell_row(compute_metrics(run_episode(env, policy_for(env), seed)))
     finally:
         env.close()
     return {k: row[k] for k in ("success", "steady_rms_error", "collisions", "events", "events_resettled")}
+
+
+def _episode(spec: str, scenario: str, seed: int) -> dict[str, Any]:
+    from formation_env.policies import make_policy
+
+    return episode_row(lambda env: make_policy(spec, env), scenario, seed)
 
 
 def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:

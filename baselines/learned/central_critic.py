@@ -99,7 +99,8 @@ def _mlp(width: int, layers: list[int], activation: type[nn.Module]) -> nn.Seque
 
 
 class SplitMlpExtractor(nn.Module):
-    """SB3's ``MlpExtractor`` with separate input widths for the actor and the critic."""
+    """SB3's ``MlpExtractor`` with separate input widths for the actor and the critic (SB3
+    calls only ``forward_actor`` / ``forward_critic`` when the extractors are not shared)."""
 
     def __init__(
         self, actor_width: int, critic_width: int, net_arch: Any, activation_fn: type[nn.Module]
@@ -111,9 +112,6 @@ class SplitMlpExtractor(nn.Module):
         self.value_net = _mlp(critic_width, vf, activation_fn)
         self.latent_dim_pi = pi[-1] if pi else actor_width
         self.latent_dim_vf = vf[-1] if vf else critic_width
-
-    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:  # pragma: no cover
-        raise TypeError("SplitMlpExtractor reads separate actor and critic features")
 
     def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
         return self.policy_net(features)

@@ -243,12 +243,8 @@ class EncodedRows(VecEnvWrapper):
         commands = np.clip(np.asarray(actions, np.float32), -1.0, 1.0) * np.float32(self.max_speed)
         if self.controller is not None:
             commands = commands + self.base_commands()
-        commands = commands.astype(np.float32)
-        if self.dead_zone.memory:
-            commands = self.dead_zone(self.row_owners(), commands)
-        else:
-            commands = self.dead_zone([], commands)  # memoryless: no owner needed
-        self.venv.step_async(commands)
+        owners = self.row_owners() if self.dead_zone.memory else []  # memoryless: no owner needed
+        self.venv.step_async(self.dead_zone(owners, commands.astype(np.float32)))
 
     def step_wait(self):
         before = self.critic
