@@ -11,9 +11,14 @@ Three questions, answered on the training worlds of ``configs/train/formation.ya
    (the shipped recipe: ``exp(-1) * 0.6 = 0.22`` m/s; the residual recipe ``exp(-1.5) * 0.05``).
 3. **Can a network cloned from the controller act well on the same observation?** Answered by
    ``configs/train/formation_bc.yaml`` (its ``eval.json``), not here.
+4. **Is common drift free?** Under the shared policy's recipe reward (the root error term on,
+   ``configs/train/formation_dagger_ppo_hysteresis.yaml``), the controller against the same
+   controller with a steady common velocity added to every robot's command (every training
+   robot faces +x, so a body-frame bias is one world-frame drift), without and with the speed
+   term ``task.effort_root_weight`` (``drift`` in the JSON).
 
 Run: ``python -m benchmarks.learning_diagnostics --out benchmarks/learning_diagnostics.json``
-(~2 min on one core; one world-seed, the numbers are means over every active robot-step).
+(~4 min on one core; one world-seed, the numbers are means over every active robot-step).
 """
 
 from __future__ import annotations
@@ -34,11 +39,28 @@ NOISE = {"shipped start, exp(-1) x 0.6": 0.6 * math.exp(-1.0), "residual start, 
          "shipped final (0.027)": 0.027}  # fmt: skip
 
 
-def mean_reward(drive: str, sigma: float, steps: int, worlds: int, seed: int) -> dict[str, float]:
+#: Common drift speeds added to every command, m/s (question 4).
+DRIFT = (0.01, 0.02)
+#: Weights of the speed term ``|a_i|`` tried against them.
+SPEED_WEIGHTS = (0.0, 0.25, 0.5)
+
+
+def mean_reward(
+    drive: str,
+    sigma: float,
+    steps: int,
+    worlds: int,
+    seed: int,
+    bias: float = 0.0,
+    task: tuple[str, ...] = (),
+) -> dict[str, float]:
     """Mean reward per active row-step when every robot runs ``drive`` (thesis | zero), plus
-    noise of ``sigma`` m/s; and the RMS command, m/s."""
+    noise of ``sigma`` m/s and a common ``bias`` m/s along each robot's x axis, under the
+    training scenario with ``task`` overrides (``task.error_root_weight=1.0``); and the RMS
+    command, m/s."""
     config, scenario = resolve(FormationTrainConfig.model_validate({"task": "formation", "num_worlds": worlds,
-                                                                     "seed": seed, "action": {"scale": 1.0}}))  # fmt: skip
+                                                                     "seed": seed, "action": {"scale": 1.0},
+                                                                     "scenario_overrides": list(task)}))  # fmt: skip
     venv = make_rows_env(config, scenario)
     rows, expert = venv.venv, thesis_controller(scenario)
     rng = np.random.default_rng(seed)
@@ -50,6 +72,7 @@ def mean_reward(drive: str, sigma: float, steps: int, worlds: int, seed: int) ->
         if drive == "zero":
             commands = np.zeros_like(commands)
         commands = commands + rng.normal(0.0, sigma, commands.shape).astype(np.float32)
+        commands[:, 0] += bias
         _, rewards, _, _ = venv.step(commands)  # scale 1: actions are m/s
         total += float(rewards[acted].sum())
         count += int(acted.sum())
@@ -75,10 +98,29 @@ def main(argv: list[str] | None = None) -> int:
         rows[f"thesis + noise {sigma:.3f} m/s ({name})"] = mean_reward(
             "thesis", sigma, args.steps, args.worlds, args.seed
         )
+    drift: dict[str, dict[str, float]] = {}
+    for weight in SPEED_WEIGHTS:
+        task = ("task.error_root_weight=1.0", f"task.effort_root_weight={weight}")
+        row = {
+            "thesis": mean_reward("thesis", 0.0, args.steps, args.worlds, args.seed, task=task)[
+                "reward_per_robot_step"
+            ]
+        }
+        for bias in DRIFT:
+            row[f"thesis + drift {bias} m/s"] = mean_reward(
+                "thesis", 0.0, args.steps, args.worlds, args.seed, bias, task
+            )["reward_per_robot_step"]
+        drift[f"effort_root_weight {weight}"] = row
+    rows["drift"] = drift
     write_text_atomic(args.out, json.dumps(rows, indent=2) + "\n")
     print("| drive | reward per robot-step | RMS command, m/s |\n|---|---|---|")
     for name, row in rows.items():
-        print(f"| {name} | {row['reward_per_robot_step']:.4f} | {row['rms_command']:.4f} |")
+        if name != "drift":
+            print(f"| {name} | {row['reward_per_robot_step']:.4f} | {row['rms_command']:.4f} |")
+    print("\n| recipe reward | " + " | ".join(drift[next(iter(drift))]) + " |")
+    print("|---|" + "---|" * len(drift[next(iter(drift))]))
+    for name, row in drift.items():
+        print(f"| {name} | " + " | ".join(f"{v:.5f}" for v in row.values()) + " |")
     return 0
 
 

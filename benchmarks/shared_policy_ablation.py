@@ -6,7 +6,9 @@ thesis's anti-shake rule). Every variant is that config with one override (``VAR
 trained for the same 1.5 M rows with the same seed, then every model, and the thesis
 controller, is run on the same **validation** churn episodes (seeds ``VALIDATION``, disjoint
 from the training seeds and from the test seeds 20000+) and on ``thesis/basic_4`` (ideal
-scans). Test seeds are never used here: this table chooses, the test table reports.
+scans), and on the benchmark scenarios that churn of 5-12 robots does not show (``LARGER``:
+12- and 19-robot lattices, three joins at once) at their own validation seeds. Test seeds are
+never used here: this table chooses, the test table reports.
 
 Resumable: a variant whose run folder (``--runs``, default ``runs/ablation/<variant>``, not
 committed) holds ``model.zip`` is not trained again, and the
@@ -39,6 +41,8 @@ __all__ = [
     "BASE",
     "BEGIN",
     "END",
+    "LARGER",
+    "SCENARIO_VALIDATION",
     "VALIDATION",
     "VARIANTS",
     "main",
@@ -55,6 +59,13 @@ BEGIN, END = "<!-- ablation: begin -->", "<!-- ablation: end -->"
 BASE = "configs/train/formation_dagger_ppo_hysteresis.yaml"
 #: Validation churn seeds of the table, ``[start, stop)`` (the runs' own curve uses 10000-10009).
 VALIDATION = (10010, 10040)
+#: Validation seeds of the benchmark scenarios that churn of 5-12 robots does not show (larger
+#: lattices, three joins at once), ``[start, stop)``; the benchmark's own seeds are 0-19.
+SCENARIO_VALIDATION = (100, 105)
+#: Those scenarios.
+LARGER = ("bench/lattice_12", "bench/lattice_19", "bench/triple_join")
+#: The base recipe's scenario override, kept by a variant that adds another.
+ROOT_ERROR = "task.error_root_weight=1.0"
 #: ``{variant: (what it changes, train.py --set overrides)}``; ``base`` changes nothing.
 VARIANTS: dict[str, tuple[str, list[str]]] = {
     "base": ("the recipe as shipped", []),
@@ -89,6 +100,27 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
         "exploration 7x wider and the centralised critic",
         ["network.log_std_init=-1.0", "network.critic=state"],
     ),
+    # the speed term (task.effort_root_weight): common drift is free under the recipe's reward
+    "speed_term": (
+        "a reward term linear in the command, 0.5 |a_i|: a steady 0.02 m/s drift costs 0.01 per step",
+        [f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.5]"],
+    ),
+    "exploration_wide_state_critic_speed_term": (
+        "exploration 7x wider, the centralised critic and the speed term 0.5 |a_i|",
+        [
+            "network.log_std_init=-1.0",
+            "network.critic=state",
+            f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.5]",
+        ],
+    ),
+    "exploration_wide_state_critic_speed_term_0.25": (
+        "exploration 7x wider, the centralised critic and the speed term 0.25 |a_i|",
+        [
+            "network.log_std_init=-1.0",
+            "network.critic=state",
+            f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.25]",
+        ],
+    ),
 }
 #: Test seeds of each run's own final report: two, as that report is not what this table reads.
 EVAL_EPISODES = 2
@@ -122,7 +154,8 @@ def episode_row(policy_for: Callable[[Any], Any], scenario: str, seed: int) -> d
         row = cell_row(compute_metrics(run_episode(env, policy_for(env), seed)))
     finally:
         env.close()
-    return {k: row[k] for k in ("success", "steady_rms_error", "collisions", "events", "events_resettled")}
+    keys = ("success", "steady_rms_error", "collisions", "events", "events_resettled", "drift_speed")
+    return {k: row[k] for k in keys}
 
 
 def _episode(spec: str, scenario: str, seed: int) -> dict[str, Any]:
@@ -139,6 +172,7 @@ def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
     done = {(r["variant"], r["scenario"], r["seed"]) for r in read_episodes(out)}
     rows = []
     jobs = [("train/scenarios/churn_eval.yaml", s) for s in range(*VALIDATION)] + [("thesis/basic_4", 0)]
+    jobs += [(scenario, s) for scenario in LARGER for s in range(*SCENARIO_VALIDATION)]
     for scenario, seed in jobs:
         if (name, scenario, seed) in done:
             continue
@@ -164,7 +198,8 @@ def read_episodes(out: Path) -> list[dict[str, Any]]:
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per variant: churn steady RMS mean (m), episodes with a collision, events re-settled,
-    and basic_4 success with its steady RMS."""
+    the median common drift speed over the churn episodes (m/s), basic_4 success with its
+    steady RMS, and the successes on :data:`LARGER` (episodes succeeded, episodes run)."""
     table: dict[str, dict[str, Any]] = {}
     for name in ["thesis", *VARIANTS]:
         churn = [r for r in rows if r["variant"] == name and r["scenario"].startswith("train/")]
@@ -172,6 +207,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         if not churn:
             continue
         steady = [r["steady_rms_error"] for r in churn if r["steady_rms_error"] is not None]
+        drift = [r["drift_speed"] for r in churn if r.get("drift_speed") is not None]
+        larger = [r for r in rows if r["variant"] == name and r["scenario"] in LARGER]
         table[name] = {
             "episodes": len(churn),
             "steady_rms_mean": float(np.mean(steady)) if steady else None,
@@ -180,6 +217,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "events": sum(r["events"] for r in churn),
             "basic_4_success": bool(basic[0]["success"]) if basic else None,
             "basic_4_steady_rms": basic[0]["steady_rms_error"] if basic else None,
+            "drift_median": float(np.median(drift)) if drift else None,
+            "larger_success": sum(int(r["success"]) for r in larger),
+            "larger_episodes": len(larger),
         }
     return table
 
@@ -188,12 +228,14 @@ def markdown(table: dict[str, dict[str, Any]]) -> str:
     """The ablation table (steady RMS also as a multiple of the controller's)."""
     ref = table.get("thesis", {}).get("steady_rms_mean")
     lines = [
-        f"Validation churn seeds {VALIDATION[0]}-{VALIDATION[1] - 1} (60 s each) and `thesis/basic_4`; "
+        f"Validation churn seeds {VALIDATION[0]}-{VALIDATION[1] - 1} (60 s each), `thesis/basic_4`, and "
+        f"{', '.join(f'`{n}`' for n in LARGER)} at seeds {SCENARIO_VALIDATION[0]}-{SCENARIO_VALIDATION[1] - 1}; "
         f"`python -m benchmarks.shared_policy_ablation --out results/train/ablation --jobs 2`; "
         f"each variant is `train.py --config {BASE}` with the overrides shown, 1.5 M rows, seed 0.",
         "",
-        "| variant | change | steady RMS, m (x controller) | episodes with collisions | events re-settled | basic_4 |",
-        "|---|---|---|---|---|---|",
+        "| variant | change | steady RMS, m (x controller) | episodes with collisions | events re-settled "
+        "| drift, m/s | basic_4 | larger lattices and joins |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name, row in table.items():
         change = "the thesis controller" if name == "thesis" else VARIANTS[name][0]
@@ -203,10 +245,13 @@ def markdown(table: dict[str, dict[str, Any]]) -> str:
         basic = "–" if row["basic_4_success"] is None else ("success" if row["basic_4_success"] else "fails")
         if row["basic_4_steady_rms"] is not None:
             basic += f", {row['basic_4_steady_rms']:.4f} m"
+        larger = f"{row['larger_success']}/{row['larger_episodes']}" if row["larger_episodes"] else "–"
+        drift = "–" if row["drift_median"] is None else f"{row['drift_median']:.3f}"
         lines.append(
             f"| {name} | {change}{' ' + overrides if overrides else ''} | "
             f"{'–' if steady is None else f'{steady:.4f}'}{ratio} | "
-            f"{row['episodes_with_collisions']}/{row['episodes']} | {row['resettled']}/{row['events']} | {basic} |"
+            f"{row['episodes_with_collisions']}/{row['episodes']} | {row['resettled']}/{row['events']} | "
+            f"{drift} | {basic} | {larger} |"
         )
     return "\n".join(lines) + "\n"
 

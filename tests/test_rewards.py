@@ -248,3 +248,31 @@ def test_root_term_is_linear_in_each_robots_error():
     env.reset(seed=0)
     _, rewards, _, _, _ = env.step({})
     assert rewards["nexus_1"] == pytest.approx(-0.01, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("action", "speed"), [((0.3, 0.4), 0.5), ((-0.02, 0.0), 0.02), ((5.0, 0.0), 0.5), ((0, 0), 0)]
+)
+def test_speed_term_is_linear_in_the_clipped_command(action, speed):
+    # With effort_root_weight 3 and no other weight: r = -3 * |a| of the command clipped to 0.5 m/s.
+    task = {"error_weight": 0.0, "effort_weight": 0.0, "collision_weight": 0.0, "effort_root_weight": 3.0}
+    env = _env([_robot("nexus_1", 0, 0)], task=task, robot={"max_speed": 0.5})
+    env.reset(seed=0)
+    _, rewards, _, _, _ = env.step({"nexus_1": action})
+    assert rewards["nexus_1"] == pytest.approx(-3.0 * speed, abs=1e-12)
+
+
+def test_speed_term_makes_a_small_steady_drift_cost_what_a_centimetre_error_costs():
+    # Two robots 0.01 m too far apart, both drifting along +x at 0.02 m/s: the edge terms cannot
+    # see the drift; through the square (effort_weight 1) it costs 4e-4, through |a| 0.02.
+    task = {"error_weight": 0.0, "error_root_weight": 1.0, "effort_weight": 1.0, "collision_weight": 0.0}
+    agents = [_robot("nexus_1", 0, 0), _robot("nexus_2", 0.86, 0)]
+    drift = {"nexus_1": (0.02, 0.0), "nexus_2": (0.02, 0.0)}
+    square = _env(agents, task=task)
+    square.reset(seed=0)
+    _, without, _, _, _ = square.step(drift)
+    linear = _env(agents, task={**task, "effort_root_weight": 1.0})
+    linear.reset(seed=0)
+    _, with_speed, _, _, _ = linear.step(drift)
+    assert without["nexus_1"] == pytest.approx(-0.01 - 0.02**2, abs=1e-9)
+    assert with_speed["nexus_1"] - without["nexus_1"] == pytest.approx(-0.02, abs=1e-12)

@@ -60,6 +60,8 @@ CASES = [
         {
             "world": {"max_time": 8.0},
             "lidar": {"noise_std": 0.01, "dropout": 0.05},
+            # every reward term on, so that the vector env's rows carry each of them
+            "task": {"error_root_weight": 1.0, "effort_root_weight": 0.5, "isolation_weight": 0.1},
             "events": [
                 {
                     "type": "random",

@@ -255,6 +255,11 @@ class TaskConfig(StrictModel):
         description="w_r, weight of sqrt(sum_j e_ij^2) (m): centimetre errors visible beside the discrete terms (0: off)",
     )
     effort_weight: Float = Field(0.01, ge=0, description="w_u, weight of the control effort")
+    effort_root_weight: Float = Field(
+        0.0,
+        ge=0,
+        description="w_s, weight of |a_i| (m/s): a small steady command, such as the whole formation drifting, is not free (0: off)",
+    )
     collision_weight: Float = Field(1.0, ge=0, description="w_c, weight of a collision")
     isolation_weight: Float = Field(
         0.0, ge=0, description="w_n, weight per missing true neighbour below min_neighbors (0: off)"

@@ -16,7 +16,8 @@ config validation and then fail in the env, a name only here could never be sele
 ``formation`` (default)::
 
     r_i = - error_weight * sum_j e_ij^2  - error_root_weight * sqrt(sum_j e_ij^2)
-          - effort_weight * |a_i|^2  - collision_weight * collision_i
+          - effort_weight * |a_i|^2  - effort_root_weight * |a_i|
+          - collision_weight * collision_i
           - isolation_weight * max(0, min_neighbors - n_i)
 
 over robot i's true neighbours j (the sensing graph of ``formation.neighbor_range``), with
@@ -27,6 +28,12 @@ its neighbours: a robot with no neighbour has no edge error to pay. The root ter
 default) is linear in the error: an edge 1 cm off costs ``1e-4 * error_weight`` through the
 square but ``1e-2 * error_root_weight`` through the root, so precision is not drowned by
 the isolation (0.1 per missing neighbour) and collision (1) terms.
+
+The speed term (off by default) is linear in the command for the same reason: no edge term sees
+the whole formation moving together, and the square makes a steady 0.02 m/s drift cost
+``4e-4 * effort_weight``, nothing; through ``|a_i|`` it costs ``0.02 * effort_root_weight``,
+as much as a 2 cm edge error under the root term. Like an L1 penalty, it also favours commands
+that are exactly zero, as the thesis controller's are most of the time.
 """
 
 from __future__ import annotations
@@ -85,6 +92,7 @@ def formation_reward(ctx: StepContext, task: TaskConfig) -> np.ndarray:
         -task.error_weight * ctx.squared_error
         - task.error_root_weight * np.sqrt(ctx.squared_error)
         - task.effort_weight * (ctx.actions * ctx.actions).sum(axis=1)
+        - task.effort_root_weight * np.hypot(ctx.actions[:, 0], ctx.actions[:, 1])
         - task.collision_weight * ctx.collisions
         - task.isolation_weight * np.maximum(task.min_neighbors - ctx.neighbor_count, 0)
     )
