@@ -50,6 +50,7 @@ import logging
 import math
 import re
 import zipfile
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -68,7 +69,7 @@ from formation_env.integrations.ray_session import (
 )
 from formation_env.util.atomic import atomic_path
 
-__all__ = ["SB3_PPO_DEFAULTS", "RLlibBackend", "export_module", "ppo_settings"]
+__all__ = ["SB3_PPO_DEFAULTS", "RLlibBackend", "env_config", "export_module", "ppo_settings", "train_actor"]
 
 #: SB3 PPO's defaults of the hyperparameters this backend maps.
 SB3_PPO_DEFAULTS: dict[str, float] = {
@@ -94,6 +95,11 @@ _RLLIB_NAMES = {
     "vf_coef": "vf_loss_coeff",
     "max_grad_norm": "grad_clip",
 }
+#: SB3 ``VecNormalize``'s defaults of the reward scaling (``clip_reward``, ``epsilon``), which
+#: :func:`baselines.learned.envs.make_normalizer` keeps.
+REWARD_CLIP, REWARD_EPSILON = 10.0, 1e-8
+#: The reward scaler's statistics in a checkpoint folder (one entry per env runner and env).
+REWARD_STATS = "reward_scaling.json"
 #: RLlib module parameter -> SB3 ``ActorCriticPolicy`` parameter (the project's PPO network).
 _WEIGHT_NAMES = (
     (r"^encoder\.actor_encoder\.net\.mlp\.(\d+)\.", r"mlp_extractor.policy_net.\1."),
@@ -134,6 +140,27 @@ def _hidden_layers(config: Any) -> list[int] | None:
         pi, vf = arch.get("pi"), arch.get("vf")
         return [int(n) for n in pi] if pi is not None and (vf is None or list(vf) == list(pi)) else None
     return [int(n) for n in arch]
+
+
+def env_config(config: Any, scenario: Any) -> dict[str, Any]:
+    """The ``env_config`` of the training env (:mod:`baselines.learned.rllib_env`): the
+    scenario, the observation encoding, the action (scale m/s, dead zone m/s, memory steps)
+    and, with ``normalize.rewards``, SB3 ``VecNormalize``'s reward scaling (``clip_reward``
+    10, ``epsilon`` 1e-8, the run's ``gamma``)."""
+    obs, action = config.observation, config.action
+    out: dict[str, Any] = {
+        "config": scenario.model_dump(mode="json"),
+        "observation": {"encoding": obs.encoding, "objects": obs.objects},
+        "action": {
+            "scale": config.action_scale(scenario),
+            "dead_zone": float(action.dead_zone),
+            "dead_zone_memory": int(action.dead_zone_memory),
+        },
+    }
+    if config.normalize.rewards:
+        gamma = float({**SB3_PPO_DEFAULTS, **config.hyperparameters}["gamma"])
+        out["reward_scaling"] = {"gamma": gamma, "clip": REWARD_CLIP, "epsilon": REWARD_EPSILON}
+    return out
 
 
 def _envs_per_runner(config: Any, runners: int) -> int:
@@ -181,11 +208,17 @@ class RLlibBackend:
         if config.algorithm not in ("masked_ppo", "ppo"):
             problems.append(("algorithm", f"the rllib backend trains PPO, got {config.algorithm}"))
         problems += ppo_settings(config)[1]
-        for name in ("imitation", "init_from"):
-            if getattr(config, name, None) is not None:
-                problems.append((name, "the rllib backend starts from a fresh network; use --backend sb3"))
-        if getattr(config, "critic_warmup", 0):
-            problems.append(("critic_warmup", "the rllib backend has no critic warm-up; use --backend sb3"))
+        if getattr(config, "imitation", None) is not None:
+            problems.append(
+                (
+                    "imitation",
+                    "the rllib backend runs no DAgger; train it with --backend sb3 and start from it (init_from)",
+                )
+            )
+        if getattr(config, "init_from", None) is not None:
+            from baselines.learned.rllib_start import init_problems
+
+            problems += init_problems(config, target)
         if config.action.residual != "none":
             problems.append(
                 ("action.residual", "the rllib backend trains no residual policy; use --backend sb3")
@@ -196,14 +229,14 @@ class RLlibBackend:
             problems.append(
                 ("network.net_arch", "the rllib backend takes one list of layer sizes for actor and critic")
             )
-        for name in ("observations", "rewards"):
-            if getattr(config.normalize, name):
-                problems.append(
-                    (
-                        f"normalize.{name}",
-                        "the rllib backend does not normalise; set it false (--set normalize.observations=false --set normalize.rewards=false)",
-                    )
+        if config.normalize.observations and getattr(config, "init_from", None) is None:
+            problems.append(
+                (
+                    "normalize.observations",
+                    "the rllib backend normalises observations only with init_from (the start's statistics, "
+                    "folded into the first layers); set it false (--set normalize.observations=false)",
                 )
+            )
         if self.num_env_runners < 0:
             problems.append(("--num-env-runners", f"must be >= 0, got {self.num_env_runners}"))
         elif self.env_runner_resources and self.num_env_runners == 0:
@@ -226,29 +259,25 @@ class RLlibBackend:
         from ray.rllib.algorithms.ppo import PPOConfig
         from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
-        from formation_env.integrations.rllib import (
-            ENV_NAME,
-            keep_time_outs_truncated,
-            register,
-            shared_policy_mapping,
-        )
+        from baselines.learned.rllib_env import RECIPE_ENV_NAME, register_recipe
+        from formation_env.integrations.rllib import keep_time_outs_truncated, shared_policy_mapping
 
-        register()
+        register_recipe()
         model = DefaultModelConfig(
             fcnet_hiddens=_hidden_layers(config),
             fcnet_activation=config.network.activation,
             vf_share_layers=False,
             free_log_std=True,
         )
-        obs = config.observation
-        env_config = {
-            "config": scenario.model_dump(mode="json"),
-            "observation": {"encoding": obs.encoding, "objects": obs.objects},
-        }
         return (
             PPOConfig()
             .api_stack(enable_rl_module_and_learner=True, enable_env_runner_and_connector_v2=True)
-            .environment(ENV_NAME, env_config=env_config, normalize_actions=True, clip_actions=False)
+            .environment(
+                RECIPE_ENV_NAME,
+                env_config=env_config(config, scenario),
+                normalize_actions=False,
+                clip_actions=False,
+            )
             .env_runners(
                 num_env_runners=self.num_env_runners,
                 num_envs_per_env_runner=_envs_per_runner(config, self.num_env_runners),
@@ -280,19 +309,34 @@ class RLlibBackend:
         if checkpoint is not None:
             try:
                 self.algo.restore_from_path(str((checkpoint.path / "rllib").resolve()))
+                stats = checkpoint.path / REWARD_STATS
+                if stats.is_file():
+                    self._foreach_env_runner(
+                        _load_scaler_states, json.loads(stats.read_text(encoding="utf-8"))
+                    )
             except Exception as exc:
                 raise CheckpointLoadError(
                     f"checkpoint {checkpoint.path} does not load as an RLlib PPO: {exc}"
                 ) from None
             self.counters_ = {k: int(checkpoint.state.get(k, 0)) for k in self.counters_}
-        elif config.network.log_std_init is not None:
-            weights = self.algo.learner_group.get_weights()
+            return
+        init_from, log_std = getattr(config, "init_from", None), config.network.log_std_init
+        if init_from is None and log_std is None:
+            return
+        weights = self.algo.learner_group.get_weights()
+        if init_from is not None:
+            from baselines.learned.rllib_start import start_state
+
+            weights["shared"] = start_state(weights["shared"], init_from)
+        if log_std is not None:
             for key in [k for k in weights["shared"] if k.endswith("log_std")]:
-                weights["shared"][key] = np.full_like(
-                    np.asarray(weights["shared"][key]), config.network.log_std_init
-                )
-            self.algo.learner_group.set_weights(weights)
-            self.algo.env_runner_group.sync_weights(from_worker_or_learner_group=self.algo.learner_group)
+                weights["shared"][key] = np.full_like(np.asarray(weights["shared"][key]), log_std)
+        self.algo.learner_group.set_weights(weights)
+        self.algo.env_runner_group.sync_weights(from_worker_or_learner_group=self.algo.learner_group)
+
+    def _foreach_env_runner(self, func: Any, *args: Any) -> list[Any]:
+        """``func(runner, *args)`` on every env runner (the driver's included)."""
+        return list(self.algo.env_runner_group.foreach_env_runner(partial(func, *args) if args else func))
 
     @property
     def step(self) -> int:
@@ -309,10 +353,13 @@ class RLlibBackend:
         """RLlib writes nothing into the run folder but checkpoints."""
 
     def learn(self, until: int, flag: StopFlag) -> None:
-        """``algo.train()`` iterations until ``until`` rows or ``flag``."""
+        """``algo.train()`` iterations until ``until`` rows or ``flag``; an iteration that
+        starts inside ``critic_warmup`` rows trains the critic only (:func:`train_actor`)."""
         import time
 
+        warmup_end = int(getattr(self.config, "critic_warmup", 0) or 0)
         while self.step < until and not flag.is_set():
+            self._train_actor(self.step >= warmup_end)
             tick = time.perf_counter()
             result = self.algo.train()
             self.split["update"] += time.perf_counter() - tick
@@ -327,6 +374,11 @@ class RLlibBackend:
             mean = runners.get("agent_episode_returns_mean")
             if isinstance(mean, dict) and mean:
                 self._returns.append(float(np.mean(list(mean.values()))))
+
+    def _train_actor(self, trainable: bool) -> None:
+        if getattr(self, "_actor_trainable", True) != trainable:
+            self.algo.learner_group.foreach_learner(partial(train_actor, trainable=trainable))
+            self._actor_trainable = trainable
 
     def rollout(self) -> dict[str, float]:
         return {"return_mean": self._returns[-1] if self._returns else math.nan}
@@ -346,13 +398,24 @@ class RLlibBackend:
         return np.clip(actions.astype(np.float32), -1.0, 1.0)
 
     def save(self, folder: Path) -> None:
+        """RLlib's ``save_to_path`` tree (``rllib/``) and, with ``normalize.rewards``, the
+        reward scalers' statistics (:data:`REWARD_STATS`; RLlib does not save env state)."""
         self.algo.save_to_path(str((folder / "rllib").resolve()))
+        states = {k: v for part in self._foreach_env_runner(_scaler_states) for k, v in part.items()}
+        if states:
+            (folder / REWARD_STATS).write_text(json.dumps(states, indent=1) + "\n", encoding="utf-8")
 
     def counters(self) -> dict[str, Any]:
         return dict(self.counters_)
 
     def export(self, path: Path, manifest: dict[str, Any]) -> None:
-        """``model.zip`` (:func:`export_module`)."""
+        """``model.zip`` (:func:`export_module`); a normaliser folded into the first layer
+        (``init_from``) makes it a model without one (``normalizer`` false; the manifest's
+        ``observation_normalizer`` says where it went)."""
+        manifest = dict(manifest)
+        if manifest.get("normalizer"):
+            manifest["normalizer"] = False
+            manifest["observation_normalizer"] = "folded into the first layer (unclipped)"
         export_module(self.algo.learner_group.get_weights()["shared"], path, manifest)
 
     def close(self) -> None:
@@ -360,6 +423,44 @@ class RLlibBackend:
             self.algo.stop()
         if self._started_ray:
             stop_ray()
+
+
+#: Prefixes of the RLlib module's actor parameters (the mean action's layers and the log-std).
+ACTOR_PARAMETERS = ("encoder.actor_encoder.", "pi.")
+
+
+def train_actor(learner: Any, trainable: bool, module_id: str = "shared") -> None:
+    """Let the learner's PPO update train the actor and log-std of ``module_id`` or not.
+
+    ``trainable=False`` is the critic warm-up, SB3's ``freeze_actor``: the actor's parameters
+    get no gradient (``requires_grad`` off), RLlib's ``postprocess_gradients`` drops the empty
+    ones, so the global-norm clip is the critic's alone and Adam neither moves the actor nor
+    keeps moments for it; the critic's loss is PPO's value loss as always.
+    """
+    for name, parameter in learner.module[module_id].named_parameters():
+        if name.startswith(ACTOR_PARAMETERS):
+            parameter.requires_grad_(trainable)
+
+
+def _envs_of(runner: Any) -> list[Any]:
+    vector = getattr(runner, "env", None)
+    return [getattr(e, "unwrapped", e) for e in getattr(vector, "envs", None) or []]
+
+
+def _scaler_states(runner: Any) -> dict[str, Any]:
+    """``{"RUNNER/ENV": statistics}`` of the reward scalers of one env runner's envs."""
+    states = {}
+    for k, env in enumerate(_envs_of(runner)):
+        state = env.scaler_state() if hasattr(env, "scaler_state") else None
+        if state is not None:
+            states[f"{runner.worker_index or 0}/{k}"] = state
+    return states
+
+
+def _load_scaler_states(states: dict[str, Any], runner: Any) -> None:
+    for k, env in enumerate(_envs_of(runner)):
+        if hasattr(env, "load_scaler_state"):
+            env.load_scaler_state(states.get(f"{runner.worker_index or 0}/{k}"))
 
 
 def _count(value: Any) -> int:

@@ -7,9 +7,13 @@ Registered name       ``"formation_env"`` after :func:`register` (``ray.tune.reg
 Agents                ``nexus_1, nexus_2, ...``: the ParallelEnv's ids, never reused
 ``possible_agents``   every id the scenario can put under policy control
 Observation spaces    ``observation="scan"`` (default): ``Box(min(0, no_return), range_max,
-                      (rays,), float32)``, the own scan in m; ``"objects"``: ``Box(-h, h,
-                      (3 * objects,), float32)``, ``h = max(range_max, 1)``, the nearest
-                      objects' ``[present, x, y]`` (robot frame, m)
+                      (rays,), float32)``, the own scan in m; ``"objects"``: ``(3 * objects,)``,
+                      the nearest objects' ``[present, x, y]`` (robot frame, m);
+                      ``"objects_range"``: ``(4 * objects,)``, ``[present, x, y, range]``
+                      (range m). The object encodings are the SB3 formation task's rows,
+                      by the same code (``encode_frames``) and in the same Box
+                      (``observation_space``: presence in [0, 1], x and y in [-h, h], range
+                      in [0, h], ``h = max(range_max, no_return)``)
 Action spaces         ``Box(-max_speed, max_speed, (2,), float32)``: body-frame (vx, vy), m/s
 Rewards               the scenario's task reward per robot and step (``formation``: edge
                       errors, effort, collisions; see ``formation_env/env.py``)
@@ -88,13 +92,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
 
 from formation_env.config import load_config
 from formation_env.config.loader import CONFIG_DIR
 from formation_env.env import FormationParallelEnv
-from formation_env.wrappers.observation import ENCODINGS, OBJECT_WIDTH, encode_frames
+from formation_env.wrappers.observation import ENCODINGS, encode_frames, observation_space
 
 __all__ = [
     "ENV_NAME",
@@ -124,11 +127,11 @@ class FormationMultiAgentEnv(MultiAgentEnv):
 
     Args:
         config: scenario: a path, a shipped config name, a dict or a config object.
-        observation: ``"scan"`` (the raw scan, m) or ``"objects"`` (the nearest objects, as
-            the SB3 formation task's ``observation: {encoding: objects}``); a mapping
+        observation: ``"scan"`` (the raw scan, m), ``"objects"`` or ``"objects_range"`` (the
+            nearest objects, as the SB3 formation task's ``observation: {encoding: ...}``); a mapping
             ``{"encoding": ..., "objects": n}`` (a train config's ``observation`` section) is
             accepted too.
-        objects: nearest objects per scan with ``"objects"``.
+        objects: nearest objects per scan with an object encoding.
         lean_infos: keep only ``collision`` in the infos (the ParallelEnv's argument).
         lidar_backend: the ParallelEnv's argument.
         num_threads: threads of the compiled scan of a big world (the ParallelEnv's argument);
@@ -173,11 +176,10 @@ class FormationMultiAgentEnv(MultiAgentEnv):
         if observation == "scan":
             self.observation_spaces = dict(self.par_env.observation_spaces)
         else:
-            high = max(float(cfg.lidar.range_max), 1.0)
-            self.observation_spaces = {
-                a: spaces.Box(-high, high, (OBJECT_WIDTH[observation] * self.objects,), np.float32)
-                for a in self.possible_agents
-            }
+            lidar = cfg.lidar
+            low, high = min(0.0, lidar.no_return), max(lidar.range_max, lidar.no_return)
+            space = observation_space(lidar.rays, 1, False, low, high, observation, self.objects)
+            self.observation_spaces = {a: space for a in self.possible_agents}
         self.action_spaces = dict(self.par_env.action_spaces)
 
     # ------------------------------------------------------------------ MultiAgentEnv API
@@ -307,18 +309,21 @@ def role_policy_mapping(config: Any) -> RolePolicyMapping:
 
 
 # --------------------------------------------------------------------------- registration
-def make_env(env_config: Mapping[str, Any] | None = None) -> FormationMultiAgentEnv:
+def make_env(
+    env_config: Mapping[str, Any] | None = None, env_class: type[FormationMultiAgentEnv] | None = None
+) -> FormationMultiAgentEnv:
     """The env creator :func:`register` installs: ``env_config`` holds ``config`` (a shipped
     name, a path, a path under ``configs/`` or a config mapping; default ``basic_4``), the options of :class:`FormationMultiAgentEnv`
     (:data:`ENV_OPTIONS`) and any top-level config sections to merge over it
     (``{"config": "random_churn", "lidar": {"noise_std": 0.01}}``). RLlib's ``EnvContext``
-    (a dict) works as is."""
+    (a dict) works as is. ``env_class``: a subclass of :class:`FormationMultiAgentEnv` to build
+    instead (its own keyword options come through ``env_config`` as the sections do)."""
     env_config = dict(env_config or {})
     config = env_config.pop("config", None)
     if isinstance(config, str) and not Path(config).is_file() and (CONFIG_DIR / config).is_file():
         config = CONFIG_DIR / config  # a path under configs/, e.g. train/scenarios/churn_train.yaml
     options = {k: env_config.pop(k) for k in ENV_OPTIONS[1:] if k in env_config}
-    return FormationMultiAgentEnv(config, **options, **env_config)
+    return (env_class or FormationMultiAgentEnv)(config, **options, **env_config)
 
 
 def register(name: str = ENV_NAME, creator: Callable[[Any], Any] = make_env) -> str:
