@@ -165,3 +165,18 @@ def rllib_run(tmp_path):
         return config, scenario
 
     return make
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """A real local Ray instance for the requesting module (2 CPUs), shut down afterwards;
+    the formation envs registered (``formation_env``, the rllib backend's recipe env)."""
+    ray = pytest.importorskip("ray")
+
+    from baselines.learned.rllib_env import register_recipe
+    from formation_env.integrations.ray_session import start_ray, stop_ray
+
+    start_ray(num_cpus=2)  # retries a start that times out on a busy machine
+    register_recipe()
+    yield ray
+    stop_ray()

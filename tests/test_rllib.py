@@ -23,7 +23,6 @@ from formation_env.integrations.rllib import (
     FormationMultiAgentEnv,
     learner_agents,
     make_env,
-    register,
     role_policy_mapping,
     shared_policy_mapping,
 )
@@ -49,19 +48,6 @@ SHORT_CHURN = {
         }
     ],
 }
-
-
-@pytest.fixture(scope="module")
-def ray_instance():
-    """A real local Ray instance for this module (2 CPUs), shut down afterwards."""
-    import ray
-
-    from formation_env.integrations.ray_session import start_ray, stop_ray
-
-    start_ray(num_cpus=2)  # retries a start that times out on a busy machine
-    register()
-    yield ray
-    stop_ray()
 
 
 def _run_side_by_side(config, seed: int, observation: str = "scan") -> dict[str, int]:
@@ -295,7 +281,11 @@ def test_unreachable_address_exits_2_with_one_line(tmp_path) -> None:
         ),
         (
             ["--config", "formation", "--backend", "rllib"],
-            "normalize.observations: the rllib backend does not normalise",
+            "normalize.observations: the rllib backend normalises observations only with init_from",
+        ),
+        (
+            ["--config", "formation_dagger_ppo_rllib", "--backend", "rllib", "--set", "network.critic=state"],
+            "network.critic: the rllib backend has no state critic",
         ),
         (["--config", "formation", "--address", "auto"], "--address needs --backend rllib"),
         (
@@ -328,5 +318,5 @@ def test_bad_requests_exit_2(tmp_path, capsys, args, message) -> None:
 
     assert main([*args, "--out", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert message in err[1 if len(err) > 1 else 0] and len(err) == (3 if "normalize" in message else 1), err
+    assert len(err) == 1 and message in err[0], err
     assert not (tmp_path / "run").exists()

@@ -92,7 +92,7 @@ BACKENDS = [
     Row(
         "rllib",
         {**FORMATION, "hyperparameters": {"n_steps": 8, "batch_size": 8, "n_epochs": 1},
-         "normalize": {"observations": False, "rewards": False}, "checkpoint": {"every": 96, "keep": 2}},
+         "normalize": {"observations": False, "rewards": True}, "checkpoint": {"every": 96, "keep": 2}},
         rollout=96,
         argv=("--backend", "rllib", "--num-cpus", "2"),
         group_signal=False,  # Ray's own processes are not the trainer's to stop
