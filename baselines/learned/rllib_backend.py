@@ -17,8 +17,31 @@ train config                            RLlib
 missing hyperparameters                 SB3's PPO defaults (one config means one setting)
 ``network.net_arch``, ``activation``    ``DefaultModelConfig(fcnet_hiddens, fcnet_activation)``,
                                         separate actor and critic, state-independent log-std
-``network.log_std_init``                written into the fresh module's log-std
-``observation``                         the env's ``observation`` option (``scan`` or ``objects``)
+``network.log_std_init``                written into the module's log-std (after ``init_from`` too)
+``observation``                         the env's ``observation`` option (``scan``, ``objects``,
+                                        ``objects_range``): the SB3 rows' encoding, by its code
+``action.scale``, ``dead_zone``,        the training env's ``action`` option
+``dead_zone_memory``                    (:mod:`baselines.learned.rllib_env`): the action in
+                                        ``[-1, 1]`` times the scale (m/s; the robot's max_speed
+                                        when unset), then ``OutputDeadZone`` per robot;
+                                        ``normalize_actions`` off (no rescaling by RLlib); the
+                                        exported manifest carries them, as SB3's does
+``init_from``                           the model file's actor and critic mapped into the module,
+                                        its observation statistics folded into their first layers
+                                        (:mod:`baselines.learned.rllib_start`; no clip at
+                                        ``clip_obs``, statistics fixed); a manifest that does not
+                                        match the config (encoding, objects, rays, net_arch,
+                                        activation, action scale, normaliser) is refused, naming
+                                        the file and the field
+``critic_warmup``                       iterations that start before that many rows train the
+                                        critic only: the actor's parameters and log-std take no
+                                        gradient (:func:`train_actor`, SB3's ``freeze_actor``)
+``normalize.observations``              with ``init_from``: folded (above); without it refused
+                                        (no statistics to fold; RLlib's filters are not SB3's)
+``normalize.rewards``                   the env's ``reward_scaling`` option: SB3 ``VecNormalize``'s
+                                        reward scaling (``clip_reward`` 10), one scaler per world
+                                        (:class:`~baselines.learned.rllib_env.ReturnScaler`); its
+                                        statistics go into checkpoints (:data:`REWARD_STATS`)
 ``num_worlds``                          envs per step: ``ceil(num_worlds / max(N, 1))`` on each of
                                         ``N = --num-env-runners`` runners (0: the driver samples)
 ``--resources NAME=AMOUNT``             ``custom_resources_per_env_runner``: custom Ray resources each
@@ -29,16 +52,16 @@ missing hyperparameters                 SB3's PPO defaults (one config means one
 time-outs                               ``callbacks(on_episode_step=keep_time_outs_truncated)``: an
                                         episode that times out stays truncated for every robot
                                         (:mod:`formation_env.integrations.rllib`)
-``normalize``                           refused unless both are off (RLlib sees raw encoded
-                                        observations and rewards)
-``imitation``, ``init_from``,           refused: the backend starts from a fresh network and
-``critic_warmup``, ``action.residual``  trains the policy's action as it is (``--backend sb3``)
+``imitation``, ``action.residual``,     refused: DAgger runs with SB3 (start from its model with
+``network.critic: state``               ``init_from``); no residual policy; no state critic
 ======================================  ==============================================================
 
 Other hyperparameters, a learning-rate schedule and other algorithms are refused before
-anything starts. Checkpoints hold RLlib's ``Algorithm.save_to_path`` tree (``rllib/``); the
-exported ``model.zip`` holds the module's actor as the weights of the project's PPO network
-(:func:`export_module`), so ``formation-env run --policy`` takes it. Ray:
+anything starts. Checkpoints hold RLlib's ``Algorithm.save_to_path`` tree (``rllib/``) and
+the reward scalers' statistics; the exported ``model.zip`` holds the module as the weights of
+the project's PPO network (:func:`export_module`; a folded normaliser is part of the first
+layer, so the manifest says ``normalizer: false``), so ``formation-env run --policy`` and
+``benchmark --policies`` take it and act as training did. Ray:
 :mod:`formation_env.integrations.ray_session`.
 """
 
