@@ -1,9 +1,9 @@
 """The SB3 recipe on the rllib backend (``configs/train/formation_dagger_ppo_rllib.yaml``),
 each part against an independent truth:
 
-* the training env's rows, commands (action scale, dead zone with memory) and scaled rewards
-  equal the SB3 rows' (``EncodedRows`` under ``VecNormalize``) step by step on a churn
-  episode, and its commands the deployed ``SB3Policy``'s;
+* the training env's rows, commands (action scale, dead zone with memory), scaled rewards and
+  robot-life returns equal the SB3 rows' (``EncodedRows`` under ``VecNormalize``) step by
+  step on a churn episode, and its commands the deployed ``SB3Policy``'s;
 * ``init_from``: the RLlib module at step 0 acts and values as the SB3 model file it starts
   from (its own network and normaliser), the exported ``model.zip`` acts as the module and
   drives robots through ``formation-env run --policy``;
@@ -86,6 +86,7 @@ def test_the_training_env_steps_as_the_sb3_rows() -> None:
         np.testing.assert_array_equal(value, ref[row_of[agent]])
     rng = np.random.default_rng(seed)
     held = kept = scaled = steps = joins = leaves = 0
+    lives: list[float] = []
     while True:
         actions = {a: rng.uniform(-0.15, 0.15, 2).astype(np.float32) for a in env.agents}
         row_actions = np.zeros((venv.num_envs, 2), np.float32)
@@ -108,6 +109,7 @@ def test_the_training_env_steps_as_the_sb3_rows() -> None:
                 row = row_of[agent]
                 assert dones[row] and agent not in new_rows
                 np.testing.assert_array_equal(value, infos[row]["terminal_observation"])
+                lives.append(infos[row]["episode"]["r"])  # SB3's task return of the row's robot
             else:
                 row = new_rows[agent]
                 np.testing.assert_array_equal(value, ref[row])
@@ -116,6 +118,8 @@ def test_the_training_env_steps_as_the_sb3_rows() -> None:
         joins += len(set(new_rows) - set(row_of))
         row_of = {**row_of, **new_rows}
     assert steps >= 20 and joins >= 1 and leaves >= 1
+    assert sorted(env.life_returns[: len(lives)]) == pytest.approx(sorted(lives), rel=1e-9)
+    assert len(env.life_returns) == len(lives) + len(env.raw_rewards)  # and every survivor's at the time-out
     assert held > 0 and kept > 0 and scaled > 0, (held, kept, scaled)
 
 

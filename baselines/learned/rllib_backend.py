@@ -73,6 +73,7 @@ import logging
 import math
 import re
 import zipfile
+from collections import deque
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -216,6 +217,7 @@ class RLlibBackend:
         self.split = {"env": 0.0, "policy": 0.0, "update": 0.0}
         self.counters_ = {"env_steps": 0, "agent_steps": 0, "rows": 0, "iterations": 0}
         self._returns: list[float] = []
+        self._lives: deque[float] = deque(maxlen=100)
         self._started_ray = False
 
     def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
@@ -397,6 +399,7 @@ class RLlibBackend:
             mean = runners.get("agent_episode_returns_mean")
             if isinstance(mean, dict) and mean:
                 self._returns.append(float(np.mean(list(mean.values()))))
+            self._lives.extend(v for part in self._foreach_env_runner(_drain_life_returns) for v in part)
 
     def _train_actor(self, trainable: bool) -> None:
         if getattr(self, "_actor_trainable", True) != trainable:
@@ -404,6 +407,11 @@ class RLlibBackend:
             self._actor_trainable = trainable
 
     def rollout(self) -> dict[str, float]:
+        """``return_mean``: the task (unscaled) return of the last 100 robot lives that ended in
+        training, as SB3's episode buffer means its rows' episodes (RLlib's own mean, of
+        scaled rewards with ``normalize.rewards``, when no life has ended yet; nan before)."""
+        if self._lives:
+            return {"return_mean": float(np.mean(self._lives))}
         return {"return_mean": self._returns[-1] if self._returns else math.nan}
 
     def record(self, prefix: str, figures: dict[str, Any]) -> None:
@@ -468,6 +476,17 @@ def train_actor(learner: Any, trainable: bool, module_id: str = "shared") -> Non
 def _envs_of(runner: Any) -> list[Any]:
     vector = getattr(runner, "env", None)
     return [getattr(e, "unwrapped", e) for e in getattr(vector, "envs", None) or []]
+
+
+def _drain_life_returns(runner: Any) -> list[float]:
+    """The life returns the runner's envs gathered since the last call (they are cleared)."""
+    out: list[float] = []
+    for env in _envs_of(runner):
+        lives = getattr(env, "life_returns", None)
+        if lives:
+            out += lives
+            lives.clear()
+    return out
 
 
 def _scaler_states(runner: Any) -> dict[str, Any]:

@@ -23,8 +23,9 @@ option                  effect
                         scaling (:class:`ReturnScaler`); None: the task's rewards as they are
 ======================  =====================================================================
 
-:attr:`RecipeMultiAgentEnv.commands` holds the last step's commands after the rule (m/s) and
-:attr:`RecipeMultiAgentEnv.raw_rewards` the task's rewards before scaling, for inspection.
+:attr:`RecipeMultiAgentEnv.commands` holds the last step's commands after the rule (m/s),
+:attr:`RecipeMultiAgentEnv.raw_rewards` the task's rewards before scaling, for inspection, and
+:attr:`RecipeMultiAgentEnv.life_returns` the task returns of the robot lives that ended.
 """
 
 from __future__ import annotations
@@ -157,12 +158,17 @@ class RecipeMultiAgentEnv(FormationMultiAgentEnv):
         self.commands: dict[str, np.ndarray] = {}
         #: The last step's task rewards before scaling.
         self.raw_rewards: dict[str, float] = {}
+        #: Task (unscaled) returns of the robot lives that ended (left, or their episode
+        #: ended), oldest first, as SB3's rows count them (a joiner's first reward left out);
+        #: the rllib backend drains it for its ``return_mean``.
+        self.life_returns: list[float] = []
+        self._life: dict[str, float] = {}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         self.dead_zone.reset()
         if self.scaler is not None:
             self.scaler.reset()
-        self.commands, self.raw_rewards = {}, {}
+        self.commands, self.raw_rewards, self._life = {}, {}, {}
         return super().reset(seed=seed, options=options)
 
     def step(self, action_dict: Mapping[str, Any]):
@@ -171,9 +177,17 @@ class RecipeMultiAgentEnv(FormationMultiAgentEnv):
             action_dict = self._commands(before, action_dict)
         observations, rewards, terminateds, truncateds, infos = super().step(action_dict)
         self.raw_rewards = dict(rewards)
+        acted = set(before)
+        done = {a: terminateds[a] or truncateds[a] for a in rewards}
+        for agent, reward in rewards.items():
+            life = self._life.get(agent, 0.0) + (float(reward) if agent in acted else 0.0)
+            if done[agent]:
+                self.life_returns.append(life)
+                self._life.pop(agent, None)
+            else:
+                self._life[agent] = life
         if self.scaler is not None:
-            done = {a: terminateds[a] or truncateds[a] for a in rewards}
-            rewards = self.scaler(rewards, done, set(rewards) - set(before))
+            rewards = self.scaler(rewards, done, set(rewards) - acted)
         return observations, rewards, terminateds, truncateds, infos
 
     def _commands(self, agents: list[str], action_dict: Mapping[str, Any]) -> dict[str, np.ndarray]:
