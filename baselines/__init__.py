@@ -53,6 +53,8 @@ NOT_RESULT_CODE = tuple(
         "masked",
         "pipeline",
         "rllib_backend",
+        "rllib_env",
+        "rllib_start",
         "rundir",
         "sb3_backend",
         "signals",

@@ -102,19 +102,23 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     ),
     # the speed term (task.effort_root_weight): common drift is free under the recipe's reward
     "speed_term": (
-        "a reward term linear in the command, 0.5 |a_i|: a steady 0.02 m/s drift costs 0.01 per step",
+        "a reward term linear in the command, 0.5 x speed: a steady 0.02 m/s drift costs 0.01 per step",
         [f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.5]"],
     ),
     "exploration_wide_state_critic_speed_term": (
-        "exploration 7x wider, the centralised critic and the speed term 0.5 |a_i|",
+        "exploration 7x wider, the centralised critic and the speed term 0.5 x speed",
         [
             "network.log_std_init=-1.0",
             "network.critic=state",
             f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.5]",
         ],
     ),
+    "exploration_wide_state_critic_speed_term_1.0": (
+        "exploration 7x wider, the centralised critic and the speed term 1.0 x speed",
+        ["network.log_std_init=-1.0", "network.critic=state", f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=1.0]"],
+    ),
     "exploration_wide_state_critic_speed_term_0.25": (
-        "exploration 7x wider, the centralised critic and the speed term 0.25 |a_i|",
+        "exploration 7x wider, the centralised critic and the speed term 0.25 x speed",
         [
             "network.log_std_init=-1.0",
             "network.critic=state",
