@@ -36,6 +36,11 @@ name                                  what the model does (observation: the near
 ``formation_dagger_ppo_explore``      the same start and rule, PPO exploring at 0.074 m/s
                                       (chosen by the ablation on validation churn): tighter
                                       small formations, weaker on large lattices and joins
+``formation_dagger_mappo``            the same start and rule, PPO exploring at 0.074 m/s with
+                                      a centralised critic and the speed term (no common
+                                      drift): the shared policy that meets its targets
+``formation_dagger_ppo_rllib``        ``formation_dagger_ppo_explore``'s recipe trained with
+                                      RLlib's PPO (``--backend rllib``)
 ====================================  =======================================================
 
 :data:`MODELS` maps each name to its ``model.zip``; :mod:`formation_env.policies` finds it
@@ -69,5 +74,7 @@ MODELS: dict[str, Path] = {
         "formation_dagger",
         "formation_dagger_ppo_hysteresis",
         "formation_dagger_ppo_explore",
+        "formation_dagger_mappo",
+        "formation_dagger_ppo_rllib",
     )
 }

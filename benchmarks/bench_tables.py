@@ -27,6 +27,8 @@ COLUMNS = {
     "results/train/experiments/formation_dagger_ppo/model.zip": "formation_dagger_ppo",
     "learned:formation_dagger_ppo_hysteresis": "formation_dagger_ppo_hysteresis",
     "learned:formation_dagger_ppo_explore": "formation_dagger_ppo_explore",
+    "learned:formation_dagger_mappo": "formation_dagger_mappo",
+    "learned:formation_dagger_ppo_rllib": "formation_dagger_ppo_rllib",
     "learned:formation_residual": "formation_residual",
     "learned:join_near@learner+thesis": "join_near + thesis",
     "learned:join_near_dagger@learner+thesis": "join_near_dagger + thesis",

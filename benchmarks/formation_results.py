@@ -36,6 +36,8 @@ def method_of(report: dict[str, Any], algorithm: str = "ppo") -> str:
     ``algorithm``), ``DAgger`` (a budget of imitation only: its last round may overshoot it by a
     few rows) or ``DAgger + <algorithm>``."""
     label = str(report.get("algorithm") or algorithm).upper().replace("MASKED_", "Masked")
+    if report.get("backend") == "rllib":  # RLlib's own PPO, whatever the config's algorithm name
+        label = "RLlib PPO"
     imitation = int(report.get("imitation_steps", 0) or 0)
     if not imitation:
         return label

@@ -6,8 +6,8 @@ thesis's anti-shake rule). Every variant is that config with one override (``VAR
 trained for the same 1.5 M rows with the same seed, then every model, and the thesis
 controller, is run on the same **validation** churn episodes (seeds ``VALIDATION``, disjoint
 from the training seeds and from the test seeds 20000+) and on ``thesis/basic_4`` (ideal
-scans), and on the benchmark scenarios that churn of 5-12 robots does not show (``LARGER``:
-12- and 19-robot lattices, three joins at once) at their own validation seeds. Test seeds are
+scans), and on the benchmark scenarios of the success targets and three joins at once
+(``SCENARIOS``) at their own validation seeds: what churn of 5-12 robots does not show. Test seeds are
 never used here: this table chooses, the test table reports.
 
 Resumable: a variant whose run folder (``--runs``, default ``runs/ablation/<variant>``, not
@@ -41,7 +41,7 @@ __all__ = [
     "BASE",
     "BEGIN",
     "END",
-    "LARGER",
+    "SCENARIOS",
     "SCENARIO_VALIDATION",
     "VALIDATION",
     "VARIANTS",
@@ -59,13 +59,24 @@ BEGIN, END = "<!-- ablation: begin -->", "<!-- ablation: end -->"
 BASE = "configs/train/formation_dagger_ppo_hysteresis.yaml"
 #: Validation churn seeds of the table, ``[start, stop)`` (the runs' own curve uses 10000-10009).
 VALIDATION = (10010, 10040)
-#: Validation seeds of the benchmark scenarios that churn of 5-12 robots does not show (larger
-#: lattices, three joins at once), ``[start, stop)``; the benchmark's own seeds are 0-19.
+#: Validation seeds of the benchmark scenarios, ``[start, stop)``; the benchmark's own seeds are 0-19.
 SCENARIO_VALIDATION = (100, 105)
-#: Those scenarios.
-LARGER = ("bench/lattice_12", "bench/lattice_19", "bench/triple_join")
+#: The benchmark scenarios of the shared policy's success targets but ``basic_4`` (run above),
+#: and three joins at once: what churn of 5-12 robots does not show.
+SCENARIOS = (
+    "thesis/extended_7",
+    "thesis/addition",
+    "thesis/extraction",
+    "bench/noise_lab",
+    "bench/lattice_12",
+    "bench/lattice_19",
+    "bench/lattice_37",
+    "bench/triple_join",
+)
 #: The base recipe's scenario override, kept by a variant that adds another.
 ROOT_ERROR = "task.error_root_weight=1.0"
+#: The two helpful changes of the first rows, which the speed-term rows keep.
+WIDE_STATE = ("network.log_std_init=-1.0", "network.critic=state")
 #: ``{variant: (what it changes, train.py --set overrides)}``; ``base`` changes nothing.
 VARIANTS: dict[str, tuple[str, list[str]]] = {
     "base": ("the recipe as shipped", []),
@@ -105,26 +116,15 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
         "a reward term linear in the command, 0.5 x speed: a steady 0.02 m/s drift costs 0.01 per step",
         [f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.5]"],
     ),
-    "exploration_wide_state_critic_speed_term": (
-        "exploration 7x wider, the centralised critic and the speed term 0.5 x speed",
-        [
-            "network.log_std_init=-1.0",
-            "network.critic=state",
-            f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.5]",
-        ],
-    ),
-    "exploration_wide_state_critic_speed_term_1.0": (
-        "exploration 7x wider, the centralised critic and the speed term 1.0 x speed",
-        ["network.log_std_init=-1.0", "network.critic=state", f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=1.0]"],
-    ),
-    "exploration_wide_state_critic_speed_term_0.25": (
-        "exploration 7x wider, the centralised critic and the speed term 0.25 x speed",
-        [
-            "network.log_std_init=-1.0",
-            "network.critic=state",
-            f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight=0.25]",
-        ],
-    ),
+    **{
+        f"exploration_wide_state_critic_speed_term{tag}{suffix}": (
+            f"exploration 7x wider, the centralised critic and the speed term {weight} x speed{note}",
+            [*WIDE_STATE, f"scenario_overrides=[{ROOT_ERROR},task.effort_root_weight={weight}]", *seed],
+        )
+        for weight, tag in ((0.5, ""), (1.0, "_1.0"), (0.25, "_0.25"))
+        for suffix, note, seed in (("", "", []), ("_seed_1", ", training seed 1", ["seed=1"]))
+        if not (suffix and weight == 0.5)
+    },
 }
 #: Test seeds of each run's own final report: two, as that report is not what this table reads.
 EVAL_EPISODES = 2
@@ -176,7 +176,7 @@ def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
     done = {(r["variant"], r["scenario"], r["seed"]) for r in read_episodes(out)}
     rows = []
     jobs = [("train/scenarios/churn_eval.yaml", s) for s in range(*VALIDATION)] + [("thesis/basic_4", 0)]
-    jobs += [(scenario, s) for scenario in LARGER for s in range(*SCENARIO_VALIDATION)]
+    jobs += [(scenario, s) for scenario in SCENARIOS for s in range(*SCENARIO_VALIDATION)]
     for scenario, seed in jobs:
         if (name, scenario, seed) in done:
             continue
@@ -203,7 +203,8 @@ def read_episodes(out: Path) -> list[dict[str, Any]]:
 def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per variant: churn steady RMS mean (m), episodes with a collision, events re-settled,
     the median common drift speed over the churn episodes (m/s), basic_4 success with its
-    steady RMS, and the successes on :data:`LARGER` (episodes succeeded, episodes run)."""
+    steady RMS, and the successes on :data:`SCENARIOS` (episodes succeeded, episodes run, and
+    ``{scenario: (succeeded, run)}`` of those with a failure)."""
     table: dict[str, dict[str, Any]] = {}
     for name in ["thesis", *VARIANTS]:
         churn = [r for r in rows if r["variant"] == name and r["scenario"].startswith("train/")]
@@ -212,7 +213,13 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             continue
         steady = [r["steady_rms_error"] for r in churn if r["steady_rms_error"] is not None]
         drift = [r["drift_speed"] for r in churn if r.get("drift_speed") is not None]
-        larger = [r for r in rows if r["variant"] == name and r["scenario"] in LARGER]
+        larger = [r for r in rows if r["variant"] == name and r["scenario"] in SCENARIOS]
+        failing = {
+            scenario: (sum(int(r["success"]) for r in runs), len(runs))
+            for scenario in SCENARIOS
+            if (runs := [r for r in larger if r["scenario"] == scenario])
+            and not all(r["success"] for r in runs)
+        }
         table[name] = {
             "episodes": len(churn),
             "steady_rms_mean": float(np.mean(steady)) if steady else None,
@@ -224,6 +231,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "drift_median": float(np.median(drift)) if drift else None,
             "larger_success": sum(int(r["success"]) for r in larger),
             "larger_episodes": len(larger),
+            "larger_failing": failing,
         }
     return table
 
@@ -233,12 +241,12 @@ def markdown(table: dict[str, dict[str, Any]]) -> str:
     ref = table.get("thesis", {}).get("steady_rms_mean")
     lines = [
         f"Validation churn seeds {VALIDATION[0]}-{VALIDATION[1] - 1} (60 s each), `thesis/basic_4`, and "
-        f"{', '.join(f'`{n}`' for n in LARGER)} at seeds {SCENARIO_VALIDATION[0]}-{SCENARIO_VALIDATION[1] - 1}; "
+        f"{', '.join(f'`{n}`' for n in SCENARIOS)} at seeds {SCENARIO_VALIDATION[0]}-{SCENARIO_VALIDATION[1] - 1}; "
         f"`python -m benchmarks.shared_policy_ablation --out results/train/ablation --jobs 2`; "
         f"each variant is `train.py --config {BASE}` with the overrides shown, 1.5 M rows, seed 0.",
         "",
         "| variant | change | steady RMS, m (x controller) | episodes with collisions | events re-settled "
-        "| drift, m/s | basic_4 | larger lattices and joins |",
+        "| drift, m/s | basic_4 | benchmark scenarios succeeded |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, row in table.items():
@@ -250,6 +258,12 @@ def markdown(table: dict[str, dict[str, Any]]) -> str:
         if row["basic_4_steady_rms"] is not None:
             basic += f", {row['basic_4_steady_rms']:.4f} m"
         larger = f"{row['larger_success']}/{row['larger_episodes']}" if row["larger_episodes"] else "–"
+        if row["larger_failing"]:
+            larger += (
+                " ("
+                + ", ".join(f"{n.split('/')[1]} {k}/{m}" for n, (k, m) in row["larger_failing"].items())
+                + ")"
+            )
         drift = "–" if row["drift_median"] is None else f"{row['drift_median']:.3f}"
         lines.append(
             f"| {name} | {change}{' ' + overrides if overrides else ''} | "

@@ -106,6 +106,9 @@ def test_the_learned_label_says_how_the_policy_was_made() -> None:
     # the last round overshoots the budget by a few rows: still imitation only
     overshoot = {"algorithm": "ppo", "total_timesteps": 12, "requested_timesteps": 10, "imitation_steps": 10}
     assert method_of(overshoot) == "DAgger"
+    # a run of the rllib backend trained RLlib's PPO, whatever its config's algorithm says
+    assert method_of({"algorithm": "masked_ppo", "backend": "rllib", "total_timesteps": 10}) == "RLlib PPO"
+    assert method_of({"algorithm": "masked_ppo", "backend": "sb3", "total_timesteps": 10}) == "MaskedPPO"
 
 
 def test_learner_runs_are_paired_with_each_scripted_comparison() -> None:
