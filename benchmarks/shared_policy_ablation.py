@@ -257,8 +257,11 @@ def markdown(table: dict[str, dict[str, Any]]) -> str:
         basic = "–" if row["basic_4_success"] is None else ("success" if row["basic_4_success"] else "fails")
         if row["basic_4_steady_rms"] is not None:
             basic += f", {row['basic_4_steady_rms']:.4f} m"
-        larger = f"{row['larger_success']}/{row['larger_episodes']}" if row["larger_episodes"] else "–"
-        if row["larger_failing"]:
+        complete = row["larger_episodes"] == len(SCENARIOS) * (
+            SCENARIO_VALIDATION[1] - SCENARIO_VALIDATION[0]
+        )
+        larger = f"{row['larger_success']}/{row['larger_episodes']}" if complete else "–"  # not (all) run
+        if complete and row["larger_failing"]:
             larger += (
                 " ("
                 + ", ".join(f"{n.split('/')[1]} {k}/{m}" for n, (k, m) in row["larger_failing"].items())

@@ -30,7 +30,7 @@ normalize:
   rewards: true
   clip_obs: 10.0
 total_timesteps: 1500000
-seed: 0
+seed: 1
 torch_threads: 1
 action:
   scale: 0.2
