@@ -155,7 +155,10 @@ def test_readme_shared_policy_rows_are_the_committed_results() -> None:
             "formation_dagger_ppo_explore",
             "learned",
         ),
-        "learned (the same on RLlib, `learned:formation_dagger_ppo_rllib`)": ("formation_dagger_ppo_rllib", "learned"),
+        "learned (the same on RLlib, `learned:formation_dagger_ppo_rllib`)": (
+            "formation_dagger_ppo_rllib",
+            "learned",
+        ),
         "learned (DAgger, then PPO exploring with a centralised critic and the speed term, "
         "`learned:formation_dagger_mappo`)": ("formation_dagger_mappo", "learned"),
         "thesis": ("formation", "thesis"),
