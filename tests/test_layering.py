@@ -68,6 +68,7 @@ LAZY_ALLOWED: dict[tuple[str, str], str] = {
     ): "matplotlib is optional",
     ("formation_env.experiments.benchmark.report", "formation_env.viz.figure_io"): "matplotlib is optional",
     ("baselines.learned.rllib_backend", "formation_env.integrations.rllib"): "ray is optional",
+    ("baselines.learned.rllib_backend", "baselines.learned.rllib_env"): "ray is optional (its env class)",
     ("baselines.learned.cli", "baselines.learned.sb3_backend"): "stable-baselines3 is optional (rllib)",
     (
         "baselines.learned.algorithms",

@@ -82,6 +82,7 @@ import numpy as np
 
 from baselines.learned.checkpoints import CheckpointLoadError
 from baselines.learned.manifest import MANIFEST_MEMBER, WEIGHTS_MEMBER, check_manifest
+from baselines.learned.rllib_start import init_problems, start_state
 from baselines.learned.signals import StopFlag
 from formation_env.integrations.ray_session import (
     check_address,
@@ -241,8 +242,6 @@ class RLlibBackend:
                 )
             )
         if getattr(config, "init_from", None) is not None:
-            from baselines.learned.rllib_start import init_problems
-
             problems += init_problems(config, target)
         if config.action.residual != "none":
             problems.append(
@@ -350,8 +349,6 @@ class RLlibBackend:
             return
         weights = self.algo.learner_group.get_weights()
         if init_from is not None:
-            from baselines.learned.rllib_start import start_state
-
             weights["shared"] = start_state(weights["shared"], init_from)
         if log_std is not None:
             for key in [k for k in weights["shared"] if k.endswith("log_std")]:
