@@ -71,7 +71,6 @@ import io
 import json
 import logging
 import math
-import re
 import zipfile
 from collections import deque
 from functools import partial
@@ -82,7 +81,7 @@ import numpy as np
 
 from baselines.learned.checkpoints import CheckpointLoadError
 from baselines.learned.manifest import MANIFEST_MEMBER, WEIGHTS_MEMBER, check_manifest
-from baselines.learned.rllib_start import init_problems, start_state
+from baselines.learned.rllib_start import init_problems, sb3_name, start_state
 from baselines.learned.signals import StopFlag
 from formation_env.integrations.ray_session import (
     check_address,
@@ -92,7 +91,7 @@ from formation_env.integrations.ray_session import (
     start_ray,
     stop_ray,
 )
-from formation_env.util.atomic import atomic_path
+from formation_env.util.atomic import atomic_path, write_text_atomic
 
 __all__ = ["SB3_PPO_DEFAULTS", "RLlibBackend", "env_config", "export_module", "ppo_settings", "train_actor"]
 
@@ -125,14 +124,6 @@ _RLLIB_NAMES = {
 REWARD_CLIP, REWARD_EPSILON = 10.0, 1e-8
 #: The reward scaler's statistics in a checkpoint folder (one entry per env runner and env).
 REWARD_STATS = "reward_scaling.json"
-#: RLlib module parameter -> SB3 ``ActorCriticPolicy`` parameter (the project's PPO network).
-_WEIGHT_NAMES = (
-    (r"^encoder\.actor_encoder\.net\.mlp\.(\d+)\.", r"mlp_extractor.policy_net.\1."),
-    (r"^encoder\.critic_encoder\.net\.mlp\.(\d+)\.", r"mlp_extractor.value_net.\1."),
-    (r"^pi\.net\.mlp\.0\.", "action_net."),
-    (r"^vf\.net\.mlp\.0\.", "value_net."),
-    (r"^pi\.log_std$", "log_std"),
-)
 
 
 def ppo_settings(config: Any) -> tuple[dict[str, Any], list[tuple[str, str]]]:
@@ -219,6 +210,7 @@ class RLlibBackend:
         self.counters_ = {"env_steps": 0, "agent_steps": 0, "rows": 0, "iterations": 0}
         self._returns: list[float] = []
         self._lives: deque[float] = deque(maxlen=100)
+        self._actor_trainable = True
         self._started_ray = False
 
     def problems(self, config: Any, target: Any) -> list[tuple[str, str]]:
@@ -399,7 +391,7 @@ class RLlibBackend:
             self._lives.extend(v for part in self._foreach_env_runner(_drain_life_returns) for v in part)
 
     def _train_actor(self, trainable: bool) -> None:
-        if getattr(self, "_actor_trainable", True) != trainable:
+        if self._actor_trainable != trainable:
             self.algo.learner_group.foreach_learner(partial(train_actor, trainable=trainable))
             self._actor_trainable = trainable
 
@@ -431,7 +423,7 @@ class RLlibBackend:
         self.algo.save_to_path(str((folder / "rllib").resolve()))
         states = {k: v for part in self._foreach_env_runner(_scaler_states) for k, v in part.items()}
         if states:
-            (folder / REWARD_STATS).write_text(json.dumps(states, indent=1) + "\n", encoding="utf-8")
+            write_text_atomic(folder / REWARD_STATS, json.dumps(states, indent=1) + "\n")
 
     def counters(self) -> dict[str, Any]:
         return dict(self.counters_)
@@ -527,10 +519,9 @@ def export_module(state: dict[str, Any], path: Path, manifest: dict[str, Any]) -
     complete = check_manifest(manifest)
     weights = {}
     for name, tensor in state.items():
-        for pattern, replacement in _WEIGHT_NAMES:
-            if re.match(pattern, name):
-                weights[re.sub(pattern, replacement, name)] = torch.as_tensor(np.asarray(tensor)).clone()
-                break
+        target = sb3_name(name)
+        if target is not None:
+            weights[target] = torch.as_tensor(np.asarray(tensor)).clone()
     if "log_std" not in weights or "action_net.weight" not in weights:
         raise ValueError(f"module: not an RLlib PPO module with a free log-std, got {sorted(state)[:6]}")
     buffer = io.BytesIO()

@@ -10,8 +10,8 @@ module (``DefaultModelConfig``, separate actor and critic encoders, free log-std
 =====================================  ============================================================
 model file                             RLlib module
 =====================================  ============================================================
-``mlp_extractor.policy_net.N.*``       ``encoder.actor_encoder.net.mlp.N.*`` (the inverse of
-                                       :data:`~baselines.learned.rllib_backend._WEIGHT_NAMES`)
+``mlp_extractor.policy_net.N.*``       ``encoder.actor_encoder.net.mlp.N.*`` (:data:`PARAMETER_NAMES`,
+                                       both directions)
 ``mlp_extractor.value_net.N.*``        ``encoder.critic_encoder.net.mlp.N.*``
 ``action_net.*``, ``value_net.*``      ``pi.net.mlp.0.*``, ``vf.net.mlp.0.*``
 ``log_std``                            not loaded: ``network.log_std_init`` sets it, as SB3's
@@ -41,7 +41,6 @@ the normalised ones).
 
 from __future__ import annotations
 
-import re
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -52,14 +51,17 @@ from baselines.learned.manifest import NORMALIZER_MEMBER, WEIGHTS_MEMBER
 from baselines.learned.model_io import ModelLoadError, _read_weights, load_model
 from baselines.learned.normalizer import ObservationNormalizer
 
-__all__ = ["SB3_TO_RLLIB", "fold_normalizer", "init_problems", "start_state"]
+__all__ = ["PARAMETER_NAMES", "fold_normalizer", "init_problems", "rllib_name", "sb3_name", "start_state"]
 
-#: SB3 ``ActorCriticPolicy`` parameter -> RLlib module parameter (``log_std`` is not loaded).
-SB3_TO_RLLIB = (
-    (r"^mlp_extractor\.policy_net\.(\d+)\.", r"encoder.actor_encoder.net.mlp.\1."),
-    (r"^mlp_extractor\.value_net\.(\d+)\.", r"encoder.critic_encoder.net.mlp.\1."),
-    (r"^action_net\.", "pi.net.mlp.0."),
-    (r"^value_net\.", "vf.net.mlp.0."),
+#: ``(SB3 ActorCriticPolicy prefix, RLlib PPO module prefix)`` of every parameter of the
+#: project's PPO network: a layer maps by its prefix (ending in ``.``), ``log_std`` by its whole
+#: name, in both directions (the export and the start).
+PARAMETER_NAMES = (
+    ("mlp_extractor.policy_net.", "encoder.actor_encoder.net.mlp."),
+    ("mlp_extractor.value_net.", "encoder.critic_encoder.net.mlp."),
+    ("action_net.", "pi.net.mlp.0."),
+    ("value_net.", "vf.net.mlp.0."),
+    ("log_std", "pi.log_std"),
 )
 #: The first layer of the actor and of the critic (where the normaliser is folded in).
 _FIRST_LAYERS = ("encoder.actor_encoder.net.mlp.0.", "encoder.critic_encoder.net.mlp.0.")
@@ -112,11 +114,26 @@ def init_problems(config: Any, scenario: Any) -> list[tuple[str, str]]:
     ]
 
 
-def _to_rllib(name: str) -> str | None:
-    for pattern, replacement in SB3_TO_RLLIB:
-        if re.match(pattern, name):
-            return re.sub(pattern, replacement, name)
-    return None
+def _rename(name: str, pairs: Any) -> str | None:
+    """A name ending in ``.`` is a layer's prefix; any other (``log_std``) names one parameter."""
+    return next(
+        (
+            new + name[len(old) :]
+            for old, new in pairs
+            if name == old or (old.endswith(".") and name.startswith(old))
+        ),
+        None,
+    )
+
+
+def rllib_name(sb3: str) -> str | None:
+    """The RLlib module's name of an SB3 parameter (:data:`PARAMETER_NAMES`), None if none."""
+    return _rename(sb3, PARAMETER_NAMES)
+
+
+def sb3_name(rllib: str) -> str | None:
+    """The SB3 network's name of an RLlib module parameter, None if none."""
+    return _rename(rllib, [(new, old) for old, new in PARAMETER_NAMES])
 
 
 def fold_normalizer(
@@ -143,8 +160,8 @@ def start_state(module_state: dict[str, Any], path: str | Path) -> dict[str, Any
     out = dict(module_state)
     mapped: dict[str, np.ndarray] = {}
     for name, tensor in weights.items():
-        target = _to_rllib(name)
-        if target is None:
+        target = rllib_name(name)
+        if target is None or name == "log_std":  # log_std_init sets the exploration
             continue
         if target not in module_state:
             raise ModelLoadError(
@@ -156,12 +173,7 @@ def start_state(module_state: dict[str, Any], path: str | Path) -> dict[str, Any
                 loaded.path, f"init_from: {name} is {have}, the RLlib module's {target} {want}"
             )
         mapped[target] = tensor.detach().cpu().numpy().astype(np.float64)
-    layers = (
-        "encoder.actor_encoder.net.mlp.",
-        "encoder.critic_encoder.net.mlp.",
-        "pi.net.mlp.",
-        "vf.net.mlp.",
-    )
+    layers = tuple(rllib for sb3, rllib in PARAMETER_NAMES if sb3 != "log_std")
     missing = [k for k in module_state if k.startswith(layers) and k not in mapped]
     if missing:
         raise ModelLoadError(
