@@ -9,7 +9,7 @@ export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 export PYTHONHASHSEED ?= 0
 
-.PHONY: setup demo test docs bench lint mutate train-results clean
+.PHONY: setup demo test docs bench lint mutate mutate-sample train-results clean
 
 setup: $(STAMP)
 
@@ -96,6 +96,13 @@ mutate: $(STAMP)
 		$(BIN)/mutmut run --max-children 2 $(MUTANTS) > mutants.log 2>&1 || (tail -50 mutants.log; exit 1)
 	$(BIN)/mutmut results | grep -v ': not checked$$' > mutants/survivors.txt || true
 	$(BIN)/mutmut results --all true | $(MUTMUT_SCORE)
+
+# The whole package's score from a seeded, stratified random sample of SAMPLE mutants (about
+# 1-2 h for 800 on two cores; resumable): results/mutation/{summary.md,sample.json,survivors.txt}.
+SAMPLE ?= 800
+
+mutate-sample: $(STAMP)
+	$(BIN)/python -m benchmarks.mutation_sample --size $(SAMPLE) --out results/mutation
 
 clean:
 	rm -rf $(VENV) runs mutants mutants.log .pytest_cache .hypothesis docs/_build docs/api/generated

@@ -43,6 +43,8 @@ __all__ = [
     "END",
     "SCENARIOS",
     "SCENARIO_VALIDATION",
+    "START",
+    "START_OVERRIDES",
     "VALIDATION",
     "VARIANTS",
     "main",
@@ -101,6 +103,17 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
         "no start: PPO from a fresh network (no init_from, no warm-up)",
         ["init_from=null", "critic_warmup=0"],
     ),
+    # single changes of the start itself: each trains its own DAgger start (START_OVERRIDES)
+    "action_full_range": (
+        "the action range of the robot's top speed, 0.6 m/s, instead of 0.2 m/s (start and PPO; "
+        "exploration kept at 0.010 m/s: log std -4.10)",
+        ["action.scale=0.6", "network.log_std_init=-4.0986"],
+    ),
+    "no_ranges": (
+        "objects without their ranges: `[present, x, y]` per object instead of `[present, x, y, range]` "
+        "(start and PPO)",
+        ["observation.encoding=objects"],
+    ),
     # not single changes: the spread over training seeds, and the two helpful changes together
     "base_seed_1": ("the recipe as shipped, training seed 1", ["seed=1"]),
     "exploration_wide_seed_1": (
@@ -126,20 +139,38 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
         if not (suffix and weight == 0.5)
     },
 }
+#: The DAgger start every PPO variant starts from (``BASE``'s ``init_from`` was trained by it).
+START = "configs/train/formation_dagger.yaml"
+#: ``{variant: overrides of START}``: a variant that changes what the start sees or puts out
+#: trains its own start (``runs/<variant>_start``) and its PPO starts from that.
+START_OVERRIDES: dict[str, list[str]] = {
+    "action_full_range": ["action.scale=0.6"],
+    "no_ranges": ["observation.encoding=objects"],
+}
 #: Test seeds of each run's own final report: two, as that report is not what this table reads.
 EVAL_EPISODES = 2
+
+
+def _run_train(config: str, run: Path, every: int, overrides: list[str]) -> None:
+    command = [sys.executable, "train.py", "--config", config, "--out", str(run), "--force", "--quiet"]
+    command += ["--eval-episodes", str(EVAL_EPISODES), "--set", f"evaluation.every={every}"]
+    command += ["--set", "evaluation.validation_seeds=[10000,10003]"]  # the run's own curve: short
+    for override in overrides:
+        command += ["--set", override]
+    subprocess.run(command, check=True)
 
 
 def _train(name: str, runs: Path) -> Path:
     run = runs / name
     if (run / "model.zip").is_file():
         return run
-    command = [sys.executable, "train.py", "--config", BASE, "--out", str(run), "--force", "--quiet"]
-    command += ["--eval-episodes", str(EVAL_EPISODES), "--set", "evaluation.every=1500000"]
-    command += ["--set", "evaluation.validation_seeds=[10000,10003]"]  # the run's own curve: short
-    for override in VARIANTS[name][1]:
-        command += ["--set", override]
-    subprocess.run(command, check=True)
+    overrides = list(VARIANTS[name][1])
+    if name in START_OVERRIDES:
+        start = runs / f"{name}_start"
+        if not (start / "model.zip").is_file():
+            _run_train(START, start, 1600000, START_OVERRIDES[name])
+        overrides.append(f"init_from={start / 'model.zip'}")
+    _run_train(BASE, run, 1500000, overrides)
     return run
 
 

@@ -1,0 +1,263 @@
+"""The whole package's mutation score from a seeded random sample of its mutants.
+
+``make mutate`` runs every one of the ~22,800 mutants, 10-20 hours on two idle cores. This
+script runs a random sample of them through the same mutmut configuration
+(``[tool.mutmut]`` in ``pyproject.toml``, the fast in-process tests, the same environment) and
+reports the share killed with a Wilson interval, per package and over the whole package:
+
+1. **prepare**: mutmut generates every mutant into ``mutants/`` and maps each mutated
+   function to the tests that reach it (its own first steps of ``mutmut run``);
+2. **sample**: every mutant name is put in its package (the grouping of ``make mutate``'s
+   table), and ``--size`` of them are drawn without replacement, stratified by package with
+   proportional allocation, by a ``numpy`` generator seeded with ``--seed``: the same
+   source, size and seed draw the same mutants;
+3. **run**: one ``mutmut run`` on the drawn names not yet checked; mutmut stores each
+   verdict in ``mutants/`` as it comes, and a mutant with a verdict there (an interrupted
+   run, or ``make mutate``) is not run again, so the script resumes where it stopped;
+4. **score**: ``killed`` counts mutmut's killed, timeout and segfault verdicts, as
+   ``make mutate`` does; ``no tests`` (no selected test reaches the function) and
+   ``survived`` count against the score. Over the whole package the estimate is the
+   stratified one, ``sum_p W_p k_p / n_p`` with ``W_p`` the package's share of all mutants,
+   and its interval the Wilson interval at the effective sample size.
+
+Writes ``OUT/sample.json`` (every drawn mutant with its verdict, the per-package table and
+the source's hash), ``OUT/summary.md`` and ``OUT/survivors.txt`` (``mutmut show NAME``
+prints a survivor's diff), each atomically. Run (about 1-2 h for 800 mutants on two cores)::
+
+    make mutate-sample            # = python -m benchmarks.mutation_sample --size 800 --out results/mutation
+
+It needs the mutate environment (``NUMBA_DISABLE_JIT=1 FORMATION_ENV_LIDAR=numpy
+HYPOTHESIS_PROFILE=mutate``), which the Makefile target sets; run directly, the script sets
+it for its mutmut children itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formation_env.experiments.benchmark.stats import wilson_interval
+from formation_env.util.atomic import write_text_atomic
+
+__all__ = ["KILLED", "MUTATE_ENV", "allocate", "draw", "main", "package_of", "score"]
+
+#: mutmut's verdicts that count as killed (as in ``make mutate``'s table).
+KILLED = frozenset({"killed", "timeout", "segfault"})
+#: The environment of ``make mutate`` (numba off: its kernels cannot take mutmut's trampolines).
+MUTATE_ENV = {"NUMBA_DISABLE_JIT": "1", "FORMATION_ENV_LIDAR": "numpy", "HYPOTHESIS_PROFILE": "mutate"}
+
+_PREPARE = """
+from mutmut.__main__ import (copy_also_copy_files, copy_src_dir, create_mutants, collect_or_load_stats,
+    get_mutant_runner, set_mutant_under_test, setup_source_paths, store_lines_covered_by_tests)
+from pathlib import Path
+Path("mutants").mkdir(exist_ok=True)
+set_mutant_under_test("mutant_generation")
+copy_src_dir(); copy_also_copy_files(); setup_source_paths(); store_lines_covered_by_tests()
+create_mutants({children})
+collect_or_load_stats(get_mutant_runner({children}), apply_config_invalidation=True)
+"""
+
+
+def package_of(name: str) -> str:
+    """The package of mutant ``name`` (``formation_env.sim.world.x_step__mutmut_3``) as
+    ``make mutate``'s table groups them: ``sim``, ``env.py``, ``experiments/benchmark``,
+    ``baselines/thesis``..."""
+    parts = name.split(".")
+    if parts[0] == "baselines":
+        return f"baselines/{parts[1]}" if parts[1] in ("learned", "thesis") else "baselines"
+    package = parts[1]
+    if package in ("env", "vector"):
+        return f"{package}.py"
+    if package == "experiments" and parts[2] == "benchmark":
+        return "experiments/benchmark"
+    return package
+
+
+def allocate(sizes: dict[str, int], total: int) -> dict[str, int]:
+    """Proportional allocation of ``total`` draws over strata of ``sizes`` (largest remainders;
+    every stratum gets at least one draw when ``total`` allows)."""
+    population = sum(sizes.values())
+    if not 0 < total <= population:
+        raise ValueError(f"--size: must be in 1..{population} (the number of mutants), got {total}")
+    exact = {p: total * n / population for p, n in sizes.items()}
+    counts = {p: min(sizes[p], max(1, int(e))) if total >= len(sizes) else int(e) for p, e in exact.items()}
+    order = sorted(sizes, key=lambda p: exact[p] - int(exact[p]), reverse=True)
+    while sum(counts.values()) < total:
+        for p in order:
+            if sum(counts.values()) < total and counts[p] < sizes[p]:
+                counts[p] += 1
+    while sum(counts.values()) > total:  # the minimum of one overshot: take from the largest
+        largest = max(counts, key=lambda p: counts[p])
+        counts[largest] -= 1
+    return counts
+
+
+def draw(names: list[str], size: int, seed: int) -> list[str]:
+    """``size`` of ``names`` drawn without replacement, stratified by :func:`package_of` with
+    :func:`allocate`; sorted, and the same for the same names, size and seed."""
+    strata: dict[str, list[str]] = {}
+    for name in sorted(names):
+        strata.setdefault(package_of(name), []).append(name)
+    counts = allocate({p: len(v) for p, v in strata.items()}, size)
+    rng = np.random.default_rng(seed)
+    drawn = []
+    for package in sorted(strata):
+        members = strata[package]
+        drawn += [members[i] for i in rng.choice(len(members), size=counts[package], replace=False)]
+    return sorted(drawn)
+
+
+def score(
+    verdicts: dict[str, str], population: dict[str, int], *, confidence: float = 0.95
+) -> dict[str, Any]:
+    """Per package and in all: mutants drawn, killed, the share killed with its Wilson
+    interval; over the whole package the stratified estimate weighted by ``population``
+    (mutants per package), with the Wilson interval at the effective sample size."""
+    rows: dict[str, dict[str, Any]] = {}
+    for package in sorted(population):
+        mine = [v for n, v in verdicts.items() if package_of(n) == package]
+        if not mine:
+            continue
+        killed = sum(v in KILLED for v in mine)
+        low, high = wilson_interval(killed, len(mine), confidence=confidence)
+        rows[package] = {
+            "mutants": population[package],
+            "drawn": len(mine),
+            "killed": killed,
+            "no_tests": sum(v == "no tests" for v in mine),
+            "share": killed / len(mine),
+            "interval": [low, high],
+        }
+    total = sum(population[p] for p in rows)
+    estimate = sum(population[p] / total * r["share"] for p, r in rows.items())
+    variance = sum(
+        (population[p] / total) ** 2 * r["share"] * (1 - r["share"]) / r["drawn"]
+        for p, r in rows.items()
+    )
+    effective = (
+        estimate * (1 - estimate) / variance if variance > 0 else sum(r["drawn"] for r in rows.values())
+    )
+    low, high = wilson_interval(round(estimate * effective), max(1, round(effective)), confidence=confidence)
+    return {
+        "packages": rows,
+        "total": {
+            "mutants": total,
+            "drawn": sum(r["drawn"] for r in rows.values()),
+            "killed": sum(r["killed"] for r in rows.values()),
+            "no_tests": sum(r["no_tests"] for r in rows.values()),
+            "share": estimate,
+            "interval": [low, high],
+            "effective_n": effective,
+        },
+    }
+
+
+def _mutmut() -> str:
+    return str(Path(sys.executable).with_name("mutmut"))
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, **MUTATE_ENV}
+
+
+def _verdicts() -> dict[str, str]:
+    """Every generated mutant's current verdict (mutmut's ``results --all``)."""
+    out = subprocess.run(
+        [_mutmut(), "results", "--all", "true"], check=True, capture_output=True, text=True, env=_env()
+    ).stdout
+    verdicts = {}
+    for line in out.splitlines():
+        name, _, status = line.strip().partition(": ")
+        if name:
+            verdicts[name] = status
+    return verdicts
+
+
+def _source_hash() -> str:
+    """sha256 over every mutated file (``pyproject``'s ``only_mutate`` minus ``do_not_mutate``)."""
+    import tomllib
+
+    config = tomllib.loads(Path("pyproject.toml").read_text())["tool"]["mutmut"]
+    digest = hashlib.sha256()
+    for path in sorted(Path(".").glob("**/*.py")):
+        text = str(path)
+        if any(fnmatch.fnmatch(text, p) for p in config["only_mutate"]) and not any(
+            fnmatch.fnmatch(text, p) for p in config.get("do_not_mutate", [])
+        ):
+            digest.update(text.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The sample's table: per package and in all."""
+    total = result["score"]["total"]
+    lines = [
+        f"Mutation score from a random sample of {total['drawn']} of {total['mutants']} mutants "
+        f"(seed {result['seed']}, stratified by package; `python -m benchmarks.mutation_sample "
+        f"--size {result['size']} --seed {result['seed']}`); 95 % Wilson intervals.",
+        "",
+        "| package | mutants | drawn | killed | no test reaches it | killed, share (95 % CI) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for package, row in [*result["score"]["packages"].items(), ("**whole package**", total)]:
+        low, high = row["interval"]
+        lines.append(
+            f"| {package} | {row['mutants']} | {row['drawn']} | {row['killed']} | {row['no_tests']} | "
+            f"{100 * row['share']:.0f} % ({100 * low:.0f}-{100 * high:.0f} %) |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--size", type=int, default=800, help="mutants to draw (default 800)")
+    parser.add_argument("--seed", type=int, default=0, help="the draw's seed (default 0)")
+    parser.add_argument("--out", type=Path, default=Path("results/mutation"))
+    parser.add_argument("--max-children", type=int, default=2, help="mutmut's workers (default 2)")
+    args = parser.parse_args(argv)
+    if args.seed < 0:
+        parser.error(f"--seed: must be >= 0, got {args.seed}")
+    subprocess.run(
+        [sys.executable, "-c", _PREPARE.format(children=args.max_children)], check=True, env=_env()
+    )
+    verdicts = _verdicts()
+    population = Counter(package_of(n) for n in verdicts)
+    try:
+        drawn = draw(list(verdicts), args.size, args.seed)
+    except ValueError as error:
+        parser.error(str(error))
+    todo = [n for n in drawn if verdicts[n] == "not checked"]
+    print(f"mutation sample: {len(drawn)} of {len(verdicts)} mutants drawn, {len(todo)} to run", flush=True)
+    if todo:
+        run = [_mutmut(), "run", "--max-children", str(args.max_children), *todo]
+        subprocess.run(run, check=True, env=_env())
+    verdicts = _verdicts()
+    mine = {n: verdicts[n] for n in drawn}
+    result = {
+        "size": args.size,
+        "seed": args.seed,
+        "source_sha256": _source_hash(),
+        "score": score(mine, dict(population)),
+        "verdicts": mine,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(args.out / "sample.json", json.dumps(result, indent=1) + "\n")
+    write_text_atomic(args.out / "summary.md", markdown(result))
+    survivors = sorted(n for n, v in mine.items() if v not in KILLED)
+    write_text_atomic(args.out / "survivors.txt", "".join(f"{n}: {mine[n]}\n" for n in survivors))
+    print(markdown(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

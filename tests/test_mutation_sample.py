@@ -1,0 +1,104 @@
+"""benchmarks/mutation_sample.py: the draw and the score, checked by hand (mutmut is not run here)."""
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from benchmarks.mutation_sample import KILLED, allocate, draw, package_of, score
+from formation_env.experiments.benchmark.stats import wilson_interval
+
+
+@pytest.mark.parametrize(
+    ("name", "package"),
+    [
+        ("formation_env.sim.world.x_step__mutmut_3", "sim"),
+        ("formation_env.env.x_ParallelEnv__step__mutmut_1", "env.py"),
+        ("formation_env.vector.x_reset__mutmut_12", "vector.py"),
+        ("formation_env.experiments.benchmark.stats.x_t_interval__mutmut_2", "experiments/benchmark"),
+        ("formation_env.experiments.rollout.x_run_episode__mutmut_2", "experiments"),
+        ("baselines.thesis.gradient.x_limit__mutmut_7", "baselines/thesis"),
+        ("baselines.learned.envs.x_step__mutmut_1", "baselines/learned"),
+        ("baselines.registry.x_make__mutmut_1", "baselines"),
+    ],
+)
+def test_a_mutant_belongs_to_the_package_of_make_mutates_table(name, package):
+    assert package_of(name) == package
+
+
+def test_allocation_is_proportional_by_hand():
+    assert allocate({"a": 50, "b": 30, "c": 20}, 10) == {"a": 5, "b": 3, "c": 2}
+    # 9.97 and 0.03 draws: the small stratum still gets one, taken from the large one
+    assert allocate({"a": 1000, "b": 3}, 10) == {"a": 9, "b": 1}
+    # largest remainders: 3.5, 3.5, 3.0 of 10 -> the first two remainders win one each
+    assert sum(allocate({"a": 35, "b": 35, "c": 30}, 10).values()) == 10
+
+
+@pytest.mark.parametrize("total", [0, -1, 101])
+def test_a_size_outside_the_population_is_refused_by_name(total):
+    with pytest.raises(ValueError, match=r"--size: must be in 1\.\.100"):
+        allocate({"a": 60, "b": 40}, total)
+
+
+@given(
+    sizes=st.dictionaries(st.sampled_from("abcdefgh"), st.integers(1, 400), min_size=1),
+    share=st.floats(0.01, 1.0),
+)
+def test_allocation_draws_exactly_the_size_within_each_stratum(sizes, share):
+    total = max(1, round(share * sum(sizes.values())))
+    counts = allocate(sizes, total)
+    assert sum(counts.values()) == total
+    assert all(0 <= counts[p] <= sizes[p] for p in sizes)
+    if total >= len(sizes):
+        assert all(counts[p] >= 1 for p in sizes)
+
+
+def _names() -> list[str]:
+    sim = [f"formation_env.sim.world.x_step__mutmut_{i}" for i in range(1, 301)]
+    env = [f"formation_env.env.x_step__mutmut_{i}" for i in range(1, 101)]
+    return sim + env
+
+
+def test_the_draw_is_seeded_stratified_and_without_replacement():
+    names = _names()
+    first = draw(names, 40, seed=3)
+    assert first == draw(list(reversed(names)), 40, seed=3)  # the input order does not matter
+    assert first != draw(names, 40, seed=4)
+    assert len(set(first)) == 40 and set(first) <= set(names)
+    assert sum(package_of(n) == "sim" for n in first) == 30  # 300 of 400 mutants -> 30 of 40
+
+
+def test_the_whole_package_score_weights_each_package_by_its_mutants():
+    population = {"sim": 300, "env.py": 100}
+    verdicts = {
+        "formation_env.sim.a.x_f__mutmut_1": "killed",
+        "formation_env.sim.a.x_f__mutmut_2": "timeout",
+        "formation_env.sim.a.x_f__mutmut_3": "no tests",
+        "formation_env.env.x_g__mutmut_1": "killed",
+    }
+    result = score(verdicts, population)
+    assert result["packages"]["sim"]["share"] == pytest.approx(2 / 3)
+    assert result["packages"]["sim"]["no_tests"] == 1
+    assert result["packages"]["env.py"]["share"] == 1.0
+    # 0.75 x 2/3 + 0.25 x 1, not the pooled 3/4 of the draws by coincidence: reweight to check
+    assert result["total"]["share"] == pytest.approx(0.75)
+    shifted = score(verdicts, {"sim": 100, "env.py": 300})
+    assert shifted["total"]["share"] == pytest.approx(0.25 * 2 / 3 + 0.75)
+    low, high = result["total"]["interval"]
+    assert 0 <= low < 0.75 < high <= 1
+
+
+def test_one_package_reduces_to_its_wilson_interval():
+    verdicts = {f"formation_env.sim.a.x_f__mutmut_{i}": "killed" if i < 45 else "survived" for i in range(50)}
+    result = score(verdicts, {"sim": 1000})
+    assert result["total"]["share"] == pytest.approx(0.9)
+    assert result["total"]["effective_n"] == pytest.approx(50)
+    assert result["total"]["interval"] == list(wilson_interval(45, 50))
+
+
+def test_only_killed_timeout_and_segfault_count_as_killed():
+    assert {"killed", "timeout", "segfault"} == KILLED
+    verdicts = {
+        f"formation_env.sim.a.x_f__mutmut_{i}": v
+        for i, v in enumerate(["survived", "no tests", "suspicious", "skipped", "segfault"])
+    }
+    assert score(verdicts, {"sim": 5})["packages"]["sim"]["killed"] == 1
