@@ -141,8 +141,7 @@ def score(
     total = sum(population[p] for p in rows)
     estimate = sum(population[p] / total * r["share"] for p, r in rows.items())
     variance = sum(
-        (population[p] / total) ** 2 * r["share"] * (1 - r["share"]) / r["drawn"]
-        for p, r in rows.items()
+        (population[p] / total) ** 2 * r["share"] * (1 - r["share"]) / r["drawn"] for p, r in rows.items()
     )
     effective = (
         estimate * (1 - estimate) / variance if variance > 0 else sum(r["drawn"] for r in rows.values())
