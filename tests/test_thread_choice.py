@@ -97,9 +97,11 @@ def test_busy_machine_falls_back_to_one_thread_within_a_few_calls():
 def test_lidar_default_has_a_chooser_and_explicit_counts_do_not():
     assert Lidar(threads=1).chooser is None
     assert Lidar(threads=2).chooser is None
-    if compiled.max_threads() > 1 and compiled.AVAILABLE:
-        chooser = Lidar().chooser
-        assert chooser is not None and chooser.min_work == AUTO_MIN_ROBOTS
+    default = Lidar()
+    if compiled.max_threads() > 1 and default.backend == "numba":
+        assert default.chooser is not None and default.chooser.min_work == AUTO_MIN_ROBOTS
+    else:  # one core, or the numpy kernel (FORMATION_ENV_LIDAR=numpy): nothing to choose
+        assert default.chooser is None
 
 
 def test_default_scans_equal_one_thread_scans_whatever_it_picks():

@@ -55,7 +55,9 @@ def test_quiet_path_is_taken_and_left_when_an_event_is_due():
         vec.step(zeros)
     # steps 1-4 quiet (t = 0.1 .. 0.4), step 5 has the spawn due at t = 0.5, then quiet again
     assert quiet_steps == [4, 4, 4, 4, 0, 4, 4, 4]
-    assert vec._quiet_scan() is not None  # ideal sensor, 4 worlds: the packed scan
+    # ideal sensor, 4 worlds: the packed scan, which the compiled kernel alone provides
+    # (FORMATION_ENV_LIDAR=numpy, as under `make mutate`, steps the same worlds without it)
+    assert (vec._quiet_scan() is not None) == (vec._lidar.backend == "numba")
 
 
 def test_world_batch_equals_per_world_methods():
