@@ -11,7 +11,8 @@ reports the share killed with a Wilson interval, per package and over the whole 
    table), and ``--size`` of them are drawn without replacement, stratified by package with
    proportional allocation, by a ``numpy`` generator seeded with ``--seed``: the same
    source, size and seed draw the same mutants;
-3. **run**: one ``mutmut run`` on the drawn names not yet checked; mutmut stores each
+3. **run**: ``mutmut run`` on the drawn names not yet checked (without its clean run of
+   their tests, which the prepare step's stats run has just done); mutmut stores each
    verdict in ``mutants/`` as it comes, and a mutant with a verdict there (an interrupted
    run, or ``make mutate``) is not run again, so the script resumes where it stopped;
 4. **score**: ``killed`` counts mutmut's killed, timeout and segfault verdicts, as
@@ -65,6 +66,21 @@ set_mutant_under_test("mutant_generation")
 copy_src_dir(); copy_also_copy_files(); setup_source_paths(); store_lines_covered_by_tests()
 create_mutants({children})
 collect_or_load_stats(get_mutant_runner({children}), apply_config_invalidation=True)
+"""
+
+#: ``mutmut run NAMES`` without its clean run of the drawn mutants' tests: the prepare step's
+#: stats run has just run every selected test on the same source and stops on a failure, and
+#: the clean run (most of the suite in one process) would cost more than the mutants.
+_RUN = """
+import mutmut.__main__ as cli
+from pathlib import Path
+runner_of = cli.get_mutant_runner
+def without_clean_run(*args, **kwargs):
+    runner = runner_of(*args, **kwargs)
+    runner.run_clean_tests = lambda tests=None: 0
+    return runner
+cli.get_mutant_runner = without_clean_run
+cli._run(Path("{names}").read_text().split(), {children})
 """
 
 
@@ -238,8 +254,10 @@ def main(argv: list[str] | None = None) -> int:
     todo = [n for n in drawn if verdicts[n] == "not checked"]
     print(f"mutation sample: {len(drawn)} of {len(verdicts)} mutants drawn, {len(todo)} to run", flush=True)
     if todo:
-        run = [_mutmut(), "run", "--max-children", str(args.max_children), *todo]
-        subprocess.run(run, check=True, env=_env())
+        names = Path("mutants") / "sample_todo.txt"
+        names.write_text("\n".join(todo) + "\n")
+        code = _RUN.format(names=str(names), children=args.max_children)
+        subprocess.run([sys.executable, "-c", code], check=True, env=_env())
     verdicts = _verdicts()
     mine = {n: verdicts[n] for n in drawn}
     result = {

@@ -41,10 +41,12 @@ __all__ = [
     "BASE",
     "BEGIN",
     "END",
+    "ROWS",
     "SCENARIOS",
     "SCENARIO_VALIDATION",
     "START",
     "START_OVERRIDES",
+    "START_ROWS",
     "VALIDATION",
     "VARIANTS",
     "main",
@@ -147,6 +149,18 @@ START_OVERRIDES: dict[str, list[str]] = {
     "action_full_range": ["action.scale=0.6"],
     "no_ranges": ["observation.encoding=objects"],
 }
+#: ``{row: (what it is, the start's variant or None for BASE's own start)}``: the DAgger starts
+#: alone (no PPO step, their own memoryless dead zone), which tell a start's share of a
+#: variant's result from PPO's.
+START_ROWS: dict[str, tuple[str, str | None]] = {
+    "base_start": ("the recipe's DAgger start alone (`learned:formation_dagger`, no PPO step)", None),
+    "action_full_range_start": ("action_full_range's DAgger start alone (no PPO step)", "action_full_range"),
+    "no_ranges_start": ("no_ranges's DAgger start alone (no PPO step)", "no_ranges"),
+}
+#: The start BASE names in ``init_from``.
+BASE_START = "results/train/formation_dagger/model.zip"
+#: The table's rows in order: the controller, the variants, the starts alone.
+ROWS = ("thesis", *VARIANTS, *START_ROWS)
 #: Test seeds of each run's own final report: two, as that report is not what this table reads.
 EVAL_EPISODES = 2
 
@@ -160,16 +174,21 @@ def _run_train(config: str, run: Path, every: int, overrides: list[str]) -> None
     subprocess.run(command, check=True)
 
 
+def _start(name: str, runs: Path) -> Path:
+    """The DAgger start of variant ``name`` (trained if needed): ``runs/<name>_start``."""
+    start = runs / f"{name}_start"
+    if not (start / "model.zip").is_file():
+        _run_train(START, start, 1600000, START_OVERRIDES[name])
+    return start / "model.zip"
+
+
 def _train(name: str, runs: Path) -> Path:
     run = runs / name
     if (run / "model.zip").is_file():
         return run
     overrides = list(VARIANTS[name][1])
     if name in START_OVERRIDES:
-        start = runs / f"{name}_start"
-        if not (start / "model.zip").is_file():
-            _run_train(START, start, 1600000, START_OVERRIDES[name])
-        overrides.append(f"init_from={start / 'model.zip'}")
+        overrides.append(f"init_from={_start(name, runs)}")
     _run_train(BASE, run, 1500000, overrides)
     return run
 
@@ -203,7 +222,13 @@ def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
     """Train ``name`` if needed, then every episode not yet in ``episodes.jsonl``."""
     name, out_text, runs = args
     out = Path(out_text)
-    spec = "thesis" if name == "thesis" else str(_train(name, Path(runs)) / "model.zip")
+    if name == "thesis":
+        spec = "thesis"
+    elif name in START_ROWS:
+        variant = START_ROWS[name][1]
+        spec = BASE_START if variant is None else str(_start(variant, Path(runs)))
+    else:
+        spec = str(_train(name, Path(runs)) / "model.zip")
     done = {(r["variant"], r["scenario"], r["seed"]) for r in read_episodes(out)}
     rows = []
     jobs = [("train/scenarios/churn_eval.yaml", s) for s in range(*VALIDATION)] + [("thesis/basic_4", 0)]
@@ -237,7 +262,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     steady RMS, and the successes on :data:`SCENARIOS` (episodes succeeded, episodes run, and
     ``{scenario: (succeeded, run)}`` of those with a failure)."""
     table: dict[str, dict[str, Any]] = {}
-    for name in ["thesis", *VARIANTS]:
+    for name in ROWS:
         churn = [r for r in rows if r["variant"] == name and r["scenario"].startswith("train/")]
         basic = [r for r in rows if r["variant"] == name and r["scenario"] == "thesis/basic_4"]
         if not churn:
@@ -281,7 +306,13 @@ def markdown(table: dict[str, dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, row in table.items():
-        change = "the thesis controller" if name == "thesis" else VARIANTS[name][0]
+        change = (
+            "the thesis controller"
+            if name == "thesis"
+            else START_ROWS[name][0]
+            if name in START_ROWS
+            else VARIANTS[name][0]
+        )
         overrides = " ".join(f"`{o}`" for o in VARIANTS.get(name, ("", []))[1])
         steady = row["steady_rms_mean"]
         ratio = f" ({steady / ref:.2f}x)" if steady is not None and ref else ""
@@ -322,13 +353,13 @@ def main(argv: list[str] | None = None) -> int:
         "--runs", type=Path, default=Path("runs/ablation"), help="run folders (not committed)"
     )
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--variants", default=",".join(["thesis", *VARIANTS]), help="comma-separated subset")
+    parser.add_argument("--variants", default=",".join(ROWS), help="comma-separated subset")
     parser.add_argument("--write", type=Path, help="a page whose marked section gets the table")
     args = parser.parse_args(argv)
     names = [n for n in args.variants.split(",") if n]
-    unknown = [n for n in names if n != "thesis" and n not in VARIANTS]
+    unknown = [n for n in names if n not in ROWS]
     if unknown:
-        parser.error(f"--variants: unknown {', '.join(unknown)} (known: thesis, {', '.join(VARIANTS)})")
+        parser.error(f"--variants: unknown {', '.join(unknown)} (known: {', '.join(ROWS)})")
     args.out.mkdir(parents=True, exist_ok=True)
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         list(pool.map(_variant, [(n, str(args.out), str(args.runs)) for n in names]))
