@@ -219,9 +219,17 @@ def _episode(spec: str, scenario: str, seed: int) -> dict[str, Any]:
 
 
 def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
-    """Train ``name`` if needed, then every episode not yet in ``episodes.jsonl``."""
+    """Every episode of ``name`` not yet in ``episodes.jsonl``, training its model first if
+    one is missing (a variant whose episodes are all kept trains nothing: a fresh checkout
+    rewrites the table from the committed episodes)."""
     name, out_text, runs = args
     out = Path(out_text)
+    done = {(r["variant"], r["scenario"], r["seed"]) for r in read_episodes(out)}
+    jobs = [("train/scenarios/churn_eval.yaml", s) for s in range(*VALIDATION)] + [("thesis/basic_4", 0)]
+    jobs += [(scenario, s) for scenario in SCENARIOS for s in range(*SCENARIO_VALIDATION)]
+    todo = [(scenario, seed) for scenario, seed in jobs if (name, scenario, seed) not in done]
+    if not todo:
+        return []
     if name == "thesis":
         spec = "thesis"
     elif name in START_ROWS:
@@ -229,13 +237,8 @@ def _variant(args: tuple[str, str, str]) -> list[dict[str, Any]]:
         spec = BASE_START if variant is None else str(_start(variant, Path(runs)))
     else:
         spec = str(_train(name, Path(runs)) / "model.zip")
-    done = {(r["variant"], r["scenario"], r["seed"]) for r in read_episodes(out)}
     rows = []
-    jobs = [("train/scenarios/churn_eval.yaml", s) for s in range(*VALIDATION)] + [("thesis/basic_4", 0)]
-    jobs += [(scenario, s) for scenario in SCENARIOS for s in range(*SCENARIO_VALIDATION)]
-    for scenario, seed in jobs:
-        if (name, scenario, seed) in done:
-            continue
+    for scenario, seed in todo:
         row = {"variant": name, "scenario": scenario, "seed": seed, **_episode(spec, scenario, seed)}
         with (out / "episodes.jsonl").open("a") as file:  # one line per episode: a stop loses one at most
             file.write(json.dumps(row) + "\n")
