@@ -13,6 +13,7 @@ from __future__ import annotations
 import doctest
 import importlib
 import importlib.util
+import json
 import pkgutil
 import re
 from pathlib import Path
@@ -180,6 +181,37 @@ def test_readme_shared_policy_rows_are_the_committed_results() -> None:
         run, name = sources[driver]
         committed = table((ROOT / "results" / "train" / run / "summary.md").read_text(encoding="utf-8"))
         assert {c: row[c] for c in columns} == {c: committed[name][c] for c in columns}, driver
+
+
+def test_readme_ablation_rows_are_the_committed_results() -> None:
+    """The README's single-change ablation rows repeat ``results/train/ablation/ablation.json``."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    committed = json.loads((ROOT / "results" / "train" / "ablation" / "ablation.json").read_text())
+    #: README row (its first cell, up to any note in brackets) -> ablation variant
+    variants = {
+        "none: the thesis controller": "thesis",
+        "none: the recipe": "base",
+        "exploration 7x wider (log std -1)": "exploration_wide",
+        "no root error term": "no_root_error",
+        "no critic warm-up": "no_critic_warmup",
+        "centralised critic on `state()`": "state_critic",
+        "memoryless dead zone": "memoryless_dead_zone",
+        "no DAgger start (PPO from scratch)": "from_scratch",
+        "action range 0.6 m/s instead of 0.2 m/s": "action_full_range",
+        "objects without their ranges": "no_ranges",
+        "speed term 0.5": "speed_term",
+    }
+    rows = {row[0]: row[1:] for row in _table_rows(readme) if row[0] in variants}
+    assert set(rows) == set(variants)
+    reference = committed["thesis"]["steady_rms_mean"]
+    for label, (steady, collisions, resettled, scenarios) in rows.items():
+        row = committed[variants[label]]
+        mean = row["steady_rms_mean"]
+        assert steady == f"{mean:.4f} m ({mean / reference:.2f}x)", label
+        assert collisions == f"{row['episodes_with_collisions']}/{row['episodes']}", label
+        assert resettled == f"{row['resettled']}/{row['events']}", label
+        run = row["larger_episodes"] == 40
+        assert scenarios.split(" (")[0] == (f"{row['larger_success']}/40" if run else "–"), label
 
 
 _LINK = re.compile(r"\]\(([^)\s]+)\)")
