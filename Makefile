@@ -97,8 +97,10 @@ mutate: $(STAMP)
 	$(BIN)/mutmut results | grep -v ': not checked$$' > mutants/survivors.txt || true
 	$(BIN)/mutmut results --all true | $(MUTMUT_SCORE)
 
-# The whole package's score from a seeded, stratified random sample of SAMPLE mutants (about
-# 1-2 h for 800 on two cores; resumable): results/mutation/{summary.md,sample.json,survivors.txt}.
+# The whole package's score from a seeded, stratified random sample of SAMPLE mutants:
+# results/mutation/{summary.md,sample.json,survivors.txt}. 800 take several hours on two cores;
+# the verdicts so far are kept in results/mutation/verdicts.json (committed), and a run in a
+# fresh checkout goes on from them.
 SAMPLE ?= 800
 
 mutate-sample: $(STAMP)

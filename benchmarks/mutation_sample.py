@@ -14,7 +14,12 @@ reports the share killed with a Wilson interval, per package and over the whole 
 3. **run**: ``mutmut run`` on the drawn names not yet checked (without its clean run of
    their tests, which the prepare step's stats run has just done); mutmut stores each
    verdict in ``mutants/`` as it comes, and a mutant with a verdict there (an interrupted
-   run, or ``make mutate``) is not run again, so the script resumes where it stopped;
+   run, or ``make mutate``) is not run again. Every ``--record-every`` seconds the drawn
+   mutants' verdicts so far go to ``OUT/verdicts.json`` with the hash of each one's function
+   (committed), and a run in another checkout restores them first: a killed mutant while
+   its function's source is unchanged, a survivor only while the tests are unchanged too. A
+   sample of 800 takes several sessions (a surviving mutant of a function that every test
+   calls runs ~600 s of tests), so it goes on where the last one stopped;
 4. **score**: ``killed`` counts mutmut's killed, timeout and segfault verdicts, as
    ``make mutate`` does; ``no tests`` (no selected test reaches the function) and
    ``survived`` count against the score. Over the whole package the estimate is the
@@ -23,7 +28,7 @@ reports the share killed with a Wilson interval, per package and over the whole 
 
 Writes ``OUT/sample.json`` (every drawn mutant with its verdict, the per-package table and
 the source's hash), ``OUT/summary.md`` and ``OUT/survivors.txt`` (``mutmut show NAME``
-prints a survivor's diff), each atomically. Run (about 1-2 h for 800 mutants on two cores)::
+prints a survivor's diff), each atomically, once every drawn mutant has a verdict. Run::
 
     make mutate-sample            # = python -m benchmarks.mutation_sample --size 800 --out results/mutation
 
@@ -233,12 +238,94 @@ def markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: mutmut's exit code of each verdict a kept record restores.
+_EXIT_CODES = {"killed": 1, "timeout": 36, "segfault": -11, "survived": 0}
+
+
+def _meta_paths() -> dict[str, Path]:
+    """Every generated mutant's name and the mutmut ``.meta`` file that holds its verdict."""
+    paths = {}
+    for meta in Path("mutants").glob("**/*.py.meta"):
+        for name in json.loads(meta.read_text())["exit_code_by_key"]:
+            paths[name] = meta
+    return paths
+
+
+def _function_hashes(names: list[str]) -> dict[str, str]:
+    """mutmut's hash of the source of each mutant's function (``mutants/mutmut-stats.json``)."""
+    from mutmut.utils.format_utils import mangled_name_from_mutant_name
+
+    hashes = json.loads((Path("mutants") / "mutmut-stats.json").read_text())["function_hashes"]
+    return {n: hashes.get(mangled_name_from_mutant_name(n.replace("__init__.", "")), "") for n in names}
+
+
+def _tests_hash() -> str:
+    """sha256 over the test files: a kept survivor is trusted only while they are unchanged."""
+    digest = hashlib.sha256()
+    for path in sorted(Path("tests").glob("**/*.py")):
+        digest.update(str(path).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]:
+    """Write ``OUT/verdicts.json``: the verdict of every drawn mutant checked so far with its
+    function's hash (atomically; a later run, in another checkout, restores them)."""
+    from mutmut.stats import status_by_exit_code
+
+    paths, verdicts = _meta_paths(), {}
+    for meta in set(paths[n] for n in drawn):
+        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        verdicts.update({n: status_by_exit_code[c] for n, c in codes.items() if n in drawn and c is not None})
+    hashes = _function_hashes(list(verdicts))
+    record = {
+        "size": size,
+        "seed": seed,
+        "tests_sha256": _tests_hash(),
+        "mutants": {n: [hashes[n], v] for n, v in sorted(verdicts.items())},
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "verdicts.json", json.dumps(record, indent=0) + "\n")
+    return verdicts
+
+
+def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> int:
+    """Put the kept verdicts of ``OUT/verdicts.json`` back into ``mutants/``: a killed one when
+    its function's source is unchanged, a survivor only if the tests are unchanged too.
+    Returns how many were restored."""
+    path = out / "verdicts.json"
+    if not path.is_file():
+        return 0
+    record = json.loads(path.read_text())
+    if (record["size"], record["seed"]) != (size, seed):
+        return 0
+    same_tests = record["tests_sha256"] == _tests_hash()
+    kept = {
+        n: v for n, (h, v) in record["mutants"].items() if v in _EXIT_CODES and (v in KILLED or same_tests)
+    }
+    hashes, paths = _function_hashes(list(kept)), _meta_paths()
+    by_meta: dict[Path, dict[str, int]] = {}
+    for name, verdict in kept.items():
+        if name in paths and hashes[name] and hashes[name] == record["mutants"][name][0]:
+            by_meta.setdefault(paths[name], {})[name] = _EXIT_CODES[verdict]
+    for meta, codes in by_meta.items():
+        data = json.loads(meta.read_text())
+        data["exit_code_by_key"].update(codes)
+        write_text_atomic(meta, json.dumps(data))
+    return sum(len(c) for c in by_meta.values())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", type=int, default=800, help="mutants to draw (default 800)")
     parser.add_argument("--seed", type=int, default=0, help="the draw's seed (default 0)")
     parser.add_argument("--out", type=Path, default=Path("results/mutation"))
     parser.add_argument("--max-children", type=int, default=2, help="mutmut's workers (default 2)")
+    parser.add_argument(
+        "--record-every",
+        type=float,
+        default=120.0,
+        help="s between writes of OUT/verdicts.json (default 120)",
+    )
     args = parser.parse_args(argv)
     if args.seed < 0:
         parser.error(f"--seed: must be >= 0, got {args.seed}")
@@ -251,13 +338,30 @@ def main(argv: list[str] | None = None) -> int:
         drawn = draw(list(verdicts), args.size, args.seed)
     except ValueError as error:
         parser.error(str(error))
+    restored = _restore(args.out, args.size, args.seed, drawn)
+    verdicts = _verdicts()
     todo = [n for n in drawn if verdicts[n] == "not checked"]
-    print(f"mutation sample: {len(drawn)} of {len(verdicts)} mutants drawn, {len(todo)} to run", flush=True)
+    print(
+        f"mutation sample: {len(drawn)} of {len(verdicts)} mutants drawn, {restored} verdicts kept "
+        f"from {args.out / 'verdicts.json'}, {len(todo)} to run",
+        flush=True,
+    )
     if todo:
         names = Path("mutants") / "sample_todo.txt"
         names.write_text("\n".join(todo) + "\n")
         code = _RUN.format(names=str(names), children=args.max_children)
-        subprocess.run([sys.executable, "-c", code], check=True, env=_env())
+        child = subprocess.Popen([sys.executable, "-c", code], env=_env())
+        while True:
+            try:
+                child.wait(timeout=args.record_every)
+                break
+            except subprocess.TimeoutExpired:
+                done = _record(args.out, args.size, args.seed, drawn)
+                print(f"mutation sample: {len(done)}/{len(drawn)} checked", flush=True)
+        if child.returncode != 0:
+            _record(args.out, args.size, args.seed, drawn)
+            raise SystemExit(f"mutmut run failed (exit {child.returncode}); the verdicts so far are kept")
+    _record(args.out, args.size, args.seed, drawn)
     verdicts = _verdicts()
     mine = {n: verdicts[n] for n in drawn}
     result = {
@@ -267,7 +371,6 @@ def main(argv: list[str] | None = None) -> int:
         "score": score(mine, dict(population)),
         "verdicts": mine,
     }
-    args.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out / "sample.json", json.dumps(result, indent=1) + "\n")
     write_text_atomic(args.out / "summary.md", markdown(result))
     survivors = sorted(n for n, v in mine.items() if v not in KILLED)

@@ -1,10 +1,12 @@
 """benchmarks/mutation_sample.py: the draw and the score, checked by hand (mutmut is not run here)."""
 
+import json
+
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from benchmarks.mutation_sample import KILLED, allocate, draw, package_of, score
+from benchmarks.mutation_sample import KILLED, _record, _restore, allocate, draw, package_of, score
 from formation_env.experiments.benchmark.stats import wilson_interval
 
 
@@ -102,3 +104,50 @@ def test_only_killed_timeout_and_segfault_count_as_killed():
         for i, v in enumerate(["survived", "no tests", "suspicious", "skipped", "segfault"])
     }
     assert score(verdicts, {"sim": 5})["packages"]["sim"]["killed"] == 1
+
+
+def _fake_mutants(root, codes):
+    """A mutants/ folder as mutmut leaves it: one .meta file and the stats' function hashes."""
+    meta = root / "mutants" / "formation_env" / "sim" / "a.py.meta"
+    meta.parent.mkdir(parents=True)
+    meta.write_text(json.dumps({"exit_code_by_key": codes, "durations_by_key": {}}))
+    stats = {"function_hashes": {"formation_env.sim.a.x_f": "h1", "formation_env.sim.a.x_g": "h2"}}
+    (root / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
+    (root / "tests").mkdir()
+    (root / "tests" / "test_a.py").write_text("def test_a():\n    pass\n")
+    return meta
+
+
+def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the_tests_are_unchanged(
+    tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    names = [
+        "formation_env.sim.a.x_f__mutmut_1",
+        "formation_env.sim.a.x_f__mutmut_2",
+        "formation_env.sim.a.x_g__mutmut_1",
+    ]
+    meta = _fake_mutants(tmp_path, dict(zip(names, [1, 0, None], strict=True)))
+    out = tmp_path / "results"
+    kept = _record(out, 3, 0, names)
+    assert kept == {names[0]: "killed", names[1]: "survived"}  # the unchecked one is not kept
+    record = json.loads((out / "verdicts.json").read_text())
+    assert record["mutants"] == {names[0]: ["h1", "killed"], names[1]: ["h1", "survived"]}
+
+    def fresh():  # a new checkout: mutmut generated the mutants again, nothing checked
+        data = json.loads(meta.read_text())
+        data["exit_code_by_key"] = dict.fromkeys(names)
+        meta.write_text(json.dumps(data))
+
+    fresh()
+    assert _restore(out, 3, 0, names) == 2
+    assert json.loads(meta.read_text())["exit_code_by_key"] == {names[0]: 1, names[1]: 0, names[2]: None}
+    assert _restore(out, 4, 0, names) == 0  # another draw: nothing is restored
+    fresh()
+    (tmp_path / "tests" / "test_a.py").write_text("def test_a():\n    assert True\n")
+    assert _restore(out, 3, 0, names) == 1  # the tests changed: the survivor runs again
+    assert json.loads(meta.read_text())["exit_code_by_key"][names[1]] is None
+    fresh()
+    stats = {"function_hashes": {"formation_env.sim.a.x_f": "h1-edited"}}
+    (tmp_path / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
+    assert _restore(out, 3, 0, names) == 0  # the function changed: its mutants run again
