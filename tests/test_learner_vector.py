@@ -72,6 +72,39 @@ def test_each_world_is_a_single_agent_env_over_episodes(task: str) -> None:
     assert vector.batched_incumbents  # the thesis controller: one act_batch call for all worlds
 
 
+@pytest.mark.parametrize("end_on_collision", [False, True])
+def test_a_learner_driven_into_its_neighbours_collides_as_in_the_single_agent_env(end_on_collision) -> None:
+    """Random actions rarely touch anything: here each interior learner drives at full speed
+    into the hexagon around it, so contacts certainly happen, and their flag, count, reward
+    term and (with ``end_on_collision``) the episode's end equal the single-agent env's."""
+    overrides = ["max_time=3.0", f"end_on_collision={str(end_on_collision).lower()}"]
+    seeds = [4, 9]
+    vector = LearnerVectorEnv("leave_interior", num_worlds=2, seed=seeds, overrides=overrides)
+    singles = [SingleAgentEnv("leave_interior", overrides=overrides) for _ in seeds]
+    for env, seed in zip(singles, seeds, strict=True):
+        env.reset(seed=seed)
+    vector.reset()
+    headings = np.array([[1.0, 0.0], [0.0, -1.0]], np.float32)  # each world's own direction
+    contacts = ends = 0
+    for t in range(30):
+        _, rewards, terminated, _, infos = vector.step(headings)
+        for m, env in enumerate(singles):
+            _, ref_reward, ref_term, ref_trunc, ref_info = env.step(headings[m])
+            where = f"world {m}, step {t}"
+            assert infos[m]["collision"] is ref_info["collision"], where
+            assert infos[m]["reward_terms"] == ref_info["reward_terms"], where
+            assert (rewards[m], terminated[m]) == (ref_reward, ref_term), where
+            contacts += ref_info["collision"]
+            if ref_info["collision"]:
+                assert ref_info["reward_terms"]["collision"] < 0, where
+            if ref_term or ref_trunc:
+                ends += 1
+                env.reset()
+    assert contacts >= 2  # both worlds touched a neighbour
+    if end_on_collision:
+        assert ends >= 2  # each contact ended its episode there and then
+
+
 def test_objects_encoding_and_history_are_the_single_agent_envs() -> None:
     overrides = [*SHORT, "observation.encoding=objects", "observation.history=3"]
     seeds = [8, 9]

@@ -106,3 +106,33 @@ def test_single_agent_actions_are_normalised_and_drawing_needs_an_episode() -> N
     assert env.action_space == spaces.Box(-1.0, 1.0, (2,), np.float32)
     with pytest.raises(RuntimeError, match=r"^call reset\(\) before render\(\)$"):
         env.render()
+
+
+class OneNonFinite(Drift):
+    """Sends NaN for one chosen incumbent and a finite command for the others."""
+
+    def __init__(self, victim: str) -> None:
+        super().__init__()
+        self.victim = victim
+
+    def act(self, observations):
+        return {
+            n: np.array([np.nan, 0.0]) if n == self.victim else np.array([0.1, 0.0]) for n in observations
+        }
+
+
+def test_a_non_finite_incumbent_command_names_its_world_and_robot_and_steps_nothing() -> None:
+    probe = LearnerVectorEnv("join_near", num_worlds=1, seed=[0], overrides=SHORT)
+    probe.reset()
+    incumbents = [n for n in probe.parallel_envs[0].agents if n != probe.learner]
+    victim = incumbents[-1]  # not the first row: the message must name the robot that sent it
+    vector = LearnerVectorEnv(
+        "join_near", num_worlds=1, seed=[0], others=OneNonFinite(victim), overrides=SHORT
+    )
+    vector.reset()
+    before = vector.parallel_envs[0].time
+    with pytest.raises(
+        ValueError, match=rf"world 0: the incumbents' policy sent a non-finite action for '{victim}'"
+    ):
+        vector.step(np.zeros((1, 2)))
+    assert vector.parallel_envs[0].time == before
