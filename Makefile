@@ -98,13 +98,15 @@ mutate: $(STAMP)
 	$(BIN)/mutmut results --all true | $(MUTMUT_SCORE)
 
 # The whole package's score from a seeded, stratified random sample of SAMPLE mutants:
-# results/mutation/{summary.md,sample.json,survivors.txt}. 800 take several hours on two cores;
-# the verdicts so far are kept in results/mutation/verdicts.json (committed), and a run in a
-# fresh checkout goes on from them.
+# results/mutation/sample_<SAMPLE>_seed_<SAMPLE_SEED>/. 800 take several sessions on two cores;
+# the verdicts so far are kept there in verdicts.json (committed), and a run in a fresh
+# checkout goes on from them.
 SAMPLE ?= 800
+# 1: the measured draw; 0: the development draw whose survivors the tests were written from.
+SAMPLE_SEED ?= 1
 
 mutate-sample: $(STAMP)
-	$(BIN)/python -m benchmarks.mutation_sample --size $(SAMPLE) --out results/mutation
+	$(BIN)/python -m benchmarks.mutation_sample --size $(SAMPLE) --seed $(SAMPLE_SEED) --out results/mutation
 
 clean:
 	rm -rf $(VENV) runs mutants mutants.log .pytest_cache .hypothesis docs/_build docs/api/generated

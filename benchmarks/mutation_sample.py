@@ -26,11 +26,16 @@ reports the share killed with a Wilson interval, per package and over the whole 
    stratified one, ``sum_p W_p k_p / n_p`` with ``W_p`` the package's share of all mutants,
    and its interval the Wilson interval at the effective sample size.
 
-Writes ``OUT/sample.json`` (every drawn mutant with its verdict, the per-package table and
-the source's hash), ``OUT/summary.md`` and ``OUT/survivors.txt`` (``mutmut show NAME``
-prints a survivor's diff), each atomically, once every drawn mutant has a verdict. Run::
+Each draw has its folder ``OUT/sample_<size>_seed_<seed>/``: ``verdicts.json`` (the record
+above), and, once every drawn mutant has a verdict, ``sample.json`` (every drawn mutant with
+its verdict, the per-package table and the source's hash), ``summary.md`` and
+``survivors.txt`` (``mutmut show NAME`` prints a survivor's diff), each written atomically.
 
-    make mutate-sample            # = python -m benchmarks.mutation_sample --size 800 --out results/mutation
+Seed 0 is the development draw: its survivors say which tests to write. The score is the
+measured draw's, seed 1 (the Makefile's default), whose survivors are not used to write tests:
+tests aimed at the very mutants that measure them would bias the estimate upwards. Run::
+
+    make mutate-sample            # = python -m benchmarks.mutation_sample --size 800 --seed 1 --out results/mutation
 
 It needs the mutate environment (``NUMBA_DISABLE_JIT=1 FORMATION_ENV_LIDAR=numpy
 HYPOTHESIS_PROFILE=mutate``), which the Makefile target sets; run directly, the script sets
@@ -317,7 +322,7 @@ def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", type=int, default=800, help="mutants to draw (default 800)")
-    parser.add_argument("--seed", type=int, default=0, help="the draw's seed (default 0)")
+    parser.add_argument("--seed", type=int, default=1, help="the draw's seed (default 1, the measured draw)")
     parser.add_argument("--out", type=Path, default=Path("results/mutation"))
     parser.add_argument("--max-children", type=int, default=2, help="mutmut's workers (default 2)")
     parser.add_argument(
@@ -338,6 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         drawn = draw(list(verdicts), args.size, args.seed)
     except ValueError as error:
         parser.error(str(error))
+    args.out = args.out / f"sample_{args.size}_seed_{args.seed}"  # one folder per draw
     restored = _restore(args.out, args.size, args.seed, drawn)
     verdicts = _verdicts()
     todo = [n for n in drawn if verdicts[n] == "not checked"]
