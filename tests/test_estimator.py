@@ -231,3 +231,23 @@ def test_corrected_every_edge_has_exactly_one_estimator(rows, cols, spacing, ang
     assert edges, "lattice has edges"
     for i, j in edges:
         assert ((i, j) in estimated) != ((j, i) in estimated), (i, j)
+
+
+def test_appendix_estimates_integrate_across_scans_without_reset_each_scan():
+    # Example B twice, the state kept: scan 1 leaves mu = (0.02, -0.08); scan 2, same errors:
+    #   mu0 = 0.02 + 2 * (0.1 - 0.02) * 0.1 = 0.036;  mu1 = -0.08 + 2 * (-0.4 + 0.08) * 0.1 = -0.144
+    #   transpose bug: M @ mu = (-0.8*0.036 + 0.6*-0.144, 0.8*0.036 + 0.6*-0.144) = (-0.1152, -0.0576)
+    #   -> compensation -2.9 x that = (0.33408, 0.16704)
+    est = AppendixEstimator(reset_each_scan=False)
+    state = est.new_state()
+    est(THREE, E_THREE, DT, state)
+    out = est(THREE, E_THREE, DT, state)
+    np.testing.assert_allclose(state.mu_hat, [0.036, -0.144], atol=1e-12)
+    np.testing.assert_allclose(out.compensation, [0.33408, 0.16704], atol=1e-12)
+    # Example A twice: mu = -0.08, then -0.08 + 2 * (-0.4 + 0.08) * 0.1 = -0.144;
+    # compensation -2.9 * (-0.6, 0.8) * -0.144 = (-0.25056, 0.33408)
+    state = est.new_state()
+    est(TWO, E_TWO, DT, state)
+    out = est(TWO, E_TWO, DT, state)
+    np.testing.assert_allclose(out.mu_hat, [-0.144], atol=1e-12)
+    np.testing.assert_allclose(out.compensation, [-0.25056, 0.33408], atol=1e-12)
