@@ -265,10 +265,13 @@ def _function_hashes(names: list[str]) -> dict[str, str]:
 
 
 def _tests_hash() -> str:
-    """sha256 over the test files: a kept survivor is trusted only while they are unchanged."""
+    """sha256 over the test files mutmut runs (its copy, ``mutants/tests``, made when the run
+    started: the live ``tests/`` may have changed since): a kept survivor is trusted only
+    while they are unchanged."""
+    root = Path("mutants") / "tests"
     digest = hashlib.sha256()
-    for path in sorted(Path("tests").glob("**/*.py")):
-        digest.update(str(path).encode() + b"\0" + path.read_bytes())
+    for path in sorted(root.glob("**/*.py")):
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
 
 

@@ -113,8 +113,8 @@ def _fake_mutants(root, codes):
     meta.write_text(json.dumps({"exit_code_by_key": codes, "durations_by_key": {}}))
     stats = {"function_hashes": {"formation_env.sim.a.x_f": "h1", "formation_env.sim.a.x_g": "h2"}}
     (root / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
-    (root / "tests").mkdir()
-    (root / "tests" / "test_a.py").write_text("def test_a():\n    pass\n")
+    (root / "mutants" / "tests").mkdir()  # mutmut's copy of the tests, which it ran
+    (root / "mutants" / "tests" / "test_a.py").write_text("def test_a():\n    pass\n")
     return meta
 
 
@@ -144,7 +144,7 @@ def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the
     assert json.loads(meta.read_text())["exit_code_by_key"] == {names[0]: 1, names[1]: 0, names[2]: None}
     assert _restore(out, 4, 0, names) == 0  # another draw: nothing is restored
     fresh()
-    (tmp_path / "tests" / "test_a.py").write_text("def test_a():\n    assert True\n")
+    (tmp_path / "mutants" / "tests" / "test_a.py").write_text("def test_a():\n    assert True\n")
     assert _restore(out, 3, 0, names) == 1  # the tests changed: the survivor runs again
     assert json.loads(meta.read_text())["exit_code_by_key"][names[1]] is None
     fresh()
