@@ -77,6 +77,22 @@ def _episode(config, options, seed=0, check_records=False, **sections):
     return compared
 
 
+def _numpy_rounds_as_libm() -> bool:
+    """Whether numpy's ``arctan2`` gives the C library's results, as the compiled kernels'
+    ``atan2`` does. numpy's AVX-512 loops (its ``X86_V4`` dispatch, e.g. on AMD EPYC) differ
+    from it by an ulp or so, and so do its ``hypot``, ``arcsin`` and ``arccos``; then the
+    reference controller's records agree with the compiled ones to rounding, not bit for bit.
+    (Setting ``NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL"`` restores the exact match.)"""
+    y, x = np.random.default_rng(0).uniform(-4.0, 4.0, (2, 4096))
+    return np.array_equal(np.arctan2(y, x), [math.atan2(a, b) for a, b in zip(y, x, strict=True)])
+
+
+#: Bit for bit where numpy's transcendental loops are the C library's, else to 1e-14 (m/s, m).
+_SAME_ESTIMATE = (
+    np.array_equal if _numpy_rounds_as_libm() else (lambda a, b: np.allclose(a, b, rtol=0.0, atol=1e-14))
+)
+
+
 def _assert_same_records(fast, ref) -> None:
     assert set(fast.last_perception) == set(ref.last_perception)
     for name, nb in ref.last_perception.items():
@@ -87,9 +103,9 @@ def _assert_same_records(fast, ref) -> None:
     assert set(fast.last_estimates) == set(ref.last_estimates)
     for name, out in ref.last_estimates.items():
         got = fast.last_estimates[name]
-        assert np.array_equal(got.compensation, out.compensation)
+        assert _SAME_ESTIMATE(got.compensation, out.compensation)
         assert np.array_equal(got.estimated, out.estimated) and got.estimated.dtype == out.estimated.dtype
-        assert np.array_equal(got.mu_hat, out.mu_hat)
+        assert _SAME_ESTIMATE(got.mu_hat, out.mu_hat)
 
 
 # --------------------------------------------------------------------------- whole episodes
