@@ -187,24 +187,19 @@ def score(
     }
 
 
-def _mutmut() -> str:
-    return str(Path(sys.executable).with_name("mutmut"))
-
-
 def _env() -> dict[str, str]:
     return {**os.environ, **MUTATE_ENV}
 
 
 def _verdicts() -> dict[str, str]:
-    """Every generated mutant's current verdict (mutmut's ``results --all``)."""
-    out = subprocess.run(
-        [_mutmut(), "results", "--all", "true"], check=True, capture_output=True, text=True, env=_env()
-    ).stdout
+    """Every generated mutant's current verdict, read from mutmut's ``.meta`` files (what
+    ``mutmut results --all`` prints)."""
+    from mutmut.stats import status_by_exit_code
+
     verdicts = {}
-    for line in out.splitlines():
-        name, _, status = line.strip().partition(": ")
-        if name:
-            verdicts[name] = status
+    for meta in Path("mutants").glob("**/*.py.meta"):
+        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        verdicts.update({name: status_by_exit_code[code] for name, code in codes.items()})
     return verdicts
 
 
@@ -278,12 +273,8 @@ def _tests_hash() -> str:
 def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]:
     """Write ``OUT/verdicts.json``: the verdict of every drawn mutant checked so far with its
     function's hash (atomically; a later run, in another checkout, restores them)."""
-    from mutmut.stats import status_by_exit_code
-
-    paths, verdicts = _meta_paths(), {}
-    for meta in set(paths[n] for n in drawn):
-        codes = json.loads(meta.read_text())["exit_code_by_key"]
-        verdicts.update({n: status_by_exit_code[c] for n, c in codes.items() if n in drawn and c is not None})
+    checked = {n: v for n, v in _verdicts().items() if v != "not checked"}
+    verdicts = {n: checked[n] for n in drawn if n in checked}
     hashes = _function_hashes(list(verdicts))
     record = {
         "size": size,
