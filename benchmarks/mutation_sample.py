@@ -17,7 +17,8 @@ reports the share killed with a Wilson interval, per package and over the whole 
    run, or ``make mutate``) is not run again. Every ``--record-every`` seconds the drawn
    mutants' verdicts so far go to ``OUT/verdicts.json`` with the hash of each one's function
    (committed), and a run in another checkout restores them first: a killed mutant while
-   its function's source is unchanged, a survivor only while the tests are unchanged too. A
+   its function's source is unchanged, a survivor only while the test files that reach its
+   function (and the shared ``conftest.py``) are unchanged too. A
    sample of 800 takes several sessions (a surviving mutant of a function that every test
    calls runs ~600 s of tests), so it goes on where the last one stopped;
 4. **score**: ``killed`` counts mutmut's killed, timeout and segfault verdicts, as
@@ -270,17 +271,44 @@ def _tests_hash() -> str:
     return digest.hexdigest()
 
 
+def _reaching_tests_hashes(names: list[str]) -> dict[str, str]:
+    """sha256, per mutant, over the test files (in mutmut's copy, ``mutants/tests``) of the
+    tests that reach its function in mutmut's stats, and over every shared file there
+    (``conftest.py`` and any other module not named ``test_*``): a survivor stays a survivor
+    while these are unchanged, whatever else changed in the tests."""
+    from mutmut.utils.format_utils import mangled_name_from_mutant_name
+
+    root = Path("mutants")
+    stats = json.loads((root / "mutmut-stats.json").read_text()).get("tests_by_mangled_function_name", {})
+    shared = sorted(p for p in (root / "tests").glob("**/*.py") if not p.name.startswith("test_"))
+    hashes = {}
+    for name in names:
+        reaching = stats.get(mangled_name_from_mutant_name(name.replace("__init__.", "")), [])
+        files = sorted({root / nodeid.split("::")[0] for nodeid in reaching} | set(shared))
+        digest = hashlib.sha256()
+        for path in files:
+            body = path.read_bytes() if path.is_file() else b"<missing>"
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + body + b"\0")
+        hashes[name] = digest.hexdigest()
+    return hashes
+
+
 def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]:
     """Write ``OUT/verdicts.json``: the verdict of every drawn mutant checked so far with its
-    function's hash (atomically; a later run, in another checkout, restores them)."""
+    function's hash, and for a survivor the hash of the tests that reach it (atomically; a
+    later run, in another checkout, restores them)."""
     checked = {n: v for n, v in _verdicts().items() if v != "not checked"}
     verdicts = {n: checked[n] for n in drawn if n in checked}
     hashes = _function_hashes(list(verdicts))
+    survivors = [n for n, v in verdicts.items() if v not in KILLED]
+    tests = _reaching_tests_hashes(survivors)
     record = {
         "size": size,
         "seed": seed,
         "tests_sha256": _tests_hash(),
-        "mutants": {n: [hashes[n], v] for n, v in sorted(verdicts.items())},
+        "mutants": {
+            n: [hashes[n], v, *([tests[n]] if n in tests else [])] for n, v in sorted(verdicts.items())
+        },
     }
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "verdicts.json", json.dumps(record, indent=0) + "\n")
@@ -289,7 +317,9 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
 
 def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> int:
     """Put the kept verdicts of ``OUT/verdicts.json`` back into ``mutants/``: a killed one when
-    its function's source is unchanged, a survivor only if the tests are unchanged too.
+    its function's source is unchanged, a survivor only if the tests that reach its function
+    (their files, and the shared ones) are unchanged too; a record of an older format, with
+    no per-survivor hash, keeps its survivors only while every test file is unchanged.
     Returns how many were restored."""
     path = out / "verdicts.json"
     if not path.is_file():
@@ -298,8 +328,12 @@ def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> int:
     if (record["size"], record["seed"]) != (size, seed):
         return 0
     same_tests = record["tests_sha256"] == _tests_hash()
+    entries = {n: e for n, e in record["mutants"].items() if e[1] in _EXIT_CODES}
+    reaching = _reaching_tests_hashes([n for n, e in entries.items() if e[1] not in KILLED])
     kept = {
-        n: v for n, (h, v) in record["mutants"].items() if v in _EXIT_CODES and (v in KILLED or same_tests)
+        n: e[1]
+        for n, e in entries.items()
+        if e[1] in KILLED or (e[2] == reaching[n] if len(e) > 2 else same_tests)
     }
     hashes, paths = _function_hashes(list(kept)), _meta_paths()
     by_meta: dict[Path, dict[str, int]] = {}

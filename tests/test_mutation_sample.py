@@ -111,10 +111,15 @@ def _fake_mutants(root, codes):
     meta = root / "mutants" / "formation_env" / "sim" / "a.py.meta"
     meta.parent.mkdir(parents=True)
     meta.write_text(json.dumps({"exit_code_by_key": codes, "durations_by_key": {}}))
-    stats = {"function_hashes": {"formation_env.sim.a.x_f": "h1", "formation_env.sim.a.x_g": "h2"}}
+    stats = {
+        "function_hashes": {"formation_env.sim.a.x_f": "h1", "formation_env.sim.a.x_g": "h2"},
+        "tests_by_mangled_function_name": {"formation_env.sim.a.x_f": ["tests/test_a.py::test_a"]},
+    }
     (root / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
     (root / "mutants" / "tests").mkdir()  # mutmut's copy of the tests, which it ran
     (root / "mutants" / "tests" / "test_a.py").write_text("def test_a():\n    pass\n")
+    (root / "mutants" / "tests" / "test_b.py").write_text("def test_b():\n    pass\n")
+    (root / "mutants" / "tests" / "conftest.py").write_text("")
     return meta
 
 
@@ -132,7 +137,9 @@ def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the
     kept = _record(out, 3, 0, names)
     assert kept == {names[0]: "killed", names[1]: "survived"}  # the unchecked one is not kept
     record = json.loads((out / "verdicts.json").read_text())
-    assert record["mutants"] == {names[0]: ["h1", "killed"], names[1]: ["h1", "survived"]}
+    assert record["mutants"][names[0]] == ["h1", "killed"]
+    assert record["mutants"][names[1]][:2] == ["h1", "survived"]  # and the hash of its tests
+    assert set(record["mutants"]) == set(names[:2])
 
     def fresh():  # a new checkout: mutmut generated the mutants again, nothing checked
         data = json.loads(meta.read_text())
@@ -143,10 +150,34 @@ def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the
     assert _restore(out, 3, 0, names) == 2
     assert json.loads(meta.read_text())["exit_code_by_key"] == {names[0]: 1, names[1]: 0, names[2]: None}
     assert _restore(out, 4, 0, names) == 0  # another draw: nothing is restored
+    tests = tmp_path / "mutants" / "tests"
     fresh()
-    (tmp_path / "mutants" / "tests" / "test_a.py").write_text("def test_a():\n    assert True\n")
-    assert _restore(out, 3, 0, names) == 1  # the tests changed: the survivor runs again
-    assert json.loads(meta.read_text())["exit_code_by_key"][names[1]] is None
+    (tests / "test_b.py").write_text("def test_b():\n    assert True\n")
+    assert _restore(out, 3, 0, names) == 2  # a test that does not reach x_f changed: kept
+    for edit in ("test_a.py", "conftest.py"):
+        fresh()
+        (tests / edit).write_text((tests / edit).read_text() + "# edited\n")
+        assert _restore(out, 3, 0, names) == 1, edit  # its tests changed: the survivor runs again
+        assert json.loads(meta.read_text())["exit_code_by_key"][names[1]] is None
+    data = json.loads(meta.read_text())
+    data["exit_code_by_key"] = {names[0]: 1, names[1]: 0, names[2]: None}
+    meta.write_text(json.dumps(data))
+    _record(out, 3, 0, names)  # judged again against the edited tests
+    fresh()
+    assert _restore(out, 3, 0, names) == 2
+    stats = json.loads((tmp_path / "mutants" / "mutmut-stats.json").read_text())
+    stats["tests_by_mangled_function_name"]["formation_env.sim.a.x_f"].append("tests/test_b.py::test_b")
+    (tmp_path / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
+    fresh()
+    assert _restore(out, 3, 0, names) == 1  # one more test reaches x_f now: the survivor runs again
+    record = json.loads((out / "verdicts.json").read_text())
+    record["mutants"][names[1]] = record["mutants"][names[1]][:2]  # the older format: no tests' hash
+    (out / "verdicts.json").write_text(json.dumps(record))
+    fresh()
+    assert _restore(out, 3, 0, names) == 2  # ... whose survivors stand while every test file does
+    (tests / "test_b.py").write_text("def test_b():\n    pass\n")
+    fresh()
+    assert _restore(out, 3, 0, names) == 1
     fresh()
     stats = {"function_hashes": {"formation_env.sim.a.x_f": "h1-edited"}}
     (tmp_path / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
