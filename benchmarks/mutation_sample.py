@@ -347,6 +347,28 @@ def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> int:
     return sum(len(c) for c in by_meta.values())
 
 
+def _forget_no_tests(drawn: list[str]) -> int:
+    """Mark the drawn mutants that mutmut's ``.meta`` files call ``no tests`` as not checked
+    again: mutmut keeps that verdict when a new test comes to reach the function, and judging
+    it afresh costs nothing when still no test does. Returns how many were marked."""
+    wanted, forgotten = set(drawn), 0
+    for meta in Path("mutants").glob("**/*.py.meta"):
+        data = json.loads(meta.read_text())
+        codes = data["exit_code_by_key"]
+        stale = [n for n, code in codes.items() if n in wanted and code is not None and _means_no_tests(code)]
+        if stale:
+            codes.update(dict.fromkeys(stale))
+            write_text_atomic(meta, json.dumps(data))
+            forgotten += len(stale)
+    return forgotten
+
+
+def _means_no_tests(code: int) -> bool:
+    from mutmut.stats import status_by_exit_code
+
+    return status_by_exit_code[code] == "no tests"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", type=int, default=800, help="mutants to draw (default 800)")
@@ -373,6 +395,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
     args.out = args.out / f"sample_{args.size}_seed_{args.seed}"  # one folder per draw
     restored = _restore(args.out, args.size, args.seed, drawn)
+    _forget_no_tests(drawn)
     verdicts = _verdicts()
     todo = [n for n in drawn if verdicts[n] == "not checked"]
     print(

@@ -6,7 +6,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from benchmarks.mutation_sample import KILLED, _record, _restore, allocate, draw, package_of, score
+from benchmarks.mutation_sample import (
+    KILLED,
+    _forget_no_tests,
+    _record,
+    _restore,
+    allocate,
+    draw,
+    package_of,
+    score,
+)
 from formation_env.experiments.benchmark.stats import wilson_interval
 
 
@@ -182,3 +191,13 @@ def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the
     stats = {"function_hashes": {"formation_env.sim.a.x_f": "h1-edited"}}
     (tmp_path / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
     assert _restore(out, 3, 0, names) == 0  # the function changed: its mutants run again
+
+
+def test_a_drawn_mutant_judged_no_tests_is_judged_again(tmp_path, monkeypatch):
+    """mutmut keeps a 'no tests' verdict after a new test reaches the function: the drawn ones
+    are marked not checked so that the run judges them again; other verdicts stay."""
+    monkeypatch.chdir(tmp_path)
+    names = [f"formation_env.sim.a.x_f__mutmut_{i}" for i in (1, 2, 3)]
+    meta = _fake_mutants(tmp_path, dict(zip(names, [33, 33, 1], strict=True)))
+    assert _forget_no_tests([names[0], names[2]]) == 1
+    assert json.loads(meta.read_text())["exit_code_by_key"] == {names[0]: None, names[1]: 33, names[2]: 1}
