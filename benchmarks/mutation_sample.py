@@ -17,8 +17,10 @@ reports the share killed with a Wilson interval, per package and over the whole 
    run, or ``make mutate``) is not run again. Every ``--record-every`` seconds the drawn
    mutants' verdicts so far go to ``OUT/verdicts.json`` with the hash of each one's function
    (committed), and a run in another checkout restores them first: a killed mutant while
-   its function's source is unchanged, a survivor only while the test files that reach its
-   function (and the shared ``conftest.py``) are unchanged too. A
+   its function's source is unchanged, a survivor while the test files that reach its
+   function (and the shared ``conftest.py``) are unchanged too. A survivor whose reaching
+   tests changed meets only the tests in new or changed files (it has survived the others):
+   tests added in one session cost the next one their own time, not the whole suite's. A
    sample of 800 takes several sessions (a surviving mutant of a function that every test
    calls runs ~600 s of tests), so it goes on where the last one stopped;
 4. **score**: ``killed`` counts mutmut's killed, timeout and segfault verdicts, as
@@ -53,6 +55,8 @@ import os
 import subprocess
 import sys
 from collections import Counter
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +87,7 @@ collect_or_load_stats(get_mutant_runner({children}), apply_config_invalidation=T
 #: stats run has just run every selected test on the same source and stops on a failure, and
 #: the clean run (most of the suite in one process) would cost more than the mutants.
 _RUN = """
+import json
 import mutmut.__main__ as cli
 from pathlib import Path
 runner_of = cli.get_mutant_runner
@@ -91,6 +96,13 @@ def without_clean_run(*args, **kwargs):
     runner.run_clean_tests = lambda tests=None: 0
     return runner
 cli.get_mutant_runner = without_clean_run
+only_tests = json.loads(Path("{only}").read_text())
+collect_or_load = cli.collect_or_load_stats
+def with_only_tests(*args, **kwargs):
+    collect_or_load(*args, **kwargs)
+    for function, tests in only_tests.items():
+        cli.state().tests_by_mangled_function_name[function] = set(tests)
+cli.collect_or_load_stats = with_only_tests
 cli._run(Path("{names}").read_text().split(), {children})
 """
 
@@ -260,91 +272,181 @@ def _function_hashes(names: list[str]) -> dict[str, str]:
     return {n: hashes.get(mangled_name_from_mutant_name(n.replace("__init__.", "")), "") for n in names}
 
 
+def _test_files() -> dict[str, str]:
+    """sha256 of every test file in mutmut's copy of the tests (``mutants/tests``, made when the
+    run started: the live ``tests/`` may have changed since), by path under ``mutants/``."""
+    root = Path("mutants")
+    return {
+        str(path.relative_to(root)): hashlib.sha256(path.read_bytes()).hexdigest()
+        for path in sorted((root / "tests").glob("**/*.py"))
+    }
+
+
+def _snapshot_id(files: dict[str, str]) -> str:
+    """One digest for a set of test files and their hashes."""
+    return hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()
+
+
 def _tests_hash() -> str:
-    """sha256 over the test files mutmut runs (its copy, ``mutants/tests``, made when the run
-    started: the live ``tests/`` may have changed since): a kept survivor is trusted only
-    while they are unchanged."""
-    root = Path("mutants") / "tests"
-    digest = hashlib.sha256()
-    for path in sorted(root.glob("**/*.py")):
-        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()
+    """The digest of every test file mutmut runs (:func:`_test_files`)."""
+    return _snapshot_id(_test_files())
 
 
-def _reaching_tests_hashes(names: list[str]) -> dict[str, str]:
-    """sha256, per mutant, over the test files (in mutmut's copy, ``mutants/tests``) of the
-    tests that reach its function in mutmut's stats, and over every shared file there
-    (``conftest.py`` and any other module not named ``test_*``): a survivor stays a survivor
-    while these are unchanged, whatever else changed in the tests."""
+def _is_shared(path: str) -> bool:
+    """A file under ``tests/`` that any test may use (``conftest.py``, helper modules)."""
+    return not Path(path).name.startswith("test_")
+
+
+def _reaching_tests(names: list[str]) -> dict[str, list[str]]:
+    """The test ids that reach each mutant's function, per mutmut's stats (``mutants/mutmut-stats.json``)."""
     from mutmut.utils.format_utils import mangled_name_from_mutant_name
 
-    root = Path("mutants")
-    stats = json.loads((root / "mutmut-stats.json").read_text()).get("tests_by_mangled_function_name", {})
-    shared = sorted(p for p in (root / "tests").glob("**/*.py") if not p.name.startswith("test_"))
+    stats = json.loads((Path("mutants") / "mutmut-stats.json").read_text())
+    tests = stats.get("tests_by_mangled_function_name", {})
+    return {
+        n: sorted(tests.get(mangled_name_from_mutant_name(n.replace("__init__.", "")), [])) for n in names
+    }
+
+
+def _reaching_tests_hashes(names: list[str], files: dict[str, str] | None = None) -> dict[str, str]:
+    """sha256, per mutant, over the test files of the tests that reach its function and every
+    shared file (:func:`_is_shared`): a survivor stays a survivor while these are unchanged,
+    whatever else changed in the tests."""
+    files = _test_files() if files is None else files
+    shared = {p for p in files if _is_shared(p)}
     hashes = {}
-    for name in names:
-        reaching = stats.get(mangled_name_from_mutant_name(name.replace("__init__.", "")), [])
-        files = sorted({root / nodeid.split("::")[0] for nodeid in reaching} | set(shared))
-        digest = hashlib.sha256()
-        for path in files:
-            body = path.read_bytes() if path.is_file() else b"<missing>"
-            digest.update(str(path.relative_to(root)).encode() + b"\0" + body + b"\0")
-        hashes[name] = digest.hexdigest()
+    for name, reaching in _reaching_tests(names).items():
+        used = sorted({t.split("::")[0] for t in reaching} | shared)
+        hashes[name] = _snapshot_id({p: files.get(p, "<missing>") for p in used})
     return hashes
 
 
 def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]:
     """Write ``OUT/verdicts.json``: the verdict of every drawn mutant checked so far with its
-    function's hash, and for a survivor the hash of the tests that reach it (atomically; a
-    later run, in another checkout, restores them)."""
+    function's hash; for a survivor also the hash of the tests that reach it and the id of
+    the test files' snapshot it was judged against (``snapshots``: every file's hash), so that
+    a later change to the tests reruns it against the changed tests only. A drawn mutant not
+    checked here but kept in the earlier record (a survivor waiting to be checked again) keeps
+    its entry. Written atomically; a later run, in another checkout, restores them. Returns
+    the verdicts checked here."""
+    path = out / "verdicts.json"
+    previous = json.loads(path.read_text()) if path.is_file() else {}
+    if (previous.get("size"), previous.get("seed")) != (size, seed):
+        previous = {}
     checked = {n: v for n, v in _verdicts().items() if v != "not checked"}
     verdicts = {n: checked[n] for n in drawn if n in checked}
     hashes = _function_hashes(list(verdicts))
+    files = _test_files()
+    snapshot = _snapshot_id(files)
     survivors = [n for n, v in verdicts.items() if v not in KILLED]
-    tests = _reaching_tests_hashes(survivors)
+    tests = _reaching_tests_hashes(survivors, files)
+    entries = {n: [hashes[n], v, *([tests[n], snapshot] if n in tests else [])] for n, v in verdicts.items()}
+    waiting = set(drawn) - set(verdicts)
+    entries.update({n: e for n, e in previous.get("mutants", {}).items() if n in waiting})
+    used = {e[3] for e in entries.values() if len(e) > 3}
+    snapshots = {k: v for k, v in previous.get("snapshots", {}).items() if k in used}
+    if snapshot in used:
+        snapshots[snapshot] = files
     record = {
         "size": size,
         "seed": seed,
-        "tests_sha256": _tests_hash(),
-        "mutants": {
-            n: [hashes[n], v, *([tests[n]] if n in tests else [])] for n, v in sorted(verdicts.items())
-        },
+        "tests_sha256": snapshot,
+        "snapshots": snapshots,
+        "mutants": dict(sorted(entries.items())),
     }
     out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / "verdicts.json", json.dumps(record, indent=0) + "\n")
+    write_text_atomic(path, json.dumps(record, indent=0) + "\n")
     return verdicts
 
 
-def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> int:
-    """Put the kept verdicts of ``OUT/verdicts.json`` back into ``mutants/``: a killed one when
-    its function's source is unchanged, a survivor only if the tests that reach its function
-    (their files, and the shared ones) are unchanged too; a record of an older format, with
-    no per-survivor hash, keeps its survivors only while every test file is unchanged.
-    Returns how many were restored."""
+def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> tuple[int, dict[str, list[str]]]:
+    """Put the kept verdicts of ``OUT/verdicts.json`` back into ``mutants/``, for mutants whose
+    function's source is unchanged: a killed one, and a survivor whose reaching tests (their
+    files, and the shared ones) are unchanged too. A survivor whose tests changed since its
+    snapshot, with the shared files unchanged, needs to meet only the reaching tests in new or
+    changed files (those in unchanged files it has already survived): these are returned, and
+    it is restored as a survivor if there are none. Any other survivor runs again (also one of
+    an older record with no snapshot, unless every test file is unchanged).
+
+    Returns how many verdicts were restored, and the survivors to check again with their tests."""
     path = out / "verdicts.json"
     if not path.is_file():
-        return 0
+        return 0, {}
     record = json.loads(path.read_text())
     if (record["size"], record["seed"]) != (size, seed):
-        return 0
-    same_tests = record["tests_sha256"] == _tests_hash()
+        return 0, {}
+    files = _test_files()
+    snapshots = record.get("snapshots", {})
     entries = {n: e for n, e in record["mutants"].items() if e[1] in _EXIT_CODES}
-    reaching = _reaching_tests_hashes([n for n, e in entries.items() if e[1] not in KILLED])
-    kept = {
-        n: e[1]
-        for n, e in entries.items()
-        if e[1] in KILLED or (e[2] == reaching[n] if len(e) > 2 else same_tests)
-    }
-    hashes, paths = _function_hashes(list(kept)), _meta_paths()
+    hashes, paths = _function_hashes(list(entries)), _meta_paths()
+    entries = {n: e for n, e in entries.items() if n in paths and hashes[n] and hashes[n] == e[0]}
+    survivors = [n for n, e in entries.items() if e[1] not in KILLED]
+    digests, reaching = _reaching_tests_hashes(survivors, files), _reaching_tests(survivors)
+    kept, again = {}, {}
+    for name, entry in entries.items():
+        if entry[1] in KILLED or (
+            entry[2] == digests[name] if len(entry) > 2 else record["tests_sha256"] == _snapshot_id(files)
+        ):
+            kept[name] = entry[1]
+        elif len(entry) > 3 and entry[3] in snapshots:
+            old = snapshots[entry[3]]
+            if all(old.get(p) == files.get(p) for p in {*old, *files} if _is_shared(p)):
+                changed = [
+                    t for t in reaching[name] if old.get(t.split("::")[0]) != files.get(t.split("::")[0])
+                ]
+                if changed:
+                    again[name] = changed
+                else:
+                    kept[name] = entry[1]
     by_meta: dict[Path, dict[str, int]] = {}
     for name, verdict in kept.items():
-        if name in paths and hashes[name] and hashes[name] == record["mutants"][name][0]:
-            by_meta.setdefault(paths[name], {})[name] = _EXIT_CODES[verdict]
+        by_meta.setdefault(paths[name], {})[name] = _EXIT_CODES[verdict]
     for meta, codes in by_meta.items():
         data = json.loads(meta.read_text())
         data["exit_code_by_key"].update(codes)
         write_text_atomic(meta, json.dumps(data))
-    return sum(len(c) for c in by_meta.values())
+    return sum(len(c) for c in by_meta.values()), again
+
+
+def _only_tests(again: dict[str, list[str]]) -> dict[str, list[str]]:
+    """The tests each mutated function's mutants meet when only ``again``'s are run: per
+    function (mutmut's mangled name), the union of its mutants' changed tests."""
+    from mutmut.utils.format_utils import mangled_name_from_mutant_name
+
+    tests: dict[str, set[str]] = {}
+    for name, changed in again.items():
+        tests.setdefault(mangled_name_from_mutant_name(name.replace("__init__.", "")), set()).update(changed)
+    return {f: sorted(t) for f, t in sorted(tests.items())}
+
+
+def _run_mutmut(
+    names: list[str],
+    children: int,
+    record_every: float,
+    record: Callable[[], dict[str, str]],
+    only_tests: dict[str, list[str]] | None = None,
+) -> None:
+    """``mutmut run NAMES`` (:data:`_RUN`) in a child, calling ``record()`` every
+    ``record_every`` s and at the end; with ``only_tests`` ({mangled function: test ids}),
+    those functions' mutants meet only these tests."""
+    if not names:
+        return
+    todo = Path("mutants") / "sample_todo.txt"
+    todo.write_text("\n".join(names) + "\n")
+    only = Path("mutants") / "sample_only_tests.json"
+    only.write_text(json.dumps(only_tests or {}))
+    child = subprocess.Popen(
+        [sys.executable, "-c", _RUN.format(names=str(todo), only=str(only), children=children)], env=_env()
+    )
+    while True:
+        try:
+            child.wait(timeout=record_every)
+            break
+        except subprocess.TimeoutExpired:
+            print(f"mutation sample: {len(record())} checked", flush=True)
+    record()
+    if child.returncode != 0:
+        raise SystemExit(f"mutmut run failed (exit {child.returncode}); the verdicts so far are kept")
 
 
 def _forget_no_tests(drawn: list[str]) -> int:
@@ -394,30 +496,19 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         parser.error(str(error))
     args.out = args.out / f"sample_{args.size}_seed_{args.seed}"  # one folder per draw
-    restored = _restore(args.out, args.size, args.seed, drawn)
+    restored, again = _restore(args.out, args.size, args.seed, drawn)
     _forget_no_tests(drawn)
     verdicts = _verdicts()
-    todo = [n for n in drawn if verdicts[n] == "not checked"]
+    todo = [n for n in drawn if verdicts[n] == "not checked" and n not in again]
     print(
         f"mutation sample: {len(drawn)} of {len(verdicts)} mutants drawn, {restored} verdicts kept "
-        f"from {args.out / 'verdicts.json'}, {len(todo)} to run",
+        f"from {args.out / 'verdicts.json'}, {len(todo)} to run, {len(again)} survivors to check "
+        "against the tests changed since",
         flush=True,
     )
-    if todo:
-        names = Path("mutants") / "sample_todo.txt"
-        names.write_text("\n".join(todo) + "\n")
-        code = _RUN.format(names=str(names), children=args.max_children)
-        child = subprocess.Popen([sys.executable, "-c", code], env=_env())
-        while True:
-            try:
-                child.wait(timeout=args.record_every)
-                break
-            except subprocess.TimeoutExpired:
-                done = _record(args.out, args.size, args.seed, drawn)
-                print(f"mutation sample: {len(done)}/{len(drawn)} checked", flush=True)
-        if child.returncode != 0:
-            _record(args.out, args.size, args.seed, drawn)
-            raise SystemExit(f"mutmut run failed (exit {child.returncode}); the verdicts so far are kept")
+    record = partial(_record, args.out, args.size, args.seed, drawn)
+    _run_mutmut(todo, args.max_children, args.record_every, record)
+    _run_mutmut(list(again), args.max_children, args.record_every, record, _only_tests(again))
     _record(args.out, args.size, args.seed, drawn)
     verdicts = _verdicts()
     mine = {n: verdicts[n] for n in drawn}

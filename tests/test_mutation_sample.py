@@ -9,8 +9,10 @@ from hypothesis import strategies as st
 from benchmarks.mutation_sample import (
     KILLED,
     _forget_no_tests,
+    _only_tests,
     _record,
     _restore,
+    _tests_hash,
     allocate,
     draw,
     package_of,
@@ -147,50 +149,79 @@ def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the
     assert kept == {names[0]: "killed", names[1]: "survived"}  # the unchecked one is not kept
     record = json.loads((out / "verdicts.json").read_text())
     assert record["mutants"][names[0]] == ["h1", "killed"]
-    assert record["mutants"][names[1]][:2] == ["h1", "survived"]  # and the hash of its tests
+    assert record["mutants"][names[1]][:2] == ["h1", "survived"]  # + its tests' hash and snapshot
     assert set(record["mutants"]) == set(names[:2])
+    assert list(record["snapshots"]) == [record["mutants"][names[1]][3]]
+    assert set(record["snapshots"][record["tests_sha256"]]) == {
+        "tests/test_a.py",
+        "tests/test_b.py",
+        "tests/conftest.py",
+    }
 
     def fresh():  # a new checkout: mutmut generated the mutants again, nothing checked
         data = json.loads(meta.read_text())
         data["exit_code_by_key"] = dict.fromkeys(names)
         meta.write_text(json.dumps(data))
 
+    def codes():
+        return json.loads(meta.read_text())["exit_code_by_key"]
+
     fresh()
-    assert _restore(out, 3, 0, names) == 2
-    assert json.loads(meta.read_text())["exit_code_by_key"] == {names[0]: 1, names[1]: 0, names[2]: None}
-    assert _restore(out, 4, 0, names) == 0  # another draw: nothing is restored
+    assert _restore(out, 3, 0, names) == (2, {})
+    assert codes() == {names[0]: 1, names[1]: 0, names[2]: None}
+    assert _restore(out, 4, 0, names) == (0, {})  # another draw: nothing is restored
     tests = tmp_path / "mutants" / "tests"
     fresh()
     (tests / "test_b.py").write_text("def test_b():\n    assert True\n")
-    assert _restore(out, 3, 0, names) == 2  # a test that does not reach x_f changed: kept
-    for edit in ("test_a.py", "conftest.py"):
-        fresh()
-        (tests / edit).write_text((tests / edit).read_text() + "# edited\n")
-        assert _restore(out, 3, 0, names) == 1, edit  # its tests changed: the survivor runs again
-        assert json.loads(meta.read_text())["exit_code_by_key"][names[1]] is None
-    data = json.loads(meta.read_text())
-    data["exit_code_by_key"] = {names[0]: 1, names[1]: 0, names[2]: None}
-    meta.write_text(json.dumps(data))
-    _record(out, 3, 0, names)  # judged again against the edited tests
+    assert _restore(out, 3, 0, names) == (2, {})  # a test that does not reach x_f changed: kept
     fresh()
-    assert _restore(out, 3, 0, names) == 2
-    stats = json.loads((tmp_path / "mutants" / "mutmut-stats.json").read_text())
-    stats["tests_by_mangled_function_name"]["formation_env.sim.a.x_f"].append("tests/test_b.py::test_b")
-    (tmp_path / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
+    (tests / "test_a.py").write_text("def test_a():\n    assert 1\n")
+    # a test that reaches x_f changed: the survivor meets that test only (it survived the rest)
+    assert _restore(out, 3, 0, names) == (1, {names[1]: ["tests/test_a.py::test_a"]})
+    assert codes()[names[1]] is None
+    _record(out, 3, 0, names)  # while it waits, its entry (and its snapshot) stay in the record
+    assert json.loads((out / "verdicts.json").read_text())["mutants"][names[1]] == record["mutants"][names[1]]
+    assert _restore(out, 3, 0, names)[1] == {names[1]: ["tests/test_a.py::test_a"]}
+    stats_path = tmp_path / "mutants" / "mutmut-stats.json"
+    stats = json.loads(stats_path.read_text())
+    stats["tests_by_mangled_function_name"]["formation_env.sim.a.x_f"] = ["tests/test_b.py::test_b"]
+    stats_path.write_text(json.dumps(stats))
     fresh()
-    assert _restore(out, 3, 0, names) == 1  # one more test reaches x_f now: the survivor runs again
+    # x_f is reached by test_b alone now, which also changed
+    assert _restore(out, 3, 0, names) == (1, {names[1]: ["tests/test_b.py::test_b"]})
+    stats["tests_by_mangled_function_name"]["formation_env.sim.a.x_f"] = []
+    stats_path.write_text(json.dumps(stats))
+    fresh()
+    assert _restore(out, 3, 0, names) == (2, {})  # fewer tests reach it: still a survivor
+    fresh()
+    (tests / "conftest.py").write_text("# edited\n")
+    assert _restore(out, 3, 0, names) == (1, {})  # a shared file changed: the survivor runs again, whole
+    assert codes()[names[1]] is None
     record = json.loads((out / "verdicts.json").read_text())
-    record["mutants"][names[1]] = record["mutants"][names[1]][:2]  # the older format: no tests' hash
+    record["mutants"][names[1]] = record["mutants"][names[1]][:2]  # the oldest format: no tests' hash
+    record["tests_sha256"] = _tests_hash()
     (out / "verdicts.json").write_text(json.dumps(record))
     fresh()
-    assert _restore(out, 3, 0, names) == 2  # ... whose survivors stand while every test file does
+    assert _restore(out, 3, 0, names) == (2, {})  # ... whose survivors stand while every test file does
     (tests / "test_b.py").write_text("def test_b():\n    pass\n")
     fresh()
-    assert _restore(out, 3, 0, names) == 1
+    assert _restore(out, 3, 0, names) == (1, {})
     fresh()
-    stats = {"function_hashes": {"formation_env.sim.a.x_f": "h1-edited"}}
-    (tmp_path / "mutants" / "mutmut-stats.json").write_text(json.dumps(stats))
-    assert _restore(out, 3, 0, names) == 0  # the function changed: its mutants run again
+    stats["function_hashes"] = {"formation_env.sim.a.x_f": "h1-edited"}
+    stats_path.write_text(json.dumps(stats))
+    assert _restore(out, 3, 0, names) == (0, {})  # the function changed: its mutants run again
+
+
+def test_only_tests_are_the_union_of_each_functions_changed_tests():
+    again = {
+        "formation_env.sim.a.x_f__mutmut_1": ["tests/test_a.py::t1"],
+        "formation_env.sim.a.x_f__mutmut_2": ["tests/test_a.py::t2", "tests/test_a.py::t1"],
+        "formation_env.sim.a.xǁCǁm__mutmut_1": ["tests/test_c.py::t"],
+    }
+    assert _only_tests(again) == {
+        "formation_env.sim.a.x_f": ["tests/test_a.py::t1", "tests/test_a.py::t2"],
+        "formation_env.sim.a.xǁCǁm": ["tests/test_c.py::t"],
+    }
 
 
 def test_a_drawn_mutant_judged_no_tests_is_judged_again(tmp_path, monkeypatch):
