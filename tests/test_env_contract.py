@@ -59,3 +59,12 @@ def test_true_pair_list_holds_each_neighbouring_pair_once_with_its_info_error() 
     # every edge of the infos appears (from its lower row)
     edges = {frozenset((a, b)) for a in env.agents for b in infos[a]["neighbors"]}
     assert seen == edges
+
+
+def test_before_the_first_reset_there_are_no_robots() -> None:
+    """Constructed, not reset: no agents, no contacts, time 0, an all-zero state vector."""
+    env = formation_env.parallel_env("basic_4")
+    assert env.agents == [] and env.collisions == {} and env.time == 0.0
+    state = env.state()
+    assert state.dtype == np.float32 and state.tolist() == [0.0] * 20
+    assert env.state_space.shape == (20,)
