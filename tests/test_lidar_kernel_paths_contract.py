@@ -77,3 +77,18 @@ def test_cast_many_on_the_compiled_side_checks_each_worlds_jitter_shape() -> Non
         ValueError, match=r"bearing_jitter: expected shape \(2, 36\) \(robots, rays\), got \(2, 35\)"
     ):
         cast_many(geometries, SPEC, [np.zeros((2, 35)), None], backend="numba")
+
+
+def test_a_big_ideal_scan_on_the_compiled_side_is_the_numpy_kernels() -> None:
+    """From ``lidar_kernel.PARALLEL_MIN_ROBOTS`` robots an ideal compiled scan takes readings
+    straight from the kernel (no float64 pass): still the numpy kernel's, ray by ray."""
+    n = lidar_kernel.PARALLEL_MIN_ROBOTS
+    side = int(np.ceil(np.sqrt(n)))
+    world = _world(*[(0.7 * (k % side), 0.7 * (k // side)) for k in range(n)])
+    geometry = world.geometry()
+    compiled = Lidar(SPEC, backend="numba", threads=1)
+    assert compiled._fused(n)
+    readings = compiled.scan(geometry)
+    assert readings.dtype == np.float32 and readings.shape == (n, 36)
+    assert readings[0, 18] == pytest.approx(0.7 - MAST, abs=1e-6)  # the next robot of its row
+    np.testing.assert_array_equal(readings, Lidar(SPEC, backend="numpy").scan(geometry))
