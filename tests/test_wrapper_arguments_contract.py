@@ -11,6 +11,7 @@ without numba) and its ``no_return`` default of 0.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -101,3 +102,21 @@ def test_objects_batch_treats_zero_as_no_return_by_default() -> None:
     np.testing.assert_array_equal(encode_objects_batch(scans, 3), encode_objects_batch(scans, 3, 0.0))
     assert encode_objects_batch(scans, 3)[2].tolist() == [0.0] * 9
     assert encode_objects_batch(scans[2:], 3, -1.0)[0, 0] == 1.0
+
+
+@pytest.mark.parametrize("encoding", ["scan", "objects", "objects_range"])
+def test_observation_space_bounds_by_hand_and_built_without_warnings(encoding) -> None:
+    """Two frames of 4 rays / 2 objects and the last action: presence in [0, 1], coordinates in
+    [-high, high] m, ranges in [low, high] m, the action in [-1, 1]; float32 bounds built
+    without Gymnasium's precision warning (which a float64 bound would raise)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        box = observation_module.observation_space(4, 2, True, 0.0, 3.0, encoding, 2)
+    frame = {
+        "scan": ([0.0] * 4, [3.0] * 4),
+        "objects": ([0.0, -3.0, -3.0] * 2, [1.0, 3.0, 3.0] * 2),
+        "objects_range": ([0.0, -3.0, -3.0, 0.0] * 2, [1.0, 3.0, 3.0, 3.0] * 2),
+    }[encoding]
+    assert box.dtype == np.float32 and box.low.dtype == np.float32 and box.high.dtype == np.float32
+    assert box.low.tolist() == frame[0] * 2 + [-1.0, -1.0]
+    assert box.high.tolist() == frame[1] * 2 + [1.0, 1.0]
