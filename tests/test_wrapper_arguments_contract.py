@@ -120,3 +120,21 @@ def test_observation_space_bounds_by_hand_and_built_without_warnings(encoding) -
     assert box.dtype == np.float32 and box.low.dtype == np.float32 and box.high.dtype == np.float32
     assert box.low.tolist() == frame[0] * 2 + [-1.0, -1.0]
     assert box.high.tolist() == frame[1] * 2 + [1.0, 1.0]
+
+
+def test_objects_range_rows_spell_out_each_objects_range() -> None:
+    """``[present, x, y]`` -> ``[present, x, y, hypot(x, y)]`` per object, 0 for absent ones."""
+    frames = np.array([[1.0, 3.0, 4.0, 1.0, -0.6, 0.8, 0.0, 0.0, 0.0], [0.0] * 9], np.float32)
+    rows = observation_module.with_ranges(frames, 3)
+    assert rows.dtype == np.float32 and rows.shape == (2, 12)
+    np.testing.assert_allclose(
+        rows, [[1, 3, 4, 5, 1, -0.6, 0.8, 1.0, 0, 0, 0, 0], [0.0] * 12], rtol=1e-6, atol=1e-7
+    )
+    # the history's objects_range frame of a scan is its objects frame with the ranges added
+    scan = _scans()[0]
+    history = observation_module.ObservationHistory(16, 1, False, "objects_range", 3)
+    np.testing.assert_array_equal(
+        history.reset(scan), observation_module.with_ranges(encode_objects(scan, 3)[None], 3)[0]
+    )
+    # the nearest object: two hits 0.5 m away, 22.5 deg apart: mean point 0.5 cos(11.25 deg) m away
+    assert history.reset(scan)[3] == pytest.approx(0.5 * math.cos(math.pi / 16), abs=1e-6)
