@@ -198,3 +198,19 @@ def test_schema_reference_rows_name_types_and_defaults() -> None:
     )
     assert "| ``vertices`` | list[tuple[float, float]] | required |  |" in lines
     assert "| ``join_mode`` | 'lattice' \\| 'approach' | 'lattice' | how robots join |" in lines
+
+
+def test_an_unknown_train_config_name_offers_the_train_configs_beside_the_tasks() -> None:
+    """Train configs are the files directly in ``configs/train/`` (not ``tasks/`` or
+    ``scenarios/`` below it): an unknown name suggests the nearest and lists them by stem."""
+    from baselines.learned.config import load_train_config
+    from formation_env.config import CONFIG_DIR
+
+    stems = sorted(p.stem for p in (CONFIG_DIR / "train").glob("*.yaml"))
+    assert "join_near" in stems and "churn_eval" not in stems
+    with pytest.raises(ConfigError) as info:
+        load_train_config("join_nera")
+    assert str(info.value) == (
+        "invalid train config: unknown config 'join_nera': not a file and not a shipped config name "
+        f"(did you mean 'join_near'? available: {', '.join(stems)})"
+    )
