@@ -292,3 +292,10 @@ def test_a_failing_job_in_the_pool_stops_the_reproduction_with_its_error(tmp_pat
     jobs = [reproduce_module._Job(c.name, tmp_path / c.name, c, {}) for c in thesis_experiments(folder)]
     with pytest.raises(RuntimeError, match="broke"):
         reproduce_module._run_jobs(jobs, 2, False, _Log())
+
+
+def test_progress_is_on_by_default(tmp_path, folder, episodes):
+    log = _Log()
+    reproduce(tmp_path / "out", only=["basic_4"], config_dir=folder, log=log)
+    assert log[0] == "reproduce: 1 experiments to run, 0 up to date"
+    assert episodes.calls[0][2]["progress"] is True
