@@ -413,3 +413,146 @@ def test_export_refuses_a_module_without_a_free_log_std(tmp_path) -> None:
         f"module: not an RLlib PPO module with a free log-std, got {sorted(state)[:6]}"
     )
     assert not (tmp_path / "model.zip").exists()
+
+
+# --------------------------------------------------------------------------- start from a checkpoint
+class _Restorable(_Algo):
+    """A built algorithm that records its restores and saves; two env runners (the driver's
+    and a remote one), each with a recipe env holding a real reward scaler."""
+
+    def __init__(self, fail: bool = False) -> None:
+        super().__init__([])
+        from baselines.learned.rllib_env import ReturnScaler
+
+        self.fail, self.restored, self.saved = fail, [], []
+        self.envs = {}
+        runners = []
+        for index in (0, 1):
+            env = SimpleNamespace(scaler=ReturnScaler(4), life_returns=[])
+            env.scaler_state = env.scaler.state
+            env.load_scaler_state = env.scaler.load_state
+            self.envs[index] = env
+            runners.append(SimpleNamespace(worker_index=index, env=SimpleNamespace(envs=[env])))
+        self.synced = []
+        self.env_runner_group = SimpleNamespace(
+            foreach_env_runner=lambda f: [f(r) for r in runners],
+            sync_weights=lambda from_worker_or_learner_group: self.synced.append(
+                from_worker_or_learner_group
+            ),
+        )
+        self.weights = {"shared": {k: v.numpy().copy() for k, v in _module().state_dict().items()}}
+        self.learner_group = SimpleNamespace(
+            get_weights=lambda: {m: dict(w) for m, w in self.weights.items()},
+            set_weights=lambda weights: setattr(self, "weights", weights),
+        )
+
+    def restore_from_path(self, path: str) -> None:
+        if self.fail:
+            raise RuntimeError("no such tree")
+        self.restored.append(path)
+
+    def save_to_path(self, path: str) -> None:
+        self.saved.append(path)
+
+
+@pytest.fixture
+def offline(monkeypatch):
+    """``RLlibBackend.start`` with Ray's start and the algorithm's build stood in for:
+    ``install(algo)`` makes ``build_algo()`` return ``algo``."""
+    import logging
+
+    from baselines.learned import rllib_backend
+
+    for name in ("ray", "ray.rllib", "ray.tune"):
+        monkeypatch.setattr(logging.getLogger(name), "level", logging.getLogger(name).level)
+    monkeypatch.setattr(rllib_backend, "start_ray", lambda address, num_cpus=None: False)
+    monkeypatch.setattr(rllib_backend, "require_resources", lambda ray, resources, address: None)
+    monkeypatch.setattr(rllib_backend, "import_ray", lambda what="": None)
+
+    def install(algo):
+        monkeypatch.setattr(
+            RLlibBackend,
+            "_ppo_config",
+            lambda self, config, scenario, seed: SimpleNamespace(build_algo=lambda: algo),
+        )
+
+    return install
+
+
+def _checkpoint(folder, **state):
+    from baselines.learned.checkpoints import STATE, Checkpoint
+
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / STATE).write_text(json.dumps(state))
+    return Checkpoint(folder, int(state.get("timesteps", 0)))
+
+
+def test_a_checkpoint_restores_rllibs_tree_the_reward_scalers_and_the_counters(offline, tmp_path) -> None:
+    import logging
+
+    config, scenario = _config()
+    first = _Restorable()
+    offline(first)
+    backend = RLlibBackend()
+    before = first.weights["shared"]
+    backend.start(config, scenario, None, seed=0)  # a fresh start: log_std_init -1 goes into the module
+    np.testing.assert_array_equal(first.weights["shared"]["pi.log_std"], [-1.0, -1.0])
+    for name, value in before.items():
+        if name != "pi.log_std":
+            np.testing.assert_array_equal(first.weights["shared"][name], value)
+    assert first.synced == [first.learner_group]  # the env runners act with the new log-std
+    first.envs[0].scaler.load_state({"mean": 0.5, "var": 2.0, "count": 30.0})
+    first.envs[1].scaler.load_state({"mean": -1.0, "var": 4.0, "count": 7.0})
+    folder = tmp_path / "checkpoints" / "step_96"
+    folder.mkdir(parents=True)
+    backend.save(folder)
+    assert first.saved == [str((folder / "rllib").resolve())]
+    assert json.loads((folder / "reward_scaling.json").read_text()) == {
+        "0/0": {"mean": 0.5, "var": 2.0, "count": 30.0},
+        "1/0": {"mean": -1.0, "var": 4.0, "count": 7.0},
+    }
+
+    second = _Restorable()
+    offline(second)
+    resumed = RLlibBackend()
+    checkpoint = _checkpoint(folder, timesteps=96, env_steps=8, agent_steps=90, rows=96, iterations=2)
+    resumed.start(config, scenario, checkpoint, seed=0)
+    assert second.restored == [str((folder / "rllib").resolve())]
+    assert second.envs[0].scaler.state() == {"mean": 0.5, "var": 2.0, "count": 30.0}
+    assert second.envs[1].scaler.state() == {"mean": -1.0, "var": 4.0, "count": 7.0}
+    assert resumed.counters() == {"env_steps": 8, "agent_steps": 90, "rows": 96, "iterations": 2}
+    assert resumed.step == 96 and resumed.k == 12
+    assert all(logging.getLogger(n).level == logging.ERROR for n in ("ray", "ray.rllib", "ray.tune"))
+
+
+def test_a_checkpoint_that_does_not_load_is_named(offline, tmp_path) -> None:
+    from baselines.learned.checkpoints import CheckpointLoadError
+
+    config, scenario = _config()
+    offline(_Restorable(fail=True))
+    checkpoint = _checkpoint(tmp_path / "step_8", timesteps=8)
+    with pytest.raises(CheckpointLoadError) as caught:
+        RLlibBackend().start(config, scenario, checkpoint, seed=0)
+    assert str(caught.value) == f"checkpoint {checkpoint.path} does not load as an RLlib PPO: no such tree"
+
+
+def test_the_ppo_config_is_the_mapping_tables() -> None:
+    from baselines.learned.rllib_backend import env_config
+    from baselines.learned.rllib_env import RECIPE_ENV_NAME
+    from formation_env.integrations.rllib import keep_time_outs_truncated, shared_policy_mapping
+
+    config, scenario = _config()  # 8 worlds
+    ppo = RLlibBackend(num_env_runners=3, env_runner_resources={"sim": 1})._ppo_config(
+        config, scenario, 2**31 + 5
+    )
+    assert ppo.env == RECIPE_ENV_NAME and ppo.env_config == env_config(config, scenario)
+    assert (ppo.normalize_actions, ppo.clip_actions) == (False, False)
+    assert set(ppo.policies) == {"shared"} and ppo.policy_mapping_fn is shared_policy_mapping
+    assert (ppo.num_env_runners, ppo.num_envs_per_env_runner, ppo.num_cpus_per_env_runner) == (3, 3, 1)
+    assert ppo.custom_resources_per_env_runner == {"sim": 1.0} and ppo.num_learners == 0
+    assert ppo.seed == 5  # the seed modulo 2**31
+    assert (ppo.lr, ppo.train_batch_size_per_learner, ppo.minibatch_size) == (3e-4, 1024, 1024)
+    model = ppo.model_config
+    assert (model["fcnet_hiddens"], model["fcnet_activation"]) == ([128, 128], "tanh")
+    assert (model["vf_share_layers"], model["free_log_std"]) == (False, True)
+    assert ppo.callbacks_on_episode_step is keep_time_outs_truncated
