@@ -556,3 +556,21 @@ def test_the_ppo_config_is_the_mapping_tables() -> None:
     assert (model["fcnet_hiddens"], model["fcnet_activation"]) == ([128, 128], "tanh")
     assert (model["vf_share_layers"], model["free_log_std"]) == (False, True)
     assert ppo.callbacks_on_episode_step is keep_time_outs_truncated
+
+
+def test_a_start_from_a_model_file_puts_its_actor_into_the_module(offline) -> None:
+    from pathlib import Path
+
+    from baselines.learned.rllib_start import start_state
+
+    config, scenario = resolve(load_train_config("formation_dagger_ppo_rllib"))
+    algo = _Restorable()
+    fresh = {k: v.numpy().copy() for k, v in _module(24, (256, 256)).state_dict().items()}
+    algo.weights = {"shared": dict(fresh)}
+    offline(algo)
+    RLlibBackend().start(config, scenario, None, seed=0)
+    want = start_state(fresh, Path(config.init_from))
+    for name in ("encoder.actor_encoder.net.mlp.0.weight", "pi.net.mlp.0.bias", "vf.net.mlp.0.weight"):
+        np.testing.assert_array_equal(algo.weights["shared"][name], want[name])
+        assert not np.array_equal(algo.weights["shared"][name], fresh[name])
+    np.testing.assert_array_equal(algo.weights["shared"]["pi.log_std"], [-1.0, -1.0])  # log_std_init
