@@ -507,8 +507,9 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     record = partial(_record, args.out, args.size, args.seed, drawn)
-    _run_mutmut(todo, args.max_children, args.record_every, record)
+    # the survivors' checks first: they meet only the changed tests, so they are quick
     _run_mutmut(list(again), args.max_children, args.record_every, record, _only_tests(again))
+    _run_mutmut(todo, args.max_children, args.record_every, record)
     _record(args.out, args.size, args.seed, drawn)
     verdicts = _verdicts()
     mine = {n: verdicts[n] for n in drawn}
