@@ -5,8 +5,9 @@
   undefined values empty.
 * ``summary.csv``: one row per (policy, scenario): ``n`` (seeds), ``success_rate`` with its
   95 % Wilson interval (``success_low``, ``success_high``), and for every other metric
-  ``<metric>_mean``, ``_low``, ``_high`` (95 % percentile bootstrap of the mean over the seeds
-  where it is defined, :mod:`~formation_env.experiments.benchmark.stats`) and ``_n`` (how
+  ``<metric>_mean``, ``_low``, ``_high`` (95 % interval of the mean over the seeds where it
+  is defined: the wider of the studentized bootstrap and Student's t,
+  :func:`~formation_env.experiments.benchmark.stats.mean_interval`) and ``_n`` (how
   many seeds define it); ``not_applicable``: why a policy was not run on a scenario (empty
   when it was). **Paired with the reference policy** (the first of the sweep's policies) on
   the same (scenario, seed) cells, in every other policy's rows: ``reference`` (its label),
