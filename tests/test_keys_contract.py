@@ -48,6 +48,10 @@ def test_release_falls_back_to_the_packages_own_distribution_or_unknown(fake_ent
     assert keys._release("no_such_package_here") == "unknown"
 
 
+def test_release_of_a_package_installed_under_another_name_is_found_through_the_metadata():
+    assert keys._release("yaml") == version("PyYAML")  # imported as yaml, installed as PyYAML
+
+
 def test_entry_package_is_the_top_level_package_of_the_entry_module(fake_entries):
     assert keys._entry_package("fake") == "fakepkg"
     with pytest.raises(ValueError, match=r"unknown policy 'gone'; known policies: fake, nodist"):
