@@ -1,6 +1,6 @@
 """The whole package's mutation score from a seeded random sample of its mutants.
 
-``make mutate`` runs every one of the ~22,800 mutants, 10-20 hours on two idle cores. This
+``make mutate`` runs every one of the 26,981 mutants, which does not fit two cores (a surviving one pays for every test that reaches its function: docs/testing.md). This
 script runs a random sample of them through the same mutmut configuration
 (``[tool.mutmut]`` in ``pyproject.toml``, the fast in-process tests, the same environment) and
 reports the share killed with a Wilson interval, per package and over the whole package:
