@@ -308,15 +308,18 @@ def _reaching_tests(names: list[str]) -> dict[str, list[str]]:
     }
 
 
-def _reaching_tests_hashes(names: list[str], files: dict[str, str] | None = None) -> dict[str, str]:
+def _reaching_tests_hashes(
+    names: list[str], files: dict[str, str] | None = None, reaching: dict[str, list[str]] | None = None
+) -> dict[str, str]:
     """sha256, per mutant, over the test files of the tests that reach its function and every
     shared file (:func:`_is_shared`): a survivor stays a survivor while these are unchanged,
     whatever else changed in the tests."""
     files = _test_files() if files is None else files
     shared = {p for p in files if _is_shared(p)}
     hashes = {}
-    for name, reaching in _reaching_tests(names).items():
-        used = sorted({t.split("::")[0] for t in reaching} | shared)
+    reaching = _reaching_tests(names) if reaching is None else reaching
+    for name in names:
+        used = sorted({t.split("::")[0] for t in reaching[name]} | shared)
         hashes[name] = _snapshot_id({p: files.get(p, "<missing>") for p in used})
     return hashes
 
@@ -381,12 +384,12 @@ def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> tuple[int, di
     hashes, paths = _function_hashes(list(entries)), _meta_paths()
     entries = {n: e for n, e in entries.items() if n in paths and hashes[n] and hashes[n] == e[0]}
     survivors = [n for n, e in entries.items() if e[1] not in KILLED]
-    digests, reaching = _reaching_tests_hashes(survivors, files), _reaching_tests(survivors)
+    reaching = _reaching_tests(survivors)  # one read of mutmut's stats
+    digests = _reaching_tests_hashes(survivors, files, reaching)
+    same_tests = record["tests_sha256"] == _snapshot_id(files)  # for records without snapshots
     kept, again = {}, {}
     for name, entry in entries.items():
-        if entry[1] in KILLED or (
-            entry[2] == digests[name] if len(entry) > 2 else record["tests_sha256"] == _snapshot_id(files)
-        ):
+        if entry[1] in KILLED or (entry[2] == digests[name] if len(entry) > 2 else same_tests):
             kept[name] = entry[1]
         elif len(entry) > 3 and entry[3] in snapshots:
             old = snapshots[entry[3]]
