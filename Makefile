@@ -9,7 +9,7 @@ export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 export PYTHONHASHSEED ?= 0
 
-.PHONY: setup demo test docs bench lint mutate mutate-sample train-results clean
+.PHONY: setup demo test docs bench lint mutate mutate-sample mutate-status train-results clean
 
 setup: $(STAMP)
 
@@ -107,6 +107,9 @@ SAMPLE_SEED ?= 1
 
 mutate-sample: $(STAMP)
 	$(BIN)/python -m benchmarks.mutation_sample --size $(SAMPLE) --seed $(SAMPLE_SEED) --out results/mutation
+
+mutate-status: $(STAMP)
+	$(BIN)/python -m benchmarks.mutation_sample --size $(SAMPLE) --seed $(SAMPLE_SEED) --out results/mutation --status
 
 clean:
 	rm -rf $(VENV) runs mutants mutants.log .pytest_cache .hypothesis docs/_build docs/api/generated

@@ -34,6 +34,13 @@ above), and, once every drawn mutant has a verdict, ``sample.json`` (every drawn
 its verdict, the per-package table and the source's hash), ``summary.md`` and
 ``survivors.txt`` (``mutmut show NAME`` prints a survivor's diff), each written atomically.
 
+``--status`` prints where a draw stands from its committed record alone, without running
+mutmut (``make mutate-status``): the table over the mutants judged so far, how many are still
+unjudged and the best case if each of them is killed. A survivor no test can tell from the
+original (an equivalent mutant) may be listed in ``OUT/equivalent.json`` with the hash of
+its function and a one-line reason; the status and ``summary.md`` then give the shares
+without those as well, never instead, and an entry lapses when its function changes.
+
 Seed 0 is the development draw: its survivors say which tests to write. The score is the
 measured draw's, seed 1 (the Makefile's default), whose survivors are not used to write tests:
 tests aimed at the very mutants that measure them would bias the estimate upwards. Run::
@@ -65,7 +72,18 @@ import numpy as np
 from formation_env.experiments.benchmark.stats import wilson_interval
 from formation_env.util.atomic import write_text_atomic
 
-__all__ = ["KILLED", "MUTATE_ENV", "allocate", "draw", "main", "package_of", "score"]
+__all__ = [
+    "KILLED",
+    "MUTATE_ENV",
+    "allocate",
+    "draw",
+    "equivalent_mutants",
+    "main",
+    "package_of",
+    "score",
+    "standing",
+    "status",
+]
 
 #: mutmut's verdicts that count as killed (as in ``make mutate``'s table).
 KILLED = frozenset({"killed", "timeout", "segfault"})
@@ -198,6 +216,77 @@ def score(
             "effective_n": effective,
         },
     }
+
+
+def equivalent_mutants(out: Path, record: dict[str, Any]) -> dict[str, str]:
+    """The drawn survivors judged equivalent (no test can tell them from the original), with
+    the reason for each: ``OUT/equivalent.json`` maps a mutant's name to ``{"function": its
+    function's hash, "reason": one line}``. An entry counts only while the record holds the
+    mutant as a survivor of the same function source (the hash of its ``verdicts.json``
+    entry): an edit of the function, or a test that kills it, ends it. An entry without a
+    reason, or of a mutant not drawn, is an error naming it."""
+    path = out / "equivalent.json"
+    if not path.is_file():
+        return {}
+    claims = json.loads(path.read_text())
+    entries = record.get("mutants", {})
+    equivalent = {}
+    for name, claim in sorted(claims.items()):
+        if not isinstance(claim, dict) or not str(claim.get("reason", "")).strip():
+            raise ValueError(f"{path}: {name}: needs a non-empty 'reason'")
+        if name not in entries and name not in record.get("drawn", entries):
+            raise ValueError(f"{path}: {name}: not a mutant of this draw")
+        entry = entries.get(name)
+        if entry and entry[1] == "survived" and entry[0] == claim.get("function"):
+            equivalent[name] = claim["reason"]
+    return equivalent
+
+
+def status(out: Path, population: dict[str, int] | None = None) -> str:
+    """Where a draw stands from its record (``OUT/verdicts.json``, no mutmut run): the
+    table of :func:`markdown` over the judged mutants, how many are still unjudged, the best
+    case if every one of them is killed, and the share without the survivors judged
+    equivalent (:func:`equivalent_mutants`). ``population`` (mutants per package) is the
+    record's, else this one, else counted in ``mutants/``."""
+    path = out / "verdicts.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no record of this draw (run it first)")
+    record = json.loads(path.read_text())
+    population = record.get("population") or population
+    if not population and Path("mutants").is_dir():  # an older record: count mutmut's mutants
+        population = dict(Counter(package_of(n) for n in _verdicts()))
+    if not population:
+        raise ValueError(f"{path}: records no population per package; run it once with mutants/ present")
+    judged = {n: e[1] for n, e in record["mutants"].items()}
+    result = {"size": record["size"], "seed": record["seed"], "score": score(judged, population)}
+    drawn = result["score"]["total"]["drawn"]
+    table = markdown(result).replace(
+        f"from a random sample of {drawn} of",
+        f"so far: the {drawn} judged mutants of a random sample of {record['size']} of",
+    )
+    return table + "\n" + standing(out, record)
+
+
+def standing(out: Path, record: dict[str, Any]) -> str:
+    """Two or three sentences on a draw's record: judged and killed so far, the best case if
+    every unjudged mutant is killed, and both without the survivors judged equivalent."""
+    judged = {n: e[1] for n, e in record["mutants"].items()}
+    size = record["size"]
+    killed = sum(v in KILLED for v in judged.values())
+    equivalent = equivalent_mutants(out, record)
+    lines = [
+        f"{len(judged)} of {size} drawn mutants judged, {killed} killed ({100 * killed / max(1, len(judged)):.1f} %); "
+        f"{size - len(judged)} not yet judged: if every one of them is killed, {100 * (killed + size - len(judged)) / size:.1f} %.",
+    ]
+    if equivalent:
+        rest = {n: v for n, v in judged.items() if n not in equivalent}
+        kept = sum(v in KILLED for v in rest.values())
+        lines.append(
+            f"{len(equivalent)} survivors are judged equivalent (`equivalent.json`, a reason each); without them "
+            f"{kept} of {len(rest)} judged are killed ({100 * kept / max(1, len(rest)):.1f} %), at best "
+            f"{100 * (kept + size - len(judged)) / (size - len(equivalent)):.1f} %."
+        )
+    return "\n".join(lines) + "\n"
 
 
 def _env() -> dict[str, str]:
@@ -336,7 +425,8 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
     previous = json.loads(path.read_text()) if path.is_file() else {}
     if (previous.get("size"), previous.get("seed")) != (size, seed):
         previous = {}
-    checked = {n: v for n, v in _verdicts().items() if v != "not checked"}
+    every = _verdicts()
+    checked = {n: v for n, v in every.items() if v != "not checked"}
     verdicts = {n: checked[n] for n in drawn if n in checked}
     hashes = _function_hashes(list(verdicts))
     files = _test_files()
@@ -353,6 +443,8 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
     record = {
         "size": size,
         "seed": seed,
+        "population": dict(sorted(Counter(package_of(n) for n in every).items())),
+        "drawn": sorted(drawn),
         "tests_sha256": snapshot,
         "snapshots": snapshots,
         "mutants": dict(sorted(entries.items())),
@@ -486,9 +578,20 @@ def main(argv: list[str] | None = None) -> int:
         default=120.0,
         help="s between writes of OUT/verdicts.json (default 120)",
     )
+    parser.add_argument(
+        "--status",
+        action="store_true",
+        help="print where the draw stands from OUT's record (no mutmut run) and exit",
+    )
     args = parser.parse_args(argv)
     if args.seed < 0:
         parser.error(f"--seed: must be >= 0, got {args.seed}")
+    if args.status:
+        try:
+            print(status(args.out / f"sample_{args.size}_seed_{args.seed}"), end="")
+        except (FileNotFoundError, ValueError) as error:
+            parser.error(str(error))
+        return 0
     subprocess.run(
         [sys.executable, "-c", _PREPARE.format(children=args.max_children)], check=True, env=_env()
     )
@@ -524,10 +627,13 @@ def main(argv: list[str] | None = None) -> int:
         "verdicts": mine,
     }
     write_text_atomic(args.out / "sample.json", json.dumps(result, indent=1) + "\n")
-    write_text_atomic(args.out / "summary.md", markdown(result))
+    summary = (
+        markdown(result) + "\n" + standing(args.out, json.loads((args.out / "verdicts.json").read_text()))
+    )
+    write_text_atomic(args.out / "summary.md", summary)
     survivors = sorted(n for n, v in mine.items() if v not in KILLED)
     write_text_atomic(args.out / "survivors.txt", "".join(f"{n}: {mine[n]}\n" for n in survivors))
-    print(markdown(result))
+    print(summary, end="")
     return 0
 
 

@@ -15,8 +15,11 @@ from benchmarks.mutation_sample import (
     _tests_hash,
     allocate,
     draw,
+    equivalent_mutants,
+    main,
     package_of,
     score,
+    status,
 )
 from formation_env.experiments.benchmark.stats import wilson_interval
 
@@ -232,3 +235,90 @@ def test_a_drawn_mutant_judged_no_tests_is_judged_again(tmp_path, monkeypatch):
     meta = _fake_mutants(tmp_path, dict(zip(names, [33, 33, 1], strict=True)))
     assert _forget_no_tests([names[0], names[2]]) == 1
     assert json.loads(meta.read_text())["exit_code_by_key"] == {names[0]: None, names[1]: 33, names[2]: 1}
+
+
+def _draw_record(out, mutants, population):
+    """A ``verdicts.json`` of a draw of 5: ``mutants`` {name: [function hash, verdict]}."""
+    out.mkdir(parents=True)
+    record = {
+        "size": 5,
+        "seed": 1,
+        "population": population,
+        "drawn": sorted([*mutants, "formation_env.sim.a.x_f__mutmut_9"]),
+        "tests_sha256": "t",
+        "snapshots": {},
+        "mutants": mutants,
+    }
+    (out / "verdicts.json").write_text(json.dumps(record))
+    return record
+
+
+_FOUR = {
+    "formation_env.sim.a.x_f__mutmut_1": ["h1", "killed"],
+    "formation_env.sim.a.x_f__mutmut_2": ["h1", "timeout"],
+    "formation_env.sim.a.x_f__mutmut_3": ["h1", "survived"],
+    "formation_env.sim.a.x_g__mutmut_1": ["h2", "survived"],
+}
+
+
+def test_status_counts_the_judged_the_unjudged_and_the_best_case_by_hand(tmp_path):
+    out = tmp_path / "sample_5_seed_1"
+    _draw_record(out, _FOUR, {"sim": 40})
+    text = status(out)
+    # 4 judged, 2 killed (killed + timeout): 50 %; 1 unjudged: at best 3 of 5 = 60 %
+    assert "the 4 judged mutants of a random sample of 5 of 40 mutants" in text
+    assert "| sim | 40 | 4 | 2 | 0 | 50 % (15-85 %) |" in text
+    assert (
+        "4 of 5 drawn mutants judged, 2 killed (50.0 %); 1 not yet judged: if every one of them is killed, 60.0 %."
+        in text
+    )
+    assert "equivalent" not in text
+
+
+def test_equivalent_survivors_leave_the_share_only_while_their_function_is_the_same(tmp_path):
+    out = tmp_path / "sample_5_seed_1"
+    record = _draw_record(out, _FOUR, {"sim": 40})
+    claims = {
+        "formation_env.sim.a.x_f__mutmut_3": {"function": "h1", "reason": "a default no caller uses"},
+        "formation_env.sim.a.x_g__mutmut_1": {"function": "old", "reason": "the function has changed since"},
+        "formation_env.sim.a.x_f__mutmut_1": {"function": "h1", "reason": "killed: not a survivor"},
+    }
+    (out / "equivalent.json").write_text(json.dumps(claims))
+    assert equivalent_mutants(out, record) == {
+        "formation_env.sim.a.x_f__mutmut_3": "a default no caller uses"
+    }
+    # without the one equivalent survivor: 2 of 3 judged killed; at best (2 + 1) of (5 - 1)
+    assert "1 survivors are judged equivalent" in status(out)
+    assert "2 of 3 judged are killed (66.7 %), at best 75.0 %." in status(out)
+
+
+@pytest.mark.parametrize(
+    ("claim", "message"),
+    [
+        (
+            {"formation_env.sim.a.x_f__mutmut_3": {"function": "h1", "reason": " "}},
+            "x_f__mutmut_3: needs a non-empty 'reason'",
+        ),
+        ({"formation_env.sim.a.x_f__mutmut_3": "h1"}, "x_f__mutmut_3: needs a non-empty 'reason'"),
+        (
+            {"formation_env.sim.b.x_h__mutmut_1": {"function": "h", "reason": "r"}},
+            "x_h__mutmut_1: not a mutant of this draw",
+        ),
+    ],
+)
+def test_a_bad_equivalence_claim_is_an_error_naming_the_file_and_mutant(tmp_path, claim, message):
+    out = tmp_path / "sample_5_seed_1"
+    record = _draw_record(out, _FOUR, {"sim": 40})
+    (out / "equivalent.json").write_text(json.dumps(claim))
+    with pytest.raises(ValueError, match="equivalent.json: formation_env.sim.*" + message.split(": ", 1)[1]):
+        equivalent_mutants(out, record)
+
+
+def test_status_from_the_command_line_needs_a_record_and_runs_no_mutmut(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--size", "5", "--seed", "1", "--out", str(tmp_path), "--status"])
+    assert stop.value.code == 2
+    assert "sample_5_seed_1/verdicts.json: no record of this draw" in capsys.readouterr().err
+    _draw_record(tmp_path / "sample_5_seed_1", _FOUR, {"sim": 40})
+    assert main(["--size", "5", "--seed", "1", "--out", str(tmp_path), "--status"]) == 0
+    assert "4 of 5 drawn mutants judged" in capsys.readouterr().out
