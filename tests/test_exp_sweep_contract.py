@@ -204,3 +204,38 @@ def test_a_scenario_folder_contributes_its_yaml_files_only(tmp_path):
     entries = parse_scenarios(str(folder))
     assert [(e.name, Path(e.source).name) for e in entries] == [("ay", "a.yaml"), ("bee", "b.yml")]
     assert [e.config.name for e in entries] == ["ay", "bee"]
+
+
+# --------------------------------------------------------------------------- the cells
+def test_plan_cells_in_sweep_order_with_resolved_specs_and_seeded_keys():
+    from formation_env.config import load_config
+    from formation_env.experiments.keys import result_key
+
+    square = load_config("thesis/basic_4", policy={"name": "thesis", "options": {"v_min": 0.01}})
+    join = load_config("thesis/addition")
+    plan = SweepPlan(
+        (
+            PolicyEntry("zero", "zero", {}),
+            PolicyEntry("scenario:c2=2.0", "scenario", {"c2": 2.0}),
+        ),
+        (ScenarioEntry("square", "a.yaml", square), ScenarioEntry("join", "b.yaml", join)),
+        (5, 2),
+    )
+    cells = sweep.plan_cells(plan, {("zero", "join"): "left out"})
+    assert [(c.policy, c.scenario, c.seed) for c in cells] == [
+        ("zero", "square", 5),
+        ("zero", "square", 2),
+        ("scenario:c2=2.0", "square", 5),
+        ("scenario:c2=2.0", "square", 2),
+        ("scenario:c2=2.0", "join", 5),
+        ("scenario:c2=2.0", "join", 2),
+    ]
+    by = {(c.policy, c.scenario, c.seed): c for c in cells}
+    zero = by[("zero", "square", 5)]
+    assert (zero.spec, zero.options, zero.config) == ("zero", {}, square)
+    own = by[("scenario:c2=2.0", "square", 2)]
+    assert (own.spec, own.options) == ("thesis", {"v_min": 0.01, "c2": 2.0})  # the scenario's, then ours
+    assert by[("scenario:c2=2.0", "join", 5)].options == {"c2": 2.0}
+    for cell in cells:
+        assert cell.key == result_key(cell.config, cell.spec, cell.options, cell.seed).digest
+    assert len({c.key for c in cells}) == len(cells)
