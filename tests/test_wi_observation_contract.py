@@ -1,0 +1,116 @@
+"""The object encoding's rules on hand-worked scans (``formation_env/wrappers/observation.py``):
+
+* objects are ordered nearest first by the distance of their mean hit point, not by one
+  coordinate of it, in the row-by-row encoding and in the batch one alike;
+* neighbouring returns at most :data:`MAX_GAP` ray indices apart belong to one object (one
+  dropped return does not split a mast), further apart they are two;
+* rows for absent objects are zeros, even when far fewer objects are seen than asked for;
+* ``encode_frames`` skips the given ``no_return`` reading with both object encodings;
+* ``observation_space`` without an encoding is the raw scan's Box (the documented default).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from formation_env.wrappers import observation as observation_module
+from formation_env.wrappers.observation import (
+    MAX_GAP,
+    encode_frames,
+    encode_objects,
+    encode_objects_batch,
+    observation_space,
+    segment_objects,
+)
+
+
+def _point(i: int, r: float, rays: int) -> list[float]:
+    """The hit of reading ``r`` on ray ``i`` (bearing ``-pi + i * 2 pi / rays``), robot frame, m."""
+    b = -math.pi + i * 2.0 * math.pi / rays
+    return [r * math.cos(b), r * math.sin(b)]
+
+
+def _two_objects() -> np.ndarray:
+    """8 rays (45 deg apart): 3 m straight ahead (ray 4, bearing 0: (3, 0)) and 1 m to the
+    left (ray 6, bearing pi/2: (0, 1)). By distance the left one is nearer; by |y| it is not."""
+    scan = np.zeros(8, np.float32)
+    scan[4], scan[6] = 3.0, 1.0
+    return scan
+
+
+def test_objects_are_ordered_by_the_distance_of_their_mean_point() -> None:
+    expected = [1.0, 0.0, 1.0, 1.0, 3.0, 0.0]
+    np.testing.assert_allclose(encode_objects(_two_objects(), 2), expected, atol=1e-6)
+    np.testing.assert_allclose(encode_objects_batch(_two_objects()[None], 2)[0], expected, atol=1e-6)
+
+
+def test_objects_seen_in_the_other_order_are_ordered_by_distance_too() -> None:
+    """Far to the left (ray 6: (0, 3)), near straight ahead (ray 4: (1, 0)): by distance the
+    one ahead is first, although its |x| is the larger of the two."""
+    scan = np.zeros(8, np.float32)
+    scan[4], scan[6] = 1.0, 3.0
+    expected = [1.0, 1.0, 0.0, 1.0, 0.0, 3.0]
+    np.testing.assert_allclose(encode_objects(scan, 2), expected, atol=1e-6)
+    np.testing.assert_allclose(encode_objects_batch(scan[None], 2)[0], expected, atol=1e-6)
+
+
+def test_returns_up_to_max_gap_rays_apart_are_one_object_and_further_apart_two() -> None:
+    assert MAX_GAP == 2
+    rays = 12  # 30 deg per ray; ray 6 looks straight ahead
+    one_dropped = np.zeros(rays)
+    one_dropped[[6, 8]] = 2.0  # ray 7 gave no return: still one mast
+    np.testing.assert_allclose(
+        segment_objects(one_dropped), [np.mean([_point(6, 2.0, rays), _point(8, 2.0, rays)], axis=0)]
+    )
+    two_dropped = np.zeros(rays)
+    two_dropped[[6, 9]] = 2.0  # three indices apart: two objects, in scan order
+    np.testing.assert_allclose(segment_objects(two_dropped), [_point(6, 2.0, rays), _point(9, 2.0, rays)])
+    # the same rule in the encodings, row by row and batched
+    for scan, count in ((one_dropped, 1), (two_dropped, 2)):
+        assert encode_objects(scan, 3).reshape(3, 3)[:, 0].sum() == count
+        assert encode_objects_batch(scan[None], 3).reshape(3, 3)[:, 0].sum() == count
+
+
+def test_rows_of_absent_objects_are_zeros_when_few_objects_are_seen() -> None:
+    scan = np.zeros(8, np.float32)
+    scan[4] = 2.0  # one object, (2, 0)
+    for frame in (encode_objects(scan, 4), encode_objects_batch(scan[None], 4)[0]):
+        assert np.isfinite(frame).all()
+        np.testing.assert_allclose(frame, [1.0, 2.0, 0.0] + [0.0] * 9, atol=1e-6)
+
+
+@pytest.mark.parametrize("encoding", ["objects", "objects_range"])
+def test_encode_frames_skips_the_given_no_return_reading(encoding) -> None:
+    """With ``no_return=5`` the 5 m readings are nothing seen: one object, the 1 m return."""
+    scans = np.full((2, 8), 5.0, np.float32)
+    scans[0, 4] = 1.0  # row 0: one return straight ahead; row 1: nothing
+    rows = encode_frames(scans, encoding, 2, 5.0)
+    width = 3 if encoding == "objects" else 4
+    one = [1.0, 1.0, 0.0] + ([1.0] if width == 4 else [])
+    np.testing.assert_allclose(rows, [one + [0.0] * width, [0.0] * (2 * width)], atol=1e-6)
+    assert rows.dtype == np.float32
+
+
+def test_encode_frames_of_the_scan_encoding_are_the_readings_as_float32() -> None:
+    scans = np.array([[0.5, 0.0, 1.25]], np.float64)
+    rows = encode_frames(scans, "scan", 6)
+    assert rows.dtype == np.float32 and rows.tolist() == [[0.5, 0.0, 1.25]]
+
+
+def test_observation_space_defaults_to_the_scan_encoding() -> None:
+    box = observation_space(3, 2, True, -1.0, 4.0)
+    assert box.shape == (8,) and box.dtype == np.float32
+    assert box.low.tolist() == [-1.0] * 6 + [-1.0, -1.0]
+    assert box.high.tolist() == [4.0] * 6 + [1.0, 1.0]
+    assert observation_space(3, 1, False, 0.0, 4.0) == observation_space(3, 1, False, 0.0, 4.0, "scan", 6)
+
+
+def test_the_frame_size_of_each_encoding() -> None:
+    assert observation_module.frame_size(360, "scan", 6) == 360
+    assert observation_module.frame_size(360, "objects", 6) == 18
+    assert observation_module.frame_size(360, "objects_range", 5) == 20
+    with pytest.raises(ValueError, match=r"encoding: 'rows' is not one of scan, objects, objects_range"):
+        observation_module.frame_size(360, "rows", 6)

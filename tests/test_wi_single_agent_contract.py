@@ -1,0 +1,119 @@
+"""``SingleAgentEnv``'s documented edges (``formation_env/wrappers/single_agent.py``):
+
+* ``end_flags`` on hand-built snapshots: a time-out truncates only an episode that does not
+  terminate in that step; success terminates ``success.settle`` s after it was reached; a
+  collision ends the episode with ``end_on_collision``;
+* ``load_task`` refusals are ``ConfigError``s of a "task config"; the task's ``others``
+  options reach the registry (a bad one is refused naming ``others``);
+* the env's ``render_fps`` follows the task's control period; ``lidar_backend`` reaches every
+  episode's ParallelEnv;
+* the exact messages of a bad action shape and of stepping before ``reset()``;
+* a saturated slot teacher's action has norm 1 (``max_speed``).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from formation_env.config import ConfigError
+from formation_env.wrappers.single_agent import SingleAgentEnv, end_flags, load_task
+
+SHORT = ["max_time=2"]
+
+
+def _snapshot(time: float, succeeded_now: bool = False, collided: bool = False, success: bool = False):
+    """The fields of a ``MeasuresSnapshot`` that ``end_flags`` reads."""
+    return SimpleNamespace(time=time, succeeded_now=succeeded_now, collided=collided, success=success)
+
+
+def test_a_time_out_truncates_an_episode_that_does_not_end_otherwise() -> None:
+    task = load_task("join_near")
+    assert end_flags(task, _snapshot(20.0), None, True) == (False, True, None)
+    assert end_flags(task, _snapshot(5.0), None, False) == (False, False, None)
+
+
+def test_success_with_no_settle_terminates_at_once_and_beats_a_time_out() -> None:
+    task = load_task("join_near")
+    assert task.success.settle == 0.0
+    assert end_flags(task, _snapshot(4.0, succeeded_now=True), None, True) == (True, False, 4.0)
+
+
+def test_success_terminates_settle_seconds_later_and_is_latched() -> None:
+    task = load_task("join_near", ["success.settle=1.0"])
+    assert end_flags(task, _snapshot(2.0, succeeded_now=True, success=True), None, False) == (
+        False,
+        False,
+        2.0,
+    )
+    assert end_flags(task, _snapshot(2.9, success=True), 2.0, False) == (False, False, 2.0)
+    assert end_flags(task, _snapshot(2.9, success=True), 2.0, True) == (False, True, 2.0)
+    assert end_flags(task, _snapshot(3.0, success=True), 2.0, True) == (True, False, 2.0)
+
+
+def test_a_collision_ends_the_episode_only_with_end_on_collision() -> None:
+    hit = _snapshot(1.0, collided=True)
+    assert end_flags(load_task("join_near"), hit, None, False) == (False, False, None)
+    ending = load_task("join_near", ["end_on_collision=true"])
+    assert end_flags(ending, hit, None, True) == (True, False, None)
+    assert end_flags(ending, _snapshot(1.0, collided=True, success=True), 0.5, False) == (True, False, 0.5)
+
+
+@pytest.mark.parametrize(
+    ("task", "message"),
+    [
+        ("no_such_task", r"^invalid task config: unknown config 'no_such_task'"),
+        (
+            {"kind": "join", "start": {"mode": "near"}, "bogus": 1},
+            r"^invalid task config: bogus: unknown key$",
+        ),
+    ],
+)
+def test_load_task_refusals_are_task_config_errors(task, message) -> None:
+    with pytest.raises(ConfigError, match=message):
+        load_task(task)
+
+
+def test_the_tasks_others_options_reach_the_policy_registry() -> None:
+    env = SingleAgentEnv("join_near", overrides=[*SHORT, "others.options={no_such_option: 1}"])
+    with pytest.raises(ConfigError, match=r"invalid task config.*others"):
+        env.reset(seed=0)
+
+
+def test_render_fps_is_one_over_the_control_period() -> None:
+    assert SingleAgentEnv("join_near").metadata["render_fps"] == 10
+    fast = SingleAgentEnv("join_near", overrides=["scenario.world.control_dt=0.05"])
+    assert fast.metadata == {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    assert SingleAgentEnv.metadata["render_fps"] == 10  # the class's own is left alone
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_the_lidar_backend_reaches_each_episodes_parallel_env(backend) -> None:
+    env = SingleAgentEnv("join_near", lidar_backend=backend, overrides=SHORT)
+    env.reset(seed=0)
+    assert env.parallel_env.lidar.backend == backend
+    env.reset()
+    assert env.parallel_env.lidar.backend == backend
+
+
+def test_bad_action_shape_and_early_step_messages() -> None:
+    env = SingleAgentEnv("join_near", overrides=SHORT)
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before step\(\)$"):
+        env.step(np.zeros(2))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"^action for 'nexus_1': expected shape \(2,\), got \(3,\)$"):
+        env.step(np.zeros(3))
+
+
+def test_a_saturated_slot_teacher_sends_a_unit_norm_action() -> None:
+    """A very high gain saturates the slot teacher at ``max_speed``: a normalised action of
+    norm 1, inside the unit box."""
+    env = SingleAgentEnv("join_far", overrides=SHORT)
+    for seed in range(3):
+        env.reset(seed=seed)
+        action = env.teacher_action("slot", gain=1e4)
+        assert action.dtype == np.float32 and action.shape == (2,)
+        assert np.all(np.abs(action) <= 1.0)
+        assert float(np.hypot(*action)) == pytest.approx(1.0, abs=1e-6)
