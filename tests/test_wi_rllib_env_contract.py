@@ -57,3 +57,17 @@ def test_object_observations_treat_zero_as_no_return_by_default() -> None:
     np.testing.assert_allclose(out["b"], [1.0, 1.0, 0.0, 0.0, 0.0, 0.0], atol=1e-6)
     assert out["a"].reshape(2, 3)[:, 0].tolist() == [1.0, 0.0]  # the ring of returns: one object
     np.testing.assert_array_equal(out["b"], encode_observations({"b": ahead}, "objects", 2, 0.0)["b"])
+
+
+def test_scan_spaces_are_the_parallel_envs_seeded_by_reset() -> None:
+    """With the raw scan the spaces are the ParallelEnv's Boxes, which ``reset(seed)`` seeds:
+    two envs reset with one seed sample the same observations and actions."""
+    samples = []
+    for _ in range(2):
+        env = FormationMultiAgentEnv("thesis/basic_4")
+        env.reset(seed=7)
+        space = env.observation_spaces["nexus_2"]
+        assert space == env.par_env.observation_space("nexus_2")
+        samples.append((space.sample(), env.action_spaces["nexus_2"].sample()))
+    np.testing.assert_array_equal(samples[0][0], samples[1][0])
+    np.testing.assert_array_equal(samples[0][1], samples[1][1])
