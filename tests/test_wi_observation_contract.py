@@ -114,3 +114,28 @@ def test_the_frame_size_of_each_encoding() -> None:
     assert observation_module.frame_size(360, "objects_range", 5) == 20
     with pytest.raises(ValueError, match=r"encoding: 'rows' is not one of scan, objects, objects_range"):
         observation_module.frame_size(360, "rows", 6)
+
+
+def test_history_layout_oldest_frame_first_then_the_last_action() -> None:
+    """Two frames of 3 readings and the last action: reset fills both slots and zeroes the
+    action; each push drops the oldest frame and records the action it was given."""
+    history = observation_module.ObservationHistory(3, history=2, last_action=True)
+    assert history.size == 8
+    assert history.reset([1.0, 2.0, 3.0]).tolist() == [1, 2, 3, 1, 2, 3, 0, 0]
+    out = history.push(np.array([4.0, 5.0, 6.0]), np.array([0.5, -0.25]))
+    assert out.dtype == np.float32 and out.tolist() == [1, 2, 3, 4, 5, 6, 0.5, -0.25]
+    assert history.push([7.0, 8.0, 9.0]).tolist() == [4, 5, 6, 7, 8, 9, 0, 0]  # no action: zeros
+    out[0] = 99.0  # a copy: the history is not changed through it
+    assert history.push([1.0, 1.0, 1.0], [1.0, 1.0]).tolist() == [7, 8, 9, 1, 1, 1, 1, 1]
+
+
+def test_history_of_objects_encodes_each_scan_into_its_objects() -> None:
+    history = observation_module.ObservationHistory(8, history=2, encoding="objects", objects=2)
+    assert history.size == 12
+    first = history.reset(_two_objects())
+    np.testing.assert_allclose(first, [1, 0, 1, 1, 3, 0] * 2, atol=1e-6)
+    scan = np.zeros(8, np.float32)
+    scan[4] = 2.0
+    np.testing.assert_allclose(history.push(scan), [1, 0, 1, 1, 3, 0, 1, 2, 0, 0, 0, 0], atol=1e-6)
+    with pytest.raises(ValueError, match=r"^scan: expected shape \(8,\), got \(7,\)$"):
+        history.push(np.zeros(7))
