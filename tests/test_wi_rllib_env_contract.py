@@ -71,3 +71,18 @@ def test_scan_spaces_are_the_parallel_envs_seeded_by_reset() -> None:
         samples.append((space.sample(), env.action_spaces["nexus_2"].sample()))
     np.testing.assert_array_equal(samples[0][0], samples[1][0])
     np.testing.assert_array_equal(samples[0][1], samples[1][1])
+
+
+def test_object_observations_skip_the_given_no_return_reading() -> None:
+    """With ``no_return=5`` the 5 m readings are nothing seen and 0 m is a return at the centre."""
+    scan = np.full(8, 5.0, np.float32)
+    scan[4] = 1.0
+    np.testing.assert_allclose(
+        encode_observations({"a": scan}, "objects", 2, 5.0)["a"], [1.0, 1.0, 0.0, 0.0, 0.0, 0.0], atol=1e-6
+    )
+    scan[0] = 0.0  # straight behind, at the robot's centre: the nearest object now
+    np.testing.assert_allclose(
+        encode_observations({"a": scan}, "objects_range", 2, 5.0)["a"],
+        [1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0],
+        atol=1e-6,
+    )

@@ -117,3 +117,26 @@ def test_a_saturated_slot_teacher_sends_a_unit_norm_action() -> None:
         assert action.dtype == np.float32 and action.shape == (2,)
         assert np.all(np.abs(action) <= 1.0)
         assert float(np.hypot(*action)) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_observation_layout_of_a_shipped_task() -> None:
+    """join_near: one frame of the raw 360-ray scan and the last action (ObservationHistory);
+    readings in [0, range_max] m with 0 for no return."""
+    env = SingleAgentEnv("join_near", overrides=SHORT)
+    env.reset(seed=0)
+    layout = env.observation_layout()
+    assert layout == {
+        "rays": 360,
+        "history": 1,
+        "last_action": True,
+        "encoding": "scan",
+        "objects": 6,
+        "no_return": 0.0,
+        "size": 362,
+        "low": 0.0,
+        "high": float(env.parallel_env.config.lidar.range_max),
+    }
+    assert env.observation_space.shape == (layout["size"],)
+    objects = SingleAgentEnv("join_near", overrides=["observation.encoding=objects", "observation.history=2"])
+    assert objects.observation_layout()["size"] == 2 * 18 + 2
+    assert objects.observation_layout()["history"] == 2
