@@ -94,8 +94,22 @@ def test_the_lidar_backend_reaches_each_episodes_parallel_env(backend) -> None:
     env = SingleAgentEnv("join_near", lidar_backend=backend, overrides=SHORT)
     env.reset(seed=0)
     assert env.parallel_env.lidar.backend == backend
+    assert env.parallel_env.lean_infos is True  # the learner env reads no per-robot infos
     env.reset()
-    assert env.parallel_env.lidar.backend == backend
+    assert env.parallel_env.lidar.backend == backend and env.parallel_env.lean_infos is True
+
+
+def test_reset_with_a_seed_draws_the_same_episode_in_a_new_env() -> None:
+    runs = []
+    for _ in range(2):
+        env = SingleAgentEnv("join_near", overrides=SHORT)
+        obs, info = env.reset(seed=11)
+        runs.append(
+            (obs, env.plan.incumbents, env.parallel_env.world.positions().copy(), info["noise_level"])
+        )
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    assert runs[0][1] == runs[1][1] and runs[0][3] == runs[1][3]
+    np.testing.assert_array_equal(runs[0][2], runs[1][2])
 
 
 def test_bad_action_shape_and_early_step_messages() -> None:
