@@ -154,3 +154,24 @@ def test_observation_layout_of_a_shipped_task() -> None:
     objects = SingleAgentEnv("join_near", overrides=["observation.encoding=objects", "observation.history=2"])
     assert objects.observation_layout()["size"] == 2 * 18 + 2
     assert objects.observation_layout()["history"] == 2
+
+
+def test_after_success_the_learner_is_held_still_for_the_settle_time() -> None:
+    """The slot teacher brings the learner in; from the step success is reached the learner is
+    commanded zero whatever the action, and the episode terminates ``settle`` s later."""
+    overrides = ["success.hold=0.3", "success.settle=0.5", "incumbents=[3,3]", "max_time=8"]
+    env = SingleAgentEnv("join_near", overrides=overrides)
+    env.reset(seed=0)
+    reached = None
+    for _ in range(60):
+        action = env.teacher_action("slot") if reached is None else np.array([1.0, -1.0], np.float32)
+        _, _, terminated, truncated, info = env.step(action)
+        if reached is None:
+            if info["is_success"]:
+                reached = info["time"]
+        else:
+            np.testing.assert_array_equal(env.parallel_env.last_commands[env.learner], [0.0, 0.0])
+        if terminated or truncated:
+            break
+    assert reached is not None and terminated and not truncated
+    assert info["time"] == pytest.approx(reached + 0.5)
