@@ -175,3 +175,22 @@ def test_after_success_the_learner_is_held_still_for_the_settle_time() -> None:
             break
     assert reached is not None and terminated and not truncated
     assert info["time"] == pytest.approx(reached + 0.5)
+
+
+def test_stepping_to_max_time_truncates_the_episode() -> None:
+    env = SingleAgentEnv("join_far", overrides=["max_time=0.3"])
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(2, np.float32))[2:4] for _ in range(3)]
+    assert flags == [(False, False), (False, False), (False, True)]
+
+
+def test_the_thesis_teacher_sends_a_normalised_action_repeatably() -> None:
+    actions = []
+    for _ in range(2):
+        env = SingleAgentEnv("join_near", overrides=SHORT)
+        env.reset(seed=4)
+        action = env.teacher_action("thesis")
+        assert action.dtype == np.float32 and action.shape == (2,)
+        assert np.all(np.abs(action) <= 1.0) and np.abs(action).max() > 0.0
+        actions.append(action)
+    np.testing.assert_array_equal(actions[0], actions[1])
