@@ -194,3 +194,16 @@ def test_the_thesis_teacher_sends_a_normalised_action_repeatably() -> None:
         assert np.all(np.abs(action) <= 1.0) and np.abs(action).max() > 0.0
         actions.append(action)
     np.testing.assert_array_equal(actions[0], actions[1])
+
+
+def test_the_gap_teacher_steers_a_leaver_and_refuses_a_join_task() -> None:
+    env = SingleAgentEnv("leave", overrides=SHORT)
+    env.reset(seed=2)
+    action = env.teacher_action("gap")
+    assert action.dtype == np.float32 and action.shape == (2,)
+    assert np.all(np.abs(action) <= 1.0) and np.abs(action).max() > 0.0
+    assert env.teacher_action("gap").tolist() == action.tolist()  # the gap chosen once, world unchanged
+    join = SingleAgentEnv("join_near", overrides=SHORT)
+    join.reset(seed=2)
+    with pytest.raises(ValueError, match=r"^the gap teacher needs a leave task; task 'join_near' is a join$"):
+        join.teacher_action("gap")
