@@ -242,3 +242,18 @@ def test_after_reconfigure_a_scenario_whose_robots_all_leave_at_start_resets_lik
     fresh_obs, fresh_infos = FormationParallelEnv(config).reset(seed=0)
     assert obs == fresh_obs == {} and infos == fresh_infos == {}
     assert env.agents == []
+
+
+def test_a_frame_draws_the_rays_of_the_chosen_robot_from_its_scan() -> None:
+    """``render_rays_of`` draws that robot's rays and hits: the frame differs from the same
+    world's frame without it."""
+    config = {"name": "t", "agents": list(_TWO), "lidar": {"rays": 36}}
+    frames = []
+    for rays_of in (None, "nexus_1"):
+        env = FormationParallelEnv(config, render_mode="rgb_array", render_rays_of=rays_of)
+        env.reset(seed=0)
+        frames.append(env.render())
+        env.close()
+    plain, with_rays = frames
+    assert plain.shape == with_rays.shape and plain.dtype == np.uint8
+    assert not np.array_equal(plain, with_rays)
