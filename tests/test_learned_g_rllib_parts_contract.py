@@ -6,7 +6,8 @@ the time spent inside ``algo.train()``, never more than the call took.
 Truth: the backend's docstrings (``_scaler_states``: ``{"RUNNER/ENV": statistics}`` of one env
 runner's envs; a checkpoint restores the reward scalers) and ``baselines.learned.timing``
 (``update``: the gradient steps between rollouts, s) on scripted stand-ins for RLlib's
-runners and ``Algorithm``.
+runners and ``Algorithm``; the training env's ``env_config`` by hand (scale, dead zone, memory,
+SB3's reward scaling: clip 10, epsilon 1e-8, the run's gamma).
 """
 
 from __future__ import annotations
@@ -81,3 +82,36 @@ def test_the_update_time_is_the_time_inside_train_and_no_more() -> None:
     assert backend.counters()["iterations"] == 2
     assert 0.0 < backend.split["update"] <= took
     assert backend.split["env"] == backend.split["policy"] == 0.0
+
+
+def test_the_env_config_carries_the_scenario_encoding_action_and_reward_scaling() -> None:
+    from baselines.learned.config import FormationTrainConfig, resolve
+    from baselines.learned.rllib_backend import env_config
+
+    scenario_fields = {
+        "name": "short",
+        "world": {"max_time": 0.3},
+        "agents": {"lattice": {"n": 3, "jitter": 0.1}},
+    }
+    config = FormationTrainConfig.model_validate(
+        {
+            "task": "formation",
+            "scenario": scenario_fields,
+            "observation": {"encoding": "objects_range", "objects": 4},
+            "action": {"scale": 0.25, "dead_zone": 0.02, "dead_zone_memory": 2},
+            "normalize": {"observations": False, "rewards": True},
+            "hyperparameters": {"gamma": 0.95},
+            "total_timesteps": 100,
+        }
+    )
+    resolved, scenario = resolve(config)
+    assert env_config(resolved, scenario) == {
+        "config": scenario.model_dump(mode="json"),
+        "observation": {"encoding": "objects_range", "objects": 4},
+        "action": {"scale": 0.25, "dead_zone": 0.02, "dead_zone_memory": 2},
+        "reward_scaling": {"gamma": 0.95, "clip": 10.0, "epsilon": 1e-8},
+    }
+    plain = resolved.model_copy(
+        update={"normalize": resolved.normalize.model_copy(update={"rewards": False})}
+    )
+    assert "reward_scaling" not in env_config(plain, scenario)
