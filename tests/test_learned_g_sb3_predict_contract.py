@@ -6,7 +6,8 @@ its last loss and its imitation budget, under those names.
 
 Truth: ``predict``'s docstring (deterministic normalised actions; the critic's part padded with
 zeros, which the actor never reads) and ``counters``' (DAgger rounds done, their last loss and
-budget), against SB3's own ``model.predict(..., deterministic=True)``.
+budget), against SB3's own ``model.predict(..., deterministic=True)``; ``learn``'s docstring (PPO
+with a frozen actor inside the critic warm-up that follows the imitation budget).
 """
 
 from __future__ import annotations
@@ -58,3 +59,22 @@ def test_counters_of_a_dagger_run_name_its_rounds_loss_and_budget() -> None:
     backend.dagger = SimpleNamespace(round=2, losses=[0.5, 0.25])
     backend.imitation_steps = 1200
     assert backend.counters() == {"imitation_rounds": 2, "imitation_mse": [0.25], "imitation_steps": 1200}
+
+
+def test_the_critic_warmup_after_dagger_trains_with_a_frozen_actor_up_to_its_end() -> None:
+    from baselines.learned.signals import StopFlag
+
+    backend = _backend()
+    backend.dagger, backend.imitation_steps = None, 100
+    backend.config = SimpleNamespace(critic_warmup=50)
+    backend.model.num_timesteps = 100  # DAgger's budget is spent: the warm-up runs to 150
+    calls = []
+
+    def record(until, flag):
+        calls.append((until, backend.model.policy.action_net.weight.requires_grad))
+        backend.model.num_timesteps = until
+
+    backend._learn = record
+    backend.learn(1000, StopFlag())
+    backend.learn(1000, StopFlag())
+    assert calls == [(150, False), (1000, True)]  # frozen inside the warm-up, then the whole PPO
