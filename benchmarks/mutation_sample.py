@@ -234,7 +234,7 @@ def equivalent_mutants(out: Path, record: dict[str, Any]) -> dict[str, str]:
     for name, claim in sorted(claims.items()):
         if not isinstance(claim, dict) or not str(claim.get("reason", "")).strip():
             raise ValueError(f"{path}: {name}: needs a non-empty 'reason'")
-        if name not in entries and name not in record.get("drawn", entries):
+        if name not in record.get("drawn", entries):  # every judged mutant is a drawn one
             raise ValueError(f"{path}: {name}: not a mutant of this draw")
         entry = entries.get(name)
         if entry and entry[1] == "survived" and entry[0] == claim.get("function"):
