@@ -2,16 +2,20 @@
 counts its DAgger budget (``rounds x samples_per_round`` rows) and has a DAgger phase to run, a
 run without one has neither; ``attach(out)`` makes the model log TensorBoard events under
 ``out/tensorboard``; a checkpoint of a run behind ``VecNormalize`` restores its statistics
-around the new envs.
+around the new envs; the rollout figures are SB3's means over its last training episodes (nan
+before the first).
 
 Truth: ``SB3Backend``'s docstrings (``attach``: "Log to out/tensorboard"; ``learn``: "whole DAgger
 rounds inside the imitation budget"; ``save``: the checkpoint's backend files, among them
-``vecnormalize.pkl``), the train config's ``ImitationConfig`` (``timesteps`` is rounds x
+``vecnormalize.pkl``; ``rollout``: SB3's means over its last training episodes), the train config's ``ImitationConfig`` (``timesteps`` is rounds x
 samples_per_round), SB3's own ``VecNormalize``; tiny hand-picked configs."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 
 from baselines.learned.checkpoints import Checkpoint
 from baselines.learned.config import FormationTrainConfig, resolve
@@ -104,3 +108,21 @@ def test_a_checkpoint_restores_the_observation_statistics_around_the_new_envs(tm
         assert again.normalizer.training is True
     finally:
         again.close()
+
+
+def test_the_rollout_figures_are_sb3s_means_over_its_training_episodes() -> None:
+    from baselines.learned.signals import StopFlag
+
+    backend = _started(formation())
+    try:
+        before = backend.rollout()
+        assert math.isnan(before["return_mean"]) and math.isnan(before["success_rate"])
+        backend.learn(48, StopFlag())  # one rollout: n_steps 16 x 3 rows, episodes of 3 steps
+        assert backend.step >= 48
+        episodes = list(backend.model.ep_info_buffer)
+        assert episodes  # 0.3 s episodes end inside the rollout
+        figures = backend.rollout()
+        assert figures["return_mean"] == pytest.approx(float(np.mean([e["r"] for e in episodes])))
+        assert math.isfinite(figures["return_mean"])
+    finally:
+        backend.close()
