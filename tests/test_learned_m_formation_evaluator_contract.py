@@ -2,12 +2,14 @@
 with one entry per driver (``learned`` through the ``predict`` it is given, ``thesis``), each
 with its churn episodes on the test seeds and their aggregate, and ``summaries`` are those
 aggregates (no ``evaluation.scenarios`` here: no other entry); and a validation row with the
-curve's figures of the learned policy on the validation seeds.
+curve's figures of the learned policy on the validation seeds; without ``action.scale`` the
+learned policy's unit action is the robot's ``max_speed``.
 
 Truth: ``FormationEvaluator.test``'s docstring (``{"results": {learned|thesis|...: {"churn": ...,
 scenario: ...}}}`` on the test seeds), the module docstring (``learned`` drives every robot
 through ``predict``; curve rows: steady RMS edge error, collision steps, re-settled fraction,
-mean robot-life return), and a ``predict`` stand-in that records the rows it is asked about."""
+mean robot-life return), ``RowsPolicy``'s docstring (actions clipped, times the config's action
+scale, the robot's ``max_speed`` when unset), and a ``predict`` stand-in that records the rows it is asked about."""
 
 from __future__ import annotations
 
@@ -80,3 +82,26 @@ def test_a_validation_row_has_the_curve_figures_of_the_learned_policy() -> None:
     assert row["wall_s"] == 12.3 and row["life_return_mean"] == -1.5
     assert math.isnan(row["resettled_fraction"])  # no churn events in this scenario
     assert line.startswith("step 320: steady RMS ") and predict.batches
+
+
+def test_the_learned_policy_scales_actions_by_the_robots_max_speed_without_a_scale() -> None:
+    from baselines.learned.evaluation import RowsPolicy
+    from formation_env import parallel_env
+
+    base = {
+        "task": "formation", "scenario": SHORT, "num_worlds": 1,
+        "observation": {"encoding": "objects_range", "objects": 4},
+        "hyperparameters": {"n_steps": 16, "batch_size": 16, "n_epochs": 1},
+        "network": {"net_arch": [8]}, "total_timesteps": 1000,
+    }  # fmt: skip
+    config, scenario = resolve(FormationTrainConfig.model_validate(base))
+    env = parallel_env(scenario)
+    observations, _ = env.reset(seed=1)
+    policy = RowsPolicy(lambda rows: np.tile([[2.0, -0.5]], (len(rows), 1)).astype(np.float32), env, config)
+    top = float(scenario.robot.max_speed)
+    assert policy.max_speed == top
+    actions = policy.act(observations)
+    assert list(actions) == list(observations)
+    for command in actions.values():
+        np.testing.assert_allclose(command, [top, -0.5 * top], rtol=1e-6)  # clipped to 1, then x max_speed
+    env.close()
