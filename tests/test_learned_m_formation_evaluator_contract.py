@@ -1,5 +1,6 @@
 """``FormationEvaluator`` (task ``formation``): the test report is ``{"results", "summaries"}``
-with one entry per driver (``learned`` through the ``predict`` it is given, ``thesis``), each
+with one entry per driver (``learned`` through the ``predict`` it is given, ``thesis``, and
+``gradient-teacher`` for a run cloned from it, with its dead zone memory), each
 with its churn episodes on the test seeds and their aggregate, and ``summaries`` are those
 aggregates (no ``evaluation.scenarios`` here: no other entry); and a validation row with the
 curve's figures of the learned policy on the validation seeds; without ``action.scale`` the
@@ -105,3 +106,19 @@ def test_the_learned_policy_scales_actions_by_the_robots_max_speed_without_a_sca
     for command in actions.values():
         np.testing.assert_allclose(command, [top, -0.5 * top], rtol=1e-6)  # clipped to 1, then x max_speed
     env.close()
+
+
+def test_a_run_cloned_from_the_gradient_teacher_is_judged_beside_it() -> None:
+    config, scenario = _config()
+    imitation = {"teacher": "gradient", "rounds": 1, "samples_per_round": 16, "batch_size": 16, "epochs": 1}
+    fields = {
+        **config.model_dump(mode="json"),
+        "imitation": imitation,
+        "action": {"scale": 0.2, "dead_zone": 0.02, "dead_zone_memory": 2},
+    }
+    cloned, scenario = resolve(FormationTrainConfig.model_validate(fields))
+    report = evaluator(cloned, scenario).test(_Recorder())
+    assert list(report["results"]) == [LEARNED, "thesis", "gradient-teacher"]
+    teacher = report["results"]["gradient-teacher"]["churn"]
+    assert [e["seed"] for e in teacher["episodes"]] == [7, 8]
+    assert report["summaries"]["gradient-teacher"] == teacher["summary"]
