@@ -1,6 +1,7 @@
 """The SB3 backend's start and log set-up, without training: a run with an ``imitation`` section
 counts its DAgger budget (``rounds x samples_per_round`` rows) and has a DAgger phase to run, a
-run without one has neither; ``attach(out)`` makes the model log TensorBoard events under
+run without one has neither; a DAgger round collects its rows, fits the actor (one finite loss)
+and counts the rows as trained; ``attach(out)`` makes the model log TensorBoard events under
 ``out/tensorboard``; a checkpoint of a run behind ``VecNormalize`` restores its statistics
 around the new envs; the rollout figures are SB3's means over its last training episodes (nan
 before the first).
@@ -124,5 +125,25 @@ def test_the_rollout_figures_are_sb3s_means_over_its_training_episodes() -> None
         figures = backend.rollout()
         assert figures["return_mean"] == pytest.approx(float(np.mean([e["r"] for e in episodes])))
         assert math.isfinite(figures["return_mean"])
+    finally:
+        backend.close()
+
+
+def test_a_dagger_round_fits_the_actor_and_counts_its_rows() -> None:
+    import torch
+
+    from baselines.learned.signals import StopFlag
+
+    imitation = {"teacher": "gradient", "rounds": 2, "samples_per_round": 30, "batch_size": 16, "epochs": 2}
+    backend = _started(formation(imitation=imitation))
+    try:
+        before = {k: v.clone() for k, v in backend.model.policy.state_dict().items()}
+        backend.learn(30, StopFlag())  # the first round's rows
+        dagger = backend.dagger
+        assert dagger.round == 1 and not dagger.done
+        assert backend.step >= 30 and backend.step == sum(len(o) for o in dagger.observations)
+        assert len(dagger.losses) == 1 and math.isfinite(dagger.losses[0]) and dagger.losses[0] >= 0
+        after = backend.model.policy.state_dict()
+        assert not torch.equal(after["action_net.weight"], before["action_net.weight"])  # the actor moved
     finally:
         backend.close()
