@@ -371,9 +371,24 @@ def _test_files() -> dict[str, str]:
     }
 
 
-def _snapshot_id(files: dict[str, str]) -> str:
-    """One digest for a set of test files and their hashes."""
-    return hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()
+def _snapshot_id(files: dict[str, str], selected: dict[str, list[str]] | None = None) -> str:
+    """One digest for a set of test files and their hashes, and with ``selected`` (the tests
+    mutmut runs, :func:`_selected_tests`) for the pair of them."""
+    payload: Any = files if selected is None else {"files": files, "selected": selected}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def _selected_tests() -> dict[str, list[str]]:
+    """The tests of ``[tool.mutmut]``'s selection that reach a mutated function (every test in
+    mutmut's stats), as test names by file: the tests a survivor has met are the ones among
+    these that reach its function."""
+    stats = json.loads((Path("mutants") / "mutmut-stats.json").read_text())
+    by_file: dict[str, set[str]] = {}
+    for tests in stats.get("tests_by_mangled_function_name", {}).values():
+        for test in tests:
+            path, _, name = test.partition("::")
+            by_file.setdefault(path, set()).add(name)
+    return {path: sorted(names) for path, names in sorted(by_file.items())}
 
 
 def _tests_hash() -> str:
@@ -429,8 +444,8 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
     checked = {n: v for n, v in every.items() if v != "not checked"}
     verdicts = {n: checked[n] for n in drawn if n in checked}
     hashes = _function_hashes(list(verdicts))
-    files = _test_files()
-    snapshot = _snapshot_id(files)
+    files, selected = _test_files(), _selected_tests()
+    snapshot = _snapshot_id(files, selected)
     survivors = [n for n, v in verdicts.items() if v not in KILLED]
     tests = _reaching_tests_hashes(survivors, files)
     entries = {n: [hashes[n], v, *([tests[n], snapshot] if n in tests else [])] for n, v in verdicts.items()}
@@ -438,8 +453,9 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
     entries.update({n: e for n, e in previous.get("mutants", {}).items() if n in waiting})
     used = {e[3] for e in entries.values() if len(e) > 3}
     snapshots = {k: v for k, v in previous.get("snapshots", {}).items() if k in used}
+    selections = {k: v for k, v in previous.get("selections", {}).items() if k in used}
     if snapshot in used:
-        snapshots[snapshot] = files
+        snapshots[snapshot], selections[snapshot] = files, selected
     record = {
         "size": size,
         "seed": seed,
@@ -447,6 +463,7 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
         "drawn": sorted(drawn),
         "tests_sha256": snapshot,
         "snapshots": snapshots,
+        "selections": selections,
         "mutants": dict(sorted(entries.items())),
     }
     out.mkdir(parents=True, exist_ok=True)
@@ -454,13 +471,22 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
     return verdicts
 
 
+def _unmet(test: str, old: dict[str, str], files: dict[str, str], met: set[str] | None) -> bool:
+    """Whether a survivor judged against the test files ``old`` and the selection ``met``
+    (``None``: not recorded, then every test of an unchanged file counts as met) has yet to
+    meet ``test``: its file is new or changed in ``files``, or the selection then left it out."""
+    path = test.split("::")[0]
+    return old.get(path) != files.get(path) or (met is not None and test not in met)
+
+
 def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> tuple[int, dict[str, list[str]]]:
     """Put the kept verdicts of ``OUT/verdicts.json`` back into ``mutants/``, for mutants whose
     function's source is unchanged: a killed one, and a survivor whose reaching tests (their
     files, and the shared ones) are unchanged too. A survivor whose tests changed since its
     snapshot, with the shared files unchanged, needs to meet only the reaching tests in new or
-    changed files (those in unchanged files it has already survived): these are returned, and
-    it is restored as a survivor if there are none. Any other survivor runs again (also one of
+    changed files, or that the selection of its snapshot left out (``[tool.mutmut]``'s
+    ``--ignore`` and ``-k``; it has survived the others): these are returned, and it is
+    restored as a survivor if there are none. Any other survivor runs again (also one of
     an older record with no snapshot, unless every test file is unchanged).
 
     Returns how many verdicts were restored, and the survivors to check again with their tests."""
@@ -479,16 +505,24 @@ def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> tuple[int, di
     reaching = _reaching_tests(survivors)  # one read of mutmut's stats
     digests = _reaching_tests_hashes(survivors, files, reaching)
     same_tests = record["tests_sha256"] == _snapshot_id(files)  # for records without snapshots
+    met_by_snapshot = {  # the tests each snapshot's selection ran; none kept by older records
+        k: {f"{test_file}::{test}" for test_file, tests in v.items() for test in tests}
+        for k, v in record.get("selections", {}).items()
+    }
     kept, again = {}, {}
     for name, entry in entries.items():
-        if entry[1] in KILLED or (entry[2] == digests[name] if len(entry) > 2 else same_tests):
+        met = met_by_snapshot.get(entry[3]) if len(entry) > 3 else None
+        if entry[1] in KILLED:
+            kept[name] = entry[1]
+        elif len(entry) <= 2:
+            if same_tests:
+                kept[name] = entry[1]
+        elif entry[2] == digests[name] and (met is None or met.issuperset(reaching[name])):
             kept[name] = entry[1]
         elif len(entry) > 3 and entry[3] in snapshots:
             old = snapshots[entry[3]]
             if all(old.get(p) == files.get(p) for p in {*old, *files} if _is_shared(p)):
-                changed = [
-                    t for t in reaching[name] if old.get(t.split("::")[0]) != files.get(t.split("::")[0])
-                ]
+                changed = [t for t in reaching[name] if _unmet(t, old, files, met)]
                 if changed:
                     again[name] = changed
                 else:

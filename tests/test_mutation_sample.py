@@ -215,6 +215,42 @@ def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the
     assert _restore(out, 3, 0, names) == (0, {})  # the function changed: its mutants run again
 
 
+def test_a_survivor_meets_the_tests_a_wider_selection_adds_and_only_those(tmp_path, monkeypatch):
+    """Tests that ``[tool.mutmut]``'s selection left out (``--ignore``, ``-k``) sit in files
+    that did not change; once selected and reaching a survivor's function, it meets them."""
+    monkeypatch.chdir(tmp_path)
+    names = ["formation_env.sim.a.x_f__mutmut_1", "formation_env.sim.a.x_f__mutmut_2"]
+    meta = _fake_mutants(tmp_path, dict(zip(names, [1, 0], strict=True)))
+    out = tmp_path / "results"
+    _record(out, 2, 0, names)
+    record = json.loads((out / "verdicts.json").read_text())
+    snapshot = record["mutants"][names[1]][3]
+    assert record["selections"] == {snapshot: {"tests/test_a.py": ["test_a"]}}
+
+    def fresh():
+        data = json.loads(meta.read_text())
+        data["exit_code_by_key"] = dict.fromkeys(names)
+        meta.write_text(json.dumps(data))
+
+    stats_path = tmp_path / "mutants" / "mutmut-stats.json"
+    stats = json.loads(stats_path.read_text())
+    wider = ["tests/test_a.py::test_a", "tests/test_a.py::test_a2", "tests/test_b.py::test_b"]
+    stats["tests_by_mangled_function_name"]["formation_env.sim.a.x_f"] = wider
+    stats_path.write_text(json.dumps(stats))
+    fresh()
+    # test_a2 (a name -k left out, beside test_a) and test_b (a file left out): both unchanged files
+    assert _restore(out, 2, 0, names) == (1, {names[1]: wider[1:]})
+    _record(out, 2, 0, names)  # while it waits, its entry and its snapshot's selection stay
+    assert json.loads((out / "verdicts.json").read_text())["selections"] == record["selections"]
+    fresh()
+    assert _restore(out, 2, 0, names) == (1, {names[1]: wider[1:]})
+    record = json.loads((out / "verdicts.json").read_text())
+    del record["selections"]  # a record from before selections were kept: the file rule alone
+    (out / "verdicts.json").write_text(json.dumps(record))
+    fresh()
+    assert _restore(out, 2, 0, names) == (2, {})
+
+
 def test_only_tests_are_the_union_of_each_functions_changed_tests():
     again = {
         "formation_env.sim.a.x_f__mutmut_1": ["tests/test_a.py::t1"],
