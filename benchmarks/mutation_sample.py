@@ -36,7 +36,8 @@ its verdict, the per-package table and the source's hash), ``summary.md`` and
 
 ``--status`` prints where a draw stands from its committed record alone, without running
 mutmut (``make mutate-status``): the table over the mutants judged so far, how many are still
-unjudged and the best case if each of them is killed. A survivor no test can tell from the
+unjudged and the best case if each of them is killed; for a finished draw it also rewrites
+``summary.md`` from ``sample.json`` and the record. A survivor no test can tell from the
 original (an equivalent mutant) may be listed in ``OUT/equivalent.json`` with the hash of
 its function and a one-line reason; the status and ``summary.md`` then give the shares
 without those as well, never instead, and an entry lapses when its function changes.
@@ -83,6 +84,7 @@ __all__ = [
     "score",
     "standing",
     "status",
+    "write_summary",
 ]
 
 #: mutmut's verdicts that count as killed (as in ``make mutate``'s table).
@@ -287,6 +289,17 @@ def standing(out: Path, record: dict[str, Any]) -> str:
             f"{100 * (kept + size - len(judged)) / (size - len(equivalent)):.1f} %."
         )
     return "\n".join(lines) + "\n"
+
+
+def write_summary(out: Path) -> str:
+    """Write ``OUT/summary.md`` (atomically) from the finished draw's ``sample.json`` (the
+    table of :func:`markdown`) and its record (:func:`standing`, which reads
+    ``equivalent.json``), and return it: the run writes it, and ``--status`` again, so that an
+    equivalence claim added or lapsed after the run shows in it."""
+    result = json.loads((out / "sample.json").read_text())
+    summary = markdown(result) + "\n" + standing(out, json.loads((out / "verdicts.json").read_text()))
+    write_text_atomic(out / "summary.md", summary)
+    return summary
 
 
 def _env() -> dict[str, str]:
@@ -621,8 +634,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.seed < 0:
         parser.error(f"--seed: must be >= 0, got {args.seed}")
     if args.status:
+        out = args.out / f"sample_{args.size}_seed_{args.seed}"
         try:
-            print(status(args.out / f"sample_{args.size}_seed_{args.seed}"), end="")
+            print(status(out), end="")
+            if (out / "sample.json").is_file():
+                write_summary(out)  # equivalent.json may have changed since the run
         except (FileNotFoundError, ValueError) as error:
             parser.error(str(error))
         return 0
@@ -661,10 +677,7 @@ def main(argv: list[str] | None = None) -> int:
         "verdicts": mine,
     }
     write_text_atomic(args.out / "sample.json", json.dumps(result, indent=1) + "\n")
-    summary = (
-        markdown(result) + "\n" + standing(args.out, json.loads((args.out / "verdicts.json").read_text()))
-    )
-    write_text_atomic(args.out / "summary.md", summary)
+    summary = write_summary(args.out)
     survivors = sorted(n for n, v in mine.items() if v not in KILLED)
     write_text_atomic(args.out / "survivors.txt", "".join(f"{n}: {mine[n]}\n" for n in survivors))
     print(summary, end="")

@@ -20,6 +20,7 @@ from benchmarks.mutation_sample import (
     package_of,
     score,
     status,
+    write_summary,
 )
 from formation_env.experiments.benchmark.stats import wilson_interval
 
@@ -358,3 +359,26 @@ def test_status_from_the_command_line_needs_a_record_and_runs_no_mutmut(tmp_path
     _draw_record(tmp_path / "sample_5_seed_1", _FOUR, {"sim": 40})
     assert main(["--size", "5", "--seed", "1", "--out", str(tmp_path), "--status"]) == 0
     assert "4 of 5 drawn mutants judged" in capsys.readouterr().out
+
+
+def test_status_rewrites_a_finished_draws_summary_with_the_equivalence_claims_of_now(tmp_path, capsys):
+    out = tmp_path / "sample_5_seed_1"
+    record = _draw_record(out, _FOUR, {"sim": 40})
+    judged = {n: e[1] for n, e in record["mutants"].items()}
+    result = {"size": 5, "seed": 1, "score": score(judged, {"sim": 40}), "verdicts": judged}
+    (out / "sample.json").write_text(json.dumps(result))
+    first = write_summary(out)
+    assert (out / "summary.md").read_text() == first
+    assert "equivalent" not in first
+    claim = {"formation_env.sim.a.x_g__mutmut_1": {"function": "h2", "reason": "a default never used"}}
+    (out / "equivalent.json").write_text(json.dumps(claim))  # claimed after the run
+    assert main(["--size", "5", "--seed", "1", "--out", str(tmp_path), "--status"]) == 0
+    summary = (out / "summary.md").read_text()
+    assert summary.startswith(first.split("\n\n")[0])  # the run's table stays
+    assert "1 survivors are judged equivalent" in summary
+    assert "2 of 3 judged are killed (66.7 %)" in summary
+    assert "1 survivors are judged equivalent" in capsys.readouterr().out
+    (out / "sample.json").unlink()  # an unfinished draw has no summary to refresh
+    (out / "summary.md").unlink()
+    assert main(["--size", "5", "--seed", "1", "--out", str(tmp_path), "--status"]) == 0
+    assert not (out / "summary.md").exists()
