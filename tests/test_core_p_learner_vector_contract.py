@@ -54,3 +54,36 @@ def test_objects_frames_with_a_non_zero_no_return_are_the_single_agent_envs(no_r
             np.testing.assert_array_equal(obs[m], ref)
             present = ref[0:18:3]  # [present, x, y] of the 6 nearest objects: 3..7 incumbents seen
             assert set(present.tolist()) <= {0.0, 1.0} and present.sum() >= 3
+
+
+class _Batched:
+    """An ``act_batch`` policy commanding zero; records its resets and the ids it is given."""
+
+    def __init__(self) -> None:
+        self.resets = 0
+        self.ids: list[np.ndarray] = []
+
+    def reset(self, seed=None) -> None:
+        self.resets += 1
+
+    def act(self, observations):
+        raise AssertionError("act_batch should be used")
+
+    def act_batch(self, scans, active, agent_id=None):
+        self.ids.append(agent_id[active])
+        return np.zeros((*active.shape, 2))
+
+
+def test_a_batched_policy_is_reset_once_and_told_new_ids_at_every_episode() -> None:
+    """One object acts for every world: a world's new episode must not reset the state it
+    keeps for the other worlds' incumbents; the new episode's robots get ids no earlier
+    episode used instead (module docstring, "Incumbents")."""
+    policy = _Batched()
+    env = LearnerVectorEnv("join_near", num_worlds=2, seed=[1, 2], others=policy, overrides=SHORT)
+    env.reset()
+    for _ in range(11):  # max_time 0.5 s: both worlds restart after steps 5 and 10
+        env.step(np.zeros((2, 2)))
+    assert env.batched_incumbents
+    assert policy.resets == 1
+    episodes = [set(policy.ids[t].tolist()) for t in (0, 5, 10)]
+    assert not episodes[0] & episodes[1] and not episodes[1] & episodes[2] and not episodes[0] & episodes[2]
