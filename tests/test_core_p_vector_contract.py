@@ -4,12 +4,15 @@ Pins: in a same-step call where worlds ended, ``info["final_obs"]`` is an ``(M, 
 float32 array holding, for every world that ended, the final observation the next-step mode
 returns in its ending step (the same episode, the same seed); its ``final_info`` arrays keep
 their dtypes; the returned observation is already the next episode's first one (a fixed
-layout and an ideal sensor: the first reset's observation again).
+layout and an ideal sensor: the first reset's observation again). Worlds whose robots all
+leave at ``t = 0`` reset to idle slots (zeros, nothing active, the despawn records) and are
+started afresh by the next call in either autoreset mode.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from formation_env.vector import FormationVectorEnv
 
@@ -60,3 +63,31 @@ def test_same_step_final_info_keeps_the_dtypes_of_the_step_arrays() -> None:
     assert final["collision"].dtype == bool
     assert final["time"].dtype == np.float64
     assert isinstance(final["events"], tuple) and len(final["events"]) == 2
+
+
+#: Every robot despawns at t = 0: each episode is over at its reset (no robot under control).
+GONE = {
+    "name": "gone",
+    "lidar": {"rays": 36},
+    "agents": [{"name": "nexus_1", "position": [0.0, 0.0]}, {"name": "nexus_2", "position": [0.9, 0.0]}],
+    "events": [
+        {"type": "despawn", "time": 0.0, "name": "nexus_1"},
+        {"type": "despawn", "time": 0.0, "name": "nexus_2"},
+    ],
+}
+
+
+@pytest.mark.parametrize("mode", ["next-step", "same-step"])
+def test_worlds_whose_robots_all_leave_at_reset_report_idle_slots_and_restart(mode) -> None:
+    env = FormationVectorEnv(GONE, num_worlds=2, seed=0, autoreset_mode=mode)
+    obs, info = env.reset()
+    assert obs.shape == (2, 2, 36) and obs.dtype == np.float32 and not obs.any()
+    assert not info["active"].any() and not info["agent_id"].any()
+    assert [[e["type"] for e in events] for events in info["events"]] == [["despawn", "despawn"]] * 2
+    assert env.slot_agents(0) == env.slot_agents(1) == [None, None]
+    obs, rewards, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+    # the worlds had ended (nobody left): this call starts new episodes, as empty again
+    assert info["reset"].tolist() == [True, True]
+    assert not obs.any() and not rewards.any() and not terminated.any() and not truncated.any()
+    assert not info["active"].any()
+    assert [[e["type"] for e in events] for events in info["events"]] == [["despawn", "despawn"]] * 2
