@@ -1,11 +1,13 @@
 """ParallelEnv contracts of its module docstring not pinned elsewhere, on small hand-built scenarios.
 
-Pins: the env's ``metadata`` (name, render modes, parallelisable, fps) after ``reconfigure`` as
-on a fresh env; the world built at reset uses the config's ``physics_substeps``;
-``desired_distance`` is each robot's own (a spawn's ``distance``, else the formation's); a
-non-real action dtype (``bool``) is refused naming the agent and the dtype; and the isolation
-term of the reward counts zero true neighbours for a robot despawned this step (it is no longer
-in the world), with hand-worked rewards in the ParallelEnv and the vector env alike.
+Pins: the action space (a float32 pair bounded by ``max_speed``); the ``step``-before-``reset``
+message; truncation of every agent exactly in the step that reaches ``world.max_time``; the
+env's ``metadata`` (name, render modes, parallelisable, fps) after ``reconfigure`` as on a fresh
+env; the world built at reset uses the config's ``physics_substeps``; ``desired_distance`` is
+each robot's own (a spawn's ``distance``, else the formation's); a non-real action dtype
+(``bool``) is refused naming the agent and the dtype; and the isolation term of the reward
+counts zero true neighbours for a robot despawned this step (it is no longer in the world),
+with hand-worked rewards in the ParallelEnv and the vector env alike.
 """
 
 from __future__ import annotations
@@ -114,3 +116,31 @@ def test_the_vector_env_rewards_a_despawned_robots_isolation_the_same() -> None:
     assert terminated.tolist() == [[False, False, True]]
     assert rewards.tolist() == [[-1.0, -1.0, -2.0]]
     assert info["active"].tolist() == [[True, True, True]]
+
+
+def test_the_action_space_is_a_float32_pair_bounded_by_max_speed() -> None:
+    env = FormationParallelEnv(_cfg(robot={"max_speed": 0.3}))
+    for agent in env.possible_agents:
+        box = env.action_space(agent)
+        assert box.shape == (2,) and box.dtype == np.float32
+        assert box.low.tolist() == [np.float32(-0.3)] * 2 and box.high.tolist() == [np.float32(0.3)] * 2
+
+
+def test_step_before_reset_says_to_call_reset() -> None:
+    env = FormationParallelEnv(_cfg())
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before step\(\)$"):
+        env.step({})
+
+
+def test_every_agent_is_truncated_in_the_step_that_reaches_max_time() -> None:
+    env = FormationParallelEnv(_cfg(world={"control_dt": 0.1, "max_time": 0.3}))
+    env.reset(seed=0)
+    for expected_time in (0.1, 0.2):
+        _, _, _, truncations, infos = env.step({})
+        assert truncations == {"nexus_1": False, "nexus_2": False}
+        assert infos["nexus_1"]["time"] == pytest.approx(expected_time)
+    _, _, terminations, truncations, infos = env.step({})  # t = 0.3 s = max_time: 3 steps
+    assert truncations == {"nexus_1": True, "nexus_2": True}
+    assert terminations == {"nexus_1": False, "nexus_2": False}
+    assert infos["nexus_1"]["time"] == pytest.approx(0.3)
+    assert env.agents == []
