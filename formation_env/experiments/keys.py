@@ -11,7 +11,7 @@ What is hashed
 The key is the SHA-256 (hex) of the canonical JSON (keys sorted, no whitespace, ASCII only,
 no NaN) of these parts::
 
-    {"key_version": 1,
+    {"key_version": 2,
      "scenario": the resolved config, ScenarioConfig.model_dump(mode="json"), without "policy",
      "policy":   {"name": the policy spec, "options": its keyword options,
                   "models": {model path: SHA-256 of the file}   (only for specs with a model)},
