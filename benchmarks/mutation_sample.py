@@ -2,7 +2,7 @@
 
 ``make mutate`` runs every one of the 26,981 mutants, which does not fit two cores (a surviving one pays for every test that reaches its function: docs/testing.md). This
 script runs a random sample of them through the same mutmut configuration
-(``[tool.mutmut]`` in ``pyproject.toml``, the fast in-process tests, the same environment) and
+(``[tool.mutmut]`` in ``pyproject.toml``, its selection of in-process tests, the same environment) and
 reports the share killed with a Wilson interval, per package and over the whole package:
 
 1. **prepare**: mutmut generates every mutant into ``mutants/`` and maps each mutated
@@ -19,7 +19,8 @@ reports the share killed with a Wilson interval, per package and over the whole 
    (committed), and a run in another checkout restores them first: a killed mutant while
    its function's source is unchanged, a survivor while the test files that reach its
    function (and the shared ``conftest.py``) are unchanged too. A survivor whose reaching
-   tests changed meets only the tests in new or changed files (it has survived the others):
+   tests changed meets only the tests in new or changed files, or that its snapshot's
+   selection left out (the record keeps each snapshot's; it has survived the others):
    tests added in one session cost the next one their own time, not the whole suite's. A
    sample of 800 takes several sessions (a surviving mutant of a function that every test
    calls runs ~600 s of tests), so it goes on where the last one stopped;
