@@ -1,8 +1,10 @@
 """``formation-env train`` / ``train.py`` between the parser and the run: what ``main`` hands
 ``run_training`` (the ``--resume`` / ``--force`` flags, the command line, ``echo`` unless
 ``--quiet``), every line of a refusal with several problems on stderr, the progress bar of the
-sb3 backend (only on a terminal, never with ``--quiet``), the ``--out`` default in the help, and
-``train_command``'s program name.
+sb3 backend (only on a terminal, never with ``--quiet``), the ``--out`` default in the help,
+``train_command``'s program name, and the loaded train config with ``--seed``,
+``--total-timesteps`` and ``--set KEY=VALUE`` applied (checked against the shipped ``join_near``
+read by ``load_train_config``).
 
 Truth: ``baselines.learned.cli``'s docstring (``--quiet``: no progress bar and no per-evaluation
 lines; ``--out`` defaults to ``runs/<config name>``; exit status 2 with one line per problem;
@@ -19,6 +21,7 @@ import pytest
 
 import baselines.learned.cli as cli
 from baselines.learned.cli import build_parser, main, train_command
+from baselines.learned.config import load_train_config
 
 
 class _Result:
@@ -125,3 +128,22 @@ def test_the_out_help_gives_its_default() -> None:
     helps = {o: a.help for a in build_parser()._actions for o in a.option_strings}
     assert "default: runs/<config name>" in helps["--out"]
     assert helps["--quiet"] == "no progress bar and no per-evaluation lines"
+
+
+def test_the_run_gets_the_loaded_config_with_the_command_lines_overrides(calls, tmp_path) -> None:
+    shipped = load_train_config("join_near")
+    argv = ["--config", "join_near", "--out", str(tmp_path / "run"), "--quiet"]
+    argv += ["--seed", "7", "--total-timesteps", "4096", "--set", "checkpoint.keep=5"]
+    assert main(argv) == 0
+    (call,) = calls
+    config = call["config"]
+    assert type(config) is type(shipped) and config.name == shipped.name == "join_near"
+    assert (config.seed, config.total_timesteps, config.checkpoint.keep) == (7, 4096, 5)
+    assert config.hyperparameters == shipped.hyperparameters  # the rest as shipped
+    assert type(call["backend"]).__name__ == "SB3Backend"
+    assert call["out"] == tmp_path / "run"
+
+
+def test_without_overrides_the_run_gets_the_shipped_config(calls, tmp_path) -> None:
+    assert main(["--config", "join_near", "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    assert calls[-1]["config"] == load_train_config("join_near")
