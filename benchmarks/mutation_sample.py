@@ -367,11 +367,16 @@ def _meta_paths() -> dict[str, Path]:
     return paths
 
 
-def _function_hashes(names: list[str]) -> dict[str, str]:
+def _stats() -> dict[str, Any]:
+    """mutmut's stats (``mutants/mutmut-stats.json``: function hashes, the tests reaching each function)."""
+    return json.loads((Path("mutants") / "mutmut-stats.json").read_text())
+
+
+def _function_hashes(names: list[str], stats: dict[str, Any] | None = None) -> dict[str, str]:
     """mutmut's hash of the source of each mutant's function (``mutants/mutmut-stats.json``)."""
     from mutmut.utils.format_utils import mangled_name_from_mutant_name
 
-    hashes = json.loads((Path("mutants") / "mutmut-stats.json").read_text())["function_hashes"]
+    hashes = (_stats() if stats is None else stats)["function_hashes"]
     return {n: hashes.get(mangled_name_from_mutant_name(n.replace("__init__.", "")), "") for n in names}
 
 
@@ -392,11 +397,11 @@ def _snapshot_id(files: dict[str, str], selected: dict[str, list[str]] | None = 
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def _selected_tests() -> dict[str, list[str]]:
+def _selected_tests(stats: dict[str, Any] | None = None) -> dict[str, list[str]]:
     """The tests of ``[tool.mutmut]``'s selection that reach a mutated function (every test in
     mutmut's stats), as test names by file: the tests a survivor has met are the ones among
     these that reach its function."""
-    stats = json.loads((Path("mutants") / "mutmut-stats.json").read_text())
+    stats = _stats() if stats is None else stats
     by_file: dict[str, set[str]] = {}
     for tests in stats.get("tests_by_mangled_function_name", {}).values():
         for test in tests:
@@ -415,11 +420,11 @@ def _is_shared(path: str) -> bool:
     return not Path(path).name.startswith("test_")
 
 
-def _reaching_tests(names: list[str]) -> dict[str, list[str]]:
+def _reaching_tests(names: list[str], stats: dict[str, Any] | None = None) -> dict[str, list[str]]:
     """The test ids that reach each mutant's function, per mutmut's stats (``mutants/mutmut-stats.json``)."""
     from mutmut.utils.format_utils import mangled_name_from_mutant_name
 
-    stats = json.loads((Path("mutants") / "mutmut-stats.json").read_text())
+    stats = _stats() if stats is None else stats
     tests = stats.get("tests_by_mangled_function_name", {})
     return {
         n: sorted(tests.get(mangled_name_from_mutant_name(n.replace("__init__.", "")), [])) for n in names
@@ -457,11 +462,12 @@ def _record(out: Path, size: int, seed: int, drawn: list[str]) -> dict[str, str]
     every = _verdicts()
     checked = {n: v for n, v in every.items() if v != "not checked"}
     verdicts = {n: checked[n] for n in drawn if n in checked}
-    hashes = _function_hashes(list(verdicts))
-    files, selected = _test_files(), _selected_tests()
+    stats = _stats()  # one read of mutmut's stats per record
+    hashes = _function_hashes(list(verdicts), stats)
+    files, selected = _test_files(), _selected_tests(stats)
     snapshot = _snapshot_id(files, selected)
     survivors = [n for n, v in verdicts.items() if v not in KILLED]
-    tests = _reaching_tests_hashes(survivors, files)
+    tests = _reaching_tests_hashes(survivors, files, _reaching_tests(survivors, stats))
     entries = {n: [hashes[n], v, *([tests[n], snapshot] if n in tests else [])] for n, v in verdicts.items()}
     waiting = set(drawn) - set(verdicts)
     entries.update({n: e for n, e in previous.get("mutants", {}).items() if n in waiting})
@@ -513,10 +519,11 @@ def _restore(out: Path, size: int, seed: int, drawn: list[str]) -> tuple[int, di
     files = _test_files()
     snapshots = record.get("snapshots", {})
     entries = {n: e for n, e in record["mutants"].items() if e[1] in _EXIT_CODES}
-    hashes, paths = _function_hashes(list(entries)), _meta_paths()
+    stats = _stats()  # one read of mutmut's stats
+    hashes, paths = _function_hashes(list(entries), stats), _meta_paths()
     entries = {n: e for n, e in entries.items() if n in paths and hashes[n] and hashes[n] == e[0]}
     survivors = [n for n, e in entries.items() if e[1] not in KILLED]
-    reaching = _reaching_tests(survivors)  # one read of mutmut's stats
+    reaching = _reaching_tests(survivors, stats)
     digests = _reaching_tests_hashes(survivors, files, reaching)
     same_tests = record["tests_sha256"] == _snapshot_id(files)  # for records without snapshots
     met_by_snapshot = {  # the tests each snapshot's selection ran; none kept by older records
