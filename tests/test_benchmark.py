@@ -39,7 +39,7 @@ from formation_env.experiments.benchmark import (
     run_sweep,
 )
 from formation_env.experiments.benchmark.cells import build_policy, cell_row
-from formation_env.experiments.benchmark.sweep import plan_cells
+from formation_env.experiments.benchmark.sweep import plan_cells, read_cell
 from formation_env.experiments.rollout import run_episode
 from formation_env.policies import make_policy, split_options, split_spec_list
 from formation_env.sim.world import World
@@ -326,7 +326,8 @@ def test_a_killed_sweep_resumes_with_only_the_missing_cells(scenarios, tmp_path)
     proc.wait()
     done = len(list(out.glob("cells/*/*/*.json")))
     assert 3 <= done < 12 and not (out / "cells.csv").exists()
-    assert not list(out.glob("cells/**/.*"))  # no half-written cell files are left behind
+    # a SIGKILL can land mid-write: its temporary file may stay, but every cell file is whole
+    assert all(read_cell(path) is not None for path in out.glob("cells/*/*/*.json"))
     plan = SweepPlan(parse_policies("thesis,random"), parse_scenarios(scenarios), (0, 1, 2))
     ran = []
 
@@ -338,9 +339,26 @@ def test_a_killed_sweep_resumes_with_only_the_missing_cells(scenarios, tmp_path)
 
     result = run_sweep(plan, out, progress=False, runner=counting_runner, figures=False)
     assert (result.ran, result.reused) == (12 - done, done) and len(ran) == 12 - done
+    assert not list(out.glob("cells/**/.*"))  # the resumed sweep tidied what the kill left
     fresh = tmp_path / "fresh"
     run_sweep(plan, fresh, jobs=1, progress=False, figures=False)
     assert (out / "cells.csv").read_bytes() == (fresh / "cells.csv").read_bytes()
+
+
+def test_a_rerun_removes_the_temporary_files_a_killed_write_left_and_nothing_else(scenarios, tmp_path):
+    out = tmp_path / "tidy"
+    plan = SweepPlan(parse_policies("zero"), parse_scenarios(f"{scenarios}/square.yaml"), (0, 1))
+    run_sweep(plan, out, jobs=1, progress=False, figures=False)
+    folder = out / "cells" / "zero" / "square"
+    cells = {path.name: path.read_bytes() for path in folder.glob("*.json")}
+    leftovers = [folder / ".0.json.k1ll3d.tmp", folder / ".7.json.abc.tmp"]  # a kill mid-write
+    kept = [folder / ".keep", folder / "notes.tmp"]  # not what a cell write leaves
+    for path in leftovers + kept:
+        path.write_text("{half")
+    result = run_sweep(plan, out, jobs=1, progress=False, figures=False)
+    assert (result.ran, result.reused) == (0, 2)
+    assert not any(path.exists() for path in leftovers) and all(path.exists() for path in kept)
+    assert {path.name: path.read_bytes() for path in folder.glob("*.json")} == cells
 
 
 def test_a_changed_model_reruns_only_its_cells(scenarios, tmp_path):

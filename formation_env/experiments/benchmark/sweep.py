@@ -11,7 +11,9 @@
    options, model file hashes, seed, the code of the env and of the policy's package).
 2. **Resume**: a cell whose file ``cells/<policy>/<scenario>/<seed>.json`` holds a row with
    the same key is reused; one with another key (the code, the config or a model changed) runs
-   again. ``force`` runs every cell.
+   again. ``force`` runs every cell. Temporary files a killed sweep was writing
+   (``cells/<policy>/<scenario>/.<seed>.json.*.tmp``, never read as results) are removed,
+   so one output folder takes one sweep at a time.
 3. **Run** the missing cells: in this process for ``jobs == 1``, else in ``jobs`` worker
    processes (``spawn``). Each finished cell is written at once, atomically, by this process,
    so a killed sweep loses only the cells in flight. A cell depends only on its inputs, so
@@ -22,6 +24,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import multiprocessing
@@ -49,6 +52,7 @@ __all__ = [
     "check_plan",
     "plan_cells",
     "read_cell",
+    "remove_leftover_temporaries",
     "run_local",
     "run_sweep",
     "timed_cell",
@@ -174,6 +178,22 @@ def read_cell(path: Path) -> dict[str, Any] | None:
     return record
 
 
+def remove_leftover_temporaries(folder: Path) -> list[Path]:
+    """Delete the temporary cell files interrupted writes left in ``folder``; returns them.
+
+    :func:`~formation_env.util.atomic.atomic_path` writes ``<seed>.json`` through
+    ``.<seed>.json.<random>.tmp`` beside it and removes that file on any error it sees; a
+    SIGKILL or a power cut leaves it behind. Such a file is never read as a result (only
+    ``<seed>.json`` is), so removing it is tidiness, not correctness.
+    """
+    removed = []
+    for leftover in sorted(Path(folder).glob(".*.json.*.tmp")):
+        with contextlib.suppress(FileNotFoundError):
+            leftover.unlink()
+            removed.append(leftover)
+    return removed
+
+
 def _write_cell(out: Path, cell: Cell, row: dict[str, Any], wall_time: float) -> None:
     record = {"key": cell.key, "row": row, "wall_time": round(wall_time, 3)}
     write_text_atomic(cell_path(out, cell), json.dumps(record, indent=1, allow_nan=False) + "\n")
@@ -269,6 +289,8 @@ def run_sweep(
         else:
             result.stale += record is not None
             missing.append(cell)
+    for folder in sorted({cell_path(out, cell).parent for cell in cells}):
+        remove_leftover_temporaries(folder)
     if log is not None and result.reused:
         log(f"{result.reused} of {len(cells)} cells up to date, reused")
     if log is not None and result.stale:
