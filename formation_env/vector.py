@@ -62,7 +62,9 @@ Episodes and autoreset. World m's episode ends when its time runs out (every act
 truncated) or when no robot is left under policy control. With ``autoreset_mode="next-step"``
 (Gymnasium's default) the step that ends it returns its final observation; in the next call
 the world ignores its actions and starts a new episode: the returned row is that episode's
-first observation, rewards 0, terminated and truncated False, ``info["reset"][m]`` True. With
+first observation, rewards 0, terminated and truncated False, ``info["reset"][m]`` True (an
+episode over at its first observation, every robot gone at t = 0, thus restarts at every
+call, in either mode). With
 ``"same-step"`` (what stable-baselines3 expects) the ending step returns the new episode's
 first observation at once (``info["reset"][m]`` True); in a call where some world ended,
 ``info["final_obs"]`` (M, K, rays) holds the final observations, ``info["_final_obs"]`` (M,)
@@ -391,7 +393,9 @@ class FormationVectorEnv:
         if next_step:
             for w in np.flatnonzero(resetting).tolist():
                 self._reset_world(w, None, out)
-            self._done = ended
+            # a world whose new episode is over at once (every robot gone at t = 0) restarts
+            # again in the next call, like one that ended by stepping
+            self._done = ended | (resetting & self._done)
             self._obs = out["obs"]
             info = self._as_info(out, resetting)
         else:

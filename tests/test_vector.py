@@ -184,6 +184,33 @@ def test_churn_case_exercises_joins_and_leaves():
     assert counts["terminated"] >= 2 and counts["events"] >= 4
 
 
+#: Every robot leaves at t = 0: each episode is over at its first observation.
+OVER_AT_START = {
+    "name": "over_at_start",
+    "lidar": {"rays": 36},
+    "agents": [{"name": "nexus_1", "position": [0.0, 0.0]}, {"name": "nexus_2", "position": [1.0, 0.0]}],
+    "events": [{"type": "despawn", "time": 0.0, "name": n} for n in ("nexus_1", "nexus_2")],
+}
+
+
+@pytest.mark.parametrize("mode", ["next-step", "same-step"])
+def test_an_episode_over_at_its_start_is_restarted_by_every_call_never_stepped(mode):
+    """The ParallelEnv has no agent after reset; the vector env restarts such a world at each
+    call (info["reset"] True, time 0.0, no slot active), in both autoreset modes."""
+    reference = formation_env.parallel_env(OVER_AT_START)
+    reference.reset(seed=0)
+    assert reference.agents == []
+    vec = FormationVectorEnv(OVER_AT_START, num_worlds=2, seed=0, autoreset_mode=mode)
+    _, info = vec.reset()
+    assert info["reset"].all() and not info["active"].any()
+    seen = []
+    for _ in range(4):
+        _, rewards, terminated, truncated, info = vec.step(np.zeros((2, vec.num_slots, 2)))
+        seen.append((info["reset"].tolist(), info["time"].tolist(), info["active"].any()))
+        assert not rewards.any() and not terminated.any() and not truncated.any()
+    assert seen == [([True, True], [0.0, 0.0], False)] * 4
+
+
 # --------------------------------------------------------------------------- slots on a timeline
 def test_slot_trace_on_a_scripted_timeline(slot_timeline):
     """Despawn at 0.5 s frees slot 1; spawns at 1.0 s take slots 1 then 3; truncation at 2.0 s."""
