@@ -279,7 +279,9 @@ MODULES = _modules()
 def _examples(module_name: str) -> list[doctest.DocTest]:
     module = importlib.import_module(module_name)
     tests = doctest.DocTestFinder(exclude_empty=True).find(module, module_name)
-    return [test for test in tests if test.examples]
+    # under mutmut every function also has copies named x_<name>__mutmut_<k> that carry its
+    # docstring: run each example once, through the function itself
+    return [test for test in tests if test.examples and "__mutmut_" not in test.name]
 
 
 @pytest.mark.parametrize("module_name", MODULES)
