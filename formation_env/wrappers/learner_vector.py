@@ -154,12 +154,8 @@ def _scan_worlds(envs: list[FormationParallelEnv]) -> None:
         return
     geometries = [env.world.geometry() for env in envs]
     jitters = [lid._jitter(g, env._sensor_rng) for lid, g, env in zip(lidars, geometries, envs, strict=True)]
-    run = getattr(first, "_run", None)  # a Lidar that picks its thread count per call
-    if run is not None:
-        robots = sum(len(g.origins) for g in geometries)
-        distances = run(robots, lambda t: cast_many(geometries, first.spec, jitters, first.backend, t))
-    else:
-        distances = cast_many(geometries, first.spec, jitters, first.backend, first.threads)
+    robots = sum(len(g.origins) for g in geometries)  # the Lidar picks the thread count for them
+    distances = first._run(robots, lambda t: cast_many(geometries, first.spec, jitters, first.backend, t))
     for env, lid, g, d in zip(envs, lidars, geometries, distances, strict=True):
         env._store_scan(g, to_readings(d, lid.spec, env._sensor_rng, lid.backend))
 
