@@ -125,3 +125,31 @@ def test_config_error_refuses_origins_that_do_not_pair_with_its_problems():
         ConfigError(problems, origins=[()])
     error = ConfigError(problems, origins=[(), ()])
     assert error.origins == [(), ()] and len(error.problems) == 2
+
+
+# --------------------------------------------------------------------------- observation types
+def _scans_of_basic_4() -> dict[str, np.ndarray]:
+    import formation_env
+
+    env = formation_env.parallel_env("basic_4")
+    observations, _ = env.reset(seed=2)
+    return {agent: np.asarray(scan, dtype=np.float64) for agent, scan in observations.items()}
+
+
+def _controller():
+    import formation_env
+    from baselines.thesis import ThesisController
+
+    return ThesisController.from_env(formation_env.parallel_env("basic_4"))
+
+
+def test_the_controller_takes_scans_as_lists_or_integer_arrays_as_their_float64_values():
+    scans = _scans_of_basic_4()
+    reference = _controller().act(scans)
+    as_lists = _controller().act({agent: scan.tolist() for agent, scan in scans.items()})
+    millimetres = {agent: np.round(scan * 1000).astype(np.int64) for agent, scan in scans.items()}
+    as_integers = _controller().act(millimetres)  # whole metres would lose the geometry: mm, then compare
+    in_mm = _controller().act({agent: scan.astype(np.float64) for agent, scan in millimetres.items()})
+    for agent, command in reference.items():
+        np.testing.assert_array_equal(as_lists[agent], command)
+        np.testing.assert_array_equal(as_integers[agent], in_mm[agent])
