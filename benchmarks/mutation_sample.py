@@ -10,7 +10,12 @@ reports the share killed with a Wilson interval, per package and over the whole 
 2. **sample**: every mutant name is put in its package (the grouping of ``make mutate``'s
    table), and ``--size`` of them are drawn without replacement, stratified by package with
    proportional allocation, by a ``numpy`` generator seeded with ``--seed``: the same
-   source, size and seed draw the same mutants;
+   source, size and seed draw the same mutants. The draw is made once: a draw with a
+   record keeps its recorded mutants (:func:`keep_draw`) when the source has changed since,
+   so that a fix that adds or removes a few mutants re-judges what it changed instead of
+   re-drawing every package after it (the generator's stream would move). A kept name whose
+   function changed is judged again (it names the mutation at that place of the new code);
+   a name that no longer exists is replaced by a seeded pick from its package;
 3. **run**: ``mutmut run`` on the drawn names not yet checked (without its clean run of
    their tests, which the prepare step's stats run has just done); mutmut stores each
    verdict in ``mutants/`` as it comes, and a mutant with a verdict there (an interrupted
@@ -80,6 +85,7 @@ __all__ = [
     "allocate",
     "draw",
     "equivalent_mutants",
+    "keep_draw",
     "main",
     "package_of",
     "score",
@@ -175,6 +181,39 @@ def draw(names: list[str], size: int, seed: int) -> list[str]:
         members = strata[package]
         drawn += [members[i] for i in rng.choice(len(members), size=counts[package], replace=False)]
     return sorted(drawn)
+
+
+def keep_draw(names: list[str], seed: int, previous: list[str]) -> list[str]:
+    """The recorded draw ``previous`` on the population ``names`` of now; sorted.
+
+    Every recorded name that still exists is kept. Each one that no longer exists (its
+    function lost mutants or is gone) is replaced by a pick, from a generator seeded with
+    ``seed``, among its package's mutants not in the draw, so each package keeps its count;
+    one whose package has no other mutant left is dropped. The same names, seed and record
+    give the same draw. New mutants enter the draw only as replacements: a bias bounded by
+    the share of the population that changed since the draw was made.
+    """
+    present = set(names)
+    kept = {n for n in previous if n in present}
+    gone = sorted(n for n in previous if n not in present)
+    rng = np.random.default_rng(seed)
+    for name in gone:
+        package = package_of(name)
+        pool = sorted(n for n in names if package_of(n) == package and n not in kept)
+        if pool:
+            kept.add(pool[int(rng.integers(len(pool)))])
+    return sorted(kept)
+
+
+def _recorded_draw(out: Path, size: int, seed: int) -> list[str] | None:
+    """The mutants ``OUT/verdicts.json`` records as drawn for this size and seed, if any."""
+    path = out / "verdicts.json"
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    if (record.get("size"), record.get("seed")) != (size, seed) or "drawn" not in record:
+        return None
+    return list(record["drawn"])
 
 
 def score(
@@ -655,11 +694,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     verdicts = _verdicts()
     population = Counter(package_of(n) for n in verdicts)
+    args.out = args.out / f"sample_{args.size}_seed_{args.seed}"  # one folder per draw
+    recorded = _recorded_draw(args.out, args.size, args.seed)
     try:
-        drawn = draw(list(verdicts), args.size, args.seed)
+        drawn = (
+            draw(list(verdicts), args.size, args.seed)
+            if recorded is None
+            else keep_draw(list(verdicts), args.seed, recorded)
+        )
     except ValueError as error:
         parser.error(str(error))
-    args.out = args.out / f"sample_{args.size}_seed_{args.seed}"  # one folder per draw
     restored, again = _restore(args.out, args.size, args.seed, drawn)
     _forget_no_tests(drawn)
     verdicts = _verdicts()

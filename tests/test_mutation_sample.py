@@ -11,11 +11,13 @@ from benchmarks.mutation_sample import (
     _forget_no_tests,
     _only_tests,
     _record,
+    _recorded_draw,
     _restore,
     _tests_hash,
     allocate,
     draw,
     equivalent_mutants,
+    keep_draw,
     main,
     package_of,
     score,
@@ -82,6 +84,39 @@ def test_the_draw_is_seeded_stratified_and_without_replacement():
     assert first != draw(names, 40, seed=4)
     assert len(set(first)) == 40 and set(first) <= set(names)
     assert sum(package_of(n) == "sim" for n in first) == 30  # 300 of 400 mutants -> 30 of 40
+
+
+def test_a_recorded_draw_is_kept_when_mutants_are_added_anywhere():
+    names = _names()
+    first = draw(names, 40, seed=3)
+    grown = [*names, *(f"formation_env.env.x_new__mutmut_{i}" for i in range(1, 51))]
+    assert draw(grown, 40, seed=3) != first  # a fresh draw on the grown population moves
+    assert keep_draw(grown, 3, first) == first
+    assert keep_draw(list(reversed(grown)), 3, list(reversed(first))) == first
+
+
+def test_a_drawn_name_that_no_longer_exists_is_replaced_from_its_own_package():
+    names = _names()
+    first = draw(names, 40, seed=3)
+    sim_drawn = sorted(n for n in first if package_of(n) == "sim")
+    shrunk = [n for n in names if n not in sim_drawn[:2]]  # two drawn sim mutants are gone
+    kept = keep_draw(shrunk, 3, first)
+    assert len(kept) == 40 and len(set(kept)) == 40 and set(kept) <= set(shrunk)
+    assert set(first) - set(kept) == set(sim_drawn[:2])
+    assert all(package_of(n) == "sim" for n in set(kept) - set(first))
+    assert sum(package_of(n) == "sim" for n in kept) == 30
+    assert kept == keep_draw(shrunk, 3, first) and kept != keep_draw(shrunk, 4, first)
+    without_env = [n for n in names if package_of(n) != "env.py"]
+    assert keep_draw(without_env, 3, first) == sorted(n for n in first if package_of(n) == "sim")
+
+
+def test_the_recorded_draw_is_read_only_for_its_own_size_and_seed(tmp_path):
+    assert _recorded_draw(tmp_path, 40, 3) is None
+    (tmp_path / "verdicts.json").write_text(json.dumps({"size": 40, "seed": 3, "drawn": ["b", "a"]}))
+    assert _recorded_draw(tmp_path, 40, 3) == ["b", "a"]
+    assert _recorded_draw(tmp_path, 40, 4) is None and _recorded_draw(tmp_path, 41, 3) is None
+    (tmp_path / "verdicts.json").write_text(json.dumps({"size": 40, "seed": 3, "mutants": {}}))
+    assert _recorded_draw(tmp_path, 40, 3) is None
 
 
 def test_the_whole_package_score_weights_each_package_by_its_mutants():
