@@ -153,3 +153,12 @@ def test_the_controller_takes_scans_as_lists_or_integer_arrays_as_their_float64_
     for agent, command in reference.items():
         np.testing.assert_array_equal(as_lists[agent], command)
         np.testing.assert_array_equal(as_integers[agent], in_mm[agent])
+
+
+def test_only_one_worlds_controller_memory_can_grow():
+    from baselines.thesis.batched import SlotMemory
+
+    with pytest.raises(ValueError, match=_whole("only one world's memory grows")):
+        SlotMemory.zeros(2, 3, 4).grown(5)
+    grown = SlotMemory.zeros(1, 3, 4).grown(5)
+    assert grown.shape == (1, 5) and grown.tbear.shape[1] == 4
