@@ -31,7 +31,9 @@ TEST_SEED ?= 22
 
 test: $(STAMP)
 	@echo "test order: pytest-randomly seed $(TEST_SEED) (replay: make test TEST_SEED=$(TEST_SEED))"
-	$(BIN)/python -m pytest -n 2 -q -p randomly -p no:cacheprovider --randomly-seed=$(TEST_SEED)
+	@# SB3_LOGDIR: stable-baselines3 makes a log folder in the temp dir for every model that trains
+	@# without a logger; the suite's go to one folder that is removed afterwards
+	logs=$$(mktemp -d) && SB3_LOGDIR=$$logs $(BIN)/python -m pytest -n 2 -q -p randomly -p no:cacheprovider --randomly-seed=$(TEST_SEED); status=$$?; rm -rf "$$logs"; exit $$status
 
 # The documentation site (docs/, Sphinx + MyST + furo): warnings are errors, broken links and
 # cross-references included; offline (no intersphinx). Output: docs/_build/html/index.html.
