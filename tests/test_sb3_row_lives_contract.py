@@ -56,7 +56,7 @@ def steps():
 
 
 def test_between_episodes_each_row_reports_only_whether_it_is_active(steps):
-    env, first, out = steps
+    env, _, out = steps
     assert env.num_slots == 4
     step = out[0]
     assert step["infos"] == [{"active": True}, {"active": True}, {"active": True}, {"active": False}]
