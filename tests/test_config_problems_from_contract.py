@@ -66,6 +66,7 @@ class _Inner(BaseModel):
 class _Root(BaseModel):
     model_config = ConfigDict(extra="forbid")
     inner: _Inner = _Inner()
+    outer: _Inner = _Inner()
     events: list[Annotated[_Spawn | _Despawn, Field(discriminator="type")]] = []
     tags: list[str] = []
     size: float = 1.0
@@ -168,6 +169,14 @@ def test_cross_field_problems_keep_their_paths_under_the_model_that_raised_them(
 
 def test_cross_field_problems_of_the_root_keep_their_paths_as_given():
     assert _problems({"size": 99}) == [("size", "not 99"), ("tags", "and no tags")]
+
+
+def test_cross_field_problems_after_other_errors_keep_those_errors():
+    assert _problems({"inner": {"height": -1}, "outer": {"width": 11}}) == [
+        ("inner.height", "height must be positive (got -1)"),
+        ("outer.width", "too wide"),
+        ("outer", "the inner block as a whole"),
+    ]
 
 
 def test_every_error_is_kept_in_pydantics_order():
