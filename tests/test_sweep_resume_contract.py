@@ -193,3 +193,9 @@ def test_progress_lines_without_a_bar_count_the_cells_run(plan, tmp_path, env):
     assert len(log) == 7  # six cells: each one is a tenth or more of the way
     for k, line in enumerate(log[1:], start=1):
         assert re.fullmatch(rf"benchmark: {k} of 6 cells \(\d+ s\)", line), line
+
+
+def test_progress_is_on_by_default(plan, tmp_path, env):
+    log = []
+    sweep.run_sweep(plan, tmp_path, runner=_Runner(), figures=False, log=log.append)
+    assert len(log) == 7 and log[-1].startswith("benchmark: 6 of 6 cells (")
