@@ -86,3 +86,22 @@ def test_jostled_leave_worlds_measure_the_same(spread: float) -> None:
 def test_far_join_worlds_measure_the_same() -> None:
     task = load_task("join_far", ["incumbents=[3, 8]"])
     _run(task, _worlds(task, range(4)), steps=6, scale=0.1, seed=4)
+
+
+def test_an_incumbent_edge_exactly_at_the_reach_counts_in_the_batch_too() -> None:
+    from formation_env.scenario.tasks.episodes import EpisodePlan
+
+    task = load_task("leave")
+    base = draw_episode(task, np.random.default_rng(0)).config
+    plan = EpisodePlan(base, "nexus_1", ["nexus_2", "nexus_3"], None, 0.0, np.zeros(2))
+    names = ["nexus_1", "nexus_2", "nexus_3"]
+    # nexus_2 and nexus_3 exactly neighbor_range + mast_radius = 1.25 m apart: an edge, |e| 0.4
+    start = np.array([[0.6, 3.0], [0.0, 0.0], [1.0, 0.0]])
+    there = np.array([[0.6, 3.0], [0.0, 0.0], [1.25, 0.0]])
+    single = LearnerMeasures(plan, task)
+    batch = BatchMeasures(task, 1)
+    assert batch.start(0, plan, names, start, {}, 0.0) == single.reset(names, start, {}, 0.0)
+    got = batch.update(there, np.array([False]), np.array([0.1]))[0]
+    expected = single.update(names, there, {}, 0.1)
+    assert got == expected
+    assert got.peak_edge_error == pytest.approx(0.4) and got.edge_peak_growth == pytest.approx(0.4 - 0.15)

@@ -194,7 +194,30 @@ def test_leave_just_outside_range_and_with_no_incumbent_left() -> None:
     assert s.learner_neighbors == 0 and s.success and s.target == pytest.approx(1.21)
     # a world with only the learner: clearance is the cap
     lone = LearnerMeasures(plan, task)
-    assert lone.reset(["nexus_1"], np.zeros((1, 2)), {}, 0.0).target == pytest.approx(1.3)
+    first = lone.reset(["nexus_1"], np.zeros((1, 2)), {}, 0.0)
+    assert first.target == pytest.approx(1.3) and first.success and first.succeeded_now
+    assert first.peak_displacement == 0.0 and first.peak_edge_error == 0.0
+    s = lone.update(["nexus_1"], np.ones((1, 2)), {}, 0.1)
+    assert s.peak_displacement == 0.0 and s.peak_edge_error == 0.0 and s.learner_neighbors == 0
+    assert s.displacement_growth == 0.0 and s.edge_peak_growth == 0.0
+    assert s.success and not s.succeeded_now and s.time_to_success == 0.0 and s.progress == 0.0
+
+
+def test_incumbents_out_of_each_others_range_have_no_edge_error() -> None:
+    task, plan, names, _ = _leave()
+    xy = {"nexus_1": [0.0, 0.0], "nexus_2": [1.0, 0.0], "nexus_3": [-1.0, 0.0]}  # 2 m apart
+    m = LearnerMeasures(plan, task)
+    first = m.reset(names, _arr(names, xy), {}, 0.0)
+    assert first.peak_edge_error == 0.0 and first.learner_neighbors == 2
+    q = dict(xy, nexus_2=[1.0, 0.2])
+    s = m.update(names, _arr(names, q), {}, 0.1)
+    assert s.peak_edge_error == 0.0 and s.edge_peak_growth == 0.0
+    assert s.peak_displacement == pytest.approx(0.2)
+    assert s.learner_abs_error == pytest.approx(abs(math.hypot(1.0, 0.2) - S) + abs(1.0 - S))
+    # two incumbents exactly at the reach (1.25 m centre distance) share an edge: |e| 0.4 m
+    q = dict(xy, nexus_3=[-0.25, 0.0])
+    s = m.update(names, _arr(names, q), {}, 0.2)
+    assert s.peak_edge_error == pytest.approx(0.4) and s.edge_peak_growth == pytest.approx(0.4)
 
 
 def test_a_leave_that_touched_something_never_succeeds() -> None:
