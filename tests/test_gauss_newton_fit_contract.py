@@ -94,3 +94,19 @@ def test_a_row_with_no_used_point_or_one_spot_fails_and_leaves_the_others_alone(
     out, ok = _gauss_newton(px, py, w, start, R)
     assert ok.tolist() == [True, False, False]
     np.testing.assert_allclose(out[0], c, atol=1e-9)
+
+
+def test_degenerate_rows_fail_quietly() -> None:
+    """A used point exactly at the start centre (|p - c| = 0) or a row with nothing used
+    divides by zero inside the fit: the row fails, without a numpy RuntimeWarning."""
+    import warnings
+
+    px = np.array([[0.5, 0.55, 0.5], [0.2, 0.2, 0.2]])
+    py = np.array([[0.5, 0.5, 0.55], [0.1, 0.1, 0.1]])
+    w = np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]])
+    start = np.array([[0.5, 0.5], [0.2, 0.1]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out, ok = _gauss_newton(px, py, w, start, R)
+    assert ok.tolist() == [False, False]
+    assert out.shape == (2, 2)
