@@ -345,6 +345,65 @@ def test_a_killed_sweep_resumes_with_only_the_missing_cells(scenarios, tmp_path)
     assert (out / "cells.csv").read_bytes() == (fresh / "cells.csv").read_bytes()
 
 
+def _workers_of(pid: int) -> list[int]:
+    """The spawned worker processes among ``pid``'s children (Linux ``/proc``)."""
+    try:
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return []
+    found = []
+    for child in map(int, children):
+        try:
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                found.append(child)
+        except OSError:
+            pass
+    return found
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited (waiting for its new parent to reap it)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads worker processes from Linux /proc")
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_workers_exit_with_a_killed_sweep_across_processes(scenarios, tmp_path, signum):
+    args = [
+        "--policies",
+        "thesis,random",
+        "--scenarios",
+        scenarios,
+        "--seeds",
+        "0-9",
+        "--jobs",
+        "2",
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "formation_env", "benchmark", *args, "--out", str(tmp_path / "out")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    deadline = time.monotonic() + 180  # a loaded machine starts spawned workers slowly
+    while len(workers := _workers_of(proc.pid)) < 2 and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.stderr.read().decode()
+        time.sleep(0.1)
+    assert len(workers) == 2
+    proc.send_signal(signum)
+    proc.wait()
+    deadline = time.monotonic() + 120  # each worker checks its parent once a second
+    while any(_running(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = [w for w in workers if _running(w)]
+    for w in left:
+        os.kill(w, signal.SIGKILL)
+    assert not left, "a worker outlived the sweep"
+
+
 def test_a_rerun_removes_the_temporary_files_a_killed_write_left_and_nothing_else(scenarios, tmp_path):
     out = tmp_path / "tidy"
     plan = SweepPlan(parse_policies("zero"), parse_scenarios(f"{scenarios}/square.yaml"), (0, 1))

@@ -30,6 +30,7 @@ import json
 import multiprocessing
 import os
 import re
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -206,15 +207,37 @@ def timed_cell(cell: Cell) -> tuple[dict[str, Any], float]:
     return row, time.perf_counter() - start
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: leave as soon as the sweep's process ``parent`` is gone.
+
+    A killed sweep (SIGTERM, SIGKILL) runs no clean-up, and its workers would wait forever on
+    the task queue, whose pipe each of them holds open; a daemon thread checks once a second
+    whether the worker was handed to another parent and ends it then.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-sweep", daemon=True).start()
+
+
 def run_local(cells: list[Cell], jobs: int, on_done: Callable[[Cell, dict[str, Any], float], None]) -> None:
-    """Run ``cells`` here (``jobs == 1``) or in ``jobs`` spawned worker processes; call
-    ``on_done(cell, row, wall_time)`` in this process as each one finishes."""
+    """Run ``cells`` here (``jobs == 1``) or in ``jobs`` spawned worker processes, which end
+    within about a second when this process dies; call ``on_done(cell, row, wall_time)`` in
+    this process as each one finishes."""
     if jobs <= 1 or len(cells) <= 1:
         for cell in cells:
             on_done(cell, *timed_cell(cell))
         return
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=context) as pool:
+    with ProcessPoolExecutor(
+        max_workers=min(jobs, len(cells)),
+        mp_context=context,
+        initializer=_exit_with_parent,
+        initargs=(os.getpid(),),
+    ) as pool:
         pending: dict[Future, Cell] = {pool.submit(timed_cell, cell): cell for cell in cells}
         try:
             while pending:
