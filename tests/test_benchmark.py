@@ -299,25 +299,20 @@ def test_jobs_1_and_jobs_2_give_identical_csvs(scenarios, tmp_path):
         assert one == two, name
 
 
-def test_a_killed_sweep_resumes_with_only_the_missing_cells(scenarios, tmp_path):
-    out = tmp_path / "killed"
-    args = [
-        "--policies",
-        "thesis,random",
-        "--scenarios",
-        scenarios,
-        "--seeds",
-        "0-2",
-        "--jobs",
-        "1",
-        "--quiet",
-    ]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "formation_env", "benchmark", *args, "--out", str(out)],
+def _start_sweep(scenarios: str, seeds: str, jobs: int, out: Path) -> subprocess.Popen:
+    """``formation-env benchmark`` of thesis and random on ``scenarios`` in a child process."""
+    args = ["--policies", "thesis,random", "--scenarios", scenarios, "--seeds", seeds, "--jobs", str(jobs)]
+    return subprocess.Popen(
+        [sys.executable, "-m", "formation_env", "benchmark", *args, "--quiet", "--out", str(out)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         env={**os.environ, "PYTHONHASHSEED": "0"},
     )
+
+
+def test_a_killed_sweep_resumes_with_only_the_missing_cells(scenarios, tmp_path):
+    out = tmp_path / "killed"
+    proc = _start_sweep(scenarios, "0-2", 1, out)
     deadline = time.monotonic() + 120
     while len(list(out.glob("cells/*/*/*.json"))) < 3 and time.monotonic() < deadline:
         assert proc.poll() is None, proc.stderr.read().decode()
@@ -372,22 +367,7 @@ def _running(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads worker processes from Linux /proc")
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_workers_exit_with_a_killed_sweep_across_processes(scenarios, tmp_path, signum):
-    args = [
-        "--policies",
-        "thesis,random",
-        "--scenarios",
-        scenarios,
-        "--seeds",
-        "0-9",
-        "--jobs",
-        "2",
-        "--quiet",
-    ]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "formation_env", "benchmark", *args, "--out", str(tmp_path / "out")],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
+    proc = _start_sweep(scenarios, "0-9", 2, tmp_path / "out")
     deadline = time.monotonic() + 180  # a loaded machine starts spawned workers slowly
     while len(workers := _workers_of(proc.pid)) < 2 and time.monotonic() < deadline:
         assert proc.poll() is None, proc.stderr.read().decode()
