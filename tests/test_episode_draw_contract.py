@@ -180,15 +180,20 @@ def test_a_learner_with_a_high_index_leaves_the_low_names_to_incumbents() -> Non
 # ---------------------------------------------------------------- leave starts
 
 
+def _leave_starts(task, episodes: int):
+    """``(plan, learner start, incumbents one spacing away)`` of seeds 0, 1, ..., ``episodes - 1``."""
+    for seed in range(episodes):
+        plan = draw_episode(task, np.random.default_rng(seed))
+        xy = _xy(plan)
+        start = xy[plan.learner]
+        yield plan, start, sum(abs(math.dist(start, xy[a]) - SPACING) < 1e-9 for a in plan.incumbents)
+
+
 def test_a_boundary_start_is_never_the_centre_of_a_hexagon() -> None:
     # 6 incumbents + the learner: the centre (6 neighbours) and a hexagon around it (3 each)
     task = _task("leave", {"mode": "boundary"}, incumbents=[6, 6])
     starts = set()
-    for s in range(30):
-        plan = draw_episode(task, np.random.default_rng(s))
-        xy = _xy(plan)
-        start = xy[plan.learner]
-        around = sum(abs(math.dist(start, xy[a]) - SPACING) < 1e-9 for a in plan.incumbents)
+    for plan, start, around in _leave_starts(task, 30):
         assert around == 3
         assert plan.slot is None
         assert np.array_equal(plan.start, start)
@@ -282,11 +287,7 @@ def test_leave_sites_in_an_uneven_formation_are_classed_by_their_true_neighbours
     # is not point-symmetric, and the hexagon site next to the extra one has six neighbours.
     task = _task("leave", {"mode": mode}, incumbents=[13, 13], rotation_deg=[0.0, 0.0])
     interior_seen = set()
-    for s in range(40):
-        plan = draw_episode(task, np.random.default_rng(s))
-        xy = _xy(plan)
-        start = xy[plan.learner]
-        around = sum(abs(math.dist(start, xy[a]) - SPACING) < 1e-9 for a in plan.incumbents)
+    for s, (_, start, around) in enumerate(_leave_starts(task, 40)):
         assert around in degrees, (s, around)
         interior_seen.add((round(start[0], 6), round(start[1], 6)))
     if mode == "interior":

@@ -187,28 +187,33 @@ def test_a_given_field_that_disagrees_with_the_model_is_refused_naming_both(
     assert not (tmp_path / "x.zip").exists()
 
 
-def test_a_field_check_manifest_refuses_is_named_with_the_manifest_prefix(ppo, tmp_path) -> None:
-    manifest = copy.deepcopy(MANIFEST)
+def _without_rays(manifest: dict) -> None:
     del manifest["observation"]["rays"]
-    with pytest.raises(ValueError) as exc:
-        save_model(ppo, tmp_path / "x.zip", manifest)
-    assert str(exc.value) == "manifest: field 'observation.rays': missing"
 
 
-def test_an_action_size_other_than_two_is_refused(ppo, tmp_path) -> None:
-    manifest = copy.deepcopy(MANIFEST)
+def _three_actions(manifest: dict) -> None:
     manifest["action"]["size"] = 3
-    with pytest.raises(ValueError) as exc:
-        save_model(ppo, tmp_path / "x.zip", manifest)
-    assert str(exc.value) == "manifest: field 'action.size': expected 2 (vx, vy), got 3"
 
 
-def test_a_layout_the_model_does_not_observe_is_refused(ppo, tmp_path) -> None:
-    manifest = copy.deepcopy(MANIFEST)
+def _five_rays(manifest: dict) -> None:
     manifest["observation"]["rays"] = 5
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (_without_rays, "manifest: field 'observation.rays': missing"),  # check_manifest's, prefixed
+        (_three_actions, "manifest: field 'action.size': expected 2 (vx, vy), got 3"),
+        (_five_rays, "manifest: observation.size 5 but the model observes (4,)"),  # not the model's layout
+    ],
+    ids=["check_manifest_field", "action_size", "observed_layout"],
+)
+def test_a_manifest_the_model_cannot_carry_is_refused_whole(ppo, tmp_path, edit, message) -> None:
+    manifest = copy.deepcopy(MANIFEST)
+    edit(manifest)
     with pytest.raises(ValueError) as exc:
         save_model(ppo, tmp_path / "x.zip", manifest)
-    assert str(exc.value) == "manifest: observation.size 5 but the model observes (4,)"
+    assert str(exc.value) == message
 
 
 def test_an_observation_space_that_is_not_a_flat_box_is_refused(tmp_path) -> None:
