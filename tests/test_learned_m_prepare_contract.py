@@ -2,7 +2,8 @@
 problems come back as one ``ConfigError`` of kind ``train config`` listing every one; a resumed
 run whose config differs from the run's own ``config.yaml`` is refused naming that file and the
 changed field, one that differs only in its budget goes on from the newest checkpoint; a run
-trained with another backend is refused naming it. Nothing is written.
+trained with another backend is refused naming it; without a config only ``--resume`` may
+start, and it takes the run's own ``config.yaml``. Nothing is written.
 
 Truth: ``prepare``'s docstring (ConfigError: the config, its task or the backend's problems,
 every one; RunDirError: ``out`` cannot be used as asked), the ``--resume`` rule of
@@ -104,3 +105,18 @@ def test_a_run_of_another_backend_is_resumed_with_that_backend(tmp_path) -> None
     assert (
         str(info.value) == f"--resume: {out} was trained with --backend rllib; resume it with --backend rllib"
     )
+
+
+def test_without_a_config_only_a_resume_may_start(tmp_path) -> None:
+    with pytest.raises(RunDirError) as error:
+        prepare(None, tmp_path / "fresh", _Backend())
+    assert str(error.value) == "a train config is needed (only --resume can take the run's own)"
+    assert not (tmp_path / "fresh").exists()
+
+
+def test_a_resume_without_a_config_takes_the_runs_own(tmp_path) -> None:
+    out = _run_dir(tmp_path)
+    resolved, task, checkpoint = prepare(None, out, _Backend(), resume=True)
+    assert resolved == resolve(load_train_config(_base()))[0]
+    assert task.name == "join_near" and task.max_time == 2.0
+    assert checkpoint is not None and checkpoint.step == 128
