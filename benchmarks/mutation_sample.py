@@ -421,12 +421,61 @@ def _function_hashes(names: list[str], stats: dict[str, Any] | None = None) -> d
 
 def _test_files() -> dict[str, str]:
     """sha256 of every test file in mutmut's copy of the tests (``mutants/tests``, made when the
-    run started: the live ``tests/`` may have changed since), by path under ``mutants/``."""
+    run started: the live ``tests/`` may have changed since), by path under ``mutants/``. The
+    hash of a file that imports helper modules of ``tests/`` (:func:`_local_imports`) covers
+    them too, so a changed helper counts as a change of each file that uses it."""
     root = Path("mutants")
-    return {
-        str(path.relative_to(root)): hashlib.sha256(path.read_bytes()).hexdigest()
-        for path in sorted((root / "tests").glob("**/*.py"))
+    paths = sorted((root / "tests").glob("**/*.py"))
+    plain = {str(path.relative_to(root)): hashlib.sha256(path.read_bytes()).hexdigest() for path in paths}
+    imports = {name: _local_imports(name, plain) for name in plain}
+    files = {}
+    for name, digest in plain.items():
+        helpers, todo = set(), list(imports[name])
+        while todo:  # every helper it uses, also through other helpers
+            helper = todo.pop()
+            if helper not in helpers and helper != name:
+                helpers.add(helper)
+                todo.extend(imports[helper])
+        if not helpers:
+            files[name] = digest
+        else:
+            payload = json.dumps([digest, sorted((h, plain[h]) for h in helpers)])
+            files[name] = hashlib.sha256(payload.encode()).hexdigest()
+    return files
+
+
+def _local_imports(name: str, files: dict[str, str]) -> set[str]:
+    """The helper modules (files in ``files`` beside it that are neither ``test_*.py`` nor
+    ``conftest.py``) that the test file ``name`` (a path under ``mutants/``) imports: ``import
+    helper``, ``from helper import x``, ``from tests.helper import x`` or ``from .helper import
+    x``, as paths like ``files``'."""
+    import ast
+
+    candidates = {
+        Path(other).stem: other
+        for other in files
+        if Path(other).parent == Path(name).parent
+        and not _is_shared(other)
+        and not Path(other).name.startswith("test_")
     }
+    found = set()
+    try:
+        tree = ast.parse((Path("mutants") / name).read_bytes())
+    except SyntaxError:
+        return found
+    for node in ast.walk(tree):
+        modules = []
+        if isinstance(node, ast.Import):
+            modules = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            modules = [base] + [f"{base}.{alias.name}".lstrip(".") for alias in node.names]
+        for module in modules:
+            parts = module.split(".")
+            stem = parts[1] if parts[0] == "tests" and len(parts) > 1 else parts[0]
+            if stem in candidates:
+                found.add(candidates[stem])
+    return found
 
 
 def _snapshot_id(files: dict[str, str], selected: dict[str, list[str]] | None = None) -> str:
@@ -455,8 +504,10 @@ def _tests_hash() -> str:
 
 
 def _is_shared(path: str) -> bool:
-    """A file under ``tests/`` that any test may use (``conftest.py``, helper modules)."""
-    return not Path(path).name.startswith("test_")
+    """A file under ``tests/`` that any test may use without importing it (``conftest.py``): a
+    change to it may change every test. A helper module counts only for the test files that
+    import it (:func:`_test_files`)."""
+    return Path(path).name == "conftest.py"
 
 
 def _reaching_tests(names: list[str], stats: dict[str, Any] | None = None) -> dict[str, list[str]]:

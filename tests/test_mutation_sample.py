@@ -9,10 +9,12 @@ from hypothesis import strategies as st
 from benchmarks.mutation_sample import (
     KILLED,
     _forget_no_tests,
+    _local_imports,
     _only_tests,
     _record,
     _recorded_draw,
     _restore,
+    _test_files,
     _tests_hash,
     allocate,
     draw,
@@ -249,6 +251,85 @@ def test_kept_verdicts_come_back_only_while_their_function_and_for_survivors_the
     stats["function_hashes"] = {"formation_env.sim.a.x_f": "h1-edited"}
     stats_path.write_text(json.dumps(stats))
     assert _restore(out, 3, 0, names) == (0, {})  # the function changed: its mutants run again
+
+
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "import helpers",
+        "import helpers as h",
+        "from helpers import build",
+        "from tests.helpers import build",
+        "from tests import helpers",
+        "from .helpers import build",
+        "from . import helpers",
+        "def f():\n    from helpers import build",
+    ],
+)
+def test_a_helper_module_is_found_in_every_import_form(tmp_path, monkeypatch, statement):
+    monkeypatch.chdir(tmp_path)
+    tests = tmp_path / "mutants" / "tests"
+    tests.mkdir(parents=True)
+    (tests / "test_a.py").write_text(statement + "\n")
+    for name in ("helpers.py", "other.py", "conftest.py", "test_b.py"):
+        (tests / name).write_text("")
+    files = {f"tests/{n}": "h" for n in ("test_a.py", "helpers.py", "other.py", "conftest.py", "test_b.py")}
+    assert _local_imports("tests/test_a.py", files) == {"tests/helpers.py"}
+
+
+def test_test_modules_conftest_and_libraries_are_not_helper_imports(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tests = tmp_path / "mutants" / "tests"
+    tests.mkdir(parents=True)
+    source = "import numpy\nimport conftest\nfrom test_b import x\nfrom formation_env import helpers\n"
+    (tests / "test_a.py").write_text(source)
+    files = {f"tests/{n}": "h" for n in ("test_a.py", "helpers.py", "conftest.py", "test_b.py")}
+    assert _local_imports("tests/test_a.py", files) == set()  # formation_env.helpers is not ours
+    (tests / "test_a.py").write_text("def broken(:\n")
+    assert _local_imports("tests/test_a.py", files) == set()
+
+
+def test_a_changed_helper_module_changes_the_hash_of_each_file_that_imports_it_only(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tests = tmp_path / "mutants" / "tests"
+    tests.mkdir(parents=True)
+    (tests / "test_a.py").write_text("from helpers import build\n")
+    (tests / "test_b.py").write_text("x = 1\n")
+    (tests / "test_c.py").write_text("import outer\n")  # uses helpers through outer
+    (tests / "outer.py").write_text("from helpers import build\n")
+    (tests / "helpers.py").write_text("def build():\n    return 1\n")
+    before = _test_files()
+    (tests / "helpers.py").write_text("def build():\n    return 2\n")
+    after = _test_files()
+    changed = {name for name in before if before[name] != after[name]}
+    assert changed == {"tests/test_a.py", "tests/test_c.py", "tests/outer.py", "tests/helpers.py"}
+
+
+def test_a_survivor_meets_its_tests_again_when_a_helper_they_import_changes(tmp_path, monkeypatch):
+    """A helper module is not shared like ``conftest.py``: changing it reruns only the
+    survivors whose reaching tests import it, against those tests."""
+    monkeypatch.chdir(tmp_path)
+    names = ["formation_env.sim.a.x_f__mutmut_1", "formation_env.sim.a.x_f__mutmut_2"]
+    meta = _fake_mutants(tmp_path, dict(zip(names, [1, 0], strict=True)))
+    tests = tmp_path / "mutants" / "tests"
+    (tests / "helper_a.py").write_text("A = 1\n")
+    (tests / "helper_b.py").write_text("B = 1\n")
+    (tests / "test_a.py").write_text("from helper_a import A\n\ndef test_a():\n    pass\n")
+    (tests / "test_b.py").write_text("from helper_b import B\n\ndef test_b():\n    pass\n")
+    out = tmp_path / "results"
+    _record(out, 2, 0, names)
+
+    def fresh():
+        data = json.loads(meta.read_text())
+        data["exit_code_by_key"] = dict.fromkeys(names)
+        meta.write_text(json.dumps(data))
+
+    fresh()
+    (tests / "helper_b.py").write_text("B = 2\n")  # only test_b uses it; x_f is reached by test_a
+    assert _restore(out, 2, 0, names) == (2, {})
+    fresh()
+    (tests / "helper_a.py").write_text("A = 2\n")
+    assert _restore(out, 2, 0, names) == (1, {names[1]: ["tests/test_a.py::test_a"]})
 
 
 def test_a_survivor_meets_the_tests_a_wider_selection_adds_and_only_those(tmp_path, monkeypatch):
