@@ -16,24 +16,11 @@ import numpy as np
 from baselines.learned.config import FormationTrainConfig, resolve
 from baselines.learned.envs import make_rows_env
 
-#: Three robots, 0.3 s episodes (3 steps of 0.1 s): the worlds restart quickly.
-SHORT = {"name": "short", "world": {"max_time": 0.3}, "agents": {"lattice": {"n": 3, "jitter": 0.1}}}
+from train_configs import short_formation
 
 
 def _formation(**fields) -> FormationTrainConfig:
-    base = {
-        "task": "formation",
-        "scenario": SHORT,
-        "num_worlds": 2,
-        "observation": {"encoding": "objects_range", "objects": 4},
-        "action": {"scale": 0.2},
-        "hyperparameters": {"n_steps": 16, "batch_size": 32, "n_epochs": 1},
-        "network": {"net_arch": [8]},
-        "total_timesteps": 1000,
-        "seed": 3,
-    }
-    base.update(fields)
-    return FormationTrainConfig.model_validate(base)
+    return short_formation(**{"seed": 3, **fields})
 
 
 def _first_rows(seed: int) -> np.ndarray:

@@ -17,12 +17,9 @@ from baselines.learned.config import FormationTrainConfig, load_train_config, re
 from baselines.learned.pipeline import manifest_of
 from baselines.learned.sb3_backend import SB3Backend
 
-SCENARIO = {
-    "name": "short_lidar",
-    "world": {"max_time": 0.3},
-    "agents": {"lattice": {"n": 3, "jitter": 0.1}},
-    "lidar": {"rays": 90, "range_max": 6.0, "no_return": -1.0},
-}
+from train_configs import SHORT_LIDAR
+
+SCENARIO = SHORT_LIDAR
 
 
 def formation(**fields) -> FormationTrainConfig:

@@ -15,27 +15,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.learned.config import FormationTrainConfig, resolve
+from baselines.learned.config import resolve
 from baselines.learned.envs import EncodedRows, make_rows_env, thesis_controller
 
-#: Three robots, 0.3 s episodes (3 steps of 0.1 s): the worlds restart quickly.
-SHORT = {"name": "short", "world": {"max_time": 0.3}, "agents": {"lattice": {"n": 3, "jitter": 0.1}}}
+from train_configs import short_formation
 
 
 def _rows(**fields):
-    base = {
-        "task": "formation",
-        "scenario": SHORT,
-        "num_worlds": 2,
-        "observation": {"encoding": "objects_range", "objects": 4},
-        "action": {"scale": 0.2},
-        "hyperparameters": {"n_steps": 16, "batch_size": 32, "n_epochs": 1},
-        "network": {"net_arch": [8]},
-        "total_timesteps": 1000,
-        "seed": 5,
-    }
-    base.update(fields)
-    resolved, scenario = resolve(FormationTrainConfig.model_validate(base))
+    resolved, scenario = resolve(short_formation(**{"seed": 5, **fields}))
     timed = make_rows_env(resolved, scenario)
     return timed, timed.venv, scenario
 

@@ -22,12 +22,9 @@ from baselines.learned.checkpoints import Checkpoint
 from baselines.learned.config import FormationTrainConfig, resolve
 from baselines.learned.sb3_backend import SB3Backend
 
-SCENARIO = {
-    "name": "short_lidar",
-    "world": {"max_time": 0.3},
-    "agents": {"lattice": {"n": 3, "jitter": 0.1}},
-    "lidar": {"rays": 90, "range_max": 6.0, "no_return": -1.0},
-}
+from train_configs import SHORT_LIDAR
+
+SCENARIO = SHORT_LIDAR
 
 
 def formation(**fields) -> FormationTrainConfig:

@@ -18,13 +18,10 @@ from baselines.learned.manifest import check_manifest
 from baselines.learned.pipeline import manifest_of
 from baselines.learned.sb3_backend import SB3Backend
 
+from train_configs import SHORT_LIDAR
+
 #: Three robots, a 90-ray LIDAR reaching 6 m whose no-return reading is -1.
-SCENARIO = {
-    "name": "short_lidar",
-    "world": {"max_time": 0.3},
-    "agents": {"lattice": {"n": 3, "jitter": 0.1}},
-    "lidar": {"rays": 90, "range_max": 6.0, "no_return": -1.0},
-}
+SCENARIO = SHORT_LIDAR
 
 
 def formation(**fields) -> FormationTrainConfig:

@@ -23,6 +23,8 @@ from baselines.learned.envs import EnvFactory, FirstResetSeed, TimedVecEnv, make
 from baselines.learned.residual import ResidualLearner
 from formation_env.wrappers import SingleAgentEnv
 
+from train_configs import short_formation
+
 
 class _Still(gymnasium.Env):
     """One number that never changes; episodes of three steps."""
@@ -68,23 +70,8 @@ def test_a_residual_learner_env_wraps_the_task_env_with_its_scale() -> None:
     env.close()
 
 
-#: Three robots, 0.3 s episodes (3 steps of 0.1 s): the worlds restart quickly.
-SHORT = {"name": "short", "world": {"max_time": 0.3}, "agents": {"lattice": {"n": 3, "jitter": 0.1}}}
-
-
 def _formation(**fields) -> FormationTrainConfig:
-    base = {
-        "task": "formation",
-        "scenario": SHORT,
-        "num_worlds": 2,
-        "observation": {"encoding": "objects_range", "objects": 4},
-        "action": {"scale": 0.2},
-        "hyperparameters": {"n_steps": 16, "batch_size": 32, "n_epochs": 1},
-        "network": {"net_arch": [8]},
-        "total_timesteps": 1000,
-    }
-    base.update(fields)
-    return FormationTrainConfig.model_validate(base)
+    return short_formation(**fields)
 
 
 def test_each_world_counts_the_episodes_it_has_started() -> None:
