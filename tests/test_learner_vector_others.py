@@ -136,3 +136,66 @@ def test_a_non_finite_incumbent_command_names_its_world_and_robot_and_steps_noth
     ):
         vector.step(np.zeros((1, 2)))
     assert vector.parallel_envs[0].time == before
+
+
+class Shove(Drift):
+    """Commands far beyond the speed bound: (+10, -10) m/s body frame to every incumbent."""
+
+    def act(self, observations):
+        return {n: np.array([10.0, -10.0]) for n in observations}
+
+
+def _body(env, name: str) -> np.ndarray:
+    """``name``'s last command turned back from the world frame into its body frame."""
+    h = env.headings[name]
+    c, s = math.cos(h), math.sin(h)
+    vx, vy = env.last_commands[name]
+    return np.array([c * vx + s * vy, -s * vx + c * vy])
+
+
+def test_commands_are_clipped_to_the_speed_bound_and_the_learner_s_scaled_by_it() -> None:
+    """Every robot's body-frame command is clipped component-wise to ``[-max_speed,
+    max_speed]`` (an incumbent sent (10, -10) m/s moves at (max_speed, -max_speed)), and the
+    learner's normalised action is scaled by ``max_speed`` (module docstring, "Actions")."""
+    vector = LearnerVectorEnv("join_near", num_worlds=2, seed=[0, 1], others=Shove(), overrides=SHORT)
+    vector.reset()
+    bound = vector.max_speed
+    actions = np.array([[0.5, -0.25], [-2.0, 0.75]], np.float32)  # world 1's vx is clipped to -1
+    vector.step(actions)
+    expected_learner = [[0.5 * bound, -0.25 * bound], [-bound, 0.75 * bound]]
+    for m, env in enumerate(vector.parallel_envs):
+        np.testing.assert_allclose(_body(env, vector.learner), expected_learner[m], atol=1e-12)
+        incumbents = [n for n in env.agents if n != vector.learner]
+        assert incumbents
+        for name in incumbents:
+            np.testing.assert_allclose(_body(env, name), [bound, -bound], atol=1e-12)
+
+
+def test_a_non_finite_command_in_a_later_world_names_that_world_robot_and_command() -> None:
+    """A factory ``others`` (called per world and episode, world 0 first): world 1's policy
+    sends NaN for its second incumbent; the message names world 1, that robot and the
+    command, and no world is stepped."""
+    victims: list[str] = []
+
+    def factory(env):
+        if not victims and len(built) == 1:  # the second call: world 1's first episode
+            victims.append([n for n in env.agents if n != "nexus_1"][1])
+            return OneNonFinite(victims[0])
+        built.append(env)
+        return Drift()
+
+    built: list = []
+    vector = LearnerVectorEnv("join_near", num_worlds=2, seed=[0, 1], others=factory, overrides=SHORT)
+    vector.reset()
+    with pytest.raises(
+        ValueError,
+        match=rf"^world 1: the incumbents' policy sent a non-finite action for '{victims[0]}': \[nan, 0\.0\]$",
+    ):
+        vector.step(np.zeros((2, 2)))
+    assert [env.time for env in vector.parallel_envs] == [0.0, 0.0]
+
+
+def test_step_before_reset_says_to_call_reset() -> None:
+    vector = LearnerVectorEnv("join_near", num_worlds=2, seed=[0, 1], overrides=SHORT)
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before step\(\)$"):
+        vector.step(np.zeros((2, 2)))
