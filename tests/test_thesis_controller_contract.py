@@ -109,3 +109,95 @@ def test_an_estimator_of_another_class_runs_and_its_outputs_are_the_last_estimat
     # the estimator changes the command (it is not silently dropped)
     assert not np.array_equal(plain.act(scans)["nexus_1"], got["nexus_1"])
     assert len(own.returned) == 6
+
+
+def _batch_args() -> dict:
+    """One world, two active slots (ids 1, 2), empty scans: the arguments the refusals vary."""
+    return {
+        "scans": np.zeros((1, 2, G), dtype=np.float32),
+        "active": np.ones((1, 2), dtype=bool),
+        "agent_id": np.array([[1, 2]]),
+    }
+
+
+def _nan_at(array: np.ndarray, where: tuple) -> np.ndarray:
+    array = array.copy()
+    array[where] = np.nan
+    return array
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("scans", [[0.0] * G], r"^scans: expected an array of shape \(M, K, 360\), got list$"),
+        (
+            "scans",
+            np.zeros((2, G), np.float32),
+            r"^scans: expected an array of shape \(M, K, 360\), got \(2, 360\)$",
+        ),
+        (
+            "scans",
+            np.zeros((1, 2, G - 1), np.float32),
+            r"^scans: expected an array of shape \(M, K, 360\), got \(1, 2, 359\)$",
+        ),
+        ("scans", np.zeros((1, 2, G)), r"^scans: expected dtype float32, got float64$"),
+        (
+            "scans",
+            _nan_at(np.zeros((1, 2, G), np.float32), (0, 1, 5)),
+            r"^scans\[0, 1\] \(world 0, slot 1\) holds a non-finite reading \(NaN or inf\)$",
+        ),
+        (
+            "agent_id",
+            np.array([[1, 2, 3]]),
+            r"^agent_id: expected a integer array of shape \(1, 2\), got int64 \(1, 3\)$",
+        ),
+        (
+            "episode_start",
+            np.array([1]),
+            r"^episode_start: expected a bool array of shape \(1,\), got int64 \(1,\)$",
+        ),
+        (
+            "episode_start",
+            np.ones(2, bool),
+            r"^episode_start: expected a bool array of shape \(1,\), got bool \(2,\)$",
+        ),
+        ("desired", np.ones((2, 1)), r"^desired: expected shape \(1, 2\), got \(2, 1\)$"),
+        ("desired", [[0.8, np.inf]], r"^desired\[0, 1\] \(world 0, slot 1\): inf is not finite$"),
+    ],
+)
+def test_act_batch_refusals_name_the_argument_and_what_it_got(field, value, message):
+    args = {**_batch_args(), field: value}
+    with pytest.raises(ValueError, match=message):
+        ThesisController(0.8, backend="numpy").act_batch(**args)
+
+
+def test_act_batch_without_ids_needs_one_desired_distance_for_every_agent():
+    args = _batch_args()
+    del args["agent_id"]
+    with pytest.raises(
+        ValueError, match=r"^act_batch: the desired distance differs per agent; pass agent_id \(or desired\)$"
+    ):
+        ThesisController({"nexus_1": 0.8, "nexus_2": 0.9}, backend="numpy").act_batch(**args)
+
+
+def test_act_batch_over_worlds_and_slots_by_hand():
+    """Two worlds of three slots, each active slot sees one mast whose nearest reading is
+    1.0 m at +pi/2: the thesis law's left command is 0.5 (1.0 - d) m/s (d from the slot's id,
+    or the ``desired`` given), every other entry 0; float32 (M, K, 2)."""
+    d = {f"nexus_{i}": 0.6 + 0.1 * i for i in range(1, 7)}  # 0.7 .. 1.2 m
+    scans = np.stack([[_mast_scan([(1.05, math.pi / 2)])] * 3] * 2)
+    active = np.array([[True, False, True], [True, True, False]])
+    ids = np.array([[1, 2, 3], [4, 5, 6]])
+    policy = ThesisController(d, v_min=0.0, backend="numpy")
+    out = policy.act_batch(scans, active, ids)
+    assert out.shape == (2, 3, 2) and out.dtype == np.float32
+    want = np.array(
+        [[0.5 * (1.0 - 0.7), 0.0, 0.5 * (1.0 - 0.9)], [0.5 * (1.0 - 1.0), 0.5 * (1.0 - 1.1), 0.0]]
+    )
+    np.testing.assert_allclose(out[..., 1], want, atol=2e-4)
+    np.testing.assert_allclose(out[..., 0], 0.0, atol=2e-4)
+    desired = np.array([[0.8, np.nan, 0.6], [0.9, 1.0, np.nan]])  # inactive slots: not validated
+    out = policy.act_batch(scans, active, ids, desired=desired)
+    want = np.array([[0.5 * 0.2, 0.0, 0.5 * 0.4], [0.5 * 0.1, 0.0, 0.0]])
+    np.testing.assert_allclose(out[..., 1], want, atol=2e-4)
+    assert not out[~active].any()
