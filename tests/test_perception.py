@@ -327,3 +327,61 @@ def test_bearings_match_the_thesis_expression_bit_for_bit():
     nb = perceive(scan, "thesis")
     np.testing.assert_array_equal(nb.bearing, expected[[90, 270]])
     np.testing.assert_array_equal(nb.x, np.cos(expected[[90, 270]]) * nb.distance)
+
+
+# --------------------------------------------------------------------------- defaults and inputs
+
+
+def test_defaults_are_thesis_mode_ranges_0_25_to_1_2_and_no_return_0():
+    """``perceive(scan)`` is the thesis mode with ``min_range`` 0.25 m, ``max_range`` 1.2 m and
+    ``no_return`` 0.0 (a reading of exactly 1.0 m is a return)."""
+    scan = hand_scan({40: 0.26, 120: 1.0, 200: 1.19, 280: 1.21, 330: 0.24})
+    nb = perceive(scan)
+    assert nb.indices.tolist() == [40, 120, 200]
+    np.testing.assert_allclose(nb.distance, [0.26, 1.0, 1.19], rtol=1e-6)
+    np.testing.assert_allclose(nb.bearing, [bearing_of(i) for i in (40, 120, 200)])
+    # the robust mode's defaults: clusters of >= 2 rays, masts of radius 0.05 m
+    mast = exact_scan([polar(0.9, 0.5)])
+    robust = perceive(mast, "robust")
+    assert robust.distance[0] == pytest.approx(0.9 - R_MAST, abs=1e-6)
+    lone = hand_scan({100: 0.8})
+    assert len(perceive(lone, "robust")) == 0 and len(perceive(lone, "robust", min_cluster_size=1)) == 1
+
+
+def test_one_kept_ray_is_one_neighbor_in_both_modes():
+    nb = perceive(hand_scan({77: 0.6}))
+    assert nb.indices.tolist() == [77] and nb.distance.tolist() == [pytest.approx(0.6)]
+    assert [c.tolist() for c in nb.clusters] == [[77]]
+    robust = perceive(hand_scan({77: 0.6}), "robust", min_cluster_size=1)
+    assert robust.indices.tolist() == [77]
+
+
+def test_robust_index_is_the_ray_nearest_the_fitted_bearing_at_any_ray_count():
+    # bearing 1.0 rad: (1 + pi) / (2 pi / G) = 237.30 (360 rays), 474.59 (720 rays)
+    assert perceive(exact_scan([polar(0.7, 1.0)]), "robust").indices.tolist() == [237]
+    assert perceive(exact_scan([polar(0.7, 1.0)], rays=720), "robust").indices.tolist() == [475]
+    # bearing -2.5 rad: (pi - 2.5) / (2 pi / 360) = 36.76 -> 37; 180 rays: 18.38 -> 18
+    assert perceive(exact_scan([polar(0.8, -2.5)]), "robust").indices.tolist() == [37]
+    assert perceive(exact_scan([polar(0.8, -2.5)], rays=180), "robust").indices.tolist() == [18]
+
+
+def test_integer_2d_and_empty_scans_are_read_as_float_rays():
+    ints = np.zeros(G, np.int64)
+    ints[[90, 91]] = 1  # 1 m returns
+    nb = perceive(ints)
+    assert nb.indices.tolist() == [90] and nb.distance.dtype == np.float64  # 90.5 -> 90 (even)
+    assert nb.distance.tolist() == [1.0]
+    scan = exact_scan([polar(0.9, -1.0), polar(0.6, 2.0)])
+    for mode in ("thesis", "robust"):
+        flat, row = perceive(scan, mode), perceive(scan[None, :], mode)
+        np.testing.assert_array_equal(flat.indices, row.indices)
+        np.testing.assert_array_equal(flat.distance, row.distance)
+        assert len(perceive(np.zeros(0, np.float32), mode)) == 0
+
+
+def test_an_unknown_mode_is_named_with_the_two_known_ones():
+    for mode in ("fancy", "Thesis"):
+        with pytest.raises(
+            ValueError, match=rf"^unknown perception mode '{mode}'; expected 'thesis' or 'robust'$"
+        ):
+            perceive(np.zeros(G, dtype=np.float32), mode)  # type: ignore[arg-type]
