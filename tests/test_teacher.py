@@ -348,3 +348,46 @@ def test_a_slot_teacher_is_refused_for_a_leave_task_and_for_formation():
         FormationTrainConfig.model_validate(
             {"task": "formation", "imitation": {"teacher": "slot", "samples_per_round": 10}}
         )
+
+
+def test_the_exit_gap_scores_weigh_the_robots_beyond_by_closeness_within_the_clearance():
+    """Each gap's score sums ``1 / (1 + distance beyond its midpoint)`` over the robots within
+    0.6 m of its ray: the lowest sum wins, whatever the frame's origin."""
+    gaps = {-90: ("nexus_6", "nexus_7"), -30: ("nexus_7", "nexus_2"), 30: ("nexus_2", "nexus_3")}
+    gaps |= {90: ("nexus_3", "nexus_4"), 150: ("nexus_4", "nexus_5"), -150: ("nexus_5", "nexus_6")}
+    for open_gap, pair in gaps.items():
+        # one robot 2 m out beyond every gap (1 / (1 + 1.13) each), two at 4 and 5 m beyond
+        # ``open_gap`` (1 / 4.13 + 1 / 5.13 = 0.44 < 0.47): the far pair blocks less
+        blockers = [at(b, 2.0) for b in gaps if b != open_gap] + [at(open_gap, 4.0), at(open_gap, 5.0)]
+        names, p = hexagon(blockers)
+        assert choose_exit_gap("nexus_1", names, p) == pair, open_gap
+        assert choose_exit_gap("nexus_1", names, p + np.array([5.0, -3.0])) == pair, open_gap  # translated
+    # the wrap-around gap (bearing 180 to -120) is returned counter-clockwise too
+    names, p = hexagon([at(b, 2.0) for b in (-90, -30, 30, 90, 150)])
+    assert choose_exit_gap("nexus_1", names, p) == ("nexus_5", "nexus_6")
+    # a robot 0.65 m beside the ray of the gap at bearing 90 does not count (clearance 0.6 m);
+    # 0.55 m beside it does: every gap then scores alike and the first from -pi wins
+    names, p = hexagon([*(at(b, 2.0) for b in (-150, -90, -30, 30, 150)), [0.65, 2.0]])
+    assert choose_exit_gap("nexus_1", names, p) == ("nexus_3", "nexus_4")
+    names, p = hexagon([*(at(b, 2.0) for b in (-150, -90, -30, 30, 150)), [0.55, 2.0]])
+    assert choose_exit_gap("nexus_1", names, p) == ("nexus_6", "nexus_7")
+
+
+def test_the_exit_gap_ring_is_the_six_nearest_and_positions_may_be_integers():
+    # a seventh robot at 1.5 m between nexus_7 and nexus_2 is not in the ring: it only blocks
+    names, p = hexagon([at(-30, 1.5)])
+    assert choose_exit_gap("nexus_1", names, p) == ("nexus_6", "nexus_7")
+    names, p = hexagon([at(-30, 1.5), at(-90, 2.0)])
+    assert choose_exit_gap("nexus_1", names, p) == ("nexus_2", "nexus_3")
+    # integer positions (a list), the leaver not first: ring by bearing nexus_5 (-90),
+    # nexus_2 (0), nexus_3 (90), nexus_4 (180); nothing beyond any gap: the first one
+    names = ["nexus_2", "nexus_3", "nexus_1", "nexus_4", "nexus_5"]
+    square = [[2, 0], [0, 2], [0, 0], [-2, 0], [0, -2]]
+    assert choose_exit_gap("nexus_1", names, square) == ("nexus_5", "nexus_2")
+
+
+@pytest.mark.parametrize("others", [0, 1])
+def test_a_gap_needs_two_other_robots_and_says_how_many_there_are(others):
+    names, p = hexagon()
+    with pytest.raises(ValueError, match=rf"^'nexus_1' has {others} other robot\(s\); a gap needs two$"):
+        choose_exit_gap("nexus_1", names[: others + 1], p[: others + 1])
