@@ -251,3 +251,29 @@ def test_appendix_estimates_integrate_across_scans_without_reset_each_scan():
     out = est(TWO, E_TWO, DT, state)
     np.testing.assert_allclose(out.mu_hat, [-0.144], atol=1e-12)
     np.testing.assert_allclose(out.compensation, [-0.25056, 0.33408], atol=1e-12)
+
+
+def test_appendix_gains_slots_and_outputs_are_its_own():
+    """``c2`` and ``rate`` are the constants of ``-c2 * unit * mu`` and ``mu' = rate (e - mu)``;
+    ``state.slots`` records 0, 1 or 2 slots (a change zeroes ``mu_hat``); the output's arrays
+    are copies (int indices, float estimates), errors may be any sequence."""
+    est = AppendixEstimator(c2=1.5, rate=4.0, reset_each_scan=False)
+    state = est.new_state()
+    # example A with rate 4: mu = 4 * (-0.4) * 0.1 = -0.16; compensation -1.5 * (-0.6, 0.8) * -0.16
+    out = est(TWO, [0.1, -0.4], DT, state)
+    assert state.slots == 1 and out.estimated.dtype.kind == "i" and out.estimated.tolist() == [1]
+    np.testing.assert_allclose(out.mu_hat, [-0.16], atol=1e-12)
+    np.testing.assert_allclose(out.compensation, [-0.144, 0.192], atol=1e-12)
+    out.mu_hat[0] = 99.0  # the caller's copy
+    np.testing.assert_allclose(state.mu_hat, [-0.16, 0.0], atol=1e-12)
+    # example B (2 slots): a slot change, so from zero: mu = (4 * 0.1 * 0.1, 4 * -0.4 * 0.1)
+    out = est(THREE, E_THREE.tolist(), DT, state)
+    assert state.slots == 2 and out.estimated.tolist() == [2, 1]
+    np.testing.assert_allclose(out.mu_hat, [0.04, -0.16], atol=1e-12)
+    # transpose bug: M @ mu = (-0.8 * 0.04 + 0.6 * -0.16, 0.8 * 0.04 + 0.6 * -0.16) = (-0.128, -0.064)
+    np.testing.assert_allclose(out.compensation, [0.192, 0.096], atol=1e-12)
+    # fewer than two neighbors: no slot, the estimates are dropped
+    out = est(from_xy((0.0, 1.0)), [0.3], DT, state)
+    assert state.slots == 0 and out.estimated.size == 0 and out.mu_hat.size == 0
+    np.testing.assert_array_equal(state.mu_hat, [0.0, 0.0])
+    np.testing.assert_array_equal(out.compensation, [0.0, 0.0])
