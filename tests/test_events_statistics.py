@@ -613,3 +613,36 @@ def test_events_at_the_bounds_of_the_episode_are_accepted():
 def test_events_outside_the_episode_or_the_arena_name_the_field(events, world, problem):
     with pytest.raises(ConfigError, match=problem):
         load_config(_timeline(events, **world))
+
+
+def test_a_join_that_found_no_slot_says_so_when_it_gives_up_and_when_it_is_done():
+    """A random join that found no free slot is blocked by nobody: its ``spawn_failed`` reason
+    names the missing slot and its max_wait, its ``blocked_by`` is empty; carried out later,
+    its ``spawn`` record says it was blocked by nobody (``[]``, not absent)."""
+    config = _config({"join_rate": 1.0, "max_joins": 1}, max_time=100.0)
+    failed_at, (failure,) = _run_join(config, None)
+    assert failure["blocked_by"] == [] and failure["event"] == "random join"
+    assert failure["reason"] == (
+        f"no free lattice slot next to two adjacent robots for 5.0 s (max_wait 5 s); gave up at {failed_at:.1f} s"
+    )
+    _, log = _run_join(config, round(failure["due"] + 1.0, 1))
+    (record,) = [r for r in log if r["type"] == "spawn"]
+    assert record["blocked_by"] == []
+
+
+@pytest.mark.parametrize("mode", ["lattice", "approach"])
+def test_a_random_join_gets_the_scenario_s_heading_and_joins_the_active_robots_in_lattice_mode(mode):
+    random = {"join_rate": 1.0, "max_joins": 1, "join_mode": mode, "approach_distance": 1.5}
+    config = _config(random, max_time=100.0, world={"heading": 0.7})
+    world = World(config.robot)
+    world.add_robot("nexus_1", (0.0, 0.0), 0.7)
+    world.add_robot("nexus_2", (0.85, 0.0), 0.7)
+    engine = EventEngine(config)
+    engine.reset(np.random.default_rng(3))
+    active = ["nexus_1", "nexus_2"]
+    changes = engine.apply_due(world, 100.0, active)
+    (record,) = changes.log
+    name = record["agent"]
+    assert world.robot(name).heading == pytest.approx(0.7)
+    assert changes.joined == ([name] if mode == "lattice" else [])
+    assert (name in engine.scripted) == (mode == "approach")
