@@ -63,3 +63,40 @@ def test_a_leave_with_a_contact_measures_the_same_in_the_batch():
     mid[0] = [-1.0, 0.0]
     last = _compare(task, plan, names, p, [(p, True), (mid, False), (clear, False), (clear, False)])
     assert last["collision_steps"] == 1 and not last["success"]
+
+
+def _onto_slot_with_a_stretched_edge(p: np.ndarray) -> np.ndarray:
+    q = p.copy()
+    q[0, 1] -= 0.3  # the learner onto its slot: its own edges are right
+    q[3, 1] -= 0.1  # nexus_4 pushed down: the incumbent edges 2-4 and 3-4 stretch
+    return q
+
+
+def _held_at(overrides: list[str]) -> dict:
+    """The last snapshot (both paths agreeing) of a learner held still on its slot."""
+    task = load_task("join_near", ["success.hold=0.0", *overrides])
+    plan, names, p = _join_plan(task)
+    q = _onto_slot_with_a_stretched_edge(p)
+    return _compare(task, plan, names, q, [(q, False), (q, False)])
+
+
+def test_the_join_condition_s_boundaries_are_strict_for_the_tolerance_and_inclusive_for_neighbours():
+    """``|e| < tolerance`` is strict and ``within >= min_neighbors`` inclusive (SuccessConfig),
+    in the batch as in ``LearnerMeasures``: an incumbent edge error exactly at the tolerance
+    fails the condition, one ulp more tolerance passes it (with ``hold`` 0: success, dated
+    at the hold's start, the episode start); exactly ``min_neighbors`` neighbours within pass, one more needed fails."""
+    probe = _held_at(["success.tolerance=1.0"])
+    edge = probe["peak_edge_error"]  # the incumbent edge's error, the largest: ~0.07 m
+    within = probe["learner_within"]
+    assert 0.05 < edge < 0.1 and within == 2 and probe["condition"] and probe["success"]
+    at_tolerance = _held_at([f"success.tolerance={edge!r}"])
+    assert not at_tolerance["condition"] and not at_tolerance["success"]
+    above = f"success.tolerance={float(np.nextafter(edge, 1.0))!r}"
+    just_above = _held_at([above])
+    assert (
+        just_above["condition"]
+        and just_above["success"]
+        and just_above["time_to_success"] == 0.0  # the hold began at the start
+    )
+    assert _held_at([above, f"success.min_neighbors={within}"])["condition"]
+    assert not _held_at([above, f"success.min_neighbors={within + 1}"])["condition"]
