@@ -140,3 +140,53 @@ def test_neighbor_sums_of_many_worlds_equal_each_worlds_graph(compiled, monkeypa
         np.concatenate(worlds[:4]), np.concatenate(desired[:4]), starts[:5], 0.05, 1.2
     )
     assert np.array_equal(small[0], squared[: starts[4]])
+
+
+def test_positions_of_any_dtype_or_shape_are_measured_in_float64():
+    """DESIGN/graph docstring: ``distance = sqrt(dx * dx + dy * dy)`` in float64. float32
+    positions (here 0.1 and 0.3 m, not exact in float32) are widened first, not measured in
+    float32 (whose sqrt would be 0.31622776837 instead of 0.31622777780); a flat list of
+    coordinates is read as (n, 2) rows."""
+    p32 = np.array([[0.0, 0.0], [0.1, 0.3]], dtype=np.float32)
+    x, y = float(p32[1, 0]), float(p32[1, 1])
+    expected = (x * x + y * y) ** 0.5
+    for path in PATHS:
+        g = _graph_on(path, p32, np.zeros(2))
+        assert g.distance.dtype == np.float64 and g.distance.tolist() == [expected, expected], path
+    flat = sensing_graph([0, 0, 1, 0], np.array([0.8, 1.0]), 0.05, 1.2)  # ints, flat
+    assert flat.source.tolist() == [0, 1] and flat.distance.tolist() == [1.0, 1.0]
+    assert flat.error.tolist() == pytest.approx([0.15, -0.05])
+
+
+@pytest.mark.parametrize("search", [True, False], ids=["search", "numpy"])
+def test_without_the_dense_loop_small_formations_take_the_other_paths(search, monkeypatch):
+    """``_dense_graph = None`` (no numba, or a test's patch) sends every size to the search or
+    the numpy path, with the same hand-worked graph: robots 0.9 m and 1.3 m apart."""
+    monkeypatch.setattr(graph_module, "_dense_graph", None)
+    if not search:
+        monkeypatch.setattr(graph_module, "_search_graph", None)
+    positions = np.array([[0.0, 0.0], [0.9, 0.0], [0.9, 1.3]])
+    g = sensing_graph(positions, np.array([0.8, 0.8, 1.0]), 0.05, 1.2)
+    # 0-1: 0.9 m (edge both ways), 1-2: 1.3 m -> 1.25 m > 1.2 m (none), 0-2: 1.58 m (none)
+    assert g.source.tolist() == [0, 1] and g.target.tolist() == [1, 0]
+    assert g.error.tolist() == pytest.approx([0.05, 0.05])
+    assert g.bounds.tolist() == [0, 1, 2, 2] and g.neighbor_count.tolist() == [1, 1, 0]
+    assert g.squared_error.tolist() == pytest.approx([0.0025, 0.0025, 0.0])
+
+
+@pytest.mark.parametrize("n", [0, 1])
+@pytest.mark.parametrize("dense", [True, False], ids=["dense", "search"])
+def test_no_robot_or_a_lone_robot_has_an_empty_graph(n, dense, monkeypatch):
+    """No edge; ``bounds`` has n + 1 zeros, ``squared_error`` n zeros (float64 for the lone
+    robot on the compiled paths; n = 0 always takes the numpy path)."""
+    if not dense:
+        monkeypatch.setattr(graph_module, "_dense_graph", None)
+    g = sensing_graph(np.zeros((n, 2)), np.full(n, 0.8), 0.05, 1.2)
+    for field in ("source", "target", "distance", "error"):
+        assert getattr(g, field).shape == (0,), field
+    assert g.source.dtype == g.target.dtype == np.int64
+    assert g.distance.dtype == g.error.dtype == np.float64
+    assert g.bounds.tolist() == [0] * (n + 1) and g.neighbor_count.tolist() == [0] * n
+    assert g.squared_error.shape == (n,)
+    if n:
+        assert g.squared_error.dtype == np.float64
