@@ -139,3 +139,40 @@ def test_history_of_objects_encodes_each_scan_into_its_objects() -> None:
     np.testing.assert_allclose(history.push(scan), [1, 0, 1, 1, 3, 0, 1, 2, 0, 0, 0, 0], atol=1e-6)
     with pytest.raises(ValueError, match=r"^scan: expected shape \(8,\), got \(7,\)$"):
         history.push(np.zeros(7))
+
+
+def _scene_scans(seed: int, rows: int, rays: int, no_return: float) -> np.ndarray:
+    """Rows of runs of returns: objects of 1-5 rays, gaps of 0-4 dropped rays (around
+    MAX_GAP), range steps within one object and jumps between objects of 0.05-0.5 m (around
+    MAX_JUMP), runs crossing index 0, equal-distance twins, all-empty rows."""
+    rng = np.random.default_rng(seed)
+    scans = np.full((rows, rays), no_return, np.float32)
+    for r in range(1, rows):  # row 0 sees nothing
+        i = int(rng.integers(0, rays))
+        base = float(rng.uniform(0.5, 4.0))
+        for _ in range(int(rng.integers(1, 8))):
+            for _ in range(int(rng.integers(1, 6))):
+                scans[r, i % rays] = base
+                base += float(rng.choice([0.0, 0.03, -0.03, 0.1]))
+                i += 1 + int(rng.choice([0, 0, 0, 1, 2]))  # 1-2 dropped rays keep the object
+            i += int(rng.integers(0, 5))
+            base = max(0.3, base + float(rng.choice([0.05, 0.15, 0.25, 0.5, -0.25, -0.5])))
+    scans[rows - 1] = no_return
+    scans[rows - 1, [1, rays - 1 - 1]] = 2.0  # twins at the same distance, either side
+    return scans
+
+
+@pytest.mark.parametrize("no_return", [0.0, -1.0])
+@pytest.mark.parametrize("objects", [1, 3, 8])
+def test_the_batch_encoding_equals_the_row_by_row_one_bit_for_bit(objects, no_return) -> None:
+    """``encode_objects_batch`` is documented equal to :func:`encode_objects` row by row bit for
+    bit, with or without numba (float64 input is read as float32 first)."""
+    for seed, rays in ((0, 24), (1, 36), (2, 13)):
+        scans = _scene_scans(seed, 40, rays, no_return)
+        expected = np.stack([encode_objects(row, objects, no_return) for row in scans])
+        got = encode_objects_batch(scans.astype(np.float64), objects, no_return)
+        assert got.dtype == np.float32 and got.shape == (40, 3 * objects)
+        np.testing.assert_array_equal(got, expected)
+        assert (expected[:, 0] == 1.0).sum() >= 30 and not expected[0].any()
+        if objects > 1:  # several objects are seen in many rows
+            assert (expected[:, 3] == 1.0).sum() >= 15
