@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import io
+import json
 import os
 import stat
 import sys
 
 import pytest
 
+from formation_env.analysis.recording import Recording
 from formation_env.config import load_config
-from formation_env.experiments.runner import run_experiment
+from formation_env.experiments.keys import read_key
+from formation_env.experiments.runner import ResultExistsError, experiment_key, run_experiment
 from formation_env.util.atomic import write_text_atomic
 
 
@@ -88,3 +91,63 @@ def test_no_progress_when_stderr_is_not_a_terminal(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "stderr", stream)
     run_experiment(_short_config(), tmp_path / "run", progress=True, animate=False)
     assert stream.getvalue() == ""
+
+
+# ---------------------------------------------------------------- run_experiment's record of its run
+def test_a_run_records_its_policy_seed_and_key_and_a_second_one_needs_force(tmp_path, monkeypatch):
+    """Defaults: the scenario's policy with its options, its seed; ``metrics.json`` is the
+    returned dict; ``key.json`` the key of these inputs; no replay without ``animate``. An
+    empty directory is no result; a complete one is refused (up to date) unless ``force``;
+    then the given policy, options and seed are the ones recorded. (Figures are not drawn
+    here: the tests above check them.)"""
+    from formation_env.viz import plots
+
+    figures = []
+    monkeypatch.setattr(plots, "plot_all", lambda recording, directory, only: figures.append(only))
+    config = load_config("basic_4", world={"max_time": 0.5})
+    out = tmp_path / "run"
+    out.mkdir()
+    metrics = run_experiment(config, out, animate=False, progress=False)
+    assert metrics["policy"] == {"name": config.policy.name, "options": dict(config.policy.options)}
+    assert metrics["config"] == config.name == "basic_4"
+    assert metrics["reproduces"] == config.reproduces
+    assert json.loads((out / "metrics.json").read_text()) == json.loads(json.dumps(metrics))
+    assert read_key(out).digest == experiment_key(config).digest
+    assert not (out / "animation.gif").exists()
+    assert sorted(k for (k,) in figures) == sorted(plots.FIGURE_FILES)  # each figure once
+    recording = Recording.load(out / "recording.npz")
+    assert recording.meta["policy"] == config.policy.name
+    assert recording.meta["policy_options"] == dict(config.policy.options)
+    assert recording.meta["seed"] == config.seed and recording.meta["max_time"] == 0.5
+    assert load_config(out / "config.yaml") == config
+
+    with pytest.raises(ResultExistsError, match="pass force=True to overwrite it") as caught:
+        run_experiment(config, out, animate=False, progress=False)
+    assert caught.value.path == out and caught.value.status.up_to_date
+
+    options = {"v_min": 0.0}
+    again = run_experiment(
+        config,
+        out,
+        policy="thesis",
+        policy_options=options,
+        seed=7,
+        force=True,
+        animate=False,
+        progress=False,
+    )
+    assert again["policy"] == {"name": "thesis", "options": options}
+    assert json.loads((out / "metrics.json").read_text()) == json.loads(json.dumps(again))
+    recording = Recording.load(out / "recording.npz")
+    assert recording.meta["seed"] == 7 and recording.meta["policy_options"] == options
+    key = experiment_key(config, policy="thesis", policy_options=options, seed=7)
+    assert read_key(out).digest == key.digest != experiment_key(config).digest
+
+
+def test_bad_policy_options_are_refused_naming_the_policy_before_running(tmp_path):
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=r"^policy 'thesis': bad options \{'no_such_option': 1\}: "):
+        run_experiment(
+            _short_config(), out, policy="thesis", policy_options={"no_such_option": 1}, progress=False
+        )
+    assert not out.exists()
