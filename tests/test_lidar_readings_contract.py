@@ -31,12 +31,12 @@ class _Draws:
         return np.broadcast_to(np.asarray(self.uniform, dtype=np.float64), shape).copy()
 
 
-@pytest.mark.parametrize("backend", ["numpy", "auto"])
+@pytest.mark.parametrize("backend", [None, "numpy", "auto"])  # None: the default, "auto"
 def test_an_ideal_sensor_keeps_readings_within_the_inclusive_limits(backend):
     spec = LidarSpec(range_min=0.2, range_max=5.0, no_return=-1.0)
     distances = np.array([[0.1, 0.2, 3.0, 5.0, 5.1, INF], [0.19999, 0.0, 1.0, 4.99999, 5.00001, 12.0]])
     before = distances.copy()
-    out = to_readings(distances, spec, backend=backend)
+    out = to_readings(distances, spec) if backend is None else to_readings(distances, spec, backend=backend)
     assert out.dtype == np.float32 and out.shape == (2, 6)
     np.testing.assert_array_equal(
         out,
