@@ -175,18 +175,18 @@ def test_without_the_dense_loop_small_formations_take_the_other_paths(search, mo
 
 
 @pytest.mark.parametrize("n", [0, 1])
-@pytest.mark.parametrize("dense", [True, False], ids=["dense", "search"])
-def test_no_robot_or_a_lone_robot_has_an_empty_graph(n, dense, monkeypatch):
-    """No edge; ``bounds`` has n + 1 zeros, ``squared_error`` n zeros (float64 for the lone
-    robot on the compiled paths; n = 0 always takes the numpy path)."""
-    if not dense:
+@pytest.mark.parametrize("path", ["dense", "search", "numpy"])
+def test_no_robot_or_a_lone_robot_has_an_empty_graph(n, path, monkeypatch):
+    """No edge; ``bounds`` has n + 1 zeros, ``squared_error`` n float64 zeros on every path
+    (n = 0 always takes the numpy path)."""
+    if path != "dense":
         monkeypatch.setattr(graph_module, "_dense_graph", None)
+    if path == "numpy":
+        monkeypatch.setattr(graph_module, "_search_graph", None)
     g = sensing_graph(np.zeros((n, 2)), np.full(n, 0.8), 0.05, 1.2)
     for field in ("source", "target", "distance", "error"):
         assert getattr(g, field).shape == (0,), field
     assert g.source.dtype == g.target.dtype == np.int64
     assert g.distance.dtype == g.error.dtype == np.float64
     assert g.bounds.tolist() == [0] * (n + 1) and g.neighbor_count.tolist() == [0] * n
-    assert g.squared_error.shape == (n,)
-    if n:
-        assert g.squared_error.dtype == np.float64
+    assert g.squared_error.shape == (n,) and g.squared_error.dtype == np.float64

@@ -218,7 +218,8 @@ def sensing_graph(
         distance=distance,
         error=error,
         bounds=np.searchsorted(source, np.arange(n + 1)),
-        squared_error=np.bincount(source, weights=error * error, minlength=n),
+        # float64 also with no edge (bincount of no weights counts in int64)
+        squared_error=np.bincount(source, weights=error * error, minlength=n).astype(np.float64, copy=False),
     )
 
 
