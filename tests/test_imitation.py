@@ -338,6 +338,114 @@ def test_warm_start_refuses_a_model_of_another_observation(tmp_path):
     venv2.close()
 
 
+def _moved(model, shift: float) -> dict[str, torch.Tensor]:
+    """Shift every parameter of ``model``'s policy by ``shift``; returns the new state."""
+    with torch.no_grad():
+        for p in model.policy.parameters():
+            p.add_(shift)
+    return {k: v.clone() for k, v in model.policy.state_dict().items()}
+
+
+def _saved(tmp_path, cfg, shift: float = 0.5, name: str = "start.zip"):
+    """A model file of ``cfg`` whose policy differs from a fresh one's by ``shift``."""
+    resolved, scenario, venv, normalizer, model = built(cfg)
+    state = _moved(model, shift)
+    if getattr(normalizer, "norm_obs", False):
+        size = normalizer.obs_rms.mean.shape[0]
+        normalizer.obs_rms.mean = np.linspace(-1.0, 1.0, size)
+        normalizer.obs_rms.var = np.linspace(0.5, 2.0, size)
+        normalizer.obs_rms.count = 42.0
+    path = save_model(model, tmp_path / name, manifest_of(resolved, scenario, 0), normalizer)
+    venv.close()
+    return path, state
+
+
+ACTOR = ("mlp_extractor.policy_net.", "action_net.", "features_extractor.")
+
+
+def test_warm_start_takes_the_actor_and_statistics_and_keeps_its_own_critic(tmp_path):
+    path, start = _saved(tmp_path, config())
+    _, _, venv, normalizer, model = built(config())
+    own = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    warm_start(model, normalizer, path)
+    now = model.policy.state_dict()
+    for key in now:
+        expected = start[key] if key.startswith(ACTOR) else own[key]
+        assert torch.equal(now[key], expected), key
+    assert any(k.startswith("mlp_extractor.value_net.") for k in now) and "log_std" in now
+    np.testing.assert_allclose(normalizer.obs_rms.mean, np.linspace(-1.0, 1.0, 16), rtol=1e-6)
+    np.testing.assert_allclose(normalizer.obs_rms.var, np.linspace(0.5, 2.0, 16), rtol=1e-6)
+    assert normalizer.obs_rms.count == 42.0
+    venv.close()
+
+
+def test_warm_start_of_an_object_set_model_takes_its_extractor(tmp_path):
+    cfg = config(
+        network={"net_arch": [8], "extractor": "object_set", "object_layers": [8, 8]},
+        normalize={"observations": False},
+    )
+    path, start = _saved(tmp_path, cfg)
+    _, _, venv, normalizer, model = built(cfg)
+    warm_start(model, normalizer, path)
+    now = model.policy.state_dict()
+    extractor = [k for k in now if k.startswith("features_extractor.")]
+    assert extractor
+    for key in extractor:
+        assert torch.equal(now[key], start[key]), key
+    venv.close()
+
+
+def test_warm_start_names_every_weight_that_does_not_fit(tmp_path):
+    path, _ = _saved(tmp_path, config(network={"net_arch": [16, 16, 16]}))
+    _, _, venv, normalizer, model = built(config(network={"net_arch": [16, 8]}))
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    with pytest.raises(ModelLoadError) as caught:
+        warm_start(model, normalizer, path)
+    wrong = "mlp_extractor.policy_net.2.weight, mlp_extractor.policy_net.2.bias, "
+    wrong += "mlp_extractor.policy_net.4.weight, mlp_extractor.policy_net.4.bias, action_net.weight"
+    assert caught.value.path == path
+    assert str(caught.value) == f"{path}: init_from: weights do not fit this run's network: {wrong}"
+    assert all(torch.equal(v, before[k]) for k, v in model.policy.state_dict().items())
+    venv.close()
+
+
+def test_warm_start_refusals_name_the_path_and_the_observation_sizes(tmp_path):
+    path, _ = _saved(tmp_path, config())
+    _, _, venv, normalizer, model = built(config(observation={"encoding": "objects", "objects": 4}))
+    with pytest.raises(ModelLoadError) as caught:
+        warm_start(model, normalizer, path)
+    assert caught.value.path == path
+    assert str(caught.value) == f"{path}: init_from: the model observes 16 numbers, this run 12"
+    venv.close()
+
+
+@pytest.mark.parametrize(
+    ("saved_normalises", "run_normalises", "problem"),
+    [
+        (False, True, "init_from: the model has no observation statistics, this run normalises"),
+        (True, False, "init_from: the model normalises observations, this run does not"),
+        (True, None, "init_from: the model normalises observations, this run does not"),
+        (False, False, None),
+        (False, None, None),
+    ],
+)
+def test_warm_start_needs_the_same_observation_normalisation(
+    tmp_path, saved_normalises, run_normalises, problem
+):
+    path, start = _saved(tmp_path, config(normalize={"observations": saved_normalises}))
+    _, _, venv, normalizer, model = built(config(normalize={"observations": bool(run_normalises)}))
+    if run_normalises is None:
+        normalizer = None
+    if problem is None:
+        warm_start(model, normalizer, path)
+        assert torch.equal(model.policy.state_dict()["action_net.weight"], start["action_net.weight"])
+    else:
+        with pytest.raises(ModelLoadError) as caught:
+            warm_start(model, normalizer, path)
+        assert str(caught.value) == f"{path}: {problem}" and caught.value.path == path
+    venv.close()
+
+
 # --------------------------------------------------------------------------- object-set extractor
 
 
