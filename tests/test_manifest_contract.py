@@ -153,6 +153,8 @@ def test_an_object_set_extractor_is_checked_and_kept_with_its_five_fields() -> N
         "extractor": {"kind": "object_set", "objects": 4, "width": 4, "hidden": [8, 8], "activation": "relu"},
     }
     assert "comment" in manifest["network"]["extractor"]  # the input keeps its own keys
+    out["network"]["extractor"]["hidden"].append(4)
+    assert manifest["network"]["extractor"]["hidden"] == [8, 8]  # the copy's layers are its own
 
 
 def test_the_three_number_objects_encoding_matches_width_three() -> None:
@@ -225,6 +227,81 @@ BAD_EXTRACTORS = [
         lambda m: m["observation"].update(encoding="scan", size=90),
         "network.extractor",
         MISMATCH.format("scan"),
+    ),
+    (
+        "a name only",
+        lambda m: m["network"].update(extractor="object_set"),
+        "network.extractor",
+        "expected a mapping with kind one of object_set, got 'object_set'",
+    ),
+    (
+        "no kind",
+        lambda m: m["network"]["extractor"].pop("kind"),
+        "network.extractor",
+        "expected a mapping with kind one of object_set, got "
+        "{'objects': 4, 'width': 4, 'hidden': [8, 8], 'activation': 'relu'}",
+    ),
+    (
+        "sac with a name only",
+        lambda m: m.update(algorithm="sac") or m["network"].update(extractor="object_set"),
+        "network.extractor",
+        "expected a mapping with kind one of object_set, got 'object_set'",
+    ),
+    (
+        "no objects",
+        lambda m: m["network"]["extractor"].pop("objects"),
+        "network.extractor.objects",
+        "missing",
+    ),
+    ("no width", lambda m: m["network"]["extractor"].pop("width"), "network.extractor.width", "missing"),
+    (
+        "width true",
+        lambda m: m["network"]["extractor"].update(width=True),
+        "network.extractor.width",
+        "expected an integer >= 1, got True",
+    ),
+    ("no hidden", lambda m: m["network"]["extractor"].pop("hidden"), "network.extractor.hidden", "missing"),
+    (
+        "hidden a number",
+        lambda m: m["network"]["extractor"].update(hidden=8),
+        "network.extractor.hidden",
+        "expected a list of layer widths >= 1, got 8",
+    ),
+    (
+        "objects before width",
+        lambda m: m["network"]["extractor"].update(objects=0) or m["network"]["extractor"].pop("width"),
+        "network.extractor.objects",
+        "expected an integer >= 1, got 0",
+    ),
+    (
+        "width before hidden and activation",
+        lambda m: m["network"]["extractor"].update(width=0, hidden=[0], activation="gelu"),
+        "network.extractor.width",
+        "expected an integer >= 1, got 0",
+    ),
+    (
+        "hidden before activation",
+        lambda m: m["network"]["extractor"].update(hidden=[0], activation="gelu"),
+        "network.extractor.hidden",
+        "expected a list of layer widths >= 1, got [0]",
+    ),
+    (
+        "five objects of four",
+        lambda m: m["network"]["extractor"].update(objects=5),
+        "network.extractor",
+        "5 objects x 4 numbers do not match the observation (one frame of 4 objects, encoding objects_range)",
+    ),
+    (
+        "width 5",
+        lambda m: m["network"]["extractor"].update(width=5),
+        "network.extractor",
+        "4 objects x 5 numbers do not match the observation (one frame of 4 objects, encoding objects_range)",
+    ),
+    (
+        "the last action too",
+        lambda m: m["observation"].update(last_action=True, size=18),
+        "network.extractor",
+        MISMATCH.format("objects_range"),
     ),
 ]
 
