@@ -1,7 +1,9 @@
 """``SB3Policy`` on a small untrained model (nothing is trained): one agent's action through
 ``act_agent`` (the normalised action times the speed, m/s) and the rays an env announces,
 whichever way it announces them (a multi-agent env's ``observation_space(agent)``, or a
-``lidar_spec``), checked against the model's.
+``lidar_spec``), checked against the model's; what the policy takes from the manifest (the
+observation layout, the optional ``scale``, ``dead_zone``, ``dead_zone_memory`` and
+``residual``) and its whole refusals (a residual model without an env, other rays).
 
 Truth: ``baselines.learned.policy``'s docstring (actions are the model's normalised action
 times ``max_speed``: the env's when it has one, else the manifest's; a model whose rays differ
@@ -103,3 +105,76 @@ def test_an_env_that_says_nothing_of_its_rays_is_taken_as_it_is(model_path) -> N
     policy = SB3Policy(model_path, SimpleNamespace())
     assert policy.max_speed == 0.5  # no env speed either: the manifest's
     assert set(policy.act({"nexus_1": SCAN})) == {"nexus_1"}
+
+
+# ------------------------------------------------------------- what the policy takes from the file
+
+
+def _saved(tmp_path, observation: dict, action: dict, size: int, name: str = "m.zip"):
+    """A tiny untrained PPO model file of ``size`` observation numbers and this manifest."""
+    env = _Scans()
+    env.observation_space = spaces.Box(0.0, 5.0, (size,), np.float32)
+    model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, device="cpu")
+    manifest = {"observation": observation, "action": action, "task": "tiny", "learner": "nexus_1"}
+    return save_model(model, tmp_path / name, manifest)
+
+
+def test_the_observation_layout_is_the_manifests(tmp_path) -> None:
+    layout = {"rays": RAYS, "history": 2, "last_action": True, "no_return": 5}
+    path = _saved(tmp_path, layout, {"max_speed": 0.5}, 2 * RAYS + 2)
+    policy = SB3Policy(path)
+    got = (policy.rays, policy.history, policy.last_action, policy.encoding, policy.objects, policy.no_return)
+    assert got == (RAYS, 2, True, "scan", 6, 5.0) and type(policy.no_return) is float
+    history = policy.initial_state("nexus_1").history
+    assert (history.rays, history.history, history.last_action) == (RAYS, 2, True)
+    assert (history.encoding, history.objects, history.no_return) == ("scan", 6, 5.0)
+    state = policy.initial_state("nexus_1")
+    first = policy.act_agent("nexus_1", SCAN, state) / np.float32(0.5)
+    policy.act_agent("nexus_1", SCAN, state)
+    assert state.observation.shape == (2 * RAYS + 2,)
+    np.testing.assert_allclose(state.observation[-2:], first, rtol=1e-6)  # the last action sent
+
+
+def test_an_objects_layout_is_the_manifests(tmp_path) -> None:
+    layout = {"rays": 8, "history": 1, "last_action": False, "encoding": "objects", "objects": 2}
+    path = _saved(tmp_path, layout, {"max_speed": 0.5}, 6)
+    policy = SB3Policy(path)
+    assert (policy.rays, policy.encoding, policy.objects, policy.no_return) == (8, "objects", 2, 0.0)
+    state = policy.initial_state("nexus_1")
+    policy.act_agent("nexus_1", np.full(8, 3.0, np.float32), state)
+    assert state.observation.shape == (6,)
+
+
+def test_the_action_options_of_the_manifest_are_taken(tmp_path) -> None:
+    action = {"max_speed": 0.5, "scale": 0.2, "dead_zone": 0.05, "dead_zone_memory": 3}
+    path = _saved(tmp_path, {"rays": RAYS, "history": 1, "last_action": False}, action, RAYS)
+    for env in (None, SimpleNamespace(max_speed=2.0)):
+        policy = SB3Policy(path, env)
+        assert policy.fixed_scale == 0.2 and policy.max_speed == 0.2  # the scale, whatever the env's speed
+        assert (policy.dead_zone.dead_zone, policy.dead_zone.memory) == (0.05, 3)
+        assert policy.residual is None and policy.controller is None
+
+
+def test_without_action_options_the_speed_is_the_envs_and_nothing_is_held_back(model_path) -> None:
+    policy = SB3Policy(model_path, SimpleNamespace(max_speed=2))
+    assert policy.max_speed == 2.0 and type(policy.max_speed) is float
+    assert policy.fixed_scale is None and policy.residual is None and policy.controller is None
+    assert (policy.dead_zone.dead_zone, policy.dead_zone.memory) == (0.0, 0)
+    loaded = load_model(model_path)
+    assert SB3Policy(loaded).model is loaded  # a loaded model is used as it is
+
+
+def test_a_residual_model_without_an_env_is_refused_naming_the_file(tmp_path) -> None:
+    action = {"max_speed": 0.5, "residual": "thesis"}
+    path = _saved(tmp_path, {"rays": RAYS, "history": 1, "last_action": False}, action, RAYS)
+    with pytest.raises(ModelLoadError) as caught:
+        SB3Policy(path)
+    assert str(caught.value) == f"{path}: a residual model acts on a controller: give the env"
+
+
+def test_the_rays_refusal_is_one_whole_line(model_path) -> None:
+    with pytest.raises(ModelLoadError) as caught:
+        SB3Policy(model_path, _Agents(6))
+    assert str(caught.value) == (
+        f"{model_path}: the model observes scans of 4 rays but scenario tiny_agents has 6 rays (lidar.rays)"
+    )
