@@ -3,7 +3,8 @@ side, success rate and peak displacement against timesteps, the learned curve an
 horizontal line per comparison controller at its validation level, a legend naming them all.
 
 Truth: the curve module's docstring and hand-built rows and baseline summaries; the figure is
-inspected as matplotlib built it (its ``savefig`` is wrapped to keep it), and the file is a PNG."""
+inspected as matplotlib built it (its ``savefig`` is wrapped to keep it), and the file is a PNG
+of 9 x 3.6 inches at 110 dpi with one small legend in the success panel."""
 
 from __future__ import annotations
 
@@ -73,3 +74,38 @@ def test_each_panel_has_the_learned_curve_and_one_level_per_comparison(drawn) ->
             assert list(line.get_ydata()) == [summary[summary_key]] * 2  # a horizontal line
     legend = success.get_legend()
     assert [t.get_text() for t in legend.get_texts()] == ["learned", "thesis", "scripted-exit"]
+
+
+def test_the_png_is_nine_by_three_point_six_inches_at_110_dpi(drawn) -> None:
+    path, figure = drawn
+    data = path.read_bytes()
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")  # IHDR
+    assert (width, height) == (990, 396)
+    assert tuple(figure.get_size_inches()) == pytest.approx((9.0, 3.6))
+    assert type(figure.get_layout_engine()).__name__ == "ConstrainedLayoutEngine"
+    assert sorted(p.name for p in path.parent.iterdir()) == ["curve.png"]  # no temporary left
+
+
+def test_one_small_legend_placed_where_it_hides_least(drawn) -> None:
+    from matplotlib.font_manager import FontProperties
+
+    _, figure = drawn
+    success, displacement = figure.axes
+    legend = success.get_legend()
+    assert displacement.get_legend() is None
+    assert legend._loc == 0  # matplotlib's code of loc="best"
+    small = FontProperties(size="small").get_size_in_points()
+    assert all(t.get_fontsize() == pytest.approx(small) for t in legend.get_texts())
+
+
+def test_the_levels_take_the_colours_after_the_learned_curves(drawn) -> None:
+    _, figure = drawn
+    for axes in figure.axes:
+        learned, *levels = axes.get_lines()
+        assert learned.get_color() == "C0" and learned.get_marker() == "o" and learned.get_linestyle() == "-"
+        assert [line.get_color() for line in levels] == ["C1", "C2"]
+
+
+def test_a_path_given_as_text_comes_back_as_a_path(tmp_path) -> None:
+    out = plot_learning_curve(str(tmp_path / "c.png"), ROWS, BASELINES, "t")
+    assert out == tmp_path / "c.png" and out.read_bytes()[:4] == b"\x89PNG"
