@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_train_budget import ROLLOUT, tiny
 
 from baselines.learned import pipeline
 from baselines.learned.checkpoints import list_checkpoints
@@ -35,24 +36,15 @@ from baselines.learned.config import load_train_config
 from baselines.learned.curve import read_curve
 from baselines.learned.pipeline import TrainingInterrupted, TrainResult, run_training
 
-ROLLOUT = 64
 #: Seconds the stand-in backend says its own parts took (one session).
 BACKEND_SPLIT = {"env": 2.0, "policy": 1.0, "update": 0.5}
 TEST_RESULTS = {"summaries": {"learned": {"success_rate": 0.25}}, "episodes": {"learned": []}}
 
 
 def _config(**changes) -> dict:
-    config = {
-        "name": "stubbed",
-        "task": "join_near",
-        "task_overrides": ["max_time=2.0"],
-        "seed": 7,
-        "hyperparameters": {"n_steps": ROLLOUT, "batch_size": 64, "n_epochs": 1},
-        "network": {"net_arch": [16, 16]},
-        "total_timesteps": 130,
-        "evaluation": {"every": 64, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]},
-        "checkpoint": {"every": 128, "keep": 5},
-    }
+    """``test_train_budget``'s tiny train config, evaluated every rollout, 130 steps asked."""
+    evaluation = {"every": ROLLOUT, "validation_seeds": [10000, 10001], "test_seeds": [20000, 20001]}
+    config = tiny(name="stubbed", seed=7, total_timesteps=130, evaluation=evaluation)
     config.update(changes)
     return config
 
