@@ -404,6 +404,8 @@ def test_a_run_stopped_while_finishing_is_finished_without_judging_again(tmp_pat
     out = tmp_path / "run"
     _train(out)
     (out / "eval.json").unlink()
+    with (out / "learning_curve.csv").open("a", encoding="utf-8") as curve:  # a row past the checkpoint
+        curve.write("256,9.0,0.5\n")
     before = list_checkpoints(out)[-1]
     state_before = (before.path / "state.json").read_text(encoding="utf-8")
     result, backend, lines = _train(out, config=None, resume=True)
