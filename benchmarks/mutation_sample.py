@@ -422,7 +422,7 @@ def _function_hashes(names: list[str], stats: dict[str, Any] | None = None) -> d
 def _test_files() -> dict[str, str]:
     """sha256 of every test file in mutmut's copy of the tests (``mutants/tests``, made when the
     run started: the live ``tests/`` may have changed since), by path under ``mutants/``. The
-    hash of a file that imports helper modules of ``tests/`` (:func:`_local_imports`) covers
+    hash of a file that imports other modules of ``tests/`` (:func:`_local_imports`) covers
     them too, so a changed helper counts as a change of each file that uses it."""
     root = Path("mutants")
     paths = sorted((root / "tests").glob("**/*.py"))
@@ -445,18 +445,16 @@ def _test_files() -> dict[str, str]:
 
 
 def _local_imports(name: str, files: dict[str, str]) -> set[str]:
-    """The helper modules (files in ``files`` beside it that are neither ``test_*.py`` nor
-    ``conftest.py``) that the test file ``name`` (a path under ``mutants/``) imports: ``import
-    helper``, ``from helper import x``, ``from tests.helper import x`` or ``from .helper import
-    x``, as paths like ``files``'."""
+    """The modules beside it (files in ``files`` other than ``conftest.py``: helper modules, and
+    test files whose builders it reuses) that the test file ``name`` (a path under
+    ``mutants/``) imports: ``import helper``, ``from helper import x``, ``from tests.helper
+    import x`` or ``from .helper import x``, as paths like ``files``'."""
     import ast
 
     candidates = {
         Path(other).stem: other
         for other in files
-        if Path(other).parent == Path(name).parent
-        and not _is_shared(other)
-        and not Path(other).name.startswith("test_")
+        if Path(other).parent == Path(name).parent and not _is_shared(other)
     }
     found = set()
     try:

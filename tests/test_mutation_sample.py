@@ -277,14 +277,16 @@ def test_a_helper_module_is_found_in_every_import_form(tmp_path, monkeypatch, st
     assert _local_imports("tests/test_a.py", files) == {"tests/helpers.py"}
 
 
-def test_test_modules_conftest_and_libraries_are_not_helper_imports(tmp_path, monkeypatch):
+def test_a_test_module_whose_builders_are_reused_counts_but_conftest_and_libraries_do_not(
+    tmp_path, monkeypatch
+):
     monkeypatch.chdir(tmp_path)
     tests = tmp_path / "mutants" / "tests"
     tests.mkdir(parents=True)
     source = "import numpy\nimport conftest\nfrom test_b import x\nfrom formation_env import helpers\n"
     (tests / "test_a.py").write_text(source)
     files = {f"tests/{n}": "h" for n in ("test_a.py", "helpers.py", "conftest.py", "test_b.py")}
-    assert _local_imports("tests/test_a.py", files) == set()  # formation_env.helpers is not ours
+    assert _local_imports("tests/test_a.py", files) == {"tests/test_b.py"}  # formation_env's is not ours
     (tests / "test_a.py").write_text("def broken(:\n")
     assert _local_imports("tests/test_a.py", files) == set()
 
