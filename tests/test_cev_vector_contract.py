@@ -4,8 +4,10 @@ Pins: four worlds or more (the batched-scan and quiet-world paths) stay equal wo
 to their ParallelEnvs for every scan backend, the pymunk reference included; rows of idle
 slots are ignored even when they hold finite speeds (a robot that joins commanded nothing in
 the step it joins, so it pays no effort); ``info["position"]`` is each robot's world-frame
-centre; the constructor's documented arguments and messages (``metadata["autoreset_mode"]``,
-``slots``, one world with one slot).
+centre; the constructor's documented arguments, defaults and messages
+(``metadata["autoreset_mode"]``, ``slots`` and its bound, ``seed``, ``autoreset_mode``, one
+world with one slot), its spaces beside the ParallelEnv's per-agent ones, and the section
+keywords and backend arguments reaching every world.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from formation_env import ConfigError
 from formation_env.env import FormationParallelEnv
 from formation_env.vector import FormationVectorEnv
 
@@ -140,3 +143,82 @@ def test_a_bad_slot_count_is_named(slots) -> None:
 def test_a_bad_world_count_is_named(num_worlds) -> None:
     with pytest.raises(ValueError, match=rf"^num_worlds: must be an integer >= 1, got {num_worlds!r}$"):
         FormationVectorEnv(_CONFIG, num_worlds=num_worlds)
+
+
+# --------------------------------------------------------------------------- the constructor
+def test_constructor_defaults_are_the_documented_ones() -> None:
+    """``FormationVectorEnv(config)``: one world, ``len(possible_agents)`` slots, next-step
+    autoreset, no positions, the ParallelEnv's agents; nothing seeded before reset."""
+    vec = FormationVectorEnv(_CONFIG)
+    assert vec.num_worlds == 1 and vec.num_slots == 3
+    assert vec.autoreset_mode == "next-step" and vec.info_positions is False
+    assert vec.num_threads is None and vec.render_mode is None
+    assert vec.possible_agents == ["nexus_1", "nexus_2", "nexus_3"]
+    assert vec.world_seeds == [None]
+    assert len(vec.worlds) == 1 and isinstance(vec.worlds[0], FormationParallelEnv)
+    obs, info = vec.reset(seed=0)
+    assert obs.shape == (1, 3, 36) and "position" not in info
+
+
+def test_spaces_are_the_parallel_envs_per_slot_spaces_stacked() -> None:
+    """Observations in [min(0, no_return), max(range_max, no_return)] m, actions in
+    [-max_speed, max_speed] m/s, both float32 of shape (M, K, .)."""
+    config = dict(_CONFIG, lidar={"rays": 36, "range_max": 5.0}, robot={"max_speed": 0.4})
+    vec = FormationVectorEnv(config, num_worlds=3, slots=4)
+    ref = FormationParallelEnv(config)
+    assert vec.single_observation_space == ref.observation_space("nexus_1")
+    assert vec.single_action_space == ref.action_space("nexus_1")
+    obs, act = vec.observation_space, vec.action_space
+    assert obs.shape == (3, 4, 36) and obs.dtype == np.float32
+    assert (obs.low == 0.0).all() and (obs.high == 5.0).all()
+    assert act.shape == (3, 4, 2) and act.dtype == np.float32
+    assert (act.low == np.float32(-0.4)).all() and (act.high == np.float32(0.4)).all()
+    assert vec.max_speed == 0.4 and vec.control_dt == ref.config.world.control_dt
+    first, _ = vec.reset(seed=1)
+    assert obs.contains(first) and not first[:, 3].any()  # the fourth slot is idle
+
+
+def test_each_world_is_its_own_parallel_env_of_the_config() -> None:
+    vec = FormationVectorEnv(_CONFIG, num_worlds=3, lidar_backend="numpy", num_threads=1)
+    assert len({id(env) for env in vec.worlds}) == 3
+    assert all(env.config == vec.config for env in vec.worlds)
+    assert all(env.lidar.backend == "numpy" and env.lidar.threads == 1 for env in vec.worlds)
+    assert vec.num_threads == 1 and vec.world_seeds == [None, None, None]
+
+
+def test_sections_override_the_config_as_for_parallel_env() -> None:
+    vec = FormationVectorEnv(_CONFIG, lidar={"rays": 24})
+    assert vec.config.lidar.rays == 24 and vec.observation_space.shape == (1, 3, 24)
+
+
+@pytest.mark.parametrize("seed", [True, 1.5, "3", -1])
+def test_a_bad_constructor_seed_is_named(seed) -> None:
+    with pytest.raises(ValueError, match=rf"^seed: must be a non-negative integer or None, got {seed!r}$"):
+        FormationVectorEnv(_CONFIG, seed=seed)
+
+
+@pytest.mark.parametrize("seed", [0, np.int64(7)])
+def test_a_constructor_seed_is_the_first_resets_seed(seed) -> None:
+    obs, _ = FormationVectorEnv(_CONFIG, num_worlds=2, seed=seed).reset()
+    ref, _ = FormationVectorEnv(_CONFIG, num_worlds=2).reset(seed=int(seed))
+    np.testing.assert_array_equal(obs, ref)
+
+
+def test_a_bad_autoreset_mode_is_named_with_the_accepted_ones() -> None:
+    with pytest.raises(
+        ValueError, match=r"^autoreset_mode: 'NEXT-STEP' is not one of 'next-step', 'same-step'$"
+    ):
+        FormationVectorEnv(_CONFIG, autoreset_mode="NEXT-STEP")
+
+
+def test_too_few_slots_are_refused_naming_the_bound_and_its_robots() -> None:
+    message = (
+        "slots: 2 is too few for scenario 'churn_small': up to 3 robots can be under policy "
+        "control at once (2 initial, the rest from spawn events and random joins: "
+        "nexus_1, nexus_2, nexus_3)"
+    )
+    with pytest.raises(ConfigError) as caught:
+        FormationVectorEnv(_CONFIG, slots=2)
+    assert str(caught.value) == f"invalid scenario config: {message}"
+    assert FormationVectorEnv(_CONFIG, slots=3).num_slots == 3  # the bound itself is enough
+    assert FormationVectorEnv(_CONFIG, slots=np.int64(5)).observation_space.shape == (1, 5, 36)
