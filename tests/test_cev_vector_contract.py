@@ -7,7 +7,8 @@ the step it joins, so it pays no effort); ``info["position"]`` is each robot's w
 centre; the constructor's documented arguments, defaults and messages
 (``metadata["autoreset_mode"]``, ``slots`` and its bound, ``seed``, ``autoreset_mode``, one
 world with one slot), its spaces beside the ParallelEnv's per-agent ones, and the section
-keywords and backend arguments reaching every world.
+keywords and backend arguments reaching every world; contact flags and collision rewards in
+the robots' slots whether or not idle slots sit among them.
 """
 
 from __future__ import annotations
@@ -222,3 +223,32 @@ def test_too_few_slots_are_refused_naming_the_bound_and_its_robots() -> None:
     assert str(caught.value) == f"invalid scenario config: {message}"
     assert FormationVectorEnv(_CONFIG, slots=3).num_slots == 3  # the bound itself is enough
     assert FormationVectorEnv(_CONFIG, slots=np.int64(5)).observation_space.shape == (1, 5, 36)
+
+
+@pytest.mark.parametrize("slots", [None, 3])
+def test_collisions_reach_the_robots_slots_with_or_without_idle_slots(slots) -> None:
+    """nexus_1 drives at 0.6 m/s into nexus_2, 0.2 m away body to body (radii 0.2 m): within
+    8 steps both touch. Every step's collision flags and rewards equal the ParallelEnv's, with
+    one slot per robot (the scan is the answer) and with an idle third slot (a gather)."""
+    config = {
+        "name": "bump",
+        "lidar": {"rays": 36},
+        "task": {"collision_weight": 1.0},
+        "agents": [{"name": "nexus_1", "position": [0.0, 0.0]}, {"name": "nexus_2", "position": [0.6, 0.0]}],
+    }
+    vec = FormationVectorEnv(config, num_worlds=1, slots=slots, seed=0)
+    ref = FormationParallelEnv(config)
+    vec.reset()
+    ref.reset(seed=vec.world_seeds[0])
+    actions = np.zeros(vec.action_space.shape)
+    actions[0, 0] = (0.6, 0.0)
+    touched = 0
+    for _ in range(8):
+        _, rewards, _, _, info = vec.step(actions)
+        _, ref_rewards, _, _, ref_infos = ref.step({"nexus_1": (0.6, 0.0), "nexus_2": (0.0, 0.0)})
+        for s, agent in enumerate(("nexus_1", "nexus_2")):
+            assert info["collision"][0, s] == ref_infos[agent]["collision"]
+            assert rewards[0, s] == ref_rewards[agent]
+        touched += bool(info["collision"][0, :2].all())
+        assert info["collision"][0, 2:].sum() == 0 and rewards[0, 2:].sum() == 0
+    assert touched >= 1
