@@ -13,56 +13,21 @@ from __future__ import annotations
 
 import io
 import json
-import zipfile
 from pathlib import Path
 from types import SimpleNamespace
 
-import gymnasium
-import numpy as np
 import pytest
 import torch
-from gymnasium import spaces
-from stable_baselines3 import PPO
 
 from baselines.learned.manifest import _MANIFEST_LIMIT, MANIFEST_MEMBER, NORMALIZER_MEMBER, WEIGHTS_MEMBER
 from baselines.learned.model_io import ModelLoadError, load_model, save_model
 
-RAYS = 4
-MANIFEST = {
-    "observation": {"rays": RAYS, "history": 1, "last_action": False},
-    "action": {"max_speed": 0.5},
-    "task": "tiny",
-    "learner": "nexus_1",
-}
-
-
-class _Scans(gymnasium.Env):
-    def __init__(self, size: int = RAYS) -> None:
-        self.observation_space = spaces.Box(0.0, 5.0, (size,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-
-
-def _model(size: int = RAYS) -> PPO:
-    return PPO(
-        "MlpPolicy", _Scans(size), policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, device="cpu"
-    )
+from tiny_models import MANIFEST, RAYS, tiny_ppo, write_zip, zip_members
 
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory) -> Path:
-    return save_model(_model(), tmp_path_factory.mktemp("model") / "tiny.zip", MANIFEST)
-
-
-def _members(path: Path) -> dict[str, bytes]:
-    with zipfile.ZipFile(path) as archive:
-        return {name: archive.read(name) for name in archive.namelist()}
-
-
-def _write(path: Path, members: dict[str, bytes]) -> Path:
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        for name, data in members.items():
-            archive.writestr(name, data)
-    return path
+    return save_model(tiny_ppo(), tmp_path_factory.mktemp("model") / "tiny.zip", MANIFEST)
 
 
 def _problem(path: Path) -> str:
@@ -74,18 +39,18 @@ def _problem(path: Path) -> str:
 
 
 def _padded_manifest(good: Path, size: int) -> bytes:
-    text = _members(good)[MANIFEST_MEMBER].decode("utf-8").rstrip("\n")
+    text = zip_members(good)[MANIFEST_MEMBER].decode("utf-8").rstrip("\n")
     return (text + " " * (size - len(text))).encode("utf-8")
 
 
 def test_a_manifest_of_exactly_the_limit_is_read_and_one_byte_more_is_refused(good, tmp_path) -> None:
-    members = _members(good)
+    members = zip_members(good)
     members[MANIFEST_MEMBER] = _padded_manifest(good, _MANIFEST_LIMIT)
     assert len(members[MANIFEST_MEMBER]) == _MANIFEST_LIMIT
-    at_limit = load_model(_write(tmp_path / "at_limit.zip", members))
+    at_limit = load_model(write_zip(tmp_path / "at_limit.zip", members))
     assert at_limit.observation_size == RAYS
     members[MANIFEST_MEMBER] = _padded_manifest(good, _MANIFEST_LIMIT + 1)
-    assert _problem(_write(tmp_path / "over.zip", members)) == (
+    assert _problem(write_zip(tmp_path / "over.zip", members)) == (
         f"{MANIFEST_MEMBER} is {_MANIFEST_LIMIT + 1} bytes, too large to be what it claims"
     )
 
@@ -106,19 +71,19 @@ def _torch_bytes(value) -> bytes:
     ids=["list", "number", "int_key"],
 )
 def test_weights_that_are_not_a_state_dict_of_tensors_are_named(good, tmp_path, weights) -> None:
-    members = _members(good)
+    members = zip_members(good)
     members[WEIGHTS_MEMBER] = _torch_bytes(weights)
-    assert _problem(_write(tmp_path / "weights.zip", members)) == (
+    assert _problem(write_zip(tmp_path / "weights.zip", members)) == (
         f"{WEIGHTS_MEMBER} does not hold a state dict of tensors"
     )
 
 
 def test_weights_missing_entries_of_the_manifests_network_name_them(good, tmp_path) -> None:
-    members = _members(good)
+    members = zip_members(good)
     manifest = json.loads(members[MANIFEST_MEMBER])
     manifest["network"]["net_arch"] = [8, 8]  # one more layer than the weights hold
     members[MANIFEST_MEMBER] = json.dumps(manifest).encode()
-    message = _problem(_write(tmp_path / "deeper.zip", members))
+    message = _problem(write_zip(tmp_path / "deeper.zip", members))
     head = f"{WEIGHTS_MEMBER} does not fit the network of {MANIFEST_MEMBER}: missing "
     assert message.startswith(head), message
     missing = message[len(head) :].split("; ")[0].split(", ")
@@ -129,14 +94,14 @@ def test_weights_missing_entries_of_the_manifests_network_name_them(good, tmp_pa
 def test_a_model_observing_other_than_its_manifest_size_is_refused_with_both_sizes(tmp_path) -> None:
     # the manifest's layout makes 4 values; the model observes 6
     with pytest.raises(ValueError, match=r"^manifest: observation\.size 4 but the model observes \(6,\)$"):
-        save_model(_model(size=6), tmp_path / "wide.zip", MANIFEST)
+        save_model(tiny_ppo(size=6), tmp_path / "wide.zip", MANIFEST)
     assert not (tmp_path / "wide.zip").exists()
 
 
 def test_a_normaliser_that_leaves_observations_alone_stores_no_statistics(tmp_path) -> None:
     idle = SimpleNamespace(norm_obs=False, obs_rms=None, clip_obs=10.0, epsilon=1e-8)
-    path = save_model(_model(), tmp_path / "plain.zip", MANIFEST, idle)
-    assert NORMALIZER_MEMBER not in _members(path)
-    assert json.loads(_members(path)[MANIFEST_MEMBER])["normalizer"] is False
+    path = save_model(tiny_ppo(), tmp_path / "plain.zip", MANIFEST, idle)
+    assert NORMALIZER_MEMBER not in zip_members(path)
+    assert json.loads(zip_members(path)[MANIFEST_MEMBER])["normalizer"] is False
     loaded = load_model(path)
     assert loaded.normalizer is None and loaded.manifest["normalizer"] is False

@@ -15,35 +15,18 @@ import io
 import zipfile
 from pathlib import Path
 
-import gymnasium
-import numpy as np
 import pytest
 import torch
-from gymnasium import spaces
-from stable_baselines3 import PPO
 
 from baselines.learned.manifest import MANIFEST_MEMBER, WEIGHTS_MEMBER
 from baselines.learned.model_io import ModelLoadError, load_model, save_model
 
-MANIFEST = {
-    "observation": {"rays": 4, "history": 1, "last_action": False},
-    "action": {"max_speed": 0.5},
-    "task": "tiny",
-    "learner": "nexus_1",
-}
-
-
-class _Scans(gymnasium.Env):
-    observation_space = spaces.Box(0.0, 5.0, (4,), np.float32)
-    action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+from tiny_models import MANIFEST, tiny_ppo
 
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory) -> Path:
-    model = PPO(
-        "MlpPolicy", _Scans(), policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, device="cpu"
-    )
-    return save_model(model, tmp_path_factory.mktemp("model") / "tiny.zip", MANIFEST)
+    return save_model(tiny_ppo(), tmp_path_factory.mktemp("model") / "tiny.zip", MANIFEST)
 
 
 def _with_sparse(good: Path, out: Path, name: str) -> Path:

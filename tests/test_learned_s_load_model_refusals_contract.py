@@ -23,49 +23,26 @@ import io
 import zipfile
 from pathlib import Path
 
-import gymnasium
 import numpy as np
 import pytest
 import torch
-from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from baselines.learned.model_io import ModelLoadError, load_model, save_model
 
-MANIFEST = {
-    "observation": {"rays": 4, "history": 1, "last_action": False},
-    "action": {"max_speed": 0.5},
-    "task": "tiny",
-    "learner": "nexus_1",
-}
-
-
-class _Scans(gymnasium.Env):
-    observation_space = spaces.Box(0.0, 5.0, (4,), np.float32)
-    action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+from tiny_models import MANIFEST, Scans, tiny_ppo, write_zip, zip_members
 
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory) -> Path:
-    model = PPO(
-        "MlpPolicy", _Scans(), policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, device="cpu"
-    )
-    return save_model(model, tmp_path_factory.mktemp("model") / "tiny.zip", MANIFEST)
-
-
-def _members(path: Path) -> dict[str, bytes]:
-    with zipfile.ZipFile(path) as archive:
-        return {name: archive.read(name) for name in archive.namelist()}
+    return save_model(tiny_ppo(), tmp_path_factory.mktemp("model") / "tiny.zip", MANIFEST)
 
 
 def _rewritten(good: Path, out: Path, change) -> Path:
-    members = _members(good)
-    change(members)
-    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        for name, data in members.items():
-            archive.writestr(name, data)
-    return out
+    contents = zip_members(good)
+    change(contents)
+    return write_zip(out, contents)
 
 
 def _refusal(path: Path) -> str:
@@ -178,7 +155,7 @@ MEAN, VAR, COUNT, CLIP = [1.0, 2.0, 3.0, 4.0], [0.25, 1.0, 4.0, 9.0], 12.0, 3.0
 @pytest.fixture(scope="module")
 def normalised(tmp_path_factory):
     """A tiny model trained behind a ``VecNormalize`` of known statistics, and its file."""
-    venv = VecNormalize(DummyVecEnv([_Scans]), norm_obs=True, norm_reward=False, clip_obs=CLIP)
+    venv = VecNormalize(DummyVecEnv([Scans]), norm_obs=True, norm_reward=False, clip_obs=CLIP)
     venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = np.array(MEAN), np.array(VAR), COUNT
     model = PPO("MlpPolicy", venv, policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, device="cpu")
     path = save_model(model, tmp_path_factory.mktemp("model") / "normalised.zip", MANIFEST, venv)
